@@ -1,0 +1,475 @@
+//! Episodes of the discrete tasks, read from their own JSON formats.
+//!
+//! - R2R: one record per path (`distance, scan, path_id, path, heading, instructions[3]`), one
+//!   episode per instruction with `instr_id = "<path_id>_<k>"`.
+//! - REVERIE v1: one record per path and object (`id = "<path_id>_<objId>"`), one episode per
+//!   instruction with `instr_id = "<id>_<k>"`; the target object's goal viewpoints are the
+//!   viewpoints from which it is visible, read from the per-viewpoint visible-object files.
+//!
+//! The start pose is `path[0]` with the record's `heading` and elevation 0.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde_json::Value;
+use spatialnav_scenes::data_dir::first_existing;
+use spatialnav_scenes::NavGraphSet;
+
+use crate::error::{read_json, EnvError, Result};
+use crate::record::{kind, top_array, Record};
+
+/// The discrete tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Task {
+    /// Room-to-Room: follow an instruction to a goal viewpoint.
+    R2r,
+    /// REVERIE: reach a place from which a described object is visible, and name the object.
+    Reverie,
+}
+
+impl Task {
+    /// The task's name on the command line (`r2r`, `reverie`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::R2r => "r2r",
+            Task::Reverie => "reverie",
+        }
+    }
+
+    /// Parses a task name (case-insensitive).
+    pub fn parse(name: &str) -> Result<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "r2r" => Ok(Task::R2r),
+            "reverie" => Ok(Task::Reverie),
+            other => Err(EnvError::Config(format!("unknown task {other:?}: expected r2r or reverie"))),
+        }
+    }
+}
+
+/// An object an episode must find (REVERIE).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectGoal {
+    /// The object id within its scan (`objId`).
+    pub obj_id: String,
+    /// The viewpoints from which the object is visible: the episode's goal viewpoints.
+    pub viewpoints: Vec<String>,
+}
+
+/// One instruction to follow from a start pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Episode {
+    /// The task the episode belongs to.
+    pub task: Task,
+    /// The id under which predictions are scored (`<path_id>_<k>`, or `<id>_<k>` for REVERIE).
+    pub instr_id: String,
+    /// The id of the record the episode came from (`path_id`, or `id` for REVERIE).
+    pub path_id: String,
+    /// The scan (house) id.
+    pub scan: String,
+    /// The reference path, start first.
+    pub path: Vec<String>,
+    /// The start heading in radians (0 = +y, clockwise positive).
+    pub heading: f64,
+    /// The natural-language instruction.
+    pub instruction: String,
+    /// The `distance` field of the record: the reference path's length.
+    pub distance: f64,
+    /// The target object, for REVERIE.
+    pub target: Option<ObjectGoal>,
+}
+
+impl Episode {
+    /// The start viewpoint.
+    pub fn start(&self) -> &str {
+        &self.path[0]
+    }
+
+    /// The viewpoints that end the episode successfully: the last reference viewpoint for R2R,
+    /// the viewpoints that see the target for REVERIE.
+    pub fn goal_viewpoints(&self) -> Vec<&str> {
+        match &self.target {
+            Some(goal) => goal.viewpoints.iter().map(String::as_str).collect(),
+            None => vec![self.path.last().expect("paths are non-empty").as_str()],
+        }
+    }
+}
+
+/// An object visible from a viewpoint (REVERIE's per-viewpoint object lists).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VisibleObject {
+    /// The object id within its scan.
+    pub obj_id: String,
+    /// The object's name, as annotated.
+    pub name: String,
+}
+
+/// For each scan and viewpoint, the objects visible from it.
+#[derive(Debug, Clone, Default)]
+pub struct VisibleObjects {
+    /// `(scan, viewpoint)` → objects, sorted by object id.
+    by_viewpoint: HashMap<(String, String), Vec<VisibleObject>>,
+    /// `(scan, objId)` → viewpoints that see it, sorted.
+    by_object: HashMap<(String, String), Vec<String>>,
+}
+
+impl VisibleObjects {
+    /// Reads REVERIE visible-object lists: either one merged JSON file, or a folder of
+    /// per-viewpoint files (`<scan>_<viewpoint>.json`, as in REVERIE's `BBoxes_v2`). Each maps
+    /// `<scan>_<viewpoint>` (merged) or holds `{viewpoint: {objId: {name, …}}}`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let mut out = Self::default();
+        if path.is_dir() {
+            let entries = std::fs::read_dir(path).map_err(|source| EnvError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            let mut files: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .collect();
+            files.sort();
+            for file in files {
+                let key = file.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+                let value = read_json(&file)?;
+                out.add_entry(&file, &key, &value)?;
+            }
+        } else {
+            let value = read_json(path)?;
+            let obj = value.as_object().ok_or_else(|| EnvError::Format {
+                path: path.to_path_buf(),
+                record: "top level".into(),
+                message: format!("expected an object keyed by <scan>_<viewpoint>, found {}", kind(&value)),
+            })?;
+            for (key, entry) in obj {
+                out.add_entry(path, key, entry)?;
+            }
+        }
+        for list in out.by_viewpoint.values_mut() {
+            list.sort_by(|a, b| natural(&a.obj_id).cmp(&natural(&b.obj_id)));
+        }
+        for list in out.by_object.values_mut() {
+            list.sort();
+        }
+        Ok(out)
+    }
+
+    fn add_entry(&mut self, path: &Path, key: &str, entry: &Value) -> Result<()> {
+        let err = |message: String| EnvError::Format {
+            path: path.to_path_buf(),
+            record: format!("entry {key:?}"),
+            message,
+        };
+        let (scan, _) = key
+            .split_once('_')
+            .ok_or_else(|| err("expected a key of the form <scan>_<viewpoint>".into()))?;
+        let per_vp = entry
+            .as_object()
+            .ok_or_else(|| err(format!("expected {{viewpoint: {{objId: {{name, …}}}}}}, found {}", kind(entry))))?;
+        for (vp, objects) in per_vp {
+            let objects = objects
+                .as_object()
+                .ok_or_else(|| err(format!("viewpoint {vp}: expected an object keyed by objId")))?;
+            let list = self.by_viewpoint.entry((scan.to_string(), vp.clone())).or_default();
+            for (obj_id, info) in objects {
+                let name = info.get("name").and_then(Value::as_str).unwrap_or_default().to_string();
+                list.push(VisibleObject {
+                    obj_id: obj_id.clone(),
+                    name,
+                });
+                self.by_object
+                    .entry((scan.to_string(), obj_id.clone()))
+                    .or_default()
+                    .push(vp.clone());
+            }
+        }
+        Ok(())
+    }
+
+    /// The objects visible from a viewpoint (empty when none are listed).
+    pub fn at(&self, scan: &str, viewpoint: &str) -> &[VisibleObject] {
+        self.by_viewpoint
+            .get(&(scan.to_string(), viewpoint.to_string()))
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
+    }
+
+    /// The viewpoints from which an object is visible (empty when none are listed).
+    pub fn viewpoints_of(&self, scan: &str, obj_id: &str) -> &[String] {
+        self.by_object
+            .get(&(scan.to_string(), obj_id.to_string()))
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
+    }
+
+    /// The largest number of objects visible from one viewpoint.
+    pub fn max_per_viewpoint(&self) -> usize {
+        self.by_viewpoint.values().map(Vec::len).max().unwrap_or(0)
+    }
+
+    /// Whether no object is listed at all.
+    pub fn is_empty(&self) -> bool {
+        self.by_viewpoint.is_empty()
+    }
+}
+
+/// Orders numeric ids by value and others as text.
+fn natural(id: &str) -> (u64, &str) {
+    (id.parse().unwrap_or(u64::MAX), id)
+}
+
+/// The episodes of one task and split, with what scoring them needs.
+#[derive(Debug, Clone)]
+pub struct EpisodeSet {
+    /// The task.
+    pub task: Task,
+    /// The split name (`val_unseen`, …).
+    pub split: String,
+    /// The file the episodes were read from.
+    pub source: PathBuf,
+    /// The episodes, in file order (records, then instructions).
+    pub episodes: Vec<Episode>,
+    /// REVERIE's visible objects (empty for R2R).
+    pub visible: Arc<VisibleObjects>,
+    by_instr: HashMap<String, usize>,
+}
+
+impl EpisodeSet {
+    /// Builds a set from episodes (ids must be unique).
+    pub fn new(
+        task: Task,
+        split: impl Into<String>,
+        source: PathBuf,
+        episodes: Vec<Episode>,
+        visible: Arc<VisibleObjects>,
+    ) -> Result<Self> {
+        let mut by_instr = HashMap::with_capacity(episodes.len());
+        for (i, e) in episodes.iter().enumerate() {
+            if by_instr.insert(e.instr_id.clone(), i).is_some() {
+                return Err(EnvError::Format {
+                    path: source.clone(),
+                    record: format!("instr_id {}", e.instr_id),
+                    message: "the same instr_id comes from two records".into(),
+                });
+            }
+        }
+        Ok(Self {
+            task,
+            split: split.into(),
+            source,
+            episodes,
+            visible,
+            by_instr,
+        })
+    }
+
+    /// Reads the episodes of a task and split from a data directory (`r2r/R2R_<split>.json`,
+    /// `reverie/REVERIE_<split>.json` with `reverie/BBox_<split>_scans.json` or `reverie/BBoxes_v2/`).
+    pub fn open(data_dir: &Path, task: Task, split: &str) -> Result<Self> {
+        match task {
+            Task::R2r => {
+                let path = first_existing(
+                    data_dir,
+                    &[format!("r2r/R2R_{split}.json"), format!("R2R_{split}.json")],
+                );
+                Self::read_r2r(&path, split)
+            }
+            Task::Reverie => {
+                let path = first_existing(
+                    data_dir,
+                    &[format!("reverie/REVERIE_{split}.json"), format!("REVERIE_{split}.json")],
+                );
+                let bbox = first_existing(
+                    data_dir,
+                    &[
+                        format!("reverie/BBox_{split}_scans.json"),
+                        "reverie/BBoxes_v2".into(),
+                        "reverie/BBoxes".into(),
+                        format!("BBox_{split}_scans.json"),
+                    ],
+                );
+                if !bbox.exists() {
+                    return Err(EnvError::Config(format!(
+                        "REVERIE {split}: no visible-object lists at {} (REVERIE's bbox release: a merged BBox_{split}_scans.json or the BBoxes_v2 folder)",
+                        bbox.display()
+                    )));
+                }
+                let visible = Arc::new(VisibleObjects::read(&bbox)?);
+                Self::read_reverie(&path, split, visible)
+            }
+        }
+    }
+
+    /// Reads an R2R file.
+    pub fn read_r2r(path: &Path, split: &str) -> Result<Self> {
+        let value = read_json(path)?;
+        let items = top_array(path, &value, "R2R path records")?;
+        let mut episodes = Vec::new();
+        for (i, item) in items.iter().enumerate() {
+            let r = Record::new(path, i, item)?;
+            let path_id = r.id("path_id")?;
+            let r = r.named("path_id", &path_id);
+            let (scan, route, heading, distance, instructions) = common_fields(&r)?;
+            for (k, instruction) in instructions.into_iter().enumerate() {
+                episodes.push(Episode {
+                    task: Task::R2r,
+                    instr_id: format!("{path_id}_{k}"),
+                    path_id: path_id.clone(),
+                    scan: scan.clone(),
+                    path: route.clone(),
+                    heading,
+                    instruction,
+                    distance,
+                    target: None,
+                });
+            }
+        }
+        Self::new(Task::R2r, split, path.to_path_buf(), episodes, Arc::default())
+    }
+
+    /// Reads a REVERIE v1 file; goal viewpoints come from `visible`.
+    pub fn read_reverie(path: &Path, split: &str, visible: Arc<VisibleObjects>) -> Result<Self> {
+        let value = read_json(path)?;
+        let items = top_array(path, &value, "REVERIE records")?;
+        let mut episodes = Vec::new();
+        for (i, item) in items.iter().enumerate() {
+            let r = Record::new(path, i, item)?;
+            let id = r.id("id")?;
+            let r = r.named("id", &id);
+            let (scan, route, heading, distance, instructions) = common_fields(&r)?;
+            let obj_id = r.id("objId")?;
+            let viewpoints = visible.viewpoints_of(&scan, &obj_id).to_vec();
+            if viewpoints.is_empty() {
+                return Err(r.error(format!(
+                    "objId {obj_id}: no viewpoint of scan {scan} sees this object in the visible-object lists"
+                )));
+            }
+            for (k, instruction) in instructions.into_iter().enumerate() {
+                episodes.push(Episode {
+                    task: Task::Reverie,
+                    instr_id: format!("{id}_{k}"),
+                    path_id: id.clone(),
+                    scan: scan.clone(),
+                    path: route.clone(),
+                    heading,
+                    instruction,
+                    distance,
+                    target: Some(ObjectGoal {
+                        obj_id: obj_id.clone(),
+                        viewpoints: viewpoints.clone(),
+                    }),
+                });
+            }
+        }
+        Self::new(Task::Reverie, split, path.to_path_buf(), episodes, visible)
+    }
+
+    /// The episode with an instr_id.
+    pub fn get(&self, instr_id: &str) -> Option<&Episode> {
+        self.by_instr.get(instr_id).map(|&i| &self.episodes[i])
+    }
+
+    /// The number of episodes.
+    pub fn len(&self) -> usize {
+        self.episodes.len()
+    }
+
+    /// Whether there is no episode.
+    pub fn is_empty(&self) -> bool {
+        self.episodes.is_empty()
+    }
+
+    /// The scans the episodes use, sorted.
+    pub fn scans(&self) -> Vec<String> {
+        let set: BTreeMap<&str, ()> = self.episodes.iter().map(|e| (e.scan.as_str(), ())).collect();
+        set.into_keys().map(str::to_string).collect()
+    }
+
+    /// Checks that every scan exists and every path viewpoint (and goal viewpoint) is a viewpoint
+    /// of its scan's graph, and that consecutive path viewpoints are joined by an edge.
+    pub fn validate(&self, graphs: &NavGraphSet) -> Result<()> {
+        for e in &self.episodes {
+            let err = |message: String| EnvError::Format {
+                path: self.source.clone(),
+                record: format!("instr_id {}", e.instr_id),
+                message,
+            };
+            let g = graphs.get(&e.scan).map_err(|x| err(x.to_string()))?;
+            for (k, vp) in e.path.iter().enumerate() {
+                g.require(vp).map_err(|x| err(format!("field \"path\"[{k}]: {x}")))?;
+            }
+            for w in e.path.windows(2) {
+                let (a, b) = (g.require(&w[0])?, g.require(&w[1])?);
+                if a != b && !g.is_edge(a, b) {
+                    return Err(err(format!(
+                        "field \"path\": {} → {} is not an edge of the navigation graph",
+                        w[0], w[1]
+                    )));
+                }
+            }
+            if let Some(t) = &e.target {
+                for vp in &t.viewpoints {
+                    g.require(vp)
+                        .map_err(|x| err(format!("goal viewpoint of object {}: {x}", t.obj_id)))?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+type CommonFields = (String, Vec<String>, f64, f64, Vec<String>);
+
+fn common_fields(r: &Record) -> Result<CommonFields> {
+    let scan = r.str("scan")?.to_string();
+    let route = r.str_array("path")?;
+    let heading = r.f64("heading")?;
+    let distance = r.f64("distance")?;
+    let instructions = r.str_array("instructions")?;
+    Ok((scan, route, heading, distance, instructions))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn r2r_episodes_get_one_id_per_instruction() {
+        let dir = std::env::temp_dir().join(format!("spatialnav-ep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = write(
+            &dir,
+            "R2R_x.json",
+            r#"[{"distance":1.5,"scan":"s","path_id":7,"path":["a","b"],"heading":0.5,"instructions":["go","walk"]}]"#,
+        );
+        let set = EpisodeSet::read_r2r(&p, "x").unwrap();
+        assert_eq!(set.len(), 2);
+        assert_eq!(set.get("7_1").unwrap().instruction, "walk");
+        assert_eq!(set.get("7_0").unwrap().goal_viewpoints(), vec!["b"]);
+    }
+
+    #[test]
+    fn malformed_r2r_names_record_and_field() {
+        let dir = std::env::temp_dir().join(format!("spatialnav-ep-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = write(
+            &dir,
+            "R2R_bad.json",
+            r#"[{"distance":1.5,"scan":"s","path_id":7,"path":"a","heading":0.5,"instructions":["go"]}]"#,
+        );
+        let e = EpisodeSet::read_r2r(&p, "bad").unwrap_err().to_string();
+        assert!(e.contains("record 0 (path_id 7)") && e.contains("\"path\""), "{e}");
+        let p = write(&dir, "R2R_bad2.json", r#"[{"scan":"s","path_id":7}]"#);
+        let e = EpisodeSet::read_r2r(&p, "bad2").unwrap_err().to_string();
+        assert!(e.contains("missing field \"path\""), "{e}");
+        let p = write(&dir, "R2R_bad3.json", r#"{"a":1}"#);
+        let e = EpisodeSet::read_r2r(&p, "bad3").unwrap_err().to_string();
+        assert!(e.contains("top level"), "{e}");
+    }
+}

@@ -1,0 +1,13 @@
+//! Environments for spatialnav: episodes and task formats, the discrete navigation-graph
+//! simulator, the vectorised env and the official metrics.
+//!
+//! This crate knows nothing of policies or Python.
+
+#![warn(missing_docs)]
+
+pub mod episode;
+pub mod error;
+pub(crate) mod record;
+
+pub use episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
+pub use error::{EnvError, Result};
