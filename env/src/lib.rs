@@ -5,9 +5,15 @@
 
 #![warn(missing_docs)]
 
+pub mod discrete;
 pub mod episode;
 pub mod error;
 pub(crate) mod record;
+pub mod vector;
+pub mod world;
 
 pub use episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
 pub use error::{EnvError, Result};
+pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
+pub use vector::{DiscreteVecEnv, EpisodeSchedule, VecObs};
+pub use world::DiscreteWorld;

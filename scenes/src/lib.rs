@@ -11,4 +11,4 @@ pub mod navgraph;
 
 pub use data_dir::{default_data_dir, DATA_DIR_VAR};
 pub use error::{Result, SceneError};
-pub use navgraph::{distance, Edge, NavGraph, NavGraphSet, Viewpoint};
+pub use navgraph::{direction, distance, Edge, NavGraph, NavGraphSet, Viewpoint};

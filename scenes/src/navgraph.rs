@@ -36,6 +36,18 @@ pub struct Edge {
     pub to: usize,
     /// Its length: the 3-D distance between the two camera positions.
     pub length: f64,
+    /// The absolute heading of the direction travelled, in radians in `[-π, π]` (0 = +y,
+    /// clockwise seen from above positive, as MatterSim measures it).
+    pub heading: f64,
+    /// The elevation of the direction travelled, in radians (positive up).
+    pub elevation: f64,
+}
+
+/// The heading (0 = +y, clockwise positive) and elevation (up positive) of the direction from
+/// `a` to `b`.
+pub fn direction(a: &[f64; 3], b: &[f64; 3]) -> (f64, f64) {
+    let (dx, dy, dz) = (b[0] - a[0], b[1] - a[1], b[2] - a[2]);
+    (dx.atan2(dy), dz.atan2(dx.hypot(dy)))
 }
 
 /// All-pairs shortest paths over a graph, computed once.
@@ -75,9 +87,22 @@ impl NavGraph {
             if a == b || neighbours[a].iter().any(|e| e.to == b) {
                 continue;
             }
-            let length = distance(&viewpoints[a].position, &viewpoints[b].position);
-            neighbours[a].push(Edge { to: b, length });
-            neighbours[b].push(Edge { to: a, length });
+            let (pa, pb) = (&viewpoints[a].position, &viewpoints[b].position);
+            let length = distance(pa, pb);
+            let (heading, elevation) = direction(pa, pb);
+            neighbours[a].push(Edge {
+                to: b,
+                length,
+                heading,
+                elevation,
+            });
+            let (heading, elevation) = direction(pb, pa);
+            neighbours[b].push(Edge {
+                to: a,
+                length,
+                heading,
+                elevation,
+            });
         }
         Self {
             scan: scan.into(),

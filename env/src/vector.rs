@@ -1,0 +1,433 @@
+//! Many discrete simulators stepped together, with observations written into flat arrays.
+//!
+//! The arrays are what a Python binding hands to numpy in one piece: per-call object churn,
+//! not the simulator core, is what makes VLN simulators slow from Python. Sub-envs are stepped
+//! in parallel on a private thread pool; episodes are drawn from one seeded schedule in sub-env
+//! order after each step, so results do not depend on the number of threads.
+//!
+//! Autoreset follows Gymnasium's `NEXT_STEP` mode: the step that ends an episode returns its
+//! last observation with `terminated` or `truncated` set; the next step ignores that sub-env's
+//! action and returns the first observation of a new episode with reward 0.
+
+use std::sync::Arc;
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::discrete::{Action, DiscreteSim};
+use crate::error::{EnvError, Result};
+use crate::world::DiscreteWorld;
+
+/// Features per candidate in [`VecObs::candidates`]: relative heading, relative elevation,
+/// distance.
+pub const CANDIDATE_FEATURES: usize = 3;
+/// Features in [`VecObs::pose`]: x, y, z, heading, elevation.
+pub const POSE_FEATURES: usize = 5;
+
+/// The order in which episodes are handed out.
+#[derive(Debug, Clone)]
+pub struct EpisodeSchedule {
+    order: Vec<usize>,
+    pos: usize,
+    shuffle: bool,
+    rng: ChaCha8Rng,
+}
+
+impl EpisodeSchedule {
+    /// A schedule over `n` episodes: file order, or a seeded shuffle reshuffled every pass.
+    pub fn new(n: usize, shuffle: bool, seed: u64) -> Self {
+        let mut s = Self {
+            order: (0..n).collect(),
+            pos: 0,
+            shuffle,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        };
+        s.reseed(seed);
+        s
+    }
+
+    /// Starts the schedule again from a seed.
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.order.sort_unstable();
+        if self.shuffle {
+            self.order.shuffle(&mut self.rng);
+        }
+        self.pos = 0;
+    }
+
+    /// The next episode index; after the last one the schedule starts a new pass.
+    pub fn next_index(&mut self) -> usize {
+        if self.pos == self.order.len() {
+            if self.shuffle {
+                self.order.shuffle(&mut self.rng);
+            }
+            self.pos = 0;
+        }
+        self.pos += 1;
+        self.order[self.pos - 1]
+    }
+}
+
+/// The batched observation and step outcome of all sub-envs, as flat row-major arrays.
+#[derive(Debug, Clone, Default)]
+pub struct VecObs {
+    /// `(num_envs, max_candidates, CANDIDATE_FEATURES)`, zero-padded.
+    pub candidates: Vec<f32>,
+    /// `(num_envs, max_candidates)`: 1 where a candidate exists.
+    pub candidate_mask: Vec<u8>,
+    /// `(num_envs,)`: the number of candidates.
+    pub candidate_count: Vec<i64>,
+    /// `(num_envs, POSE_FEATURES)`.
+    pub pose: Vec<f32>,
+    /// `(num_envs, max_objects)`: visible object ids (REVERIE), −1-padded.
+    pub objects: Vec<i64>,
+    /// `(num_envs,)`: the episode index each sub-env is running.
+    pub episode: Vec<i64>,
+    /// `(num_envs,)`: the decisions taken so far in the episode.
+    pub step: Vec<i64>,
+    /// `(num_envs,)`: the oracle's action (0 = STOP, k = candidate k − 1).
+    pub oracle_action: Vec<i64>,
+    /// `(num_envs,)`: the shortest-path distance to the nearest goal.
+    pub goal_distance: Vec<f64>,
+    /// `(num_envs,)`.
+    pub reward: Vec<f64>,
+    /// `(num_envs,)`.
+    pub terminated: Vec<bool>,
+    /// `(num_envs,)`.
+    pub truncated: Vec<bool>,
+}
+
+/// Discrete simulators stepped as one batch.
+pub struct DiscreteVecEnv {
+    world: Arc<DiscreteWorld>,
+    sims: Vec<DiscreteSim>,
+    pending_reset: Vec<bool>,
+    schedule: EpisodeSchedule,
+    max_candidates: usize,
+    max_objects: usize,
+    pool: Option<rayon::ThreadPool>,
+    obs: VecObs,
+}
+
+impl std::fmt::Debug for DiscreteVecEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DiscreteVecEnv")
+            .field("num_envs", &self.sims.len())
+            .field("max_candidates", &self.max_candidates)
+            .finish()
+    }
+}
+
+impl DiscreteVecEnv {
+    /// `num_envs` sub-envs over a world, on `threads` threads (1 = no pool).
+    pub fn new(
+        world: Arc<DiscreteWorld>,
+        num_envs: usize,
+        max_candidates: usize,
+        max_objects: usize,
+        threads: usize,
+        shuffle: bool,
+        seed: u64,
+    ) -> Result<Self> {
+        if num_envs == 0 {
+            return Err(EnvError::Config("num_envs must be at least 1".into()));
+        }
+        check_capacity(&world, max_candidates, max_objects)?;
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| EnvError::Config(format!("cannot start {threads} threads: {e}")))?,
+            )
+        } else {
+            None
+        };
+        let mut schedule = EpisodeSchedule::new(world.len(), shuffle, seed);
+        let mut episode = Vec::with_capacity(num_envs);
+        let mut sims = Vec::with_capacity(num_envs);
+        for _ in 0..num_envs {
+            let index = schedule.next_index();
+            sims.push(world.start(index)?);
+            episode.push(index as i64);
+        }
+        let n = num_envs;
+        let obs = VecObs {
+            candidates: vec![0.0; n * max_candidates * CANDIDATE_FEATURES],
+            candidate_mask: vec![0; n * max_candidates],
+            candidate_count: vec![0; n],
+            pose: vec![0.0; n * POSE_FEATURES],
+            objects: vec![-1; n * max_objects],
+            episode,
+            step: vec![0; n],
+            oracle_action: vec![0; n],
+            goal_distance: vec![0.0; n],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+        };
+        let mut env = Self {
+            world,
+            sims,
+            pending_reset: vec![false; n],
+            schedule,
+            max_candidates,
+            max_objects,
+            pool,
+            obs,
+        };
+        env.write_all();
+        Ok(env)
+    }
+
+    /// The number of sub-envs.
+    pub fn num_envs(&self) -> usize {
+        self.sims.len()
+    }
+
+    /// The candidate slots per sub-env.
+    pub fn max_candidates(&self) -> usize {
+        self.max_candidates
+    }
+
+    /// The object slots per sub-env.
+    pub fn max_objects(&self) -> usize {
+        self.max_objects
+    }
+
+    /// The world.
+    pub fn world(&self) -> &Arc<DiscreteWorld> {
+        &self.world
+    }
+
+    /// The sub-envs' simulators.
+    pub fn sims(&self) -> &[DiscreteSim] {
+        &self.sims
+    }
+
+    /// The latest observation and outcome.
+    pub fn obs(&self) -> &VecObs {
+        &self.obs
+    }
+
+    /// Restarts every sub-env on new episodes, re-seeding the schedule when a seed is given.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
+        if let Some(seed) = seed {
+            self.schedule.reseed(seed);
+        }
+        for i in 0..self.sims.len() {
+            self.start(i)?;
+            self.pending_reset[i] = false;
+        }
+        self.obs.reward.fill(0.0);
+        self.obs.terminated.fill(false);
+        self.obs.truncated.fill(false);
+        self.write_all();
+        Ok(())
+    }
+
+    /// Steps every sub-env. `actions[i]`: 0 = STOP, k = move to candidate k − 1. `objects[i]`
+    /// (REVERIE, optional): 0 = none, o = the visible object in slot o − 1, read at STOP.
+    pub fn step(&mut self, actions: &[i64], objects: Option<&[i64]>) -> Result<()> {
+        let n = self.sims.len();
+        if actions.len() != n || objects.is_some_and(|o| o.len() != n) {
+            return Err(EnvError::InvalidAction(format!(
+                "expected {n} actions (one per sub-env), got {}",
+                actions.len()
+            )));
+        }
+        // Check every action first, so an error leaves all sub-envs as they were.
+        for (i, sim) in self.sims.iter().enumerate() {
+            if self.pending_reset[i] {
+                continue;
+            }
+            let a = actions[i];
+            if a < 0 || a as usize > sim.candidates().len() {
+                return Err(EnvError::InvalidAction(format!(
+                    "sub-env {i}: action {a} is not 0 (STOP) or a candidate 1..={} at viewpoint {}",
+                    sim.candidates().len(),
+                    sim.viewpoint_id()
+                )));
+            }
+        }
+        for i in 0..n {
+            if self.pending_reset[i] {
+                self.start(i)?;
+            }
+        }
+        let pending = &self.pending_reset;
+        let (mc, mo) = (self.max_candidates, self.max_objects);
+        let run = |(i, (sim, rows)): (usize, (&mut DiscreteSim, ObsRows))| {
+            let outcome = if pending[i] {
+                (0.0, false, false)
+            } else {
+                let action = decode(sim, actions[i], objects.map(|o| o[i]), mo);
+                match sim.step(&action) {
+                    Ok(r) => (r.reward, r.terminated, r.truncated),
+                    Err(_) => unreachable!("actions were checked above"),
+                }
+            };
+            rows.write(sim, outcome);
+        };
+        let rows = split_rows(&mut self.obs, n, mc, mo);
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                self.sims
+                    .par_iter_mut()
+                    .zip(rows)
+                    .enumerate()
+                    .with_min_len(8)
+                    .for_each(run)
+            }),
+            None => self.sims.iter_mut().zip(rows).enumerate().for_each(run),
+        }
+        for i in 0..n {
+            self.pending_reset[i] = self.obs.terminated[i] || self.obs.truncated[i];
+        }
+        Ok(())
+    }
+
+    fn write_all(&mut self) {
+        let (n, mc, mo) = (self.sims.len(), self.max_candidates, self.max_objects);
+        let rows = split_rows(&mut self.obs, n, mc, mo);
+        for (sim, row) in self.sims.iter().zip(rows) {
+            let outcome = (*row.reward, *row.terminated, *row.truncated);
+            row.write(sim, outcome);
+        }
+    }
+
+    /// Puts sub-env `i` at the start of the schedule's next episode.
+    fn start(&mut self, i: usize) -> Result<()> {
+        let index = self.schedule.next_index();
+        self.sims[i] = self.world.start(index)?;
+        self.obs.episode[i] = index as i64;
+        Ok(())
+    }
+}
+
+/// Fails when a world's graphs or object lists need more slots than given.
+pub fn check_capacity(world: &DiscreteWorld, max_candidates: usize, max_objects: usize) -> Result<()> {
+    if world.max_degree() > max_candidates {
+        return Err(EnvError::Config(format!(
+            "max_candidates is {max_candidates} but a viewpoint of this split has {} neighbours",
+            world.max_degree()
+        )));
+    }
+    if world.max_visible_objects() > max_objects {
+        return Err(EnvError::Config(format!(
+            "max_objects is {max_objects} but a viewpoint of this split sees {} objects",
+            world.max_visible_objects()
+        )));
+    }
+    Ok(())
+}
+
+/// Turns an encoded action into a simulator action.
+pub fn decode(sim: &DiscreteSim, action: i64, object: Option<i64>, max_objects: usize) -> Action {
+    if action <= 0 {
+        let object = object
+            .filter(|&o| o > 0 && (o as usize) <= max_objects)
+            .and_then(|o| sim.visible_objects().get(o as usize - 1))
+            .map(|o| o.obj_id.clone());
+        Action::Stop { object }
+    } else {
+        Action::Move(action as usize - 1)
+    }
+}
+
+/// Encodes a simulator action as the env's integer action.
+pub fn encode(action: &Action) -> i64 {
+    match action {
+        Action::Stop { .. } => 0,
+        Action::Move(k) => *k as i64 + 1,
+    }
+}
+
+/// One sub-env's rows of every output array.
+struct ObsRows<'a> {
+    candidates: &'a mut [f32],
+    mask: &'a mut [u8],
+    count: &'a mut i64,
+    pose: &'a mut [f32],
+    objects: &'a mut [i64],
+    step: &'a mut i64,
+    oracle: &'a mut i64,
+    goal_distance: &'a mut f64,
+    reward: &'a mut f64,
+    terminated: &'a mut bool,
+    truncated: &'a mut bool,
+}
+
+impl ObsRows<'_> {
+    fn write(self, sim: &DiscreteSim, (reward, terminated, truncated): (f64, bool, bool)) {
+        self.candidates.fill(0.0);
+        self.mask.fill(0);
+        for (k, c) in sim.candidates().iter().take(self.mask.len()).enumerate() {
+            let row = &mut self.candidates[k * CANDIDATE_FEATURES..(k + 1) * CANDIDATE_FEATURES];
+            row[0] = c.rel_heading as f32;
+            row[1] = c.rel_elevation as f32;
+            row[2] = c.distance as f32;
+            self.mask[k] = 1;
+        }
+        *self.count = sim.candidates().len() as i64;
+        let p = sim.position();
+        let s = sim.state();
+        self.pose
+            .copy_from_slice(&[p[0] as f32, p[1] as f32, p[2] as f32, s.heading as f32, s.elevation as f32]);
+        self.objects.fill(-1);
+        for (slot, o) in self.objects.iter_mut().zip(sim.visible_objects()) {
+            // REVERIE object ids are integers; a non-numeric id cannot be put in the array.
+            *slot = o.obj_id.parse().unwrap_or(-1);
+        }
+        *self.step = sim.steps() as i64;
+        *self.oracle = encode(&sim.oracle_action());
+        *self.goal_distance = sim.goal_distance();
+        *self.reward = reward;
+        *self.terminated = terminated;
+        *self.truncated = truncated;
+    }
+}
+
+/// Splits `v` into `n` consecutive rows of `width` (which may be 0).
+fn rows<T>(v: &mut [T], n: usize, width: usize) -> Vec<&mut [T]> {
+    let mut out = Vec::with_capacity(n);
+    let mut rest = v;
+    for _ in 0..n {
+        let (row, tail) = rest.split_at_mut(width);
+        out.push(row);
+        rest = tail;
+    }
+    out
+}
+
+fn split_rows(obs: &mut VecObs, n: usize, mc: usize, mo: usize) -> Vec<ObsRows<'_>> {
+    let mut candidates = rows(&mut obs.candidates, n, mc * CANDIDATE_FEATURES).into_iter();
+    let mut mask = rows(&mut obs.candidate_mask, n, mc).into_iter();
+    let mut pose = rows(&mut obs.pose, n, POSE_FEATURES).into_iter();
+    let mut objects = rows(&mut obs.objects, n, mo).into_iter();
+    let mut count = obs.candidate_count.iter_mut();
+    let mut step = obs.step.iter_mut();
+    let mut oracle = obs.oracle_action.iter_mut();
+    let mut goal_distance = obs.goal_distance.iter_mut();
+    let mut reward = obs.reward.iter_mut();
+    let mut terminated = obs.terminated.iter_mut();
+    let mut truncated = obs.truncated.iter_mut();
+    (0..n)
+        .map(|_| ObsRows {
+            candidates: candidates.next().expect("sized rows"),
+            mask: mask.next().expect("sized rows"),
+            count: count.next().expect("sized rows"),
+            pose: pose.next().expect("sized rows"),
+            objects: objects.next().expect("sized rows"),
+            step: step.next().expect("sized rows"),
+            oracle: oracle.next().expect("sized rows"),
+            goal_distance: goal_distance.next().expect("sized rows"),
+            reward: reward.next().expect("sized rows"),
+            terminated: terminated.next().expect("sized rows"),
+            truncated: truncated.next().expect("sized rows"),
+        })
+        .collect()
+}

@@ -1,0 +1,98 @@
+//! The discrete simulator and the vectorised env on real R2R val_unseen episodes.
+
+use std::sync::Arc;
+
+use spatialnav_env::{Action, DiscreteConfig, DiscreteVecEnv, DiscreteWorld, Task};
+use spatialnav_scenes::default_data_dir;
+
+fn world() -> Option<Arc<DiscreteWorld>> {
+    let Some(dir) = default_data_dir() else {
+        eprintln!("skipping: no data directory (set SPATIALNAV_DATA)");
+        return None;
+    };
+    Some(Arc::new(
+        DiscreteWorld::open(&dir, Task::R2r, "val_unseen", DiscreteConfig::default()).expect("val_unseen loads"),
+    ))
+}
+
+#[test]
+fn oracle_reaches_every_goal_and_follows_the_shortest_path() {
+    let Some(world) = world() else { return };
+    assert_eq!(world.len(), 783 * 3);
+    for i in 0..world.len() {
+        let mut sim = world.start(i).unwrap();
+        let start = sim.state().viewpoint;
+        let goal = sim.goals()[0];
+        loop {
+            let a = sim.oracle_action();
+            if sim.step(&a).unwrap().terminated {
+                break;
+            }
+        }
+        assert!(sim.goal_distance() < 1e-9, "{}", sim.episode().instr_id);
+        let expected = sim.graph().shortest_path(start, goal).unwrap();
+        let walked: Vec<usize> = sim.trajectory().iter().map(|s| s.viewpoint).collect();
+        assert_eq!(walked, expected);
+    }
+}
+
+#[test]
+fn every_candidate_is_a_graph_neighbour_with_consistent_geometry() {
+    let Some(world) = world() else { return };
+    let sim = world.start(0).unwrap();
+    let g = sim.graph().clone();
+    let here = sim.state().viewpoint;
+    assert_eq!(sim.candidates().len(), g.neighbours(here).len());
+    for c in sim.candidates() {
+        assert!(g.is_edge(here, c.viewpoint));
+        let d = spatialnav_scenes::distance(&g.viewpoint(here).position, &g.viewpoint(c.viewpoint).position);
+        assert!((d - c.distance).abs() < 1e-12);
+        assert!(c.rel_heading > -std::f64::consts::PI - 1e-12 && c.rel_heading <= std::f64::consts::PI + 1e-12);
+    }
+    let angles: Vec<f64> = sim.candidates().iter().map(|c| c.rel_heading.hypot(c.rel_elevation)).collect();
+    assert!(angles.windows(2).all(|w| w[0] <= w[1]), "sorted by angular distance: {angles:?}");
+}
+
+fn random_run(world: &Arc<DiscreteWorld>, threads: usize) -> (Vec<f64>, Vec<i64>) {
+    let mut env = DiscreteVecEnv::new(world.clone(), 16, 16, 0, threads, true, 7).unwrap();
+    let mut rewards = Vec::new();
+    let mut episodes = Vec::new();
+    let mut state: u64 = 12345;
+    for _ in 0..200 {
+        let obs = env.obs();
+        let actions: Vec<i64> = obs
+            .candidate_count
+            .iter()
+            .map(|&k| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 33) % (k as u64 + 1)) as i64
+            })
+            .collect();
+        env.step(&actions, None).unwrap();
+        rewards.extend_from_slice(&env.obs().reward);
+        episodes.extend_from_slice(&env.obs().episode);
+    }
+    (rewards, episodes)
+}
+
+#[test]
+fn vector_env_is_deterministic_across_thread_counts() {
+    let Some(world) = world() else { return };
+    let one = random_run(&world, 1);
+    let two = random_run(&world, 2);
+    assert_eq!(one, two);
+    assert!(one.1.iter().collect::<std::collections::HashSet<_>>().len() > 16, "autoreset draws new episodes");
+}
+
+#[test]
+fn vector_env_rejects_bad_actions_without_stepping() {
+    let Some(world) = world() else { return };
+    let mut env = DiscreteVecEnv::new(world.clone(), 2, 16, 0, 1, false, 0).unwrap();
+    let before = env.obs().pose.clone();
+    let e = env.step(&[1, 99], None).unwrap_err().to_string();
+    assert!(e.contains("sub-env 1") && e.contains("99"), "{e}");
+    assert_eq!(env.obs().pose, before);
+    assert!(env.step(&[1], None).is_err());
+    assert!(DiscreteVecEnv::new(world, 2, 4, 0, 1, false, 0).is_err(), "too few candidate slots");
+    let _ = Action::Move(0);
+}
