@@ -8,12 +8,19 @@
 pub mod discrete;
 pub mod episode;
 pub mod error;
+pub mod metrics;
+pub mod predictions;
 pub(crate) mod record;
 pub mod vector;
 pub mod world;
 
 pub use episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
 pub use error::{EnvError, Result};
+pub use metrics::{
+    evaluate, score_episode, summarize, EpisodeScore, EvalOptions, EvalReport, Metrics, R2rMetrics,
+    ReverieMetrics,
+};
+pub use predictions::{Prediction, PredictionSet};
 pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
 pub use vector::{DiscreteVecEnv, EpisodeSchedule, VecObs};
 pub use world::DiscreteWorld;

@@ -1,0 +1,314 @@
+//! The official discrete VLN metrics, computed as the official evaluators compute them.
+//!
+//! - R2R (Matterport3DSimulator `tasks/R2R/eval.py`, google-research `r4r/dtw.py` and
+//!   `r4r/cls.py`): TL, NE, OE, OSR, SR, SPL, nDTW, SDTW, CLS; see [`R2rMetrics`].
+//! - REVERIE (YuankaiQi/REVERIE `tasks/REVERIE/eval_release.py`): TL, OSR, SR, SPL, RGS,
+//!   RGSPL; see [`ReverieMetrics`] and the [`reverie`] module for what the official evaluator
+//!   weighs SPL by.
+//!
+//! Distances are [`NavGraph::shortest_distance`]s over the included viewpoints, as the official
+//! `load_nav_graphs` and `nx.all_pairs_dijkstra_path_length` give them. Summaries are means over
+//! instructions; rates are in 0–1.
+//!
+//! Where the official scripts crash, this module returns an error or defines the case, always
+//! saying so:
+//! - a trajectory that moves between two viewpoints not joined by an edge: an error naming the
+//!   instruction and both viewpoints (R2R `eval.py` re-raises a `KeyError`; REVERIE's evaluator
+//!   does not check, and its TL would silently count the shortest distance);
+//! - a trajectory that does not start at the episode's start, or names a viewpoint that is not
+//!   in the scan's graph: an error (the official `assert` / `KeyError`);
+//! - a repeated consecutive viewpoint in CLS: a step of length 0 (`r4r` raises `KeyError`);
+//! - SPL when both the trajectory and the shortest path have length 0: the weight is 1
+//!   (the official division by zero).
+
+pub mod dtw;
+pub mod r2r;
+pub mod reverie;
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
+use rayon::prelude::*;
+use serde::Serialize;
+use spatialnav_scenes::{NavGraph, NavGraphSet};
+
+pub use dtw::SUCCESS_DISTANCE;
+pub use r2r::R2rMetrics;
+pub use reverie::ReverieMetrics;
+
+use crate::episode::{Episode, EpisodeSet, Task};
+use crate::error::{EnvError, Result};
+use crate::predictions::PredictionSet;
+
+/// The summary keys of R2R, in report order.
+pub const R2R_METRICS: [&str; 9] = ["TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS"];
+
+/// The summary keys of REVERIE, in report order.
+pub const REVERIE_METRICS: [&str; 6] = ["TL", "OSR", "SR", "SPL", "RGS", "RGSPL"];
+
+/// The summary keys of a task, in report order.
+pub fn metric_names(task: Task) -> &'static [&'static str] {
+    match task {
+        Task::R2r => &R2R_METRICS,
+        Task::Reverie => &REVERIE_METRICS,
+    }
+}
+
+/// The metrics of one episode, by task.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Metrics {
+    /// R2R's metrics.
+    R2r(R2rMetrics),
+    /// REVERIE's metrics.
+    Reverie(ReverieMetrics),
+}
+
+/// The score of one episode; serialises flat, as `{"instr_id": …, "TL": …, …}` (one line of a
+/// per-episode JSONL file).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeScore {
+    /// The instruction id.
+    pub instr_id: String,
+    /// The number of trajectory entries after the start (`len(trajectory) − 1`, turns in place
+    /// included).
+    pub steps: usize,
+    /// The metrics.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+}
+
+impl EpisodeScore {
+    /// The metrics by their summary names, in [`metric_names`] order.
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        match &self.metrics {
+            Metrics::R2r(m) => m.values().to_vec(),
+            Metrics::Reverie(m) => m.values().to_vec(),
+        }
+    }
+
+    /// One metric by its summary name (`"SPL"`, `"nDTW"`, …).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        self.values()
+            .into_iter()
+            .find(|(k, _)| *k == name)
+            .map(|(_, v)| v)
+    }
+}
+
+/// How predictions are matched with episodes.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct EvalOptions {
+    /// Score only the episodes that have a prediction, instead of failing when some lack one.
+    pub subset: bool,
+}
+
+/// The result of scoring a prediction set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// The task name (`r2r`, `reverie`).
+    pub task: String,
+    /// The split name.
+    pub split: String,
+    /// The mean of each metric over the scored episodes, keyed by [`metric_names`].
+    pub summary: BTreeMap<String, f64>,
+    /// The number of episodes scored.
+    pub episodes: usize,
+    /// Each scored episode, in the split's order.
+    pub per_episode: Vec<EpisodeScore>,
+    /// Predictions that were ignored, naming their ids.
+    pub warnings: Vec<String>,
+}
+
+/// Scores one trajectory of an episode (viewpoint ids, start first, repeats for turns in place)
+/// on the episode scan's graph; `pred_obj_id` is REVERIE's predicted object.
+///
+/// Errors, naming the instruction: an empty trajectory, a viewpoint not in the graph, a first
+/// viewpoint other than the episode's start, a move between viewpoints not joined by an edge,
+/// a graph of another scan, an episode whose reference path is not a walk on the graph.
+pub fn score_episode<S: AsRef<str>>(
+    episode: &Episode,
+    graph: &NavGraph,
+    trajectory: &[S],
+    pred_obj_id: Option<&str>,
+) -> Result<EpisodeScore> {
+    let id = &episode.instr_id;
+    let fail = |message: String| EnvError::Predictions(format!("instr_id {id}: {message}"));
+    if graph.scan() != episode.scan {
+        return Err(EnvError::Config(format!(
+            "instr_id {id}: the episode is in scan {} but was given the graph of scan {}",
+            episode.scan,
+            graph.scan()
+        )));
+    }
+    let viewpoints: Vec<&str> = trajectory.iter().map(AsRef::as_ref).collect();
+    let Some(&first) = viewpoints.first() else {
+        return Err(fail(
+            "the trajectory is empty; it must start at the episode's start viewpoint".into(),
+        ));
+    };
+    let mut nodes = Vec::with_capacity(viewpoints.len());
+    for (k, &v) in viewpoints.iter().enumerate() {
+        let node = graph.index_of(v).ok_or_else(|| {
+            fail(format!(
+                "trajectory[{k}]: viewpoint {v} is not a viewpoint of scan {}'s navigation graph",
+                episode.scan
+            ))
+        })?;
+        nodes.push(node);
+    }
+    if first != episode.start() {
+        return Err(fail(format!(
+            "the trajectory must start at the episode's start viewpoint {}, but starts at {first}",
+            episode.start()
+        )));
+    }
+    for (k, w) in nodes.windows(2).enumerate() {
+        if w[0] != w[1] && !graph.is_edge(w[0], w[1]) {
+            return Err(fail(format!(
+                "trajectory[{k}] → trajectory[{}] moves from viewpoint {} to viewpoint {}, which no edge of scan {}'s navigation graph joins",
+                k + 1,
+                viewpoints[k],
+                viewpoints[k + 1],
+                episode.scan
+            )));
+        }
+    }
+    let reference = episode
+        .path
+        .iter()
+        .map(|v| graph.index_of(v))
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| {
+            fail(format!(
+                "a reference viewpoint is not in scan {}'s graph",
+                episode.scan
+            ))
+        })?;
+    let bad_reference = || fail("the reference path is not a walk along edges of the graph".into());
+    let metrics = match (episode.task, &episode.target) {
+        (Task::R2r, _) => {
+            Metrics::R2r(r2r::score(graph, &nodes, &reference).ok_or_else(bad_reference)?)
+        }
+        (Task::Reverie, Some(target)) => {
+            let goals: Vec<&str> = target.viewpoints.iter().map(String::as_str).collect();
+            Metrics::Reverie(
+                reverie::score(
+                    graph,
+                    &viewpoints,
+                    &nodes,
+                    &reference,
+                    &goals,
+                    &target.obj_id,
+                    pred_obj_id,
+                )
+                .ok_or_else(bad_reference)?,
+            )
+        }
+        (Task::Reverie, None) => {
+            return Err(fail("a REVERIE episode without a target object".into()))
+        }
+    };
+    Ok(EpisodeScore {
+        instr_id: id.clone(),
+        steps: viewpoints.len() - 1,
+        metrics,
+    })
+}
+
+/// The mean of each metric of a task over episode scores (episodes of another task are left
+/// out; a metric with no episode is left out of the summary).
+pub fn summarize(task: Task, scores: &[EpisodeScore]) -> BTreeMap<String, f64> {
+    let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for s in scores {
+        let same_task = matches!(
+            (&s.metrics, task),
+            (Metrics::R2r(_), Task::R2r) | (Metrics::Reverie(_), Task::Reverie)
+        );
+        if !same_task {
+            continue;
+        }
+        for (k, v) in s.values() {
+            let e = sums.entry(k.to_string()).or_insert((0.0, 0));
+            e.0 += v;
+            e.1 += 1;
+        }
+    }
+    sums.into_iter()
+        .map(|(k, (sum, n))| (k, sum / n as f64))
+        .collect()
+}
+
+/// Scores a prediction set against the episodes of a split, in parallel over episodes.
+///
+/// Matching follows [`PredictionSet::match_episodes`]: unknown and repeated ids are warnings,
+/// missing episodes an error unless `options.subset`. The first failing episode (in the split's
+/// order) fails the whole evaluation, so the error does not depend on the thread count.
+pub fn evaluate(
+    episodes: &EpisodeSet,
+    graphs: &NavGraphSet,
+    predictions: &PredictionSet,
+    options: &EvalOptions,
+) -> Result<EvalReport> {
+    let matched = predictions.match_episodes(episodes, options.subset)?;
+    let scans: Vec<String> = matched
+        .pairs
+        .iter()
+        .map(|(e, _)| e.scan.clone())
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let loaded: HashMap<&str, _> = scans
+        .iter()
+        .map(String::as_str)
+        .zip(graphs.load(&scans)?)
+        .collect();
+    let source = predictions.source().display().to_string();
+    let results: Vec<Result<EpisodeScore>> = matched
+        .pairs
+        .par_iter()
+        .map(|(episode, prediction)| {
+            let graph = &loaded[episode.scan.as_str()];
+            let viewpoints = prediction.viewpoints();
+            score_episode(
+                episode,
+                graph,
+                &viewpoints,
+                prediction.pred_obj_id.as_deref(),
+            )
+            .map_err(|e| match e {
+                EnvError::Predictions(m) => EnvError::Predictions(format!("{source}: {m}")),
+                other => other,
+            })
+        })
+        .collect();
+    let per_episode = results.into_iter().collect::<Result<Vec<_>>>()?;
+    Ok(EvalReport {
+        task: episodes.task.name().to_string(),
+        split: episodes.split.clone(),
+        summary: summarize(episodes.task, &per_episode),
+        episodes: per_episode.len(),
+        per_episode,
+        warnings: matched.warnings,
+    })
+}
+
+/// TL: the sum of shortest distances between consecutive viewpoints, accumulated in order as
+/// the official loop does (a repeated viewpoint adds d(v, v) = 0).
+fn path_length(graph: &NavGraph, nodes: &[usize]) -> f64 {
+    let mut total = 0.0;
+    for w in nodes.windows(2) {
+        total += graph.shortest_distance(w[0], w[1]);
+    }
+    total
+}
+
+/// The SPL weight `shortest / max(taken, shortest)`; 1 when both are 0, where the official
+/// scripts divide by zero (an agent that is at the goal and stays there took the best path).
+fn spl_weight(shortest: f64, taken: f64) -> f64 {
+    let longest = taken.max(shortest);
+    if longest > 0.0 {
+        shortest / longest
+    } else {
+        1.0
+    }
+}
