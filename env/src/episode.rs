@@ -109,7 +109,7 @@ pub struct VisibleObject {
 pub struct VisibleObjects {
     /// `(scan, viewpoint)` → objects, sorted by object id.
     by_viewpoint: HashMap<(String, String), Vec<VisibleObject>>,
-    /// `(scan, objId)` → viewpoints that see it, sorted.
+    /// `(scan, objId)` → viewpoints that see it (a non-empty `visible_pos`), sorted.
     by_object: HashMap<(String, String), Vec<String>>,
 }
 
@@ -177,10 +177,20 @@ impl VisibleObjects {
                     obj_id: obj_id.clone(),
                     name,
                 });
-                self.by_object
-                    .entry((scan.to_string(), obj_id.clone()))
-                    .or_default()
-                    .push(vp.clone());
+                // REVERIE's evaluator (and VLN-DUET's obj2vps) count a viewpoint as seeing an
+                // object only when its `visible_pos` list is non-empty; about a quarter of the
+                // listed objects have an empty one.
+                let seen = match info.get("visible_pos") {
+                    Some(Value::Array(a)) => !a.is_empty(),
+                    Some(Value::Null | Value::Bool(false)) => false,
+                    _ => true,
+                };
+                if seen {
+                    self.by_object
+                        .entry((scan.to_string(), obj_id.clone()))
+                        .or_default()
+                        .push(vp.clone());
+                }
             }
         }
         Ok(())
