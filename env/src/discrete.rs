@@ -75,6 +75,9 @@ pub enum Action {
     },
     /// Move to the candidate at this index of the current candidate list.
     Move(usize),
+    /// Stay where it is for one decision: what an action outside the candidate list does in the
+    /// Gymnasium envs (learners sample padded slots; raising there would end their runs).
+    Stay,
 }
 
 /// What one step did.
@@ -215,6 +218,16 @@ impl DiscreteSim {
                     reward: bonus,
                     terminated: true,
                     truncated: false,
+                })
+            }
+            Action::Stay => {
+                self.steps += 1;
+                let truncated = self.steps >= self.config.max_steps;
+                self.done = truncated;
+                Ok(StepResult {
+                    reward: 0.0,
+                    terminated: false,
+                    truncated,
                 })
             }
             Action::Move(k) => {

@@ -77,7 +77,7 @@ pub struct VecObs {
     /// `(num_envs, max_candidates, CANDIDATE_FEATURES)`, zero-padded.
     pub candidates: Vec<f32>,
     /// `(num_envs, max_candidates)`: 1 where a candidate exists.
-    pub candidate_mask: Vec<u8>,
+    pub candidate_mask: Vec<i8>,
     /// `(num_envs,)`: the number of candidates.
     pub candidate_count: Vec<i64>,
     /// `(num_envs, POSE_FEATURES)`.
@@ -229,7 +229,8 @@ impl DiscreteVecEnv {
         Ok(())
     }
 
-    /// Steps every sub-env. `actions[i]`: 0 = STOP, k = move to candidate k − 1. `objects[i]`
+    /// Steps every sub-env. `actions[i]`: 0 = STOP, k = move to candidate k − 1, anything else
+    /// stays for one decision (see [`decode`]). `objects[i]`
     /// (REVERIE, optional): 0 = none, o = the visible object in slot o − 1, read at STOP.
     pub fn step(&mut self, actions: &[i64], objects: Option<&[i64]>) -> Result<()> {
         let n = self.sims.len();
@@ -238,20 +239,6 @@ impl DiscreteVecEnv {
                 "expected {n} actions (one per sub-env), got {}",
                 actions.len()
             )));
-        }
-        // Check every action first, so an error leaves all sub-envs as they were.
-        for (i, sim) in self.sims.iter().enumerate() {
-            if self.pending_reset[i] {
-                continue;
-            }
-            let a = actions[i];
-            if a < 0 || a as usize > sim.candidates().len() {
-                return Err(EnvError::InvalidAction(format!(
-                    "sub-env {i}: action {a} is not 0 (STOP) or a candidate 1..={} at viewpoint {}",
-                    sim.candidates().len(),
-                    sim.viewpoint_id()
-                )));
-            }
         }
         for i in 0..n {
             if self.pending_reset[i] {
@@ -267,7 +254,8 @@ impl DiscreteVecEnv {
                 let action = decode(sim, actions[i], objects.map(|o| o[i]), mo);
                 match sim.step(&action) {
                     Ok(r) => (r.reward, r.terminated, r.truncated),
-                    Err(_) => unreachable!("actions were checked above"),
+                    // `decode` only makes actions that are valid in the sim's state.
+                    Err(_) => (0.0, false, false),
                 }
             };
             rows.write(sim, outcome);
@@ -325,9 +313,12 @@ pub fn check_capacity(world: &DiscreteWorld, max_candidates: usize, max_objects:
     Ok(())
 }
 
-/// Turns an encoded action into a simulator action.
+/// Turns an encoded action into a simulator action: 0 = STOP, k = candidate k − 1, anything
+/// else (a padded slot, a negative number) = stay for one decision.
 pub fn decode(sim: &DiscreteSim, action: i64, object: Option<i64>, max_objects: usize) -> Action {
-    if action <= 0 {
+    if action < 0 || action as usize > sim.candidates().len() {
+        Action::Stay
+    } else if action == 0 {
         let object = object
             .filter(|&o| o > 0 && (o as usize) <= max_objects)
             .and_then(|o| sim.visible_objects().get(o as usize - 1))
@@ -343,13 +334,14 @@ pub fn encode(action: &Action) -> i64 {
     match action {
         Action::Stop { .. } => 0,
         Action::Move(k) => *k as i64 + 1,
+        Action::Stay => -1,
     }
 }
 
 /// One sub-env's rows of every output array.
 struct ObsRows<'a> {
     candidates: &'a mut [f32],
-    mask: &'a mut [u8],
+    mask: &'a mut [i8],
     count: &'a mut i64,
     pose: &'a mut [f32],
     objects: &'a mut [i64],

@@ -85,14 +85,14 @@ fn vector_env_is_deterministic_across_thread_counts() {
 }
 
 #[test]
-fn vector_env_rejects_bad_actions_without_stepping() {
+fn vector_env_treats_padded_slots_as_staying_and_checks_shapes() {
     let Some(world) = world() else { return };
     let mut env = DiscreteVecEnv::new(world.clone(), 2, 16, 0, 1, false, 0).unwrap();
     let before = env.obs().pose.clone();
-    let e = env.step(&[1, 99], None).unwrap_err().to_string();
-    assert!(e.contains("sub-env 1") && e.contains("99"), "{e}");
-    assert_eq!(env.obs().pose, before);
-    assert!(env.step(&[1], None).is_err());
+    env.step(&[99, -3], None).unwrap();
+    assert_eq!(env.obs().pose, before, "invalid actions do not move");
+    assert_eq!(env.obs().step, vec![1, 1], "but they use a decision");
+    assert!(env.step(&[1], None).is_err(), "one action per sub-env");
     assert!(DiscreteVecEnv::new(world, 2, 4, 0, 1, false, 0).is_err(), "too few candidate slots");
     let _ = Action::Move(0);
 }

@@ -1,1 +1,29 @@
+//! Python bindings of spatialnav: this crate only converts types; all behaviour lives in the
+//! Rust crates.
 
+use pyo3::prelude::*;
+
+mod discrete;
+mod errors;
+mod vector;
+
+pub use errors::SpatialNavError;
+
+/// The compiled core of the `spatialnav` package.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("SpatialNavError", m.py().get_type::<SpatialNavError>())?;
+    m.add_function(wrap_pyfunction!(default_data_dir, m)?)?;
+    m.add_class::<discrete::World>()?;
+    m.add_class::<discrete::DiscreteEnv>()?;
+    m.add_class::<vector::VecEnv>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
+
+/// The data directory: `SPATIALNAV_DATA`, else a `shared/data` folder found from the current
+/// directory; `None` when there is none.
+#[pyfunction]
+fn default_data_dir() -> Option<String> {
+    spatialnav_scenes::default_data_dir().map(|p| p.to_string_lossy().into_owned())
+}

@@ -1,0 +1,83 @@
+"""The discrete navigation-graph env: one agent, one episode at a time."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from spatialnav import _core
+from spatialnav.spaces import action_space, capacity, observation_space
+
+
+class DiscreteNavEnv(gym.Env):
+    """Vision-and-language navigation on a Matterport3D-style navigation graph (MatterSim
+    semantics), for R2R and REVERIE.
+
+    Each episode starts at the first viewpoint of a reference path, facing the episode's
+    heading. Action 0 is STOP; action ``k`` moves to candidate ``k - 1`` (see
+    ``observation["candidates"]``) and turns the agent to face the way it went; an action on a
+    padded slot (``candidate_mask == 0``) stays put for one decision. The episode
+    truncates after ``max_steps`` moves. The reward is the progress made towards the goal
+    (metres of shortest-path distance), plus 3 for stopping within 3 m of it and minus 3 for
+    stopping elsewhere.
+
+    ``info`` carries the ids (``instr_id``, ``scan``, ``viewpoint``, ``candidate_viewpoints``),
+    ``goal_distance``, the shortest-path expert's ``oracle_action`` and, when the episode is
+    over, its ``trajectory``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        task: str = "r2r",
+        split: str = "val_unseen",
+        data_dir: str | None = None,
+        max_steps: int = 15,
+        max_candidates: int | None = None,
+        max_objects: int | None = None,
+        world: Any | None = None,
+    ):
+        self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
+        self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
+        self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
+        self.action_space = action_space(self.world, self.max_candidates, self.max_objects)
+        self._sim = _core.DiscreteEnv(self.world, self.max_candidates, self.max_objects)
+        self._reverie = self.world.task == "reverie"
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Starts an episode: ``options["instr_id"]`` or ``options["episode"]`` (an index) picks
+        one; otherwise it is drawn with the env's seeded generator."""
+        super().reset(seed=seed)
+        options = options or {}
+        if "instr_id" in options:
+            index = self.world.index_of(options["instr_id"])
+        elif "episode" in options:
+            index = int(options["episode"])
+        else:
+            index = int(self.np_random.integers(len(self.world)))
+        self._sim.reset(index)
+        return self._observation(), self._sim.info()
+
+    def step(self, action):
+        if self._reverie:
+            move, obj = (int(a) for a in np.asarray(action).reshape(2))
+        else:
+            move, obj = int(action), 0
+        reward, terminated, truncated = self._sim.step(move, obj)
+        return self._observation(), reward, terminated, truncated, self._sim.info()
+
+    def _observation(self) -> dict:
+        candidates, mask, pose, objects = self._sim.arrays()
+        obs = {
+            "instruction": self._sim.instruction,
+            "candidates": candidates,
+            "candidate_mask": mask,
+            "pose": pose,
+        }
+        if self._reverie:
+            obs["objects"] = objects
+            obs["object_mask"] = (objects >= 0).astype(np.int8)
+        return obs

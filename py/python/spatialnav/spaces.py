@@ -1,0 +1,67 @@
+"""Observation and action spaces of the discrete envs, declared from a loaded world."""
+
+from __future__ import annotations
+
+import string
+
+import numpy as np
+from gymnasium import spaces
+
+#: Candidate slots when the caller gives none: Matterport3D viewpoints have at most 13 neighbours.
+DEFAULT_MAX_CANDIDATES = 16
+
+
+def capacity(world, max_candidates: int | None, max_objects: int | None) -> tuple[int, int]:
+    """The candidate and object slots: the caller's, or enough for every viewpoint of the split."""
+    k = max_candidates if max_candidates is not None else max(DEFAULT_MAX_CANDIDATES, world.max_degree)
+    if max_objects is None:
+        max_objects = world.max_visible_objects if world.task == "reverie" else 0
+    return k, max_objects
+
+
+def instruction_space(world) -> spaces.Text:
+    """A `Text` space that holds every instruction of the split."""
+    instructions = world.instructions()
+    charset = set(string.printable)
+    for text in instructions:
+        charset.update(text)
+    return spaces.Text(
+        max_length=max(len(t) for t in instructions),
+        min_length=0,
+        charset=frozenset(charset),
+    )
+
+
+def observation_space(world, max_candidates: int, max_objects: int) -> spaces.Dict:
+    """The single-env observation space.
+
+    - ``instruction``: the instruction text.
+    - ``candidates``: ``(K, 3)`` float32 rows of relative heading (radians, right positive),
+      relative elevation (radians, up positive) and distance (metres), zero-padded.
+    - ``candidate_mask``: ``(K,)`` 1 where a candidate exists; action ``k`` moves to row ``k - 1``.
+    - ``pose``: x, y, z (metres, z up), heading and elevation (radians).
+    - REVERIE adds ``objects`` (ids of the objects visible here, -1-padded) and ``object_mask``.
+    """
+    k = max_candidates
+    low = np.tile(np.array([-np.pi, -np.pi / 2, 0.0], dtype=np.float32), (k, 1))
+    high = np.tile(np.array([np.pi, np.pi / 2, np.inf], dtype=np.float32), (k, 1))
+    entries = {
+        "instruction": instruction_space(world),
+        "candidates": spaces.Box(low=low, high=high, dtype=np.float32),
+        "candidate_mask": spaces.MultiBinary(k),
+        "pose": spaces.Box(low=-np.inf, high=np.inf, shape=(5,), dtype=np.float32),
+    }
+    if world.task == "reverie":
+        entries["objects"] = spaces.Box(
+            low=-1, high=np.iinfo(np.int64).max, shape=(max_objects,), dtype=np.int64
+        )
+        entries["object_mask"] = spaces.MultiBinary(max_objects)
+    return spaces.Dict(entries)
+
+
+def action_space(world, max_candidates: int, max_objects: int) -> spaces.Space:
+    """R2R: ``Discrete(K + 1)``, 0 = STOP, k = candidate k - 1. REVERIE: ``MultiDiscrete([K + 1,
+    O + 1])``, the second entry naming the object at STOP (0 = none, o = ``objects[o - 1]``)."""
+    if world.task == "reverie":
+        return spaces.MultiDiscrete([max_candidates + 1, max_objects + 1])
+    return spaces.Discrete(max_candidates + 1)

@@ -1,0 +1,94 @@
+"""The vectorised discrete env: every sub-env stepped in Rust, in parallel, with the GIL
+released; each call returns one set of numpy arrays for all sub-envs."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from spatialnav import _core
+from spatialnav.spaces import action_space, capacity, observation_space
+
+
+class DiscreteNavVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`spatialnav.discrete_env.DiscreteNavEnv` stepped together.
+
+    Episodes come from one seeded schedule (a shuffle of the split, reshuffled every pass),
+    handed out in sub-env order, so the same seed gives the same episodes and results with any
+    number of threads. Autoreset is Gymnasium's ``NEXT_STEP`` mode. ``instruction`` is a tuple
+    of strings (as Gymnasium batches ``Text``); everything else is an array with a leading
+    ``num_envs`` axis. ``info`` holds arrays: ``episode_index``, ``steps``, ``oracle_action``
+    and ``goal_distance``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 8,
+        task: str = "r2r",
+        split: str = "val_unseen",
+        data_dir: str | None = None,
+        max_steps: int = 15,
+        max_candidates: int | None = None,
+        max_objects: int | None = None,
+        threads: int | None = None,
+        shuffle: bool = True,
+        seed: int = 0,
+        world=None,
+    ):
+        self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
+        self.num_envs = num_envs
+        self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
+        self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
+        self.single_action_space = action_space(self.world, self.max_candidates, self.max_objects)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        threads = threads if threads is not None else min(os.cpu_count() or 1, 2)
+        self._core = _core.VecEnv(
+            self.world, num_envs, self.max_candidates, self.max_objects, threads, shuffle, seed
+        )
+        self._reverie = self.world.task == "reverie"
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and not isinstance(seed, int):
+            seed = int(np.asarray(seed).reshape(-1)[0])
+        self._core.reset(seed)
+        obs, _, _, _, info = self._collect()
+        return obs, info
+
+    def step(self, actions):
+        actions = np.asarray(actions, dtype=np.int64)
+        if self._reverie:
+            actions = actions.reshape(self.num_envs, 2)
+            self._core.step(np.ascontiguousarray(actions[:, 0]), np.ascontiguousarray(actions[:, 1]))
+        else:
+            self._core.step(actions.reshape(self.num_envs))
+        return self._collect()
+
+    def _collect(self):
+        (cand, mask, _count, pose, objects, episode, steps, oracle, goal_distance, reward, terminated,
+         truncated) = self._core.arrays()
+        obs = {
+            "instruction": self._core.instructions(),
+            "candidates": cand,
+            "candidate_mask": mask,
+            "pose": pose,
+        }
+        if self._reverie:
+            obs["objects"] = objects
+            obs["object_mask"] = (objects >= 0).astype(np.int8)
+        info = {
+            "episode_index": episode,
+            "steps": steps,
+            "oracle_action": oracle,
+            "goal_distance": goal_distance,
+        }
+        return obs, reward, terminated, truncated, info
+
+    def sub_env_info(self, i: int) -> dict:
+        """The full info dict of sub-env ``i`` (ids, candidate viewpoints, trajectory when over)."""
+        return self._core.info(i)

@@ -1,0 +1,256 @@
+//! A loaded task split (`World`) and the single discrete env over it.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use spatialnav_env::vector::{decode, encode, CANDIDATE_FEATURES, POSE_FEATURES};
+use spatialnav_env::{DiscreteConfig, DiscreteSim, DiscreteWorld, Task};
+
+use crate::errors::to_py;
+
+/// Resolves the data directory given from Python, or the default one.
+pub fn resolve_data_dir(data_dir: Option<PathBuf>) -> PyResult<PathBuf> {
+    data_dir
+        .or_else(spatialnav_scenes::default_data_dir)
+        .ok_or_else(|| to_py(spatialnav_scenes::SceneError::NoDataDir))
+}
+
+/// The episodes of one task split with their navigation graphs, loaded and validated once.
+#[pyclass(module = "spatialnav._core", frozen)]
+pub struct World {
+    pub(crate) inner: Arc<DiscreteWorld>,
+}
+
+#[pymethods]
+impl World {
+    /// Loads `task` (`"r2r"` or `"reverie"`) split `split` from `data_dir`.
+    #[new]
+    #[pyo3(signature = (task, split, data_dir=None, max_steps=15))]
+    fn new(py: Python<'_>, task: &str, split: &str, data_dir: Option<PathBuf>, max_steps: usize) -> PyResult<Self> {
+        let task = Task::parse(task).map_err(to_py)?;
+        let dir = resolve_data_dir(data_dir)?;
+        let config = DiscreteConfig {
+            max_steps,
+            ..Default::default()
+        };
+        let split = split.to_string();
+        let world = py
+            .detach(|| DiscreteWorld::open(&dir, task, &split, config))
+            .map_err(to_py)?;
+        Ok(Self { inner: Arc::new(world) })
+    }
+
+    /// The number of episodes.
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// The task name.
+    #[getter]
+    fn task(&self) -> &'static str {
+        self.inner.task().name()
+    }
+
+    /// The split name.
+    #[getter]
+    fn split(&self) -> String {
+        self.inner.episode_set().split.clone()
+    }
+
+    /// The largest number of candidates at any viewpoint of the split's scans.
+    #[getter]
+    fn max_degree(&self) -> usize {
+        self.inner.max_degree()
+    }
+
+    /// The largest number of objects visible from one viewpoint (0 for R2R).
+    #[getter]
+    fn max_visible_objects(&self) -> usize {
+        self.inner.max_visible_objects()
+    }
+
+    /// The step limit.
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.inner.config().max_steps
+    }
+
+    /// Every instruction, in episode order.
+    fn instructions(&self) -> Vec<String> {
+        self.inner.episodes().iter().map(|e| e.instruction.clone()).collect()
+    }
+
+    /// Every instr_id, in episode order.
+    fn instr_ids(&self) -> Vec<String> {
+        self.inner.episodes().iter().map(|e| e.instr_id.clone()).collect()
+    }
+
+    /// The episode index of an instr_id.
+    fn index_of(&self, instr_id: &str) -> PyResult<usize> {
+        self.inner
+            .index_of(instr_id)
+            .ok_or_else(|| to_py(format!("unknown instr_id {instr_id:?} in this split")))
+    }
+
+    /// The record of episode `index` as a dict (instr_id, scan, path, heading, instruction, …).
+    fn episode<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        let e = self
+            .inner
+            .episodes()
+            .get(index)
+            .ok_or_else(|| to_py(format!("episode index {index} out of range ({} episodes)", self.inner.len())))?;
+        let d = PyDict::new(py);
+        d.set_item("instr_id", &e.instr_id)?;
+        d.set_item("path_id", &e.path_id)?;
+        d.set_item("scan", &e.scan)?;
+        d.set_item("path", &e.path)?;
+        d.set_item("heading", e.heading)?;
+        d.set_item("instruction", &e.instruction)?;
+        d.set_item("distance", e.distance)?;
+        if let Some(t) = &e.target {
+            d.set_item("obj_id", &t.obj_id)?;
+            d.set_item("goal_viewpoints", &t.viewpoints)?;
+        }
+        Ok(d)
+    }
+}
+
+/// One agent on one episode at a time.
+#[pyclass(module = "spatialnav._core")]
+pub struct DiscreteEnv {
+    world: Arc<DiscreteWorld>,
+    sim: DiscreteSim,
+    index: usize,
+    max_candidates: usize,
+    max_objects: usize,
+}
+
+#[pymethods]
+impl DiscreteEnv {
+    /// An env over `world` with fixed candidate and object slots.
+    #[new]
+    fn new(world: &World, max_candidates: usize, max_objects: usize) -> PyResult<Self> {
+        let world = world.inner.clone();
+        spatialnav_env::vector::check_capacity(&world, max_candidates, max_objects).map_err(to_py)?;
+        let sim = world.start(0).map_err(to_py)?;
+        Ok(Self {
+            world,
+            sim,
+            index: 0,
+            max_candidates,
+            max_objects,
+        })
+    }
+
+    /// Starts episode `index`.
+    fn reset(&mut self, index: usize) -> PyResult<()> {
+        self.sim = self.world.start(index).map_err(to_py)?;
+        self.index = index;
+        Ok(())
+    }
+
+    /// Takes an action (0 = STOP, k = candidate k − 1, a padded slot = stay for one decision;
+    /// `object` 0 = none, o = visible object slot o − 1). Returns `(reward, terminated,
+    /// truncated)`.
+    #[pyo3(signature = (action, object=0))]
+    fn step(&mut self, action: i64, object: i64) -> PyResult<(f64, bool, bool)> {
+        let a = decode(&self.sim, action, Some(object), self.max_objects);
+        let r = self.sim.step(&a).map_err(to_py)?;
+        Ok((r.reward, r.terminated, r.truncated))
+    }
+
+    /// The observation arrays: `(candidates (K, 3) float32, candidate_mask (K,) int8,
+    /// pose (5,) float32, objects (O,) int64)`.
+    #[allow(clippy::type_complexity)]
+    fn arrays<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<i8>>,
+        Bound<'py, PyArray1<f32>>,
+        Bound<'py, PyArray1<i64>>,
+    )> {
+        let k = self.max_candidates;
+        let mut cand = vec![0f32; k * CANDIDATE_FEATURES];
+        let mut mask = vec![0i8; k];
+        for (i, c) in self.sim.candidates().iter().enumerate() {
+            cand[i * 3] = c.rel_heading as f32;
+            cand[i * 3 + 1] = c.rel_elevation as f32;
+            cand[i * 3 + 2] = c.distance as f32;
+            mask[i] = 1;
+        }
+        let p = self.sim.position();
+        let s = self.sim.state();
+        let pose: [f32; POSE_FEATURES] = [p[0] as f32, p[1] as f32, p[2] as f32, s.heading as f32, s.elevation as f32];
+        let mut objects = vec![-1i64; self.max_objects];
+        for (slot, o) in objects.iter_mut().zip(self.sim.visible_objects()) {
+            *slot = o.obj_id.parse().unwrap_or(-1);
+        }
+        Ok((
+            PyArray1::from_vec(py, cand).reshape([k, CANDIDATE_FEATURES])?,
+            PyArray1::from_vec(py, mask),
+            PyArray1::from_slice(py, &pose),
+            PyArray1::from_vec(py, objects),
+        ))
+    }
+
+    /// The instruction of the current episode.
+    #[getter]
+    fn instruction(&self) -> String {
+        self.sim.episode().instruction.clone()
+    }
+
+    /// The current episode index.
+    #[getter]
+    fn index(&self) -> usize {
+        self.index
+    }
+
+    /// Whether the episode has ended.
+    #[getter]
+    fn done(&self) -> bool {
+        self.sim.is_done()
+    }
+
+    /// What a researcher wants to know about the current state: ids, candidate viewpoints,
+    /// goal distance, the oracle's action and, once the episode is over, the trajectory.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        sim_info(py, &self.sim, self.index)
+    }
+}
+
+/// The info dict of a simulator's state.
+pub fn sim_info<'py>(py: Python<'py>, sim: &DiscreteSim, index: usize) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let e = sim.episode();
+    let g = sim.graph();
+    d.set_item("instr_id", &e.instr_id)?;
+    d.set_item("scan", &e.scan)?;
+    d.set_item("episode_index", index)?;
+    d.set_item("viewpoint", sim.viewpoint_id())?;
+    let ids: Vec<&str> = sim.candidates().iter().map(|c| g.viewpoint(c.viewpoint).id.as_str()).collect();
+    d.set_item("candidate_viewpoints", PyList::new(py, ids)?)?;
+    let objects: Vec<(&str, &str)> = sim
+        .visible_objects()
+        .iter()
+        .map(|o| (o.obj_id.as_str(), o.name.as_str()))
+        .collect();
+    d.set_item("visible_objects", objects)?;
+    d.set_item("goal_distance", sim.goal_distance())?;
+    d.set_item("oracle_action", encode(&sim.oracle_action()))?;
+    d.set_item("steps", sim.steps())?;
+    if sim.is_done() {
+        let traj: Vec<(String, f64, f64)> = sim
+            .trajectory()
+            .iter()
+            .map(|s| (g.viewpoint(s.viewpoint).id.clone(), s.heading, s.elevation))
+            .collect();
+        d.set_item("trajectory", traj)?;
+        d.set_item("predicted_object", sim.predicted_object())?;
+    }
+    Ok(d)
+}
