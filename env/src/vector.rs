@@ -141,7 +141,9 @@ impl DiscreteVecEnv {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
-                    .map_err(|e| EnvError::Config(format!("cannot start {threads} threads: {e}")))?,
+                    .map_err(|e| {
+                        EnvError::Config(format!("cannot start {threads} threads: {e}"))
+                    })?,
             )
         } else {
             None
@@ -297,7 +299,11 @@ impl DiscreteVecEnv {
 }
 
 /// Fails when a world's graphs or object lists need more slots than given.
-pub fn check_capacity(world: &DiscreteWorld, max_candidates: usize, max_objects: usize) -> Result<()> {
+pub fn check_capacity(
+    world: &DiscreteWorld,
+    max_candidates: usize,
+    max_objects: usize,
+) -> Result<()> {
     if world.max_degree() > max_candidates {
         return Err(EnvError::Config(format!(
             "max_candidates is {max_candidates} but a viewpoint of this split has {} neighbours",
@@ -367,8 +373,13 @@ impl ObsRows<'_> {
         *self.count = sim.candidates().len() as i64;
         let p = sim.position();
         let s = sim.state();
-        self.pose
-            .copy_from_slice(&[p[0] as f32, p[1] as f32, p[2] as f32, s.heading as f32, s.elevation as f32]);
+        self.pose.copy_from_slice(&[
+            p[0] as f32,
+            p[1] as f32,
+            p[2] as f32,
+            s.heading as f32,
+            s.elevation as f32,
+        ]);
         self.objects.fill(-1);
         for (slot, o) in self.objects.iter_mut().zip(sim.visible_objects()) {
             // REVERIE object ids are integers; a non-numeric id cannot be put in the array.
@@ -422,4 +433,34 @@ fn split_rows(obs: &mut VecObs, n: usize, mc: usize, mo: usize) -> Vec<ObsRows<'
             truncated: truncated.next().expect("sized rows"),
         })
         .collect()
+}
+
+/// Agent-steps per second of a vector env over `world` driven by a uniformly random mover
+/// (never STOP, so episodes end at the step limit and autoreset), for about `seconds`.
+/// This is the Rust-only figure of the discrete benchmark.
+pub fn measure_steps_per_second(
+    world: Arc<DiscreteWorld>,
+    num_envs: usize,
+    threads: usize,
+    seconds: f64,
+) -> Result<f64> {
+    let mut env = DiscreteVecEnv::new(world, num_envs, 64, 1024, threads, true, 0)?;
+    let mut state: u64 = 0x853c_49e6_748f_ea9b;
+    let mut actions = vec![0i64; num_envs];
+    let start = std::time::Instant::now();
+    let mut steps = 0usize;
+    while start.elapsed().as_secs_f64() < seconds {
+        for _ in 0..16 {
+            for (a, &k) in actions.iter_mut().zip(&env.obs().candidate_count) {
+                // PCG-style step: cheap enough not to dominate what is measured.
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                *a = 1 + ((state >> 33) % k.max(1) as u64) as i64;
+            }
+            env.step(&actions, None)?;
+            steps += num_envs;
+        }
+    }
+    Ok(steps as f64 / start.elapsed().as_secs_f64())
 }

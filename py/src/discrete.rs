@@ -29,7 +29,13 @@ impl World {
     /// Loads `task` (`"r2r"` or `"reverie"`) split `split` from `data_dir`.
     #[new]
     #[pyo3(signature = (task, split, data_dir=None, max_steps=15))]
-    fn new(py: Python<'_>, task: &str, split: &str, data_dir: Option<PathBuf>, max_steps: usize) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        task: &str,
+        split: &str,
+        data_dir: Option<PathBuf>,
+        max_steps: usize,
+    ) -> PyResult<Self> {
         let task = Task::parse(task).map_err(to_py)?;
         let dir = resolve_data_dir(data_dir)?;
         let config = DiscreteConfig {
@@ -40,7 +46,9 @@ impl World {
         let world = py
             .detach(|| DiscreteWorld::open(&dir, task, &split, config))
             .map_err(to_py)?;
-        Ok(Self { inner: Arc::new(world) })
+        Ok(Self {
+            inner: Arc::new(world),
+        })
     }
 
     /// The number of episodes.
@@ -80,12 +88,20 @@ impl World {
 
     /// Every instruction, in episode order.
     fn instructions(&self) -> Vec<String> {
-        self.inner.episodes().iter().map(|e| e.instruction.clone()).collect()
+        self.inner
+            .episodes()
+            .iter()
+            .map(|e| e.instruction.clone())
+            .collect()
     }
 
     /// Every instr_id, in episode order.
     fn instr_ids(&self) -> Vec<String> {
-        self.inner.episodes().iter().map(|e| e.instr_id.clone()).collect()
+        self.inner
+            .episodes()
+            .iter()
+            .map(|e| e.instr_id.clone())
+            .collect()
     }
 
     /// The episode index of an instr_id.
@@ -97,11 +113,12 @@ impl World {
 
     /// The record of episode `index` as a dict (instr_id, scan, path, heading, instruction, …).
     fn episode<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        let e = self
-            .inner
-            .episodes()
-            .get(index)
-            .ok_or_else(|| to_py(format!("episode index {index} out of range ({} episodes)", self.inner.len())))?;
+        let e = self.inner.episodes().get(index).ok_or_else(|| {
+            to_py(format!(
+                "episode index {index} out of range ({} episodes)",
+                self.inner.len()
+            ))
+        })?;
         let d = PyDict::new(py);
         d.set_item("instr_id", &e.instr_id)?;
         d.set_item("path_id", &e.path_id)?;
@@ -134,7 +151,8 @@ impl DiscreteEnv {
     #[new]
     fn new(world: &World, max_candidates: usize, max_objects: usize) -> PyResult<Self> {
         let world = world.inner.clone();
-        spatialnav_env::vector::check_capacity(&world, max_candidates, max_objects).map_err(to_py)?;
+        spatialnav_env::vector::check_capacity(&world, max_candidates, max_objects)
+            .map_err(to_py)?;
         let sim = world.start(0).map_err(to_py)?;
         Ok(Self {
             world,
@@ -164,38 +182,8 @@ impl DiscreteEnv {
 
     /// The observation arrays: `(candidates (K, 3) float32, candidate_mask (K,) int8,
     /// pose (5,) float32, objects (O,) int64)`.
-    #[allow(clippy::type_complexity)]
-    fn arrays<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f32>>,
-        Bound<'py, PyArray1<i8>>,
-        Bound<'py, PyArray1<f32>>,
-        Bound<'py, PyArray1<i64>>,
-    )> {
-        let k = self.max_candidates;
-        let mut cand = vec![0f32; k * CANDIDATE_FEATURES];
-        let mut mask = vec![0i8; k];
-        for (i, c) in self.sim.candidates().iter().enumerate() {
-            cand[i * 3] = c.rel_heading as f32;
-            cand[i * 3 + 1] = c.rel_elevation as f32;
-            cand[i * 3 + 2] = c.distance as f32;
-            mask[i] = 1;
-        }
-        let p = self.sim.position();
-        let s = self.sim.state();
-        let pose: [f32; POSE_FEATURES] = [p[0] as f32, p[1] as f32, p[2] as f32, s.heading as f32, s.elevation as f32];
-        let mut objects = vec![-1i64; self.max_objects];
-        for (slot, o) in objects.iter_mut().zip(self.sim.visible_objects()) {
-            *slot = o.obj_id.parse().unwrap_or(-1);
-        }
-        Ok((
-            PyArray1::from_vec(py, cand).reshape([k, CANDIDATE_FEATURES])?,
-            PyArray1::from_vec(py, mask),
-            PyArray1::from_slice(py, &pose),
-            PyArray1::from_vec(py, objects),
-        ))
+    fn arrays<'py>(&self, py: Python<'py>) -> PyResult<ObservationArrays<'py>> {
+        observation_arrays(py, &self.sim, self.max_candidates, self.max_objects)
     }
 
     /// The instruction of the current episode.
@@ -223,8 +211,79 @@ impl DiscreteEnv {
     }
 }
 
+/// The arrays of one observation: candidates, candidate mask, pose, visible object ids.
+pub type ObservationArrays<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<i8>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<i64>>,
+);
+
+/// The observation arrays of a simulator's state, with `k` candidate and `m` object slots.
+pub fn observation_arrays<'py>(
+    py: Python<'py>,
+    sim: &DiscreteSim,
+    k: usize,
+    m: usize,
+) -> PyResult<ObservationArrays<'py>> {
+    let mut cand = vec![0f32; k * CANDIDATE_FEATURES];
+    let mut mask = vec![0i8; k];
+    for (i, c) in sim.candidates().iter().take(k).enumerate() {
+        cand[i * CANDIDATE_FEATURES] = c.rel_heading as f32;
+        cand[i * CANDIDATE_FEATURES + 1] = c.rel_elevation as f32;
+        cand[i * CANDIDATE_FEATURES + 2] = c.distance as f32;
+        mask[i] = 1;
+    }
+    let p = sim.position();
+    let s = sim.state();
+    let pose: [f32; POSE_FEATURES] = [
+        p[0] as f32,
+        p[1] as f32,
+        p[2] as f32,
+        s.heading as f32,
+        s.elevation as f32,
+    ];
+    let mut objects = vec![-1i64; m];
+    for (slot, o) in objects.iter_mut().zip(sim.visible_objects()) {
+        *slot = o.obj_id.parse().unwrap_or(-1);
+    }
+    Ok((
+        PyArray1::from_vec(py, cand).reshape([k, CANDIDATE_FEATURES])?,
+        PyArray1::from_vec(py, mask),
+        PyArray1::from_slice(py, &pose),
+        PyArray1::from_vec(py, objects),
+    ))
+}
+
+/// The Gymnasium-style observation dict of a simulator's state (what a Python policy sees).
+pub fn observation_dict<'py>(
+    py: Python<'py>,
+    sim: &DiscreteSim,
+    k: usize,
+    m: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (candidates, mask, pose, objects) = observation_arrays(py, sim, k, m)?;
+    let d = PyDict::new(py);
+    d.set_item("instruction", &sim.episode().instruction)?;
+    d.set_item("candidates", candidates)?;
+    d.set_item("candidate_mask", mask)?;
+    d.set_item("pose", pose)?;
+    if sim.episode().target.is_some() {
+        let object_mask: Vec<i8> = (0..m)
+            .map(|i| (i < sim.visible_objects().len()) as i8)
+            .collect();
+        d.set_item("objects", objects)?;
+        d.set_item("object_mask", PyArray1::from_vec(py, object_mask))?;
+    }
+    Ok(d)
+}
+
 /// The info dict of a simulator's state.
-pub fn sim_info<'py>(py: Python<'py>, sim: &DiscreteSim, index: usize) -> PyResult<Bound<'py, PyDict>> {
+pub fn sim_info<'py>(
+    py: Python<'py>,
+    sim: &DiscreteSim,
+    index: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let e = sim.episode();
     let g = sim.graph();
@@ -232,7 +291,11 @@ pub fn sim_info<'py>(py: Python<'py>, sim: &DiscreteSim, index: usize) -> PyResu
     d.set_item("scan", &e.scan)?;
     d.set_item("episode_index", index)?;
     d.set_item("viewpoint", sim.viewpoint_id())?;
-    let ids: Vec<&str> = sim.candidates().iter().map(|c| g.viewpoint(c.viewpoint).id.as_str()).collect();
+    let ids: Vec<&str> = sim
+        .candidates()
+        .iter()
+        .map(|c| g.viewpoint(c.viewpoint).id.as_str())
+        .collect();
     d.set_item("candidate_viewpoints", PyList::new(py, ids)?)?;
     let objects: Vec<(&str, &str)> = sim
         .visible_objects()

@@ -3,8 +3,11 @@
 
 use pyo3::prelude::*;
 
+mod bench;
 mod discrete;
 mod errors;
+mod evaluate;
+mod rollout;
 mod vector;
 
 pub use errors::SpatialNavError;
@@ -14,6 +17,11 @@ pub use errors::SpatialNavError;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SpatialNavError", m.py().get_type::<SpatialNavError>())?;
     m.add_function(wrap_pyfunction!(default_data_dir, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::load_all_graphs, m)?)?;
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;
     m.add_class::<vector::VecEnv>()?;

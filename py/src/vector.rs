@@ -34,8 +34,16 @@ impl VecEnv {
         seed: u64,
     ) -> PyResult<Self> {
         let n = world.inner.len();
-        let inner = DiscreteVecEnv::new(world.inner.clone(), num_envs, max_candidates, max_objects, threads, shuffle, seed)
-            .map_err(to_py)?;
+        let inner = DiscreteVecEnv::new(
+            world.inner.clone(),
+            num_envs,
+            max_candidates,
+            max_objects,
+            threads,
+            shuffle,
+            seed,
+        )
+        .map_err(to_py)?;
         Ok(Self {
             inner,
             instructions: (0..n).map(|_| None).collect(),
@@ -83,11 +91,19 @@ impl VecEnv {
         let k = self.inner.max_candidates();
         let m = self.inner.max_objects();
         let items: Vec<Bound<'py, PyAny>> = vec![
-            PyArray1::from_slice(py, &o.candidates).reshape([n, k, CANDIDATE_FEATURES])?.into_any(),
-            PyArray1::from_slice(py, &o.candidate_mask).reshape([n, k])?.into_any(),
+            PyArray1::from_slice(py, &o.candidates)
+                .reshape([n, k, CANDIDATE_FEATURES])?
+                .into_any(),
+            PyArray1::from_slice(py, &o.candidate_mask)
+                .reshape([n, k])?
+                .into_any(),
             PyArray1::from_slice(py, &o.candidate_count).into_any(),
-            PyArray1::from_slice(py, &o.pose).reshape([n, POSE_FEATURES])?.into_any(),
-            PyArray1::from_slice(py, &o.objects).reshape([n, m])?.into_any(),
+            PyArray1::from_slice(py, &o.pose)
+                .reshape([n, POSE_FEATURES])?
+                .into_any(),
+            PyArray1::from_slice(py, &o.objects)
+                .reshape([n, m])?
+                .into_any(),
             PyArray1::from_slice(py, &o.episode).into_any(),
             PyArray1::from_slice(py, &o.step).into_any(),
             PyArray1::from_slice(py, &o.oracle_action).into_any(),
@@ -109,7 +125,9 @@ impl VecEnv {
             .map(|&i| {
                 let i = i as usize;
                 cache[i]
-                    .get_or_insert_with(|| PyString::new(py, &world.episodes()[i].instruction).unbind())
+                    .get_or_insert_with(|| {
+                        PyString::new(py, &world.episodes()[i].instruction).unbind()
+                    })
                     .clone_ref(py)
             })
             .collect();
@@ -119,11 +137,12 @@ impl VecEnv {
     /// The info dict of sub-env `i` (ids, candidate viewpoints, goal distance, oracle action;
     /// the trajectory once its episode is over).
     fn info<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        let sim = self
-            .inner
-            .sims()
-            .get(i)
-            .ok_or_else(|| to_py(format!("sub-env {i} out of range ({} sub-envs)", self.inner.num_envs())))?;
+        let sim = self.inner.sims().get(i).ok_or_else(|| {
+            to_py(format!(
+                "sub-env {i} out of range ({} sub-envs)",
+                self.inner.num_envs()
+            ))
+        })?;
         sim_info(py, sim, self.inner.obs().episode[i] as usize)
     }
 }
