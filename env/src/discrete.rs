@@ -146,14 +146,19 @@ impl DiscreteSim {
             )));
         }
         let start = graph.require(episode.start()).map_err(|e| {
-            EnvError::Config(format!("episode {}: start viewpoint: {e}", episode.instr_id))
+            EnvError::Config(format!(
+                "episode {}: start viewpoint: {e}",
+                episode.instr_id
+            ))
         })?;
         let goals = episode
             .goal_viewpoints()
             .into_iter()
             .map(|g| graph.require(g))
             .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(|e| EnvError::Config(format!("episode {}: goal viewpoint: {e}", episode.instr_id)))?;
+            .map_err(|e| {
+                EnvError::Config(format!("episode {}: goal viewpoint: {e}", episode.instr_id))
+            })?;
         let state = AgentState {
             viewpoint: start,
             heading: wrap_heading(episode.heading),
@@ -179,18 +184,27 @@ impl DiscreteSim {
     fn update_candidates(&mut self) {
         let s = self.state;
         self.candidates.clear();
-        self.candidates.extend(self.graph.neighbours(s.viewpoint).iter().map(|e| Candidate {
-            viewpoint: e.to,
-            rel_heading: wrap_angle(e.heading - s.heading),
-            rel_elevation: e.elevation - s.elevation,
-            distance: e.length,
-        }));
+        self.candidates.extend(
+            self.graph
+                .neighbours(s.viewpoint)
+                .iter()
+                .map(|e| Candidate {
+                    viewpoint: e.to,
+                    rel_heading: wrap_angle(e.heading - s.heading),
+                    rel_elevation: e.elevation - s.elevation,
+                    distance: e.length,
+                }),
+        );
         let graph = &self.graph;
         self.candidates.sort_by(|a, b| {
             let da = a.rel_heading.hypot(a.rel_elevation);
             let db = b.rel_heading.hypot(b.rel_elevation);
-            da.total_cmp(&db)
-                .then_with(|| graph.viewpoint(a.viewpoint).id.cmp(&graph.viewpoint(b.viewpoint).id))
+            da.total_cmp(&db).then_with(|| {
+                graph
+                    .viewpoint(a.viewpoint)
+                    .id
+                    .cmp(&graph.viewpoint(b.viewpoint).id)
+            })
         });
     }
 
@@ -345,15 +359,11 @@ impl DiscreteSim {
     /// STOP as well when no goal can be reached.
     pub fn oracle_action(&self) -> Action {
         let here = self.state.viewpoint;
-        let nearest = self
-            .goals
-            .iter()
-            .copied()
-            .min_by(|&a, &b| {
-                self.graph
-                    .shortest_distance(here, a)
-                    .total_cmp(&self.graph.shortest_distance(here, b))
-            });
+        let nearest = self.goals.iter().copied().min_by(|&a, &b| {
+            self.graph
+                .shortest_distance(here, a)
+                .total_cmp(&self.graph.shortest_distance(here, b))
+        });
         let stop = Action::Stop {
             object: self.episode.target.as_ref().map(|t| t.obj_id.clone()),
         };
@@ -382,8 +392,18 @@ mod tests {
             position: [x, y, 1.5],
             height: None,
         };
-        let vps = vec![at("c", 0.0, 0.0), at("n", 0.0, 2.0), at("e", 2.0, 0.0), at("s", 0.0, -2.0), at("w", -2.0, 0.0)];
-        Arc::new(NavGraph::new("plus", vps, &[(0, 1), (0, 2), (0, 3), (0, 4)]))
+        let vps = vec![
+            at("c", 0.0, 0.0),
+            at("n", 0.0, 2.0),
+            at("e", 2.0, 0.0),
+            at("s", 0.0, -2.0),
+            at("w", -2.0, 0.0),
+        ];
+        Arc::new(NavGraph::new(
+            "plus",
+            vps,
+            &[(0, 1), (0, 2), (0, 3), (0, 4)],
+        ))
     }
 
     fn episode(heading: f64, goal: &str) -> Arc<Episode> {
@@ -401,17 +421,31 @@ mod tests {
     }
 
     fn sim(heading: f64, goal: &str) -> DiscreteSim {
-        DiscreteSim::new(plus(), episode(heading, goal), Arc::default(), DiscreteConfig::default()).unwrap()
+        DiscreteSim::new(
+            plus(),
+            episode(heading, goal),
+            Arc::default(),
+            DiscreteConfig::default(),
+        )
+        .unwrap()
     }
 
     #[test]
     fn candidates_follow_mattersim_headings_and_order() {
         let s = sim(0.0, "e");
-        let ids: Vec<&str> = s.candidates().iter().map(|c| s.graph().viewpoint(c.viewpoint).id.as_str()).collect();
+        let ids: Vec<&str> = s
+            .candidates()
+            .iter()
+            .map(|c| s.graph().viewpoint(c.viewpoint).id.as_str())
+            .collect();
         // Facing +y: n straight ahead, e and w a quarter turn (ties by id), s behind.
         assert_eq!(ids, vec!["n", "e", "w", "s"]);
         let e = s.candidates()[1];
-        assert!((e.rel_heading - PI / 2.0).abs() < 1e-12, "east is to the right: {}", e.rel_heading);
+        assert!(
+            (e.rel_heading - PI / 2.0).abs() < 1e-12,
+            "east is to the right: {}",
+            e.rel_heading
+        );
         assert!((s.candidates()[2].rel_heading + PI / 2.0).abs() < 1e-12);
         assert!((s.candidates()[3].rel_heading.abs() - PI).abs() < 1e-12);
         assert!((e.distance - 2.0).abs() < 1e-12);

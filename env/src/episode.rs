@@ -42,7 +42,9 @@ impl Task {
         match name.to_ascii_lowercase().as_str() {
             "r2r" => Ok(Task::R2r),
             "reverie" => Ok(Task::Reverie),
-            other => Err(EnvError::Config(format!("unknown task {other:?}: expected r2r or reverie"))),
+            other => Err(EnvError::Config(format!(
+                "unknown task {other:?}: expected r2r or reverie"
+            ))),
         }
     }
 }
@@ -130,7 +132,11 @@ impl VisibleObjects {
                 .collect();
             files.sort();
             for file in files {
-                let key = file.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+                let key = file
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or_default()
+                    .to_string();
                 let value = read_json(&file)?;
                 out.add_entry(&file, &key, &value)?;
             }
@@ -139,7 +145,10 @@ impl VisibleObjects {
             let obj = value.as_object().ok_or_else(|| EnvError::Format {
                 path: path.to_path_buf(),
                 record: "top level".into(),
-                message: format!("expected an object keyed by <scan>_<viewpoint>, found {}", kind(&value)),
+                message: format!(
+                    "expected an object keyed by <scan>_<viewpoint>, found {}",
+                    kind(&value)
+                ),
             })?;
             for (key, entry) in obj {
                 out.add_entry(path, key, entry)?;
@@ -163,16 +172,26 @@ impl VisibleObjects {
         let (scan, _) = key
             .split_once('_')
             .ok_or_else(|| err("expected a key of the form <scan>_<viewpoint>".into()))?;
-        let per_vp = entry
-            .as_object()
-            .ok_or_else(|| err(format!("expected {{viewpoint: {{objId: {{name, …}}}}}}, found {}", kind(entry))))?;
+        let per_vp = entry.as_object().ok_or_else(|| {
+            err(format!(
+                "expected {{viewpoint: {{objId: {{name, …}}}}}}, found {}",
+                kind(entry)
+            ))
+        })?;
         for (vp, objects) in per_vp {
             let objects = objects
                 .as_object()
                 .ok_or_else(|| err(format!("viewpoint {vp}: expected an object keyed by objId")))?;
-            let list = self.by_viewpoint.entry((scan.to_string(), vp.clone())).or_default();
+            let list = self
+                .by_viewpoint
+                .entry((scan.to_string(), vp.clone()))
+                .or_default();
             for (obj_id, info) in objects {
-                let name = info.get("name").and_then(Value::as_str).unwrap_or_default().to_string();
+                let name = info
+                    .get("name")
+                    .and_then(Value::as_str)
+                    .unwrap_or_default()
+                    .to_string();
                 list.push(VisibleObject {
                     obj_id: obj_id.clone(),
                     name,
@@ -287,7 +306,10 @@ impl EpisodeSet {
             Task::Reverie => {
                 let path = first_existing(
                     data_dir,
-                    &[format!("reverie/REVERIE_{split}.json"), format!("REVERIE_{split}.json")],
+                    &[
+                        format!("reverie/REVERIE_{split}.json"),
+                        format!("REVERIE_{split}.json"),
+                    ],
                 );
                 let bbox = first_existing(
                     data_dir,
@@ -334,7 +356,13 @@ impl EpisodeSet {
                 });
             }
         }
-        Self::new(Task::R2r, split, path.to_path_buf(), episodes, Arc::default())
+        Self::new(
+            Task::R2r,
+            split,
+            path.to_path_buf(),
+            episodes,
+            Arc::default(),
+        )
     }
 
     /// Reads a REVERIE v1 file; goal viewpoints come from `visible`.
@@ -391,7 +419,11 @@ impl EpisodeSet {
 
     /// The scans the episodes use, sorted.
     pub fn scans(&self) -> Vec<String> {
-        let set: BTreeMap<&str, ()> = self.episodes.iter().map(|e| (e.scan.as_str(), ())).collect();
+        let set: BTreeMap<&str, ()> = self
+            .episodes
+            .iter()
+            .map(|e| (e.scan.as_str(), ()))
+            .collect();
         set.into_keys().map(str::to_string).collect()
     }
 
@@ -406,7 +438,8 @@ impl EpisodeSet {
             };
             let g = graphs.get(&e.scan).map_err(|x| err(x.to_string()))?;
             for (k, vp) in e.path.iter().enumerate() {
-                g.require(vp).map_err(|x| err(format!("field \"path\"[{k}]: {x}")))?;
+                g.require(vp)
+                    .map_err(|x| err(format!("field \"path\"[{k}]: {x}")))?;
             }
             for w in e.path.windows(2) {
                 let (a, b) = (g.require(&w[0])?, g.require(&w[1])?);
@@ -474,7 +507,10 @@ mod tests {
             r#"[{"distance":1.5,"scan":"s","path_id":7,"path":"a","heading":0.5,"instructions":["go"]}]"#,
         );
         let e = EpisodeSet::read_r2r(&p, "bad").unwrap_err().to_string();
-        assert!(e.contains("record 0 (path_id 7)") && e.contains("\"path\""), "{e}");
+        assert!(
+            e.contains("record 0 (path_id 7)") && e.contains("\"path\""),
+            "{e}"
+        );
         let p = write(&dir, "R2R_bad2.json", r#"[{"scan":"s","path_id":7}]"#);
         let e = EpisodeSet::read_r2r(&p, "bad2").unwrap_err().to_string();
         assert!(e.contains("missing field \"path\""), "{e}");

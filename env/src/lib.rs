@@ -14,6 +14,7 @@ pub(crate) mod record;
 pub mod vector;
 pub mod world;
 
+pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
 pub use episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
 pub use error::{EnvError, Result};
 pub use metrics::{
@@ -21,6 +22,5 @@ pub use metrics::{
     ReverieMetrics,
 };
 pub use predictions::{Prediction, PredictionSet};
-pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
 pub use vector::{DiscreteVecEnv, EpisodeSchedule, VecObs};
 pub use world::DiscreteWorld;

@@ -57,16 +57,23 @@ impl<'a> Record<'a> {
     /// A string field.
     pub fn str(&self, field: &str) -> Result<&'a str> {
         let v = self.required(field)?;
-        v.as_str()
-            .ok_or_else(|| self.error(format!("field {field:?}: expected a string, found {}", kind(v))))
+        v.as_str().ok_or_else(|| {
+            self.error(format!(
+                "field {field:?}: expected a string, found {}",
+                kind(v)
+            ))
+        })
     }
 
     /// A finite number field.
     pub fn f64(&self, field: &str) -> Result<f64> {
         let v = self.required(field)?;
-        v.as_f64()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| self.error(format!("field {field:?}: expected a finite number, found {}", kind(v))))
+        v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+            self.error(format!(
+                "field {field:?}: expected a finite number, found {}",
+                kind(v)
+            ))
+        })
     }
 
     /// A field holding a string or an integer, as text (ids are written either way).
@@ -85,9 +92,12 @@ impl<'a> Record<'a> {
     /// A non-empty array of strings.
     pub fn str_array(&self, field: &str) -> Result<Vec<String>> {
         let v = self.required(field)?;
-        let items = v
-            .as_array()
-            .ok_or_else(|| self.error(format!("field {field:?}: expected an array of strings, found {}", kind(v))))?;
+        let items = v.as_array().ok_or_else(|| {
+            self.error(format!(
+                "field {field:?}: expected an array of strings, found {}",
+                kind(v)
+            ))
+        })?;
         if items.is_empty() {
             return Err(self.error(format!("field {field:?}: expected a non-empty array")));
         }
@@ -95,9 +105,12 @@ impl<'a> Record<'a> {
             .iter()
             .enumerate()
             .map(|(k, s)| {
-                s.as_str()
-                    .map(str::to_string)
-                    .ok_or_else(|| self.error(format!("field {field:?}[{k}]: expected a string, found {}", kind(s))))
+                s.as_str().map(str::to_string).ok_or_else(|| {
+                    self.error(format!(
+                        "field {field:?}[{k}]: expected a string, found {}",
+                        kind(s)
+                    ))
+                })
             })
             .collect()
     }

@@ -35,7 +35,10 @@ impl DiscreteWorld {
             return Err(EnvError::Config("max_steps must be at least 1".into()));
         }
         if set.is_empty() {
-            return Err(EnvError::Config(format!("{}: the split has no episode", set.source.display())));
+            return Err(EnvError::Config(format!(
+                "{}: the split has no episode",
+                set.source.display()
+            )));
         }
         let scans = set.scans();
         let loaded = graphs.load(&scans)?;
@@ -97,7 +100,11 @@ impl DiscreteWorld {
 
     /// The largest number of candidates any viewpoint of the split's scans offers.
     pub fn max_degree(&self) -> usize {
-        self.graphs.values().map(|g| g.max_degree()).max().unwrap_or(0)
+        self.graphs
+            .values()
+            .map(|g| g.max_degree())
+            .max()
+            .unwrap_or(0)
     }
 
     /// The largest number of objects visible from one viewpoint (0 for R2R).
@@ -108,9 +115,17 @@ impl DiscreteWorld {
     /// A simulator at the start of episode `index`.
     pub fn start(&self, index: usize) -> Result<DiscreteSim> {
         let episode = self.episodes.get(index).ok_or_else(|| {
-            EnvError::Config(format!("episode index {index} out of range ({} episodes)", self.len()))
+            EnvError::Config(format!(
+                "episode index {index} out of range ({} episodes)",
+                self.len()
+            ))
         })?;
         let graph = self.graphs[&episode.scan].clone();
-        DiscreteSim::new(graph, episode.clone(), self.set.visible.clone(), self.config)
+        DiscreteSim::new(
+            graph,
+            episode.clone(),
+            self.set.visible.clone(),
+            self.config,
+        )
     }
 }

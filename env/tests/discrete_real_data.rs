@@ -11,7 +11,8 @@ fn world() -> Option<Arc<DiscreteWorld>> {
         return None;
     };
     Some(Arc::new(
-        DiscreteWorld::open(&dir, Task::R2r, "val_unseen", DiscreteConfig::default()).expect("val_unseen loads"),
+        DiscreteWorld::open(&dir, Task::R2r, "val_unseen", DiscreteConfig::default())
+            .expect("val_unseen loads"),
     ))
 }
 
@@ -45,12 +46,25 @@ fn every_candidate_is_a_graph_neighbour_with_consistent_geometry() {
     assert_eq!(sim.candidates().len(), g.neighbours(here).len());
     for c in sim.candidates() {
         assert!(g.is_edge(here, c.viewpoint));
-        let d = spatialnav_scenes::distance(&g.viewpoint(here).position, &g.viewpoint(c.viewpoint).position);
+        let d = spatialnav_scenes::distance(
+            &g.viewpoint(here).position,
+            &g.viewpoint(c.viewpoint).position,
+        );
         assert!((d - c.distance).abs() < 1e-12);
-        assert!(c.rel_heading > -std::f64::consts::PI - 1e-12 && c.rel_heading <= std::f64::consts::PI + 1e-12);
+        assert!(
+            c.rel_heading > -std::f64::consts::PI - 1e-12
+                && c.rel_heading <= std::f64::consts::PI + 1e-12
+        );
     }
-    let angles: Vec<f64> = sim.candidates().iter().map(|c| c.rel_heading.hypot(c.rel_elevation)).collect();
-    assert!(angles.windows(2).all(|w| w[0] <= w[1]), "sorted by angular distance: {angles:?}");
+    let angles: Vec<f64> = sim
+        .candidates()
+        .iter()
+        .map(|c| c.rel_heading.hypot(c.rel_elevation))
+        .collect();
+    assert!(
+        angles.windows(2).all(|w| w[0] <= w[1]),
+        "sorted by angular distance: {angles:?}"
+    );
 }
 
 fn random_run(world: &Arc<DiscreteWorld>, threads: usize) -> (Vec<f64>, Vec<i64>) {
@@ -64,7 +78,9 @@ fn random_run(world: &Arc<DiscreteWorld>, threads: usize) -> (Vec<f64>, Vec<i64>
             .candidate_count
             .iter()
             .map(|&k| {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((state >> 33) % (k as u64 + 1)) as i64
             })
             .collect();
@@ -81,7 +97,10 @@ fn vector_env_is_deterministic_across_thread_counts() {
     let one = random_run(&world, 1);
     let two = random_run(&world, 2);
     assert_eq!(one, two);
-    assert!(one.1.iter().collect::<std::collections::HashSet<_>>().len() > 16, "autoreset draws new episodes");
+    assert!(
+        one.1.iter().collect::<std::collections::HashSet<_>>().len() > 16,
+        "autoreset draws new episodes"
+    );
 }
 
 #[test]
@@ -93,6 +112,9 @@ fn vector_env_treats_padded_slots_as_staying_and_checks_shapes() {
     assert_eq!(env.obs().pose, before, "invalid actions do not move");
     assert_eq!(env.obs().step, vec![1, 1], "but they use a decision");
     assert!(env.step(&[1], None).is_err(), "one action per sub-env");
-    assert!(DiscreteVecEnv::new(world, 2, 4, 0, 1, false, 0).is_err(), "too few candidate slots");
+    assert!(
+        DiscreteVecEnv::new(world, 2, 4, 0, 1, false, 0).is_err(),
+        "too few candidate slots"
+    );
     let _ = Action::Move(0);
 }

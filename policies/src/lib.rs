@@ -11,4 +11,6 @@ pub mod runner;
 pub use baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
 pub use error::{PolicyError, Result};
 pub use policy::{Policy, PolicyFactory, PolicyRegistry};
-pub use runner::{rollout, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult, RolloutWriter};
+pub use runner::{
+    rollout, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult, RolloutWriter,
+};

@@ -35,15 +35,21 @@ impl Default for PolicyRegistry {
         let mut r = Self {
             factories: BTreeMap::new(),
         };
-        r.register("random", "a uniformly random candidate, never STOP before the step limit", |seed| {
-            Box::new(RandomPolicy::new(seed))
-        });
-        r.register("forward", "the candidate closest to the current heading; STOP when none is within 90°", |_| {
-            Box::new(ForwardPolicy::default())
-        });
-        r.register("oracle", "the shortest path to the nearest goal, grounding the target object", |_| {
-            Box::new(OraclePolicy)
-        });
+        r.register(
+            "random",
+            "a uniformly random candidate, never STOP before the step limit",
+            |seed| Box::new(RandomPolicy::new(seed)),
+        );
+        r.register(
+            "forward",
+            "the candidate closest to the current heading; STOP when none is within 90°",
+            |_| Box::new(ForwardPolicy::default()),
+        );
+        r.register(
+            "oracle",
+            "the shortest path to the nearest goal, grounding the target object",
+            |_| Box::new(OraclePolicy),
+        );
         r.register("stop", "STOP at the start", |_| Box::new(StopPolicy));
         r
     }
@@ -63,8 +69,10 @@ impl PolicyRegistry {
         description: &str,
         factory: impl Fn(u64) -> Box<dyn Policy> + Send + Sync + 'static,
     ) {
-        self.factories
-            .insert(name.to_string(), (description.to_string(), Box::new(factory)));
+        self.factories.insert(
+            name.to_string(),
+            (description.to_string(), Box::new(factory)),
+        );
     }
 
     /// The registered names with their descriptions, sorted by name.
@@ -77,12 +85,18 @@ impl PolicyRegistry {
 
     /// The factory of a policy.
     pub fn factory(&self, name: &str) -> Result<&PolicyFactory> {
-        self.factories.get(name).map(|(_, f)| f).ok_or_else(|| {
-            PolicyError::UnknownPolicy {
+        self.factories
+            .get(name)
+            .map(|(_, f)| f)
+            .ok_or_else(|| PolicyError::UnknownPolicy {
                 name: name.to_string(),
-                known: self.factories.keys().cloned().collect::<Vec<_>>().join(", "),
-            }
-        })
+                known: self
+                    .factories
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
     }
 
     /// Makes a policy by name.

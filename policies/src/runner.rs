@@ -97,7 +97,11 @@ pub fn episode_seed(seed: u64, index: usize) -> u64 {
 }
 
 /// Runs one episode of `world` with `policy` to its end and scores it.
-pub fn run_episode(world: &DiscreteWorld, index: usize, policy: &mut dyn Policy) -> Result<(EpisodeRecord, usize)> {
+pub fn run_episode(
+    world: &DiscreteWorld,
+    index: usize,
+    policy: &mut dyn Policy,
+) -> Result<(EpisodeRecord, usize)> {
     let mut sim = world.start(index)?;
     policy.reset(&sim);
     let mut stopped = false;
@@ -215,7 +219,11 @@ impl RolloutWriter {
     }
 
     /// Writes `predictions.json` and `metrics.json` (the summary plus `extra` fields).
-    pub fn finish(&self, result: &RolloutResult, extra: &BTreeMap<String, serde_json::Value>) -> Result<()> {
+    pub fn finish(
+        &self,
+        result: &RolloutResult,
+        extra: &BTreeMap<String, serde_json::Value>,
+    ) -> Result<()> {
         let predictions: Vec<serde_json::Value> = result
             .records
             .iter()
@@ -231,15 +239,21 @@ impl RolloutWriter {
                 p
             })
             .collect();
-        let mut metrics: BTreeMap<String, serde_json::Value> =
-            result.summary.iter().map(|(k, v)| (k.clone(), (*v).into())).collect();
+        let mut metrics: BTreeMap<String, serde_json::Value> = result
+            .summary
+            .iter()
+            .map(|(k, v)| (k.clone(), (*v).into()))
+            .collect();
         metrics.insert("episodes".into(), result.records.len().into());
         metrics.insert("decisions".into(), result.decisions.into());
         metrics.insert("elapsed_s".into(), result.elapsed_s.into());
         metrics.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
         for (name, value) in [
             ("predictions.json", serde_json::Value::from(predictions)),
-            ("metrics.json", serde_json::to_value(metrics).expect("metrics serialise")),
+            (
+                "metrics.json",
+                serde_json::to_value(metrics).expect("metrics serialise"),
+            ),
         ] {
             let path = self.dir.join(name);
             let text = serde_json::to_string_pretty(&value).expect("json serialises");
@@ -264,14 +278,23 @@ pub fn rollout_to_dir(
     let writer = RolloutWriter::create(dir)?;
     let total = select_episodes(world, config.episodes, config.seed).len();
     let bar = indicatif::ProgressBar::new(total as u64).with_style(
-        indicatif::ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes [{elapsed_precise} < {eta_precise}]")
-            .expect("valid template"),
+        indicatif::ProgressStyle::with_template(
+            "{msg} {bar:40} {pos}/{len} episodes [{elapsed_precise} < {eta_precise}]",
+        )
+        .expect("valid template"),
     );
-    bar.set_message(format!("{} {}", world.task().name(), world.episode_set().split));
+    bar.set_message(format!(
+        "{} {}",
+        world.task().name(),
+        world.episode_set().split
+    ));
     let failure: Mutex<Option<PolicyError>> = Mutex::new(None);
     let on_record = |r: &EpisodeRecord| {
         if let Err(e) = writer.write_episode(r) {
-            failure.lock().expect("failure slot poisoned").get_or_insert(e);
+            failure
+                .lock()
+                .expect("failure slot poisoned")
+                .get_or_insert(e);
         }
         bar.inc(1);
     };

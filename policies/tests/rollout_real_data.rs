@@ -11,10 +11,17 @@ fn world(task: Task) -> Option<Arc<DiscreteWorld>> {
         eprintln!("skipping: no data directory (set SPATIALNAV_DATA)");
         return None;
     };
-    Some(Arc::new(DiscreteWorld::open(&dir, task, "val_unseen", DiscreteConfig::default()).unwrap()))
+    Some(Arc::new(
+        DiscreteWorld::open(&dir, task, "val_unseen", DiscreteConfig::default()).unwrap(),
+    ))
 }
 
-fn run(world: &DiscreteWorld, policy: &str, threads: usize, episodes: Option<usize>) -> spatialnav_policies::RolloutResult {
+fn run(
+    world: &DiscreteWorld,
+    policy: &str,
+    threads: usize,
+    episodes: Option<usize>,
+) -> spatialnav_policies::RolloutResult {
     let registry = PolicyRegistry::default();
     let factory = registry.factory(policy).unwrap();
     let config = RolloutConfig {
@@ -32,7 +39,11 @@ fn oracle_succeeds_everywhere_with_shortest_path_metrics() {
     assert_eq!(r.records.len(), 2349);
     assert_eq!(r.summary["SR"], 1.0);
     assert_eq!(r.summary["SPL"], 1.0);
-    assert!((r.summary["TL"] - 9.479686302659548).abs() < 1e-9, "{}", r.summary["TL"]);
+    assert!(
+        (r.summary["TL"] - 9.479686302659548).abs() < 1e-9,
+        "{}",
+        r.summary["TL"]
+    );
     assert!(r.records.iter().all(|x| x.stopped));
 }
 
@@ -52,7 +63,12 @@ fn random_rollouts_repeat_with_any_thread_count() {
     let b = run(&w, "random", 2, Some(300));
     assert_eq!(a.records, b.records);
     assert_eq!(a.records.len(), 300);
-    assert!(a.records.iter().all(|r| !r.stopped && r.trajectory.len() == 16), "random walks hit the 15-step limit");
+    assert!(
+        a.records
+            .iter()
+            .all(|r| !r.stopped && r.trajectory.len() == 16),
+        "random walks hit the 15-step limit"
+    );
     assert!(a.summary["SR"] < 0.2);
 }
 
@@ -66,7 +82,9 @@ fn forward_policy_moves_and_stops_on_its_own() {
 
 #[test]
 fn reverie_oracle_finds_and_grounds_every_object() {
-    let Some(w) = world(Task::Reverie) else { return };
+    let Some(w) = world(Task::Reverie) else {
+        return;
+    };
     let r = run(&w, "oracle", 2, None);
     assert_eq!(r.summary["SR"], 1.0);
     assert_eq!(r.summary["RGS"], 1.0);
@@ -75,6 +93,10 @@ fn reverie_oracle_finds_and_grounds_every_object() {
 
 #[test]
 fn unknown_policy_names_the_known_ones() {
-    let e = PolicyRegistry::default().make("nope", 0).err().unwrap().to_string();
+    let e = PolicyRegistry::default()
+        .make("nope", 0)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("oracle") && e.contains("random"), "{e}");
 }

@@ -19,7 +19,10 @@ pub fn default_data_dir() -> Option<PathBuf> {
     }
     let cwd = std::env::current_dir().ok()?;
     for ancestor in cwd.ancestors() {
-        for candidate in [ancestor.join("shared/data"), ancestor.join("../shared/data")] {
+        for candidate in [
+            ancestor.join("shared/data"),
+            ancestor.join("../shared/data"),
+        ] {
             if candidate.is_dir() {
                 return Some(candidate);
             }

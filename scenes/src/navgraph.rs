@@ -80,8 +80,16 @@ impl NavGraph {
     ///
     /// Edge lengths are the distances between the viewpoints' positions. Duplicate edges are
     /// merged; self-loops are dropped.
-    pub fn new(scan: impl Into<String>, viewpoints: Vec<Viewpoint>, edges: &[(usize, usize)]) -> Self {
-        let index = viewpoints.iter().enumerate().map(|(i, v)| (v.id.clone(), i)).collect();
+    pub fn new(
+        scan: impl Into<String>,
+        viewpoints: Vec<Viewpoint>,
+        edges: &[(usize, usize)],
+    ) -> Self {
+        let index = viewpoints
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.id.clone(), i))
+            .collect();
         let mut neighbours: Vec<Vec<Edge>> = vec![Vec::new(); viewpoints.len()];
         for &(a, b) in edges {
             if a == b || neighbours[a].iter().any(|e| e.to == b) {
@@ -123,7 +131,11 @@ impl NavGraph {
     }
 
     /// Parses the text of a connectivity file; `path` is only used in error messages.
-    pub fn from_connectivity_json(scan: impl Into<String>, text: &str, path: &Path) -> Result<Self> {
+    pub fn from_connectivity_json(
+        scan: impl Into<String>,
+        text: &str,
+        path: &Path,
+    ) -> Result<Self> {
         let value: Value = serde_json::from_str(text).map_err(|source| SceneError::Json {
             path: path.to_path_buf(),
             source,
@@ -210,10 +222,11 @@ impl NavGraph {
 
     /// The index of a viewpoint id, or an error that names the scan and the id.
     pub fn require(&self, id: &str) -> Result<usize> {
-        self.index_of(id).ok_or_else(|| SceneError::UnknownViewpoint {
-            scan: self.scan.clone(),
-            viewpoint: id.to_string(),
-        })
+        self.index_of(id)
+            .ok_or_else(|| SceneError::UnknownViewpoint {
+                scan: self.scan.clone(),
+                viewpoint: id.to_string(),
+            })
     }
 
     /// The edges leaving a viewpoint, in file order.
@@ -359,9 +372,12 @@ fn parse_connectivity(value: &Value, path: &Path) -> Result<Vec<ConnectivityReco
     let mut records = Vec::with_capacity(n);
     for (i, item) in items.iter().enumerate() {
         let err = |id: &str, message: String| format_error(path, i, id, message);
-        let obj = item
-            .as_object()
-            .ok_or_else(|| err("", "expected an object with image_id, pose, included, unobstructed".into()))?;
+        let obj = item.as_object().ok_or_else(|| {
+            err(
+                "",
+                "expected an object with image_id, pose, included, unobstructed".into(),
+            )
+        })?;
         let id = match obj.get("image_id") {
             Some(Value::String(s)) => s.clone(),
             Some(_) => return Err(err("", "field image_id: expected a string".into())),
@@ -369,21 +385,31 @@ fn parse_connectivity(value: &Value, path: &Path) -> Result<Vec<ConnectivityReco
         };
         let pose = match obj.get("pose") {
             Some(Value::Array(p)) => p,
-            Some(_) => return Err(err(&id, "field pose: expected an array of 16 numbers".into())),
+            Some(_) => {
+                return Err(err(
+                    &id,
+                    "field pose: expected an array of 16 numbers".into(),
+                ))
+            }
             None => return Err(err(&id, "missing field pose".into())),
         };
         if pose.len() != 16 {
             return Err(err(
                 &id,
-                format!("field pose: expected 16 numbers (a row-major 4x4 matrix), found {}", pose.len()),
+                format!(
+                    "field pose: expected 16 numbers (a row-major 4x4 matrix), found {}",
+                    pose.len()
+                ),
             ));
         }
         let mut m = [0.0; 16];
         for (k, v) in pose.iter().enumerate() {
-            m[k] = v
-                .as_f64()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| err(&id, format!("field pose[{k}]: expected a finite number, found {v}")))?;
+            m[k] = v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                err(
+                    &id,
+                    format!("field pose[{k}]: expected a finite number, found {v}"),
+                )
+            })?;
         }
         let included = match obj.get("included") {
             Some(Value::Bool(b)) => *b,
@@ -403,24 +429,34 @@ fn parse_connectivity(value: &Value, path: &Path) -> Result<Vec<ConnectivityReco
                     a.iter()
                         .enumerate()
                         .map(|(k, v)| {
-                            v.as_bool()
-                                .ok_or_else(|| err(&id, format!("field {field}[{k}]: expected true or false, found {v}")))
+                            v.as_bool().ok_or_else(|| {
+                                err(
+                                    &id,
+                                    format!(
+                                        "field {field}[{k}]: expected true or false, found {v}"
+                                    ),
+                                )
+                            })
                         })
                         .collect::<Result<Vec<_>>>()
                         .map(Some)
                 }
-                Some(_) => Err(err(&id, format!("field {field}: expected an array of booleans"))),
+                Some(_) => Err(err(
+                    &id,
+                    format!("field {field}: expected an array of booleans"),
+                )),
             }
         };
-        let unobstructed = bools("unobstructed")?.ok_or_else(|| err(&id, "missing field unobstructed".into()))?;
+        let unobstructed =
+            bools("unobstructed")?.ok_or_else(|| err(&id, "missing field unobstructed".into()))?;
         bools("visible")?;
-        let height = match obj.get("height") {
-            None | Some(Value::Null) => None,
-            Some(v) => Some(
-                v.as_f64()
-                    .ok_or_else(|| err(&id, format!("field height: expected a number, found {v}")))?,
-            ),
-        };
+        let height =
+            match obj.get("height") {
+                None | Some(Value::Null) => None,
+                Some(v) => Some(v.as_f64().ok_or_else(|| {
+                    err(&id, format!("field height: expected a number, found {v}"))
+                })?),
+            };
         records.push(ConnectivityRecord {
             id,
             position: [m[3], m[7], m[11]],
@@ -573,15 +609,30 @@ mod tests {
     #[test]
     fn malformed_connectivity_names_the_record_and_field() {
         let p = Path::new("x_connectivity.json");
-        let short_pose = r#"[{"image_id":"a","pose":[1,2,3],"included":true,"unobstructed":[false]}]"#;
-        let e = NavGraph::from_connectivity_json("x", short_pose, p).unwrap_err().to_string();
-        assert!(e.contains("record 0 (image_id a)") && e.contains("16 numbers"), "{e}");
+        let short_pose =
+            r#"[{"image_id":"a","pose":[1,2,3],"included":true,"unobstructed":[false]}]"#;
+        let e = NavGraph::from_connectivity_json("x", short_pose, p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("record 0 (image_id a)") && e.contains("16 numbers"),
+            "{e}"
+        );
         let bad_adj = r#"[{"image_id":"a","pose":[1,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1],"included":true,"unobstructed":[false,true]}]"#;
-        let e = NavGraph::from_connectivity_json("x", bad_adj, p).unwrap_err().to_string();
-        assert!(e.contains("unobstructed") && e.contains("expected 1 entries"), "{e}");
-        let e = NavGraph::from_connectivity_json("x", "{", p).unwrap_err().to_string();
+        let e = NavGraph::from_connectivity_json("x", bad_adj, p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unobstructed") && e.contains("expected 1 entries"),
+            "{e}"
+        );
+        let e = NavGraph::from_connectivity_json("x", "{", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not valid JSON"), "{e}");
-        let e = NavGraph::from_connectivity_json("x", r#"[{"pose":[]}]"#, p).unwrap_err().to_string();
+        let e = NavGraph::from_connectivity_json("x", r#"[{"pose":[]}]"#, p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing field image_id"), "{e}");
     }
 }
