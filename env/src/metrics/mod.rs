@@ -312,3 +312,196 @@ fn spl_weight(shortest: f64, taken: f64) -> f64 {
         1.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::ObjectGoal;
+    use spatialnav_scenes::Viewpoint;
+
+    /// v0 – v1 – v2 – v3 – v4 on a line, 2 m apart, plus v5 off v1 (1 m) and an isolated v6.
+    fn graph() -> NavGraph {
+        let mut vps: Vec<Viewpoint> = (0..5)
+            .map(|i| Viewpoint {
+                id: format!("v{i}"),
+                position: [2.0 * i as f64, 0.0, 0.0],
+                height: None,
+            })
+            .collect();
+        vps.push(Viewpoint {
+            id: "v5".into(),
+            position: [2.0, 1.0, 0.0],
+            height: None,
+        });
+        vps.push(Viewpoint {
+            id: "v6".into(),
+            position: [9.0, 9.0, 0.0],
+            height: None,
+        });
+        NavGraph::new("line", vps, &[(0, 1), (1, 2), (2, 3), (3, 4), (1, 5)])
+    }
+
+    fn episode(task: Task, path: &[&str]) -> Episode {
+        Episode {
+            task,
+            instr_id: "7_0".into(),
+            path_id: "7".into(),
+            scan: "line".into(),
+            path: path.iter().map(|s| s.to_string()).collect(),
+            heading: 0.0,
+            instruction: String::new(),
+            distance: 0.0,
+            target: (task == Task::Reverie).then(|| ObjectGoal {
+                obj_id: "42".into(),
+                viewpoints: vec!["v3".into(), "v4".into()],
+            }),
+        }
+    }
+
+    fn r2r(trajectory: &[&str]) -> R2rMetrics {
+        let e = episode(Task::R2r, &["v0", "v1", "v2", "v3"]);
+        match score_episode(&e, &graph(), trajectory, None)
+            .unwrap()
+            .metrics
+        {
+            Metrics::R2r(m) => m,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn r2r_success_is_strict_and_oracle_counts_every_visit() {
+        // Ends at v2, exactly 2 m from the goal v3: a success.
+        let m = r2r(&["v0", "v1", "v2"]);
+        assert_eq!(
+            (m.trajectory_length, m.nav_error, m.success),
+            (4.0, 2.0, 1.0)
+        );
+        assert_eq!(m.spl, 1.0);
+        // Ends at v1, 4 m away and never closer: neither success nor oracle success.
+        let m = r2r(&["v0", "v1"]);
+        assert_eq!(
+            (m.success, m.oracle_error, m.oracle_success),
+            (0.0, 4.0, 0.0)
+        );
+        // Goes to the goal and back to v1: oracle success, no success.
+        let m = r2r(&["v0", "v1", "v2", "v3", "v2", "v1"]);
+        assert_eq!(
+            (m.success, m.oracle_success, m.oracle_error),
+            (0.0, 1.0, 0.0)
+        );
+        assert_eq!(m.trajectory_length, 10.0);
+        assert_eq!(m.sdtw, 0.0);
+    }
+
+    #[test]
+    fn r2r_spl_uses_the_shortest_distance_and_turns_cost_nothing() {
+        // A detour v1 → v5 → v1 (1 m each way) and turns in place: TL 8, shortest 6.
+        let g = graph();
+        let m = r2r(&["v0", "v0", "v1", "v5", "v1", "v1", "v2", "v3"]);
+        let detour = 2.0 + 1.0 + 1.0 + 2.0 + 2.0;
+        assert!((m.trajectory_length - detour).abs() < 1e-12);
+        assert!((m.spl - 6.0 / detour).abs() < 1e-12);
+        assert_eq!(m.nav_error, 0.0);
+        let nodes = [0, 0, 1, 5, 1, 1, 2, 3];
+        let reference = [0, 1, 2, 3];
+        assert_eq!(m.ndtw, dtw::ndtw(&g, &nodes, &reference));
+        assert_eq!(Some(m.cls), dtw::cls(&g, &[0, 1, 5, 1, 2, 3], &reference));
+    }
+
+    #[test]
+    fn sdtw_counts_an_end_exactly_at_the_threshold_as_success() {
+        // v0 – v1 – v2 (2 m each) with the goal 3 m beyond v2: NE = 3.0 fails SR, passes SDTW.
+        let vps = [0.0, 2.0, 4.0, 7.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| Viewpoint {
+                id: format!("v{i}"),
+                position: [x, 0.0, 0.0],
+                height: None,
+            })
+            .collect();
+        let g = NavGraph::new("line", vps, &[(0, 1), (1, 2), (2, 3)]);
+        let e = episode(Task::R2r, &["v0", "v1", "v2", "v3"]);
+        let Metrics::R2r(m) = score_episode(&e, &g, &["v0", "v1", "v2"], None)
+            .unwrap()
+            .metrics
+        else {
+            panic!()
+        };
+        assert_eq!((m.nav_error, m.success), (3.0, 0.0));
+        assert!(m.sdtw > 0.0 && m.sdtw == m.ndtw);
+    }
+
+    #[test]
+    fn reverie_grounding_is_not_gated_on_navigation() {
+        let g = graph();
+        let e = episode(Task::Reverie, &["v0", "v1", "v2", "v3"]);
+        let score =
+            |t: &[&str], obj: Option<&str>| match score_episode(&e, &g, t, obj).unwrap().metrics {
+                Metrics::Reverie(m) => m,
+                other => panic!("{other:?}"),
+            };
+        let m = score(&["v0"], Some("42"));
+        assert_eq!((m.success, m.spl, m.rgs, m.rgspl), (0.0, 0.0, 1.0, 1.0));
+        // Past v3 to v4 (a goal viewpoint too): L = d(v0, v3) = 6 and TL = 8.
+        let m = score(&["v0", "v1", "v2", "v3", "v4"], Some("41"));
+        assert_eq!(
+            (m.success, m.oracle_success, m.rgs, m.rgspl),
+            (1.0, 1.0, 0.0, 0.0)
+        );
+        assert_eq!(m.spl, 6.0 / 8.0);
+        // Through v3 and back: oracle success only.
+        let m = score(&["v0", "v1", "v2", "v3", "v2"], None);
+        assert_eq!((m.success, m.oracle_success, m.rgs), (0.0, 1.0, 0.0));
+    }
+
+    #[test]
+    fn spl_weight_of_zero_lengths_is_one() {
+        assert_eq!(spl_weight(0.0, 0.0), 1.0);
+        assert_eq!(spl_weight(2.0, 4.0), 0.5);
+        assert_eq!(spl_weight(4.0, 2.0), 1.0);
+    }
+
+    #[test]
+    fn invalid_trajectories_are_errors_naming_the_instruction() {
+        let g = graph();
+        let e = episode(Task::R2r, &["v0", "v1", "v2", "v3"]);
+        let err = |t: &[&str]| score_episode(&e, &g, t, None).unwrap_err().to_string();
+        let m = err(&["v1", "v2"]);
+        assert!(
+            m.contains("7_0") && m.contains("start viewpoint v0") && m.contains("starts at v1"),
+            "{m}"
+        );
+        let m = err(&["v0", "v2"]);
+        assert!(m.contains("7_0") && m.contains("v0 to viewpoint v2"), "{m}");
+        let m = err(&["v0", "vX"]);
+        assert!(m.contains("7_0") && m.contains("vX"), "{m}");
+        let m = err(&["v0", "v6"]);
+        assert!(m.contains("v6") && m.contains("no edge"), "{m}");
+        assert!(err(&[]).contains("empty"));
+    }
+
+    #[test]
+    fn summaries_are_means_with_the_task_keys() {
+        let g = graph();
+        let e = episode(Task::R2r, &["v0", "v1", "v2", "v3"]);
+        let scores = vec![
+            score_episode(&e, &g, &["v0", "v1", "v2", "v3"], None).unwrap(),
+            score_episode(&e, &g, &["v0"], None).unwrap(),
+        ];
+        let s = summarize(Task::R2r, &scores);
+        assert_eq!(
+            s.keys().map(String::as_str).collect::<BTreeSet<_>>(),
+            R2R_METRICS.into_iter().collect()
+        );
+        assert_eq!((s["SR"], s["TL"], s["NE"]), (0.5, 3.0, 3.0));
+        assert!(summarize(Task::Reverie, &scores).is_empty());
+        let line = serde_json::to_string(&scores[1]).unwrap();
+        assert!(
+            line.starts_with(r#"{"instr_id":"7_0","steps":0,"TL":0.0,"NE":6.0"#),
+            "{line}"
+        );
+        assert_eq!(scores[1].get("NE"), Some(6.0));
+    }
+}

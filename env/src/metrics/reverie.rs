@@ -17,7 +17,8 @@
 //!
 //! VLN-DUET's `map_nav_src/reverie/env.py` (`_eval_item`), used by many later papers, differs:
 //! it weighs by the summed length of the reference path and divides by max(TL, L, 0.01). The
-//! two agree whenever the reference path is a shortest path and TL is not tiny.
+//! two agree when the reference path is a shortest path and TL is not tiny; 9 of the 1328
+//! REVERIE val_unseen reference paths are not shortest paths (by up to 1.32 m).
 
 use serde::Serialize;
 use spatialnav_scenes::NavGraph;
