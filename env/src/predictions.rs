@@ -227,10 +227,12 @@ fn parse_prediction(path: &Path, index: usize, item: &Value) -> Result<Predictio
     let steps = match r.get("trajectory") {
         None => return Err(r.error("missing field \"trajectory\"")),
         Some(Value::Array(steps)) => steps,
-        Some(v) => return Err(r.error(format!(
+        Some(v) => {
+            return Err(r.error(format!(
             "field \"trajectory\": expected an array of [viewpoint, heading, elevation], found {}",
             kind(v)
-        ))),
+        )))
+        }
     };
     if steps.is_empty() {
         // The official evaluators index trajectory[0]: an empty one is never valid.
