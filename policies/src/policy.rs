@@ -43,7 +43,7 @@ impl Default for PolicyRegistry {
         r.register(
             "forward",
             "the candidate closest to the current heading; STOP when none is within 90°",
-            |_| Box::new(ForwardPolicy::default()),
+            |_| Box::new(ForwardPolicy),
         );
         r.register(
             "oracle",

@@ -313,9 +313,15 @@ impl NavGraph {
     fn dijkstra(&self, source: usize, dist: &mut [f64], prev: &mut [u32]) {
         use std::cmp::Reverse;
         use std::collections::BinaryHeap;
-        #[derive(PartialEq, PartialOrd)]
+        /// A distance ordered by `total_cmp`, so it can key the heap.
+        #[derive(PartialEq)]
         struct Key(f64);
         impl Eq for Key {}
+        impl PartialOrd for Key {
+            fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(other))
+            }
+        }
         impl Ord for Key {
             fn cmp(&self, other: &Self) -> std::cmp::Ordering {
                 self.0.total_cmp(&other.0)

@@ -73,9 +73,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     world = _core.World(task, args.split, args.data_dir, args.max_steps)
     policy = load_policy(args.policy)
     threads = 1 if not isinstance(policy, str) else args.threads
-    result = _core.rollout(
-        world, policy, args.out, args.episodes, args.seed, threads, 16, {"env": args.env}
-    )
+    result = _core.rollout(world, policy, args.out, args.episodes, args.seed, threads, 16, {"env": args.env})
     if args.json:
         print(json.dumps({**result["summary"], "episodes": result["episodes"]}))
     else:

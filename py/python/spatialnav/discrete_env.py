@@ -41,6 +41,10 @@ class DiscreteNavEnv(gym.Env):
         world: Any | None = None,
     ):
         self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
+        if self.world.max_steps != max_steps:
+            raise ValueError(
+                f"max_steps={max_steps} but the given world was loaded with {self.world.max_steps}"
+            )
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)

@@ -41,6 +41,10 @@ class DiscreteNavVectorEnv(VectorEnv):
         world=None,
     ):
         self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
+        if self.world.max_steps != max_steps:
+            raise ValueError(
+                f"max_steps={max_steps} but the given world was loaded with {self.world.max_steps}"
+            )
         self.num_envs = num_envs
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
@@ -70,8 +74,20 @@ class DiscreteNavVectorEnv(VectorEnv):
         return self._collect()
 
     def _collect(self):
-        (cand, mask, _count, pose, objects, episode, steps, oracle, goal_distance, reward, terminated,
-         truncated) = self._core.arrays()
+        (
+            cand,
+            mask,
+            _count,
+            pose,
+            objects,
+            episode,
+            steps,
+            oracle,
+            goal_distance,
+            reward,
+            terminated,
+            truncated,
+        ) = self._core.arrays()
         obs = {
             "instruction": self._core.instructions(),
             "candidates": cand,
