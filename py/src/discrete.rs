@@ -207,7 +207,7 @@ impl DiscreteEnv {
     /// What a researcher wants to know about the current state: ids, candidate viewpoints,
     /// goal distance, the oracle's action and, once the episode is over, the trajectory.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        sim_info(py, &self.sim, self.index)
+        sim_info(py, &self.sim, Some(self.index))
     }
 }
 
@@ -282,14 +282,16 @@ pub fn observation_dict<'py>(
 pub fn sim_info<'py>(
     py: Python<'py>,
     sim: &DiscreteSim,
-    index: usize,
+    index: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let e = sim.episode();
     let g = sim.graph();
     d.set_item("instr_id", &e.instr_id)?;
     d.set_item("scan", &e.scan)?;
-    d.set_item("episode_index", index)?;
+    if let Some(index) = index {
+        d.set_item("episode_index", index)?;
+    }
     d.set_item("viewpoint", sim.viewpoint_id())?;
     let ids: Vec<&str> = sim
         .candidates()

@@ -36,7 +36,7 @@ impl Policy for PyPolicy {
     fn reset(&mut self, sim: &DiscreteSim) {
         // `reset` cannot fail in the trait; a failing Python reset surfaces at the next `act`.
         Python::attach(|py| {
-            if let Ok(info) = sim_info(py, sim, 0) {
+            if let Ok(info) = sim_info(py, sim, None) {
                 if let Err(e) = self.object.call_method1(py, "reset", (info,)) {
                     e.restore(py);
                 }

@@ -143,6 +143,6 @@ impl VecEnv {
                 self.inner.num_envs()
             ))
         })?;
-        sim_info(py, sim, self.inner.obs().episode[i] as usize)
+        sim_info(py, sim, Some(self.inner.obs().episode[i] as usize))
     }
 }
