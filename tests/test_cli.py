@@ -13,6 +13,14 @@ R2R_KEYS = ["TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS", "episod
 START_TO_GOAL = 9.479686302659548  # mean shortest start→goal distance of R2R val_unseen
 
 
+def r2r_eval(predictions, data_dir, *extra):
+    """The argv of ``spatialnav evaluate`` on R2R val_unseen."""
+    return [
+        "evaluate", "--task", "r2r", "--split", "val_unseen",
+        "--predictions", str(predictions), "--data-dir", str(data_dir), *extra,
+    ]  # fmt: skip
+
+
 def run_json(capsys, argv):
     assert main(argv) == 0
     return json.loads(capsys.readouterr().out)
@@ -56,18 +64,7 @@ def test_rollout_writes_predictions_episodes_and_metrics(oracle_run):
 def test_evaluate_shortest_path_agent(capsys, data_dir, oracle_run):
     got = run_json(
         capsys,
-        [
-            "evaluate",
-            "--task",
-            "r2r",
-            "--split",
-            "val_unseen",
-            "--predictions",
-            str(oracle_run / "predictions.json"),
-            "--data-dir",
-            str(data_dir),
-            "--json",
-        ],
+        r2r_eval(str(oracle_run / "predictions.json"), data_dir, "--json"),
     )
     assert list(got) == R2R_KEYS
     assert got["TL"] == pytest.approx(START_TO_GOAL, abs=1e-9)
@@ -97,41 +94,15 @@ def test_evaluate_stop_at_start_and_readable_table(capsys, data_dir, tmp_path):
     capsys.readouterr()
     got = run_json(
         capsys,
-        [
-            "evaluate",
-            "--task",
-            "r2r",
-            "--split",
-            "val_unseen",
-            "--predictions",
-            str(out / "predictions.json"),
-            "--data-dir",
-            str(data_dir),
-            "--json",
-            "--per-episode",
-            str(tmp_path / "per.jsonl"),
-        ],
+        r2r_eval(
+            str(out / "predictions.json"), data_dir, "--json", "--per-episode", str(tmp_path / "per.jsonl")
+        ),
     )
     assert got["TL"] == 0.0 and got["SR"] == 0.0
     assert got["NE"] == pytest.approx(START_TO_GOAL, abs=1e-9)
     assert f"{got['nDTW']:.4f}".startswith("0.225")
     assert len((tmp_path / "per.jsonl").read_text().splitlines()) == 2349
-    assert (
-        main(
-            [
-                "evaluate",
-                "--task",
-                "r2r",
-                "--split",
-                "val_unseen",
-                "--predictions",
-                str(out / "predictions.json"),
-                "--data-dir",
-                str(data_dir),
-            ]
-        )
-        == 0
-    )
+    assert main(r2r_eval(str(out / "predictions.json"), data_dir)) == 0
     table = capsys.readouterr().out
     assert "nDTW" in table and "episodes" in table and "2349" in table
 
@@ -140,18 +111,7 @@ def test_missing_ids_fail_unless_subset(capsys, data_dir, oracle_run, tmp_path):
     some = json.loads((oracle_run / "predictions.json").read_text())[:10]
     path = tmp_path / "some.json"
     path.write_text(json.dumps(some))
-    argv = [
-        "evaluate",
-        "--task",
-        "r2r",
-        "--split",
-        "val_unseen",
-        "--predictions",
-        str(path),
-        "--data-dir",
-        str(data_dir),
-        "--json",
-    ]
+    argv = r2r_eval(str(path), data_dir, "--json")
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "spatialnav: error:" in err and "missing" in err
@@ -164,23 +124,7 @@ def test_unknown_and_duplicate_ids_warn(capsys, data_dir, oracle_run, tmp_path):
     preds += [dict(preds[0]), {"instr_id": "nosuch_0", "trajectory": preds[0]["trajectory"]}]
     path = tmp_path / "extra.json"
     path.write_text(json.dumps(preds))
-    assert (
-        main(
-            [
-                "evaluate",
-                "--task",
-                "r2r",
-                "--split",
-                "val_unseen",
-                "--predictions",
-                str(path),
-                "--data-dir",
-                str(data_dir),
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(r2r_eval(str(path), data_dir, "--json")) == 0
     captured = capsys.readouterr()
     assert json.loads(captured.out)["episodes"] == 2349
     assert "nosuch_0" in captured.err and preds[0]["instr_id"] in captured.err
@@ -197,24 +141,7 @@ def test_unknown_and_duplicate_ids_warn(capsys, data_dir, oracle_run, tmp_path):
 def test_malformed_prediction_files(capsys, data_dir, tmp_path, content, expected):
     path = tmp_path / "bad.json"
     path.write_text(content)
-    assert (
-        main(
-            [
-                "evaluate",
-                "--task",
-                "r2r",
-                "--split",
-                "val_unseen",
-                "--predictions",
-                str(path),
-                "--data-dir",
-                str(data_dir),
-                "--json",
-                "--subset",
-            ]
-        )
-        == 2
-    )
+    assert main(r2r_eval(str(path), data_dir, "--json", "--subset")) == 2
     err = capsys.readouterr().err
     assert "bad.json" in err and expected in err
 
@@ -224,23 +151,7 @@ def test_trajectory_not_at_start_is_an_error(capsys, data_dir, oracle_run, tmp_p
     preds[0]["trajectory"] = preds[0]["trajectory"][1:]
     path = tmp_path / "late.json"
     path.write_text(json.dumps(preds))
-    assert (
-        main(
-            [
-                "evaluate",
-                "--task",
-                "r2r",
-                "--split",
-                "val_unseen",
-                "--predictions",
-                str(path),
-                "--data-dir",
-                str(data_dir),
-                "--subset",
-            ]
-        )
-        == 2
-    )
+    assert main(r2r_eval(str(path), data_dir, "--subset")) == 2
     assert preds[0]["instr_id"] in capsys.readouterr().err
 
 

@@ -30,11 +30,11 @@ SPLIT = "val_unseen"
 TOL = 1e-9
 DATA = oe.default_data_dir()
 HAVE_R2R = bool(DATA) and os.path.isfile(os.path.join(DATA, "r2r", "R2R_%s.json" % SPLIT))
-HAVE_REVERIE = bool(DATA) and os.path.isfile(
-    os.path.join(DATA, "reverie", "BBox_%s_scans.json" % SPLIT))
+HAVE_REVERIE = bool(DATA) and os.path.isfile(os.path.join(DATA, "reverie", "BBox_%s_scans.json" % SPLIT))
 
 pytestmark = pytest.mark.skipif(
-    not HAVE_R2R, reason="skipping: no data dir (set SPATIALNAV_DATA or provide ../shared/data)")
+    not HAVE_R2R, reason="skipping: no data dir (set SPATIALNAV_DATA or provide ../shared/data)"
+)
 
 KEYS = {
     "r2r": {"TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS"},
@@ -50,8 +50,7 @@ def _needs(name):
 @pytest.fixture(scope="module")
 def sets(tmp_path_factory):
     names = [n for n in mps.VALID + mps.INVALID if HAVE_REVERIE or mps.task_of(n) == "r2r"]
-    return mps.make_sets(str(tmp_path_factory.mktemp("prediction_sets")), DATA, SPLIT,
-                         names=names)
+    return mps.make_sets(str(tmp_path_factory.mktemp("prediction_sets")), DATA, SPLIT, names=names)
 
 
 @pytest.fixture(scope="module")
@@ -100,10 +99,14 @@ def test_metrics_match_official(name, sets, core):
     # Metrics the official code raised on: compare with its value on repeat-free trajectories.
     expected.update(official["extensions"])
     assert set(expected) == set(mine["summary"])
-    wrong = {k: (mine["summary"][k], v) for k, v in expected.items()
-             if not abs(mine["summary"][k] - v) <= TOL}
+    wrong = {
+        k: (mine["summary"][k], v) for k, v in expected.items() if not abs(mine["summary"][k] - v) <= TOL
+    }
     assert not wrong, "%s: ours vs official: %s (official crashed on: %s)" % (
-        name, wrong, official["crashed"])
+        name,
+        wrong,
+        official["crashed"],
+    )
 
 
 @pytest.mark.parametrize("name", mps.INVALID)

@@ -24,27 +24,27 @@ from official_eval import connectivity_dir, default_data_dir, load_nav_graphs  #
 SEED = 20240611
 
 R2R_VALID = [
-    "r2r_stop",                 # only the start
-    "r2r_shortest",             # shortest path to the goal
-    "r2r_reference",            # the reference path
-    "r2r_random_walk",          # random walks along edges, turning in place now and then
-    "r2r_truncated",            # a prefix of the reference path
-    "r2r_shortest_random",      # shortest path to a random reachable viewpoint
-    "r2r_overshoot",            # the reference path, then a few more random steps
-    "r2r_reference_turns",      # the reference path with in-place repeats
-    "r2r_mixed",                # a random one of the above per episode
+    "r2r_stop",  # only the start
+    "r2r_shortest",  # shortest path to the goal
+    "r2r_reference",  # the reference path
+    "r2r_random_walk",  # random walks along edges, turning in place now and then
+    "r2r_truncated",  # a prefix of the reference path
+    "r2r_shortest_random",  # shortest path to a random reachable viewpoint
+    "r2r_overshoot",  # the reference path, then a few more random steps
+    "r2r_reference_turns",  # the reference path with in-place repeats
+    "r2r_mixed",  # a random one of the above per episode
 ]
 R2R_INVALID = [
-    "r2r_jump",                 # one move between viewpoints that no edge joins
-    "r2r_wrong_start",          # the trajectory starts one step along the reference path
-    "r2r_missing",              # a prediction is left out
+    "r2r_jump",  # one move between viewpoints that no edge joins
+    "r2r_wrong_start",  # the trajectory starts one step along the reference path
+    "r2r_missing",  # a prediction is left out
 ]
 REVERIE_VALID = [
     "reverie_stop",
-    "reverie_oracle",           # shortest path to the nearest goal viewpoint, right object
-    "reverie_oracle_wrong_obj", # the same, with a wrong object id half of the time
-    "reverie_reference",        # the reference path, object id as a string or an int
-    "reverie_random_walk",      # random walks with turns, random object ids
+    "reverie_oracle",  # shortest path to the nearest goal viewpoint, right object
+    "reverie_oracle_wrong_obj",  # the same, with a wrong object id half of the time
+    "reverie_reference",  # the reference path, object id as a string or an int
+    "reverie_random_walk",  # random walks with turns, random object ids
     "reverie_truncated",
     "reverie_overshoot",
     "reverie_shortest_random",
@@ -139,8 +139,16 @@ def trajectory(rng, kind, scans, scan, reference, goals):
     raise ValueError(kind)
 
 
-MIXED_KINDS = ["stop", "shortest", "reference", "random_walk", "truncated", "shortest_random",
-               "overshoot", "reference_turns"]
+MIXED_KINDS = [
+    "stop",
+    "shortest",
+    "reference",
+    "random_walk",
+    "truncated",
+    "shortest_random",
+    "overshoot",
+    "reference_turns",
+]
 
 
 def jump(rng, scans, scan, start):
@@ -182,7 +190,7 @@ def reverie_episodes(data_dir, split):
 
 
 def make_r2r(name, rng, data_dir, split, scans):
-    kind = name[len("r2r_"):]
+    kind = name[len("r2r_") :]
     out = []
     for instr_id, item in r2r_episodes(data_dir, split):
         scan, reference = item["scan"], item["path"]
@@ -202,7 +210,7 @@ def make_r2r(name, rng, data_dir, split, scans):
 
 
 def make_reverie(name, rng, data_dir, split, scans, goals, seen_at):
-    kind = name[len("reverie_"):]
+    kind = name[len("reverie_") :]
     out = []
     for instr_id, item in reverie_episodes(data_dir, split):
         scan, reference, target = item["scan"], item["path"], item["objId"]
@@ -231,8 +239,7 @@ def make_reverie(name, rng, data_dir, split, scans, goals, seen_at):
                 obj = rng.randrange(0, 2000)
             if rng.random() < 0.3:
                 obj = str(obj)
-        out.append({"instr_id": instr_id, "trajectory": [pose(rng, v) for v in nodes],
-                    "predObjId": obj})
+        out.append({"instr_id": instr_id, "trajectory": [pose(rng, v) for v in nodes], "predObjId": obj})
     return out
 
 

@@ -78,9 +78,11 @@ def connectivity_dir(data_dir):
 
 def _pose_distance(a, b):
     # Euclidean distance of the pose translations (indices 3, 7, 11), summed in this order.
-    return ((a["pose"][3] - b["pose"][3]) ** 2
-            + (a["pose"][7] - b["pose"][7]) ** 2
-            + (a["pose"][11] - b["pose"][11]) ** 2) ** 0.5
+    return (
+        (a["pose"][3] - b["pose"][3]) ** 2
+        + (a["pose"][7] - b["pose"][7]) ** 2
+        + (a["pose"][11] - b["pose"][11]) ** 2
+    ) ** 0.5
 
 
 def load_nav_graphs(conn_dir, scans):
@@ -98,16 +100,16 @@ def load_nav_graphs(conn_dir, scans):
             for j, open_ in enumerate(item["unobstructed"]):
                 if open_ and data[j]["included"]:
                     positions[item["image_id"]] = np.array(
-                        [item["pose"][3], item["pose"][7], item["pose"][11]])
+                        [item["pose"][3], item["pose"][7], item["pose"][11]]
+                    )
                     assert data[j]["unobstructed"][i], "Graph should be undirected"
-                    G.add_edge(item["image_id"], data[j]["image_id"],
-                               weight=_pose_distance(item, data[j]))
+                    G.add_edge(item["image_id"], data[j]["image_id"], weight=_pose_distance(item, data[j]))
         nx.set_node_attributes(G, values=positions, name="position")
         graphs[scan] = G
     return graphs
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _graphs_and_distances(conn_dir, scans):
     graphs = load_nav_graphs(conn_dir, scans)
     distances = {s: dict(nx.all_pairs_dijkstra_path_length(G)) for s, G in graphs.items()}
@@ -138,7 +140,8 @@ class R2REvaluation:
         self.scans = set(scans)
         self.instr_ids = set(self.instr_ids)
         self.graphs, self.distances = _graphs_and_distances(
-            connectivity_dir(data_dir), tuple(sorted(self.scans)))
+            connectivity_dir(data_dir), tuple(sorted(self.scans))
+        )
 
     def _get_nearest(self, scan, goal_id, path):
         near_id = path[0][0]
@@ -182,13 +185,16 @@ class R2REvaluation:
                     instr_ids.remove(item["instr_id"])
                     self._score_item(item["instr_id"], item["trajectory"])
         assert len(instr_ids) == 0, "Trajectories not provided for %d instruction ids: %s" % (
-            len(instr_ids), instr_ids)
+            len(instr_ids),
+            instr_ids,
+        )
         assert len(self.scores["nav_errors"]) == len(self.instr_ids)
         num_successes = len([i for i in self.scores["nav_errors"] if i < self.error_margin])
         oracle_successes = len([i for i in self.scores["oracle_errors"] if i < self.error_margin])
         spls = []
-        for err, length, sp in zip(self.scores["nav_errors"], self.scores["trajectory_lengths"],
-                                   self.scores["shortest_path_lengths"]):
+        for err, length, sp in zip(
+            self.scores["nav_errors"], self.scores["trajectory_lengths"], self.scores["shortest_path_lengths"]
+        ):
             spls.append(sp / max(length, sp) if err < self.error_margin else 0)
         summary = {
             "length": np.average(self.scores["trajectory_lengths"]),
@@ -214,8 +220,11 @@ class DTW:
         self.weight = weight
         self.threshold = threshold
         # r4r computes this table itself; passing the same table in only saves time.
-        self.distance = distance if distance is not None else dict(
-            nx.all_pairs_dijkstra_path_length(graph, weight=weight))
+        self.distance = (
+            distance
+            if distance is not None
+            else dict(nx.all_pairs_dijkstra_path_length(graph, weight=weight))
+        )
 
     def __call__(self, prediction, reference, metric="sdtw"):
         assert metric in ["ndtw", "sdtw", "dtw"]
@@ -243,18 +252,19 @@ class CLS:
         self.graph = graph
         self.weight = weight
         self.threshold = threshold
-        self.distance = distance if distance is not None else dict(
-            nx.all_pairs_dijkstra_path_length(graph, weight=weight))
+        self.distance = (
+            distance
+            if distance is not None
+            else dict(nx.all_pairs_dijkstra_path_length(graph, weight=weight))
+        )
 
     def __call__(self, prediction, reference):
         def length(nodes):
-            return np.sum([self.graph.edges[e].get(self.weight, 1.0)
-                           for e in zip(nodes[:-1], nodes[1:])])
+            return np.sum([self.graph.edges[e].get(self.weight, 1.0) for e in zip(nodes[:-1], nodes[1:])])
 
-        coverage = np.mean([
-            np.exp(-np.min([self.distance[u][v] for v in prediction]) / self.threshold)
-            for u in reference
-        ])
+        coverage = np.mean(
+            [np.exp(-np.min([self.distance[u][v] for v in prediction]) / self.threshold) for u in reference]
+        )
         expected = coverage * length(reference)
         score = expected / (expected + np.abs(expected - length(prediction)))
         return coverage * score
@@ -304,8 +314,12 @@ def evaluate_r2r(data_dir, split, predictions_path):
         extensions["CLS"] = float(np.mean(cls_dedup))
     else:
         out["CLS"] = float(np.mean(cls))
-    return {"summary": out, "episodes": len(scores["nav_errors"]), "crashed": crashed,
-            "extensions": extensions}
+    return {
+        "summary": out,
+        "episodes": len(scores["nav_errors"]),
+        "crashed": crashed,
+        "extensions": extensions,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -321,7 +335,8 @@ class REVERIEEvaluation:
         self.error_margin = ERROR_MARGIN
         self.splits = split
         self.objProposals, self.obj2viewpoint = self.load_obj_proposals(
-            os.path.join(data_dir, "reverie", "BBox_%s_scans.json" % split))
+            os.path.join(data_dir, "reverie", "BBox_%s_scans.json" % split)
+        )
         self.gt = {}
         self.instr_ids = []
         scans = []
@@ -334,7 +349,8 @@ class REVERIEEvaluation:
         self.scans = set(scans)
         self.instr_ids = set(self.instr_ids)
         self.graphs, self.distances = _graphs_and_distances(
-            connectivity_dir(data_dir), tuple(sorted(self.scans)))
+            connectivity_dir(data_dir), tuple(sorted(self.scans))
+        )
 
     @staticmethod
     def load_obj_proposals(merged_file):
@@ -361,9 +377,11 @@ class REVERIEEvaluation:
                             obj_proposals[scanvp]["visible_pos"].append(info["visible_pos"][ii])
                             obj_proposals[scanvp]["objId"].append(objid)
                     else:
-                        obj_proposals[scanvp] = {"bbox": info["bbox2d"],
-                                                 "visible_pos": info["visible_pos"],
-                                                 "objId": [objid for _ in info["visible_pos"]]}
+                        obj_proposals[scanvp] = {
+                            "bbox": info["bbox2d"],
+                            "visible_pos": info["visible_pos"],
+                            "objId": [objid for _ in info["visible_pos"]],
+                        }
         return obj_proposals, obj2viewpoint
 
     def _visible(self, scan, vp, obj_id):
@@ -384,8 +402,9 @@ class REVERIEEvaluation:
         goal = gt["path"][-1]
         scan = gt["scan"]
         # Computed and unused by the official script; kept for its KeyError on unknown objects.
-        candidate_vps = [cvp for cvp in self.obj2viewpoint[scan + "_" + obj_id]
-                         if cvp in self.distances[scan][start]]
+        candidate_vps = [
+            cvp for cvp in self.obj2viewpoint[scan + "_" + obj_id] if cvp in self.distances[scan][start]
+        ]
         del candidate_vps
         if eval_type == "whole":
             self.scores["rgs"].append(1 if obj_id == str(pred_obj_id) else 0)
@@ -414,20 +433,26 @@ class REVERIEEvaluation:
                 instr_ids.remove(item["instr_id"])
                 self._score_item(item["instr_id"], item, eval_type)
         assert len(instr_ids) == 0, "Missing %d of %d instruction ids from %s - not in %s" % (
-            len(instr_ids), len(self.instr_ids), ",".join(self.splits), output_file)
+            len(instr_ids),
+            len(self.instr_ids),
+            ",".join(self.splits),
+            output_file,
+        )
         if eval_type == "whole":
             assert len(self.scores["rgs"]) == len(self.instr_ids)
             num_rgs = sum(self.scores["rgs"])
         num_successes = sum(self.scores["visible"])
         oracle_successes = sum(self.scores["oracle_visible"])
         spls = []
-        for visible, length, sp in zip(self.scores["visible"], self.scores["trajectory_lengths"],
-                                       self.scores["shortest_path_lengths"]):
+        for visible, length, sp in zip(
+            self.scores["visible"], self.scores["trajectory_lengths"], self.scores["shortest_path_lengths"]
+        ):
             spls.append(sp / max(length, sp) if visible else 0)
         if eval_type == "whole":
             wrgs = []
-            for rgs, length, sp in zip(self.scores["rgs"], self.scores["trajectory_lengths"],
-                                       self.scores["shortest_path_lengths"]):
+            for rgs, length, sp in zip(
+                self.scores["rgs"], self.scores["trajectory_lengths"], self.scores["shortest_path_lengths"]
+            ):
                 wrgs.append(sp / max(length, sp) if rgs else 0)
         summary = {
             "length": np.average(self.scores["trajectory_lengths"]),
@@ -445,8 +470,12 @@ def evaluate_reverie(data_dir, split, predictions_path):
     """Scores a REVERIE prediction file as eval_release.py does (``evalType='whole'``)."""
     ev = REVERIEEvaluation(data_dir, split)
     summary = ev.score(predictions_path, "whole")
-    return {"summary": {REVERIE_KEYS[k]: float(v) for k, v in summary.items()},
-            "episodes": len(ev.scores["visible"]), "crashed": {}, "extensions": {}}
+    return {
+        "summary": {REVERIE_KEYS[k]: float(v) for k, v in summary.items()},
+        "episodes": len(ev.scores["visible"]),
+        "crashed": {},
+        "extensions": {},
+    }
 
 
 def evaluate(task, split, predictions_path, data_dir=None):

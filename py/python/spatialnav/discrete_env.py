@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from spatialnav import _core
-from spatialnav.spaces import action_space, capacity, observation_space
+from spatialnav.spaces import action_space, capacity, observation_space, open_world
 
 
 class DiscreteNavEnv(gym.Env):
@@ -40,11 +40,7 @@ class DiscreteNavEnv(gym.Env):
         max_objects: int | None = None,
         world: Any | None = None,
     ):
-        self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
-        if self.world.max_steps != max_steps:
-            raise ValueError(
-                f"max_steps={max_steps} but the given world was loaded with {self.world.max_steps}"
-            )
+        self.world = open_world(world, task, split, data_dir, max_steps)
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)

@@ -1,4 +1,4 @@
-"""Observation and action spaces of the discrete envs, declared from a loaded world."""
+"""The loaded world of the discrete envs, and their observation and action spaces declared from it."""
 
 from __future__ import annotations
 
@@ -6,6 +6,18 @@ import string
 
 import numpy as np
 from gymnasium import spaces
+
+from spatialnav import _core
+
+
+def open_world(world, task: str, split: str, data_dir: str | None, max_steps: int):
+    """``world`` if given (a loaded ``spatialnav.World`` shared between envs), else a new one."""
+    if world is None:
+        return _core.World(task, split, data_dir, max_steps)
+    if world.max_steps != max_steps:
+        raise ValueError(f"max_steps={max_steps} but the given world was loaded with {world.max_steps}")
+    return world
+
 
 #: Candidate slots when the caller gives none: Matterport3D viewpoints have at most 13 neighbours.
 DEFAULT_MAX_CANDIDATES = 16

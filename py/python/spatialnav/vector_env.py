@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from spatialnav import _core
-from spatialnav.spaces import action_space, capacity, observation_space
+from spatialnav.spaces import action_space, capacity, observation_space, open_world
 
 
 class DiscreteNavVectorEnv(VectorEnv):
@@ -40,11 +40,7 @@ class DiscreteNavVectorEnv(VectorEnv):
         seed: int = 0,
         world=None,
     ):
-        self.world = world if world is not None else _core.World(task, split, data_dir, max_steps)
-        if self.world.max_steps != max_steps:
-            raise ValueError(
-                f"max_steps={max_steps} but the given world was loaded with {self.world.max_steps}"
-            )
+        self.world = open_world(world, task, split, data_dir, max_steps)
         self.num_envs = num_envs
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
