@@ -80,7 +80,7 @@ def bench_python_single(world, seconds: float, seed: int = 0) -> float:
     def chunk(n: int = 64) -> int:
         obs = state["obs"]
         for _ in range(n):
-            count = int(obs["candidate_mask"].sum())
+            count = np.count_nonzero(obs["candidate_mask"])
             action = rng.randrange(count) + 1 if count else 1
             obs, _reward, terminated, truncated, _info = env.step(action)
             if terminated or truncated:
@@ -151,7 +151,7 @@ def bench_rust(world, seconds: float) -> dict[str, float]:
     if bench is None:
         return {}
     out = {}
-    for key, (num_envs, threads) in zip(RUST_KEYS, ((1, 1), (NUM_ENVS, 1), (NUM_ENVS, THREADS))):
+    for key, (num_envs, threads) in zip(RUST_KEYS, ((1, 1), (NUM_ENVS, 1), (NUM_ENVS, THREADS)), strict=True):
         bench(world, num_envs, threads, min(WARMUP_S, seconds))
         out[key] = float(bench(world, num_envs, threads, seconds))
     return out
@@ -165,33 +165,54 @@ def bench_networkx(data_dir: str, seconds: float) -> float:
 
 # --- loading, in fresh interpreters -------------------------------------------------------------
 
-_SPATIALNAV_LOAD = """
-import json, resource, sys, time
+#: The peak resident set size of this process in KiB. Linux carries ``ru_maxrss`` across fork and
+#: exec (a child starts with its parent's peak), so a fresh interpreter started from a big
+#: benchmark process would report the parent's peak; ``VmHWM`` belongs to the new address space.
+_PEAK_KB = """
+import resource
+def peak_kb():
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+"""
+
+_SPATIALNAV_LOAD = (
+    _PEAK_KB
+    + """
+import json, sys, time
 from spatialnav import _core
 data_dir, split = sys.argv[1], sys.argv[2]
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = peak_kb()
 t = time.perf_counter()
 world = _core.World("r2r", split, data_dir)
 seconds = time.perf_counter() - t
-out = {"seconds": seconds, "episodes": len(world), "base_kb": base,
-       "peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}
+out = {"seconds": seconds, "episodes": len(world), "base_kb": base, "peak_kb": peak_kb()}
 if len(sys.argv) > 3 and hasattr(_core, "load_all_graphs"):
     t = time.perf_counter()
     out["graphs"] = _core.load_all_graphs(sys.argv[3])
     out["load_all_graphs_seconds"] = time.perf_counter() - t
 print(json.dumps(out))
 """
+)
 
-_NETWORKX_LOAD = """
-import json, resource, sys, time
+_NETWORKX_LOAD = (
+    _PEAK_KB
+    + """
+import json, sys, time
 from spatialnav.bench import networkx_reference as ref
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = peak_kb()
 t = time.perf_counter()
 loaded = ref.load_everything(sys.argv[1])
 seconds = time.perf_counter() - t
-print(json.dumps({"seconds": seconds, "graphs": len(loaded["graphs"]), "base_kb": base,
-                  "peak_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))
+out = {"seconds": seconds, "graphs": len(loaded["graphs"]), "base_kb": base, "peak_kb": peak_kb()}
+print(json.dumps(out))
 """
+)
 
 
 def _subprocess_json(code: str, args: list[str], timeout: float | None = None) -> dict:
@@ -220,8 +241,14 @@ def _all_scans_data_dir(data_dir: str, tmp: Path) -> tuple[str, int]:
         with open(conn / f"{scan}_connectivity.json") as f:
             vp = next(item["image_id"] for item in _json.load(f) if item["included"])
         extra.append(
-            {"distance": 0.0, "scan": scan, "path_id": 10_000_000 + n, "path": [vp], "heading": 0.0,
-             "instructions": ["benchmark"]}
+            {
+                "distance": 0.0,
+                "scan": scan,
+                "path_id": 10_000_000 + n,
+                "path": [vp],
+                "heading": 0.0,
+                "instructions": ["benchmark"],
+            }
         )
     body = train_text.rstrip()
     assert body.endswith("]")
@@ -245,8 +272,8 @@ def measure_loading(data_dir: str) -> tuple[dict[str, float], list[str]]:
     out["baseline_rss_mb"] = r["base_kb"] / 1024
     notes.append(
         f"load_all_graphs_s: one _core.World over R2R train plus a one-viewpoint episode on each scan "
-        f"train does not use ({n_scans} scans); peak_rss_mb is that interpreter's ru_maxrss "
-        f"(baseline_rss_mb after importing spatialnav)"
+        f"train does not use ({n_scans} scans); peak_rss_mb is that interpreter's peak "
+        f"RSS (VmHWM; ru_maxrss off Linux), baseline_rss_mb its peak after importing spatialnav"
     )
     if "load_all_graphs_seconds" in r:
         out["core_load_all_graphs_s"] = r["load_all_graphs_seconds"]
@@ -333,8 +360,10 @@ def format_table(result: dict) -> str:
             f"  networkx (graphs + all-pairs dijkstra paths and lengths + json R2R train): "
             f"{result['networkx_load_all_graphs_s']:.2f} s, peak RSS {result['networkx_peak_rss_mb']:.0f} MB"
         )
-    lines.append(f"speedup of _core.VecEnv 64 ({THREADS} threads) over networkx: "
-                 f"{result['speedup_vec64_vs_networkx']:.1f}x")
+    lines.append(
+        f"speedup of _core.VecEnv 64 ({THREADS} threads) over networkx: "
+        f"{result['speedup_vec64_vs_networkx']:.1f}x"
+    )
     lines += [f"note: {n}" for n in result["notes"]]
     return "\n".join(lines)
 
@@ -354,7 +383,12 @@ def run(data_dir: str | None, json: bool = False, seconds: float = 2.0, file=Non
     result: dict = {"seconds": seconds}
     notes: list[str] = []
     result.update(bench_rust(world, seconds))
-    if not hasattr(_core, "bench_vec_steps"):
+    if hasattr(_core, "bench_vec_steps"):
+        notes.append(
+            "rust_*: _core.bench_vec_steps, which counts num_envs agent-steps per call, autoreset "
+            "calls included (the python_* rows count moves only: 15 of every 16 calls here)"
+        )
+    else:
         notes.append("_core.bench_vec_steps is not in this build: rust_* rows not measured")
     result["python_single_steps_per_s"] = bench_python_single(world, seconds)
     result["python_vec64_1thread_steps_per_s"] = bench_python_vec(world, seconds, threads=1)

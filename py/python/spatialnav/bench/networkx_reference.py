@@ -4,7 +4,7 @@ Python over networkx graphs.
 
 Per step it does the same work as spatialnav's discrete env: the candidates are the graph
 neighbours with their heading relative to the agent (``atan2(dx, dy) - heading``, wrapped to
-``[-pi, pi]``), elevation and distance, sorted by angular distance from the view centre (ties by
+``(-pi, pi]``), elevation and distance, sorted by angular distance from the view centre (ties by
 viewpoint id) as MatterSim sorts ``navigableLocations``; the agent moves to one and faces the way
 it went; the reward (progress towards the goal) and the shortest-path teacher action come from
 all-pairs shortest paths computed once per scan, as those codebases do.
@@ -99,9 +99,7 @@ class NetworkxNav:
         scans = sorted({e[0] for e in self.episodes})
         self.graphs = load_nav_graphs(data_dir, scans)
         self.paths, self.distances = shortest_paths(self.graphs)
-        self.positions = {
-            scan: dict(g.nodes(data="position")) for scan, g in self.graphs.items()
-        }
+        self.positions = {scan: dict(g.nodes(data="position")) for scan, g in self.graphs.items()}
         self.max_steps = max_steps
         self.rng = random.Random(seed)
         self.rng.shuffle(self.episodes)
@@ -123,11 +121,10 @@ class NetworkxNav:
         for vp in graph.neighbors(self.viewpoint):
             px, py, pz = positions[vp]
             dx, dy, dz = px - x, py - y, pz - z
-            abs_heading = math.atan2(dx, dy)
-            rel_heading = abs_heading - self.heading
+            rel_heading = math.atan2(dx, dy) - self.heading
             while rel_heading > math.pi:
                 rel_heading -= TWO_PI
-            while rel_heading < -math.pi:
+            while rel_heading <= -math.pi:
                 rel_heading += TWO_PI
             rel_elevation = math.atan2(dz, math.hypot(dx, dy)) - self.elevation
             out.append(
@@ -136,7 +133,6 @@ class NetworkxNav:
                     "heading": rel_heading,
                     "elevation": rel_elevation,
                     "distance": math.sqrt(dx * dx + dy * dy + dz * dz),
-                    "absHeading": abs_heading,
                 }
             )
         out.sort(key=lambda c: (math.hypot(c["heading"], c["elevation"]), c["viewpointId"]))
@@ -163,7 +159,8 @@ class NetworkxNav:
             dist = self.distances[self.scan]
             before = dist[self.viewpoint][self.goal]
             self.viewpoint = c["viewpointId"]
-            self.heading = c["absHeading"]
+            # Face the way travelled, accumulated and wrapped to [0, 2 pi) as MatterSim does.
+            self.heading = (self.heading + c["heading"]) % TWO_PI
             reward = before - dist[self.viewpoint][self.goal]
         self.steps += 1
         done = self.steps >= self.max_steps
