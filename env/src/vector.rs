@@ -26,6 +26,12 @@ pub const CANDIDATE_FEATURES: usize = 3;
 /// Features in [`VecObs::pose`]: x, y, z, heading, elevation.
 pub const POSE_FEATURES: usize = 5;
 
+/// Batches smaller than this are stepped on the calling thread even when a pool exists: a
+/// graph step costs about 0.4 µs, so below a few hundred sub-envs handing work to another
+/// thread and waiting for it costs more than it saves (measured on a 2-core VM: 64 sub-envs
+/// step in 25 µs on one thread and 38–57 µs on two; about even at 1024).
+pub const PARALLEL_MIN_ENVS: usize = 1024;
+
 /// The order in which episodes are handed out.
 #[derive(Debug, Clone)]
 pub struct EpisodeSchedule {
@@ -264,15 +270,20 @@ impl DiscreteVecEnv {
         };
         let rows = split_rows(&mut self.obs, n, mc, mo);
         match &self.pool {
-            Some(pool) => pool.install(|| {
-                self.sims
-                    .par_iter_mut()
-                    .zip(rows)
-                    .enumerate()
-                    .with_min_len(8)
-                    .for_each(run)
-            }),
-            None => self.sims.iter_mut().zip(rows).enumerate().for_each(run),
+            Some(pool) if n >= PARALLEL_MIN_ENVS => {
+                // One contiguous chunk per thread: waking a worker costs more than stepping a
+                // few sub-envs, so finer tasks only add hand-offs.
+                let chunk = n.div_ceil(pool.current_num_threads());
+                pool.install(|| {
+                    self.sims
+                        .par_iter_mut()
+                        .zip(rows)
+                        .enumerate()
+                        .with_min_len(chunk)
+                        .for_each(run)
+                })
+            }
+            _ => self.sims.iter_mut().zip(rows).enumerate().for_each(run),
         }
         for i in 0..n {
             self.pending_reset[i] = self.obs.terminated[i] || self.obs.truncated[i];
@@ -444,7 +455,9 @@ pub fn measure_steps_per_second(
     threads: usize,
     seconds: f64,
 ) -> Result<f64> {
-    let mut env = DiscreteVecEnv::new(world, num_envs, 64, 1024, threads, true, 0)?;
+    // The slots the Gymnasium envs use, so the arrays written are the same size.
+    let (mc, mo) = (world.max_degree().max(16), world.max_visible_objects());
+    let mut env = DiscreteVecEnv::new(world, num_envs, mc, mo, threads, true, 0)?;
     let mut state: u64 = 0x853c_49e6_748f_ea9b;
     let mut actions = vec![0i64; num_envs];
     let start = std::time::Instant::now();
@@ -458,8 +471,10 @@ pub fn measure_steps_per_second(
                     .wrapping_add(1_442_695_040_888_963_407);
                 *a = 1 + ((state >> 33) % k.max(1) as u64) as i64;
             }
+            // Sub-envs that finished last step only reset in this one: not an agent-step.
+            let resetting = env.pending_reset.iter().filter(|&&p| p).count();
             env.step(&actions, None)?;
-            steps += num_envs;
+            steps += num_envs - resetting;
         }
     }
     Ok(steps as f64 / start.elapsed().as_secs_f64())

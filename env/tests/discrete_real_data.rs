@@ -67,8 +67,8 @@ fn every_candidate_is_a_graph_neighbour_with_consistent_geometry() {
     );
 }
 
-fn random_run(world: &Arc<DiscreteWorld>, threads: usize) -> (Vec<f64>, Vec<i64>) {
-    let mut env = DiscreteVecEnv::new(world.clone(), 16, 16, 0, threads, true, 7).unwrap();
+fn random_run(world: &Arc<DiscreteWorld>, num_envs: usize, threads: usize) -> (Vec<f64>, Vec<i64>) {
+    let mut env = DiscreteVecEnv::new(world.clone(), num_envs, 16, 0, threads, true, 7).unwrap();
     let mut rewards = Vec::new();
     let mut episodes = Vec::new();
     let mut state: u64 = 12345;
@@ -94,9 +94,12 @@ fn random_run(world: &Arc<DiscreteWorld>, threads: usize) -> (Vec<f64>, Vec<i64>
 #[test]
 fn vector_env_is_deterministic_across_thread_counts() {
     let Some(world) = world() else { return };
-    let one = random_run(&world, 1);
-    let two = random_run(&world, 2);
+    let one = random_run(&world, 16, 1);
+    let two = random_run(&world, 16, 2);
     assert_eq!(one, two);
+    // Large enough batches are stepped on the pool: the same results there too.
+    let n = spatialnav_env::vector::PARALLEL_MIN_ENVS;
+    assert_eq!(random_run(&world, n, 1), random_run(&world, n, 2));
     assert!(
         one.1.iter().collect::<std::collections::HashSet<_>>().len() > 16,
         "autoreset draws new episodes"

@@ -385,8 +385,9 @@ def run(data_dir: str | None, json: bool = False, seconds: float = 2.0, file=Non
     result.update(bench_rust(world, seconds))
     if hasattr(_core, "bench_vec_steps"):
         notes.append(
-            "rust_*: _core.bench_vec_steps, which counts num_envs agent-steps per call, autoreset "
-            "calls included (the python_* rows count moves only: 15 of every 16 calls here)"
+            "vector envs step on the calling thread below "
+            "spatialnav_env::vector::PARALLEL_MIN_ENVS (1024) sub-envs, so the 1- and 2-thread "
+            "rows at 64 differ only by noise"
         )
     else:
         notes.append("_core.bench_vec_steps is not in this build: rust_* rows not measured")
