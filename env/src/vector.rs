@@ -372,36 +372,50 @@ struct ObsRows<'a> {
 
 impl ObsRows<'_> {
     fn write(self, sim: &DiscreteSim, (reward, terminated, truncated): (f64, bool, bool)) {
-        self.candidates.fill(0.0);
-        self.mask.fill(0);
-        for (k, c) in sim.candidates().iter().take(self.mask.len()).enumerate() {
-            let row = &mut self.candidates[k * CANDIDATE_FEATURES..(k + 1) * CANDIDATE_FEATURES];
-            row[0] = c.rel_heading as f32;
-            row[1] = c.rel_elevation as f32;
-            row[2] = c.distance as f32;
-            self.mask[k] = 1;
-        }
+        write_observation(sim, self.candidates, self.mask, self.pose, self.objects);
         *self.count = sim.candidates().len() as i64;
-        let p = sim.position();
-        let s = sim.state();
-        self.pose.copy_from_slice(&[
-            p[0] as f32,
-            p[1] as f32,
-            p[2] as f32,
-            s.heading as f32,
-            s.elevation as f32,
-        ]);
-        self.objects.fill(-1);
-        for (slot, o) in self.objects.iter_mut().zip(sim.visible_objects()) {
-            // REVERIE object ids are integers; a non-numeric id cannot be put in the array.
-            *slot = o.obj_id.parse().unwrap_or(-1);
-        }
         *self.step = sim.steps() as i64;
         *self.oracle = encode(&sim.oracle_action());
         *self.goal_distance = sim.goal_distance();
         *self.reward = reward;
         *self.terminated = terminated;
         *self.truncated = truncated;
+    }
+}
+
+/// Writes one observation into its arrays: `candidates` (`mask.len()` rows of
+/// [`CANDIDATE_FEATURES`], zero-padded), `mask` (1 per existing candidate), `pose`
+/// ([`POSE_FEATURES`]) and `objects` (visible object ids, −1-padded). Candidates or objects
+/// beyond the slots are left out.
+pub fn write_observation(
+    sim: &DiscreteSim,
+    candidates: &mut [f32],
+    mask: &mut [i8],
+    pose: &mut [f32],
+    objects: &mut [i64],
+) {
+    candidates.fill(0.0);
+    mask.fill(0);
+    for (k, c) in sim.candidates().iter().take(mask.len()).enumerate() {
+        let row = &mut candidates[k * CANDIDATE_FEATURES..(k + 1) * CANDIDATE_FEATURES];
+        row[0] = c.rel_heading as f32;
+        row[1] = c.rel_elevation as f32;
+        row[2] = c.distance as f32;
+        mask[k] = 1;
+    }
+    let p = sim.position();
+    let s = sim.state();
+    pose.copy_from_slice(&[
+        p[0] as f32,
+        p[1] as f32,
+        p[2] as f32,
+        s.heading as f32,
+        s.elevation as f32,
+    ]);
+    objects.fill(-1);
+    for (slot, o) in objects.iter_mut().zip(sim.visible_objects()) {
+        // REVERIE object ids are integers; a non-numeric id cannot be put in the array.
+        *slot = o.obj_id.parse().unwrap_or(-1);
     }
 }
 

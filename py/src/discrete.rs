@@ -6,7 +6,9 @@ use std::sync::Arc;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use spatialnav_env::vector::{decode, encode, CANDIDATE_FEATURES, POSE_FEATURES};
+use spatialnav_env::vector::{
+    decode, encode, write_observation, CANDIDATE_FEATURES, POSE_FEATURES,
+};
 use spatialnav_env::{DiscreteConfig, DiscreteSim, DiscreteWorld, Task};
 
 use crate::errors::to_py;
@@ -228,25 +230,9 @@ pub fn observation_arrays<'py>(
 ) -> PyResult<ObservationArrays<'py>> {
     let mut cand = vec![0f32; k * CANDIDATE_FEATURES];
     let mut mask = vec![0i8; k];
-    for (i, c) in sim.candidates().iter().take(k).enumerate() {
-        cand[i * CANDIDATE_FEATURES] = c.rel_heading as f32;
-        cand[i * CANDIDATE_FEATURES + 1] = c.rel_elevation as f32;
-        cand[i * CANDIDATE_FEATURES + 2] = c.distance as f32;
-        mask[i] = 1;
-    }
-    let p = sim.position();
-    let s = sim.state();
-    let pose: [f32; POSE_FEATURES] = [
-        p[0] as f32,
-        p[1] as f32,
-        p[2] as f32,
-        s.heading as f32,
-        s.elevation as f32,
-    ];
+    let mut pose = [0f32; POSE_FEATURES];
     let mut objects = vec![-1i64; m];
-    for (slot, o) in objects.iter_mut().zip(sim.visible_objects()) {
-        *slot = o.obj_id.parse().unwrap_or(-1);
-    }
+    write_observation(sim, &mut cand, &mut mask, &mut pose, &mut objects);
     Ok((
         PyArray1::from_vec(py, cand).reshape([k, CANDIDATE_FEATURES])?,
         PyArray1::from_vec(py, mask),
