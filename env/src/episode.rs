@@ -404,7 +404,12 @@ impl EpisodeSet {
 
     /// The episode with an instr_id.
     pub fn get(&self, instr_id: &str) -> Option<&Episode> {
-        self.by_instr.get(instr_id).map(|&i| &self.episodes[i])
+        self.index_of(instr_id).map(|i| &self.episodes[i])
+    }
+
+    /// The position of the episode with an instr_id in [`EpisodeSet::episodes`].
+    pub fn index_of(&self, instr_id: &str) -> Option<usize> {
+        self.by_instr.get(instr_id).copied()
     }
 
     /// The number of episodes.

@@ -80,7 +80,8 @@ impl DiscreteWorld {
 
     /// The index of an episode by instr_id.
     pub fn index_of(&self, instr_id: &str) -> Option<usize> {
-        self.episodes.iter().position(|e| e.instr_id == instr_id)
+        // `episodes` is `set.episodes` in the same order, so the set's id map serves both.
+        self.set.index_of(instr_id)
     }
 
     /// The graph of a scan of this split.
