@@ -5,10 +5,20 @@
 
 #![warn(missing_docs)]
 
+pub mod category;
 pub mod data_dir;
 pub mod error;
+pub mod geometry;
+pub mod mesh;
 pub mod navgraph;
+pub mod pointcloud;
+pub mod scene;
 
+pub use category::{Category, RoomType};
 pub use data_dir::{default_data_dir, DATA_DIR_VAR};
 pub use error::{Result, SceneError};
+pub use geometry::Obb;
+pub use mesh::{Surface, TriMesh};
 pub use navgraph::{direction, distance, Edge, NavGraph, NavGraphSet, Viewpoint};
+pub use pointcloud::PointCloud;
+pub use scene::{Door, DoorKind, Floor, GroundTruth, Room, Scene, SceneObject};
