@@ -11,6 +11,7 @@ pub mod error;
 pub mod metrics;
 pub mod predictions;
 pub(crate) mod record;
+pub mod synthetic;
 pub mod vector;
 pub mod world;
 

@@ -50,6 +50,9 @@ pub enum SceneError {
         /// The viewpoint id.
         viewpoint: String,
     },
+    /// A configuration that cannot be satisfied (for example more rooms than fit).
+    #[error("invalid configuration: {0}")]
+    Config(String),
     /// No data directory was given and none was found.
     #[error("no data directory: set SPATIALNAV_DATA or pass --data-dir (Matterport3D connectivity graphs and R2R come from the Matterport3DSimulator and R2R releases; see the README)")]
     NoDataDir,

@@ -8,9 +8,14 @@
 pub mod category;
 pub mod data_dir;
 pub mod error;
+pub mod exploration;
 pub mod geometry;
+pub mod glyphs;
+pub mod gltf;
+pub mod house;
 pub mod mesh;
 pub mod navgraph;
+pub mod ply;
 pub mod pointcloud;
 pub mod scene;
 

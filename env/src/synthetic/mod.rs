@@ -1,0 +1,2 @@
+//! Synthetic episodes on procedural houses: paths, instructions and datasets in the real
+//! R2R, REVERIE and RxR formats.

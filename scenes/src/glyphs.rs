@@ -1,0 +1,1 @@
+//! A small embedded bitmap font, so pictures can carry labels without a font file.

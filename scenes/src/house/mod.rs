@@ -1,0 +1,3 @@
+//! Procedural multi-floor houses.
+
+pub mod topdown;

@@ -1,0 +1,1 @@
+//! Top-down pictures of a house floor: rooms coloured and labelled, objects, the navigation graph.

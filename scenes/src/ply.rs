@@ -1,0 +1,1 @@
+//! PLY files: labelled point clouds and meshes, ASCII and binary.
