@@ -121,6 +121,57 @@ impl NavGraph {
         }
     }
 
+    /// The graph in the Matterport3D connectivity format: one record per viewpoint with
+    /// `image_id`, a camera-to-world `pose` (identity rotation, the position as translation),
+    /// `included`, `visible` and `unobstructed` (both the edges) and `height`.
+    pub fn to_connectivity_json(&self) -> Value {
+        let n = self.viewpoints.len();
+        let records: Vec<Value> = self
+            .viewpoints
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let mut adjacent = vec![false; n];
+                for e in &self.neighbours[i] {
+                    adjacent[e.to] = true;
+                }
+                let [x, y, z] = v.position;
+                let pose = [
+                    1.0, 0.0, 0.0, x, 0.0, 1.0, 0.0, y, 0.0, 0.0, 1.0, z, 0.0, 0.0, 0.0, 1.0,
+                ];
+                serde_json::json!({
+                    "image_id": v.id,
+                    "pose": pose,
+                    "included": true,
+                    "visible": adjacent,
+                    "unobstructed": adjacent,
+                    "height": v.height.unwrap_or(1.5),
+                })
+            })
+            .collect();
+        Value::Array(records)
+    }
+
+    /// Writes the graph as `<dir>/<scan>_connectivity.json`.
+    pub fn write_connectivity_file(&self, dir: &Path) -> Result<PathBuf> {
+        std::fs::create_dir_all(dir).map_err(|source| SceneError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let path = dir.join(format!("{}_connectivity.json", self.scan));
+        let text = serde_json::to_string(&self.to_connectivity_json()).map_err(|source| {
+            SceneError::Json {
+                path: path.clone(),
+                source,
+            }
+        })?;
+        std::fs::write(&path, text).map_err(|source| SceneError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Ok(path)
+    }
+
     /// Reads a Matterport3D `<scan>_connectivity.json` file.
     pub fn from_connectivity_file(scan: impl Into<String>, path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {

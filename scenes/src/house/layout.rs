@@ -214,7 +214,8 @@ pub struct Plan {
     pub doors: Vec<PlanDoor>,
     /// The flights of stairs.
     pub flights: Vec<Flight>,
-    /// The footprint of each floor.
+    /// The bounding rectangle of each floor (rooms cover it, or an L inside it when the open-plan
+    /// block reaches past rooms-free sides).
     pub footprints: Vec<Rect>,
 }
 
@@ -455,7 +456,6 @@ pub fn plan(
             && has(&types, RoomType::Kitchen)
             && has(&types, RoomType::DiningRoom)
             && has(&types, RoomType::LivingRoom)
-            && types.len() >= 6
             && rng.random_bool(config.open_plan_probability)
         {
             block = vec![
@@ -532,7 +532,8 @@ pub fn plan(
             // The open-plan block lines its kitchen up with the north side, so it needs one.
             north.push(south.pop().expect("two rooms"));
         }
-        let north_d = if north.is_empty() {
+        // Without north rooms the open-plan block still reaches as far north as they would.
+        let north_d = if north.is_empty() && block.is_empty() {
             0
         } else {
             rng.random_range(400..=520)
@@ -800,7 +801,7 @@ mod tests {
     use rand::SeedableRng;
 
     #[test]
-    fn rooms_tile_the_footprint() {
+    fn rooms_do_not_overlap_and_stay_in_the_footprint() {
         for seed in 0..50 {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let floors = 1 + (seed % 3) as usize;
@@ -808,19 +809,22 @@ mod tests {
             let p = plan(&mut rng, &HouseConfig::default(), floors, total).unwrap();
             assert_eq!(p.rooms.len(), total, "seed {seed}");
             for f in 0..floors {
-                let area: i64 = p
+                let rects: Vec<Rect> = p
                     .rooms
                     .iter()
                     .filter(|r| r.floor == f)
-                    .flat_map(|r| &r.rects)
-                    .map(|r| r.width() as i64 * r.depth() as i64)
-                    .sum();
+                    .flat_map(|r| r.rects.clone())
+                    .collect();
                 let fp = p.footprints[f];
-                assert_eq!(
-                    area,
-                    fp.width() as i64 * fp.depth() as i64,
-                    "seed {seed} floor {f}"
-                );
+                for (i, a) in rects.iter().enumerate() {
+                    assert!(a.x0 >= fp.x0 && a.y0 >= fp.y0 && a.x1 <= fp.x1 && a.y1 <= fp.y1);
+                    for b in &rects[i + 1..] {
+                        assert!(
+                            !a.overlaps(b),
+                            "seed {seed} floor {f}: {a:?} overlaps {b:?}"
+                        );
+                    }
+                }
             }
         }
     }
