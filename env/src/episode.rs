@@ -140,27 +140,40 @@ impl VisibleObjects {
                 let value = read_json(&file)?;
                 out.add_entry(&file, &key, &value)?;
             }
-        } else {
-            let value = read_json(path)?;
+            out.sort();
+            return Ok(out);
+        }
+        Self::from_json(path, &read_json(path)?)
+    }
+
+    /// Builds the lists from one merged REVERIE object (`<scan>_<viewpoint>` → entries) already
+    /// parsed (`path` names its source in errors).
+    pub fn from_json(path: &Path, value: &Value) -> Result<Self> {
+        let mut out = Self::default();
+        {
             let obj = value.as_object().ok_or_else(|| EnvError::Format {
                 path: path.to_path_buf(),
                 record: "top level".into(),
                 message: format!(
                     "expected an object keyed by <scan>_<viewpoint>, found {}",
-                    kind(&value)
+                    kind(value)
                 ),
             })?;
             for (key, entry) in obj {
                 out.add_entry(path, key, entry)?;
             }
         }
-        for list in out.by_viewpoint.values_mut() {
+        out.sort();
+        Ok(out)
+    }
+
+    fn sort(&mut self) {
+        for list in self.by_viewpoint.values_mut() {
             list.sort_by(|a, b| natural(&a.obj_id).cmp(&natural(&b.obj_id)));
         }
-        for list in out.by_object.values_mut() {
+        for list in self.by_object.values_mut() {
             list.sort();
         }
-        Ok(out)
     }
 
     fn add_entry(&mut self, path: &Path, key: &str, entry: &Value) -> Result<()> {
@@ -334,8 +347,12 @@ impl EpisodeSet {
 
     /// Reads an R2R file.
     pub fn read_r2r(path: &Path, split: &str) -> Result<Self> {
-        let value = read_json(path)?;
-        let items = top_array(path, &value, "R2R path records")?;
+        Self::from_r2r_json(path, &read_json(path)?, split)
+    }
+
+    /// Builds a set from R2R records already parsed (`path` names their source in errors).
+    pub fn from_r2r_json(path: &Path, value: &Value, split: &str) -> Result<Self> {
+        let items = top_array(path, value, "R2R path records")?;
         let mut episodes = Vec::new();
         for (i, item) in items.iter().enumerate() {
             let r = Record::new(path, i, item)?;
@@ -367,8 +384,17 @@ impl EpisodeSet {
 
     /// Reads a REVERIE v1 file; goal viewpoints come from `visible`.
     pub fn read_reverie(path: &Path, split: &str, visible: Arc<VisibleObjects>) -> Result<Self> {
-        let value = read_json(path)?;
-        let items = top_array(path, &value, "REVERIE records")?;
+        Self::from_reverie_json(path, &read_json(path)?, split, visible)
+    }
+
+    /// Builds a set from REVERIE records already parsed (`path` names their source in errors).
+    pub fn from_reverie_json(
+        path: &Path,
+        value: &Value,
+        split: &str,
+        visible: Arc<VisibleObjects>,
+    ) -> Result<Self> {
+        let items = top_array(path, value, "REVERIE records")?;
         let mut episodes = Vec::new();
         for (i, item) in items.iter().enumerate() {
             let r = Record::new(path, i, item)?;

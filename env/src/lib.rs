@@ -8,6 +8,7 @@
 pub mod discrete;
 pub mod episode;
 pub mod error;
+pub mod house_dataset;
 pub mod metrics;
 pub mod predictions;
 pub(crate) mod record;

@@ -55,7 +55,7 @@ impl Default for HouseConfig {
         Self {
             floors: None,
             rooms: None,
-            open_plan_probability: 0.6,
+            open_plan_probability: 0.75,
             storey_height: 3.0,
             ceiling_height: 2.7,
             door_height: 2.1,

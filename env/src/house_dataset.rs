@@ -1,0 +1,321 @@
+//! Datasets of procedural houses: splits of generated houses with their episodes, written in
+//! the real formats the loaders read, or built in memory as the embedded default.
+//!
+//! A dataset folder holds `connectivity/<scan>_connectivity.json`, `R2R_<split>.json`,
+//! `REVERIE_<split>.json`, `BBox_<split>_scans.json`, `rxr_<split>_guide.jsonl`, one folder per
+//! house under `scenes/<scan>/` (`ground_truth.json`, `mesh.glb`, `mesh.ply`, `pointcloud.ply`,
+//! `floor_<k>.png`) and `dataset.json`. Train and val_seen episodes come from the train houses;
+//! val_unseen houses are disjoint from them.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde_json::json;
+use spatialnav_scenes::exploration::{self, ExplorationConfig};
+use spatialnav_scenes::house::{self, topdown, HouseConfig};
+use spatialnav_scenes::ply::{self, PlyEncoding};
+use spatialnav_scenes::{gltf, NavGraphSet, Scene};
+
+use crate::discrete::DiscreteConfig;
+use crate::episode::{EpisodeSet, Task, VisibleObjects};
+use crate::error::{EnvError, Result};
+use crate::synthetic::{self, EpisodeCounts, HouseEpisodes};
+use crate::world::DiscreteWorld;
+
+/// The schema tag of `dataset.json`.
+pub const DATASET_SCHEMA: &str = "spatialnav.house_dataset/1";
+
+/// Rays cast per viewpoint to find the objects it sees.
+pub const VISIBILITY_RAYS: usize = 2000;
+
+/// A generated house with what its episodes need: the scene and the objects each viewpoint
+/// sees.
+#[derive(Debug)]
+pub struct GeneratedHouse {
+    /// The house's seed.
+    pub seed: u64,
+    /// The scene.
+    pub scene: Scene,
+    /// For each viewpoint, the object ids its rays hit and how often.
+    pub visible: Vec<Vec<(u32, usize)>>,
+}
+
+/// Generates a house and its per-viewpoint object sightings.
+pub fn generate_house(seed: u64, config: &HouseConfig) -> Result<GeneratedHouse> {
+    let scene = house::generate(seed, config)?;
+    let visible = exploration::visible_objects(
+        &scene.mesh,
+        &viewpoint_positions(&scene),
+        VISIBILITY_RAYS,
+        synthetic::visibility::MIN_HITS,
+        10.0,
+    )?;
+    Ok(GeneratedHouse {
+        seed,
+        scene,
+        visible,
+    })
+}
+
+/// The camera positions of a scene's viewpoints.
+pub fn viewpoint_positions(scene: &Scene) -> Vec<[f64; 3]> {
+    scene
+        .graph
+        .viewpoints()
+        .iter()
+        .map(|v| v.position)
+        .collect()
+}
+
+/// What to generate.
+#[derive(Debug, Clone)]
+pub struct DatasetConfig {
+    /// Number of houses (at least 2: one for training, one unseen).
+    pub houses: usize,
+    /// The dataset seed; house `i` has seed `seed · 10000 + i`.
+    pub seed: u64,
+    /// The kind of house.
+    pub house: HouseConfig,
+    /// Episodes per train house for the train split.
+    pub train: EpisodeCounts,
+    /// Episodes per train house for val_seen.
+    pub val_seen: EpisodeCounts,
+    /// Episodes per val_unseen house.
+    pub val_unseen: EpisodeCounts,
+    /// The share of houses held out as val_unseen (at least one house).
+    pub unseen_fraction: f64,
+    /// The pre-exploration point cloud of each house (`None`: no point cloud).
+    pub point_cloud: Option<ExplorationConfig>,
+    /// Whether to write meshes (`.glb`, `.ply`) and top-down pictures.
+    pub write_scene_files: bool,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        Self {
+            houses: 10,
+            seed: 0,
+            house: HouseConfig::default(),
+            train: EpisodeCounts {
+                r2r: 20,
+                reverie: 10,
+                rxr: 5,
+            },
+            val_seen: EpisodeCounts {
+                r2r: 5,
+                reverie: 3,
+                rxr: 2,
+            },
+            val_unseen: EpisodeCounts {
+                r2r: 10,
+                reverie: 5,
+                rxr: 3,
+            },
+            unseen_fraction: 0.3,
+            point_cloud: Some(ExplorationConfig::default()),
+            write_scene_files: true,
+        }
+    }
+}
+
+/// The seed of house `index` of a dataset.
+pub fn house_seed(dataset_seed: u64, index: usize) -> u64 {
+    dataset_seed.wrapping_mul(10_000).wrapping_add(index as u64)
+}
+
+/// How many of `houses` are held out as val_unseen.
+pub fn unseen_count(houses: usize, fraction: f64) -> usize {
+    ((houses as f64 * fraction).round() as usize).clamp(1, houses.saturating_sub(1).max(1))
+}
+
+/// What [`write_dataset`] wrote.
+#[derive(Debug, Clone)]
+pub struct DatasetSummary {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The scene ids per split (`train` and `val_seen` share theirs).
+    pub train_scenes: Vec<String>,
+    /// The val_unseen scene ids.
+    pub unseen_scenes: Vec<String>,
+    /// `(split, R2R, REVERIE, RxR)` record counts.
+    pub records: Vec<(String, usize, usize, usize)>,
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> EnvError {
+    EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Generates a dataset into `dir`. `progress` is called after each house with
+/// `(houses done, houses in all)`.
+pub fn write_dataset(
+    dir: &Path,
+    config: &DatasetConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<DatasetSummary> {
+    if config.houses < 2 {
+        return Err(EnvError::Config(format!(
+            "a dataset needs at least 2 houses (train and val_unseen houses are disjoint), not {}",
+            config.houses
+        )));
+    }
+    if !(0.0..1.0).contains(&config.unseen_fraction) {
+        return Err(EnvError::Config(format!(
+            "unseen_fraction must lie in [0, 1), not {}",
+            config.unseen_fraction
+        )));
+    }
+    config.house.validate()?;
+    if let Some(pc) = &config.point_cloud {
+        pc.validate()?;
+    }
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let connectivity = dir.join("connectivity");
+    let unseen = unseen_count(config.houses, config.unseen_fraction);
+    let mut splits = [
+        ("train", HouseEpisodes::default()),
+        ("val_seen", HouseEpisodes::default()),
+        ("val_unseen", HouseEpisodes::default()),
+    ];
+    let mut next_path_id = 0;
+    let mut train_scenes = Vec::new();
+    let mut unseen_scenes = Vec::new();
+    for i in 0..config.houses {
+        let seed = house_seed(config.seed, i);
+        let house = generate_house(seed, &config.house)?;
+        let scene = &house.scene;
+        scene.graph.write_connectivity_file(&connectivity)?;
+        write_scene_files(dir, &house, config)?;
+        let is_unseen = i >= config.houses - unseen;
+        let jobs: Vec<(usize, EpisodeCounts)> = if is_unseen {
+            unseen_scenes.push(scene.id().to_string());
+            vec![(2, config.val_unseen)]
+        } else {
+            train_scenes.push(scene.id().to_string());
+            vec![(0, config.train), (1, config.val_seen)]
+        };
+        for (split, counts) in jobs {
+            // Each split of a house draws from its own seed so that splits differ.
+            let episodes = synthetic::house_episodes(
+                scene,
+                &house.visible,
+                counts,
+                seed.wrapping_mul(3).wrapping_add(split as u64),
+                next_path_id,
+            );
+            next_path_id = episodes.next_path_id;
+            splits[split].1.extend(episodes);
+        }
+        progress(i + 1, config.houses);
+    }
+    let mut records = Vec::new();
+    for (name, episodes) in &splits {
+        episodes.write(dir, name)?;
+        records.push((
+            name.to_string(),
+            episodes.r2r.len(),
+            episodes.reverie.len(),
+            episodes.rxr.len(),
+        ));
+    }
+    let meta = json!({
+        "schema": DATASET_SCHEMA,
+        "seed": config.seed,
+        "houses": config.houses,
+        "train_scenes": train_scenes,
+        "val_unseen_scenes": unseen_scenes,
+        "records": records.iter().map(|(s, a, b, c)| json!({"split": s, "r2r": a, "reverie": b, "rxr": c})).collect::<Vec<_>>(),
+        "generator": concat!("spatialnav ", env!("CARGO_PKG_VERSION")),
+    });
+    let meta_path = dir.join("dataset.json");
+    std::fs::write(
+        &meta_path,
+        serde_json::to_string_pretty(&meta).expect("plain JSON"),
+    )
+    .map_err(|e| io_err(&meta_path, e))?;
+    Ok(DatasetSummary {
+        dir: dir.to_path_buf(),
+        train_scenes,
+        unseen_scenes,
+        records,
+    })
+}
+
+/// Writes a house's ground truth, meshes, point cloud and pictures under `scenes/<scan>/`.
+fn write_scene_files(dir: &Path, house: &GeneratedHouse, config: &DatasetConfig) -> Result<()> {
+    let scene = &house.scene;
+    let folder = dir.join("scenes").join(scene.id());
+    std::fs::create_dir_all(&folder).map_err(|e| io_err(&folder, e))?;
+    scene
+        .ground_truth
+        .write_json(&folder.join("ground_truth.json"))?;
+    if config.write_scene_files {
+        gltf::write_glb(&folder.join("mesh.glb"), &scene.mesh)?;
+        ply::write_mesh(
+            &folder.join("mesh.ply"),
+            &scene.mesh,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+        topdown::write_floor_pngs(scene, &folder, &topdown::TopDownStyle::default())?;
+    }
+    if let Some(pc) = &config.point_cloud {
+        let pc = ExplorationConfig {
+            seed: pc.seed ^ house.seed,
+            ..*pc
+        };
+        let cloud = exploration::explore(&scene.mesh, &viewpoint_positions(scene), &pc)?;
+        ply::write_point_cloud(
+            &folder.join("pointcloud.ply"),
+            &cloud,
+            PlyEncoding::BinaryLittleEndian,
+        )?;
+    }
+    Ok(())
+}
+
+/// The seeds of the built-in houses behind `SpatialNav/Synthetic-*` (small houses of one to
+/// three floors, generated on the fly).
+pub const BUILTIN_SEEDS: [u64; 4] = [1, 2, 3, 4];
+
+/// The split name of the built-in episodes.
+pub const BUILTIN_SPLIT: &str = "builtin";
+
+/// The embedded default: a few small houses generated in memory, with R2R- or REVERIE-style
+/// episodes, ready to simulate. Needs no file.
+pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld> {
+    let house_config = HouseConfig {
+        rooms: None,
+        ..HouseConfig::default()
+    };
+    let counts = EpisodeCounts {
+        r2r: 25,
+        reverie: 15,
+        rxr: 0,
+    };
+    let graphs = NavGraphSet::new("<builtin>");
+    let mut episodes = HouseEpisodes::default();
+    let mut next = 0;
+    for seed in BUILTIN_SEEDS {
+        let house = generate_house(seed, &house_config)?;
+        let e = synthetic::house_episodes(&house.scene, &house.visible, counts, seed, next);
+        next = e.next_path_id;
+        episodes.extend(e);
+        graphs.insert(house.scene.graph);
+    }
+    let source = Path::new("<builtin>");
+    let set = match task {
+        Task::R2r => {
+            let value = serde_json::to_value(&episodes.r2r).expect("records serialise");
+            EpisodeSet::from_r2r_json(source, &value, BUILTIN_SPLIT)?
+        }
+        Task::Reverie => {
+            let visible = serde_json::to_value(&episodes.reverie_visible).expect("serialises");
+            let visible = Arc::new(VisibleObjects::from_json(source, &visible)?);
+            let value = serde_json::to_value(&episodes.reverie).expect("records serialise");
+            EpisodeSet::from_reverie_json(source, &value, BUILTIN_SPLIT, visible)?
+        }
+    };
+    DiscreteWorld::new(set, &graphs, config)
+}
