@@ -1766,6 +1766,20 @@ mod tests {
             .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
             .unwrap_or_else(|_| vec![1, 2, 3]);
         write_floor_pngs(&small_scene(), &dir.join("tiny"), &TopDownStyle::default()).unwrap();
+        // A sheet of every glyph at scales 1 and 3.
+        let chars: String = (' '..='~').chain("—–°×²→↑↓é".chars()).collect();
+        let lines: Vec<String> = chars
+            .chars()
+            .collect::<Vec<_>>()
+            .chunks(32)
+            .map(|c| c.iter().collect())
+            .collect();
+        let text = lines.join("\n");
+        let mut sheet = Pixmap::new(620, 200).unwrap();
+        sheet.fill(Color::WHITE);
+        glyphs::draw_text(&mut sheet, &text, 4, 4, 1, INK, None);
+        glyphs::draw_text(&mut sheet, &text, 4, 50, 3, INK, Some([255, 200, 0, 255]));
+        sheet.save_png(dir.join("glyphs.png")).unwrap();
         for seed in seeds {
             let scene = match super::super::generate(seed, &super::super::HouseConfig::default()) {
                 Ok(s) => s,
@@ -1785,9 +1799,15 @@ mod tests {
                 eprintln!("  {line}");
             }
             let t = std::time::Instant::now();
+            let floors = scene.ground_truth.floors.len();
+            for f in 0..floors {
+                render_floor(&scene, f, &style).unwrap();
+            }
+            let render_ms = t.elapsed().as_secs_f64() * 1e3 / floors as f64;
+            let t = std::time::Instant::now();
             let paths = write_floor_pngs(&scene, &dir.join(scene.id()), &style).unwrap();
             eprintln!(
-                "seed {seed}: {} floors in {:.1} ms per floor: {:?}",
+                "seed {seed}: {} floors, {render_ms:.1} ms per floor to render, {:.1} ms per floor to render, encode and write: {:?}",
                 paths.len(),
                 t.elapsed().as_secs_f64() * 1e3 / paths.len() as f64,
                 paths
@@ -1804,7 +1824,16 @@ mod tests {
             .iter()
             .filter(|o| o.category.name() == "lighting")
             .count();
-        out.push(format!("{} objects, {lights} lighting", objs.len()));
+        let names: Vec<&str> = objs
+            .iter()
+            .filter(|o| o.category.name() == "lighting")
+            .map(|o| o.name.as_str())
+            .collect();
+        out.push(format!(
+            "{} rooms, {} objects, {lights} lighting {names:?}",
+            gt.rooms.len(),
+            objs.len()
+        ));
         for (i, a) in objs.iter().enumerate() {
             for b in &objs[i + 1..] {
                 if a.obb.overlaps(&b.obb, 0.01) {
