@@ -319,3 +319,85 @@ pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld
     };
     DiscreteWorld::new(set, &graphs, config)
 }
+
+/// Seconds spent in each stage of making one house, as `spatialnav bench houses` reports them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HouseTiming {
+    /// Floor plan, furniture, mesh and navigation graph.
+    pub generate_s: f64,
+    /// Per-viewpoint object sightings.
+    pub visibility_s: f64,
+    /// The pre-exploration point cloud.
+    pub point_cloud_s: f64,
+    /// Episodes and their instructions.
+    pub episodes_s: f64,
+    /// All of it.
+    pub house_s: f64,
+    /// Points in the cloud.
+    pub points: usize,
+    /// Episodes made.
+    pub episodes: usize,
+    /// Triangles of the mesh.
+    pub triangles: usize,
+    /// Viewpoints of the graph.
+    pub viewpoints: usize,
+}
+
+/// Times the whole making of one house of `floors` floors and `rooms` rooms: mesh, graph, a
+/// point cloud of `points` points and `episodes` episodes (two thirds R2R, a third REVERIE),
+/// on the current rayon pool.
+pub fn time_house(
+    seed: u64,
+    floors: usize,
+    rooms: usize,
+    points: usize,
+    episodes: usize,
+) -> Result<HouseTiming> {
+    use std::time::Instant;
+    let config = HouseConfig {
+        floors: Some(floors),
+        rooms: Some(rooms),
+        ..HouseConfig::default()
+    };
+    let t0 = Instant::now();
+    let scene = house::generate(seed, &config)?;
+    let t1 = Instant::now();
+    let positions = viewpoint_positions(&scene);
+    let visible = exploration::visible_objects(
+        &scene.mesh,
+        &positions,
+        VISIBILITY_RAYS,
+        synthetic::visibility::MIN_HITS,
+        10.0,
+    )?;
+    let t2 = Instant::now();
+    let cloud = exploration::explore(
+        &scene.mesh,
+        &positions,
+        &ExplorationConfig {
+            points,
+            seed,
+            ..ExplorationConfig::default()
+        },
+    )?;
+    let t3 = Instant::now();
+    let counts = EpisodeCounts {
+        r2r: episodes - episodes / 3,
+        reverie: episodes / 3,
+        rxr: 0,
+    };
+    let made = synthetic::house_episodes(&scene, &visible, counts, seed, 0);
+    let t4 = Instant::now();
+    let s = |a: Instant, b: Instant| (b - a).as_secs_f64();
+    Ok(HouseTiming {
+        generate_s: s(t0, t1),
+        visibility_s: s(t1, t2),
+        point_cloud_s: s(t2, t3),
+        episodes_s: s(t3, t4),
+        house_s: s(t0, t4),
+        points: cloud.len(),
+        episodes: made.r2r.len() + made.reverie.len(),
+        triangles: scene.mesh.len(),
+        viewpoints: scene.graph.len(),
+    })
+}

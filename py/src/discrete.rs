@@ -53,6 +53,24 @@ impl World {
         })
     }
 
+    /// The built-in synthetic split: a few small procedural houses generated in memory, with
+    /// R2R- or REVERIE-style episodes (no file needed).
+    #[staticmethod]
+    #[pyo3(signature = (task, max_steps=15))]
+    fn builtin(py: Python<'_>, task: &str, max_steps: usize) -> PyResult<Self> {
+        let task = Task::parse(task).map_err(to_py)?;
+        let config = DiscreteConfig {
+            max_steps,
+            ..Default::default()
+        };
+        let world = py
+            .detach(|| spatialnav_env::house_dataset::builtin_world(task, config))
+            .map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(world),
+        })
+    }
+
     /// The number of episodes.
     fn __len__(&self) -> usize {
         self.inner.len()

@@ -7,6 +7,7 @@ mod bench;
 mod discrete;
 mod errors;
 mod evaluate;
+mod house;
 mod rollout;
 mod vector;
 
@@ -22,6 +23,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;
     m.add_function(wrap_pyfunction!(bench::load_all_graphs, m)?)?;
+    m.add_function(wrap_pyfunction!(house::generate_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(house::bench_house, m)?)?;
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;
     m.add_class::<vector::VecEnv>()?;

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 from spatialnav import _core
 from spatialnav.registration import ENV_IDS
+from spatialnav.spaces import open_world
 
 DATA_HELP = (
     "the data directory (default: $SPATIALNAV_DATA, else a shared/data folder beside the current "
@@ -70,7 +71,9 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     if args.env not in ENV_IDS:
         raise _core.SpatialNavError(f"unknown env {args.env!r}: expected one of {', '.join(ENV_IDS)}")
     task = ENV_IDS[args.env]["task"]
-    world = _core.World(task, args.split, args.data_dir, args.max_steps)
+    split = args.split or ENV_IDS[args.env].get("split", "val_unseen")
+    args.split = split
+    world = open_world(None, task, split, args.data_dir, args.max_steps)
     policy = load_policy(args.policy)
     threads = 1 if not isinstance(policy, str) else args.threads
     result = _core.rollout(world, policy, args.out, args.episodes, args.seed, threads, 16, {"env": args.env})
@@ -81,6 +84,25 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         title = f"{args.env} {args.split}, policy {args.policy}, seed {args.seed} -> {args.out}"
         print(format_table(title, result["summary"], task, result["episodes"]))
         print(f"{result['decisions']} decisions in {result['elapsed_s']:.2f} s ({rate:,.0f}/s)")
+    return 0
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    summary = _core.generate_dataset(
+        args.out, args.houses, args.seed, args.points, not args.no_scene_files, not args.quiet
+    )
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"{args.houses} houses -> {summary['dir']}")
+    print(f"  train/val_seen houses: {', '.join(summary['train_scenes'])}")
+    print(f"  val_unseen houses:     {', '.join(summary['val_unseen_scenes'])}")
+    print(f"  {'split':<12}{'R2R':>6}{'REVERIE':>9}{'RxR':>6}")
+    for split, r2r, reverie, rxr in summary["records"]:
+        print(f"  {split:<12}{r2r:>6}{reverie:>9}{rxr:>6}")
+    print(
+        f"use it: spatialnav rollout --env SpatialNav/R2R-v0 --data-dir {summary['dir']} --split val_unseen"
+    )
     return 0
 
 
@@ -111,7 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ro = sub.add_parser("rollout", help="run a policy over a split and score it")
     ro.add_argument("--env", required=True, help=f"one of {', '.join(ENV_IDS)}")
-    ro.add_argument("--split", default="val_unseen")
+    ro.add_argument("--split", help="default: val_unseen, or builtin for the Synthetic ids")
     ro.add_argument("--policy", required=True, help="random, forward, oracle, stop, or module:Class")
     ro.add_argument("--out", required=True, metavar="DIR")
     ro.add_argument("--seed", type=int, default=0)
@@ -122,11 +144,21 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--json", action="store_true", help="print one JSON object")
     ro.set_defaults(run=cmd_rollout)
 
+    ge = sub.add_parser("generate", help="generate a dataset of procedural houses and episodes")
+    ge.add_argument("--houses", type=int, required=True, help="number of houses (at least 2)")
+    ge.add_argument("--seed", type=int, default=0)
+    ge.add_argument("--out", required=True, metavar="DIR")
+    ge.add_argument("--points", type=int, default=200_000, help="point-cloud points per house (0: none)")
+    ge.add_argument("--no-scene-files", action="store_true", help="skip meshes and floor plans")
+    ge.add_argument("--quiet", action="store_true", help="no progress bar")
+    ge.add_argument("--json", action="store_true", help="print one JSON object")
+    ge.set_defaults(run=cmd_generate)
+
     po = sub.add_parser("policies", help="list the registered policies")
     po.set_defaults(run=cmd_policies)
 
     be = sub.add_parser("bench", help="run a benchmark and print its table")
-    be.add_argument("what", choices=["discrete"])
+    be.add_argument("what", choices=["discrete", "houses"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
     return parser

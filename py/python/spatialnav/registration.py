@@ -8,7 +8,13 @@ import gymnasium as gym
 ENV_IDS = {
     "SpatialNav/R2R-v0": {"task": "r2r"},
     "SpatialNav/REVERIE-v0": {"task": "reverie"},
+    # The embedded default: procedural houses generated in memory, no download.
+    "SpatialNav/Synthetic-R2R-v0": {"task": "r2r", "split": "builtin"},
+    "SpatialNav/Synthetic-REVERIE-v0": {"task": "reverie", "split": "builtin"},
 }
+
+#: The split name that selects the built-in procedural houses instead of files.
+BUILTIN_SPLIT = "builtin"
 
 
 def register_envs() -> None:

@@ -9,10 +9,21 @@ from gymnasium import spaces
 
 from spatialnav import _core
 
+_BUILTIN_WORLDS: dict = {}
+
 
 def open_world(world, task: str, split: str, data_dir: str | None, max_steps: int):
-    """``world`` if given (a loaded ``spatialnav.World`` shared between envs), else a new one."""
+    """``world`` if given (a loaded ``spatialnav.World`` shared between envs), else a new one.
+
+    Split ``"builtin"`` without a data directory is the embedded set of procedural houses,
+    generated once per process.
+    """
     if world is None:
+        if split == "builtin" and data_dir is None:
+            key = (task, max_steps)
+            if key not in _BUILTIN_WORLDS:
+                _BUILTIN_WORLDS[key] = _core.World.builtin(task, max_steps)
+            return _BUILTIN_WORLDS[key]
         return _core.World(task, split, data_dir, max_steps)
     if world.max_steps != max_steps:
         raise ValueError(f"max_steps={max_steps} but the given world was loaded with {world.max_steps}")

@@ -986,7 +986,7 @@ fn place_one(
             }
         }
     };
-    if candidate.z1 > ctx.ceiling - 1.0 {
+    if candidate.z1 > ctx.ceiling {
         return None;
     }
     let (x0, y0, x1, y1) = candidate.footprint();

@@ -1,0 +1,97 @@
+//! Procedural houses from Python: dataset generation and the house benchmark.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spatialnav_env::house_dataset::{time_house, write_dataset, DatasetConfig};
+use spatialnav_scenes::exploration::ExplorationConfig;
+
+use crate::errors::to_py;
+
+/// Generates `houses` houses from `seed` into `out` (train / val_seen / val_unseen splits in
+/// the R2R, REVERIE and RxR formats, meshes, point clouds of `points` points or none when 0,
+/// floor plans); returns a summary dict.
+#[pyfunction]
+#[pyo3(signature = (out, houses, seed=0, points=200_000, scene_files=true, progress=true))]
+pub fn generate_dataset<'py>(
+    py: Python<'py>,
+    out: PathBuf,
+    houses: usize,
+    seed: u64,
+    points: usize,
+    scene_files: bool,
+    progress: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let config = DatasetConfig {
+        houses,
+        seed,
+        point_cloud: (points > 0).then(|| ExplorationConfig {
+            points,
+            ..ExplorationConfig::default()
+        }),
+        write_scene_files: scene_files,
+        ..DatasetConfig::default()
+    };
+    let bar = if progress {
+        indicatif::ProgressBar::new(houses as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "houses {bar:30} {pos}/{len} {elapsed} (eta {eta})",
+        )
+        .expect("a valid template"),
+    );
+    let summary = py
+        .detach(|| write_dataset(&out, &config, |done, _| bar.set_position(done as u64)))
+        .map_err(to_py)?;
+    bar.finish_and_clear();
+    let d = PyDict::new(py);
+    d.set_item("dir", summary.dir.to_string_lossy().into_owned())?;
+    d.set_item("train_scenes", summary.train_scenes)?;
+    d.set_item("val_unseen_scenes", summary.unseen_scenes)?;
+    d.set_item("records", summary.records)?;
+    Ok(d)
+}
+
+/// Times the making of one house (mesh, graph, point cloud, episodes) on one thread; returns
+/// the seconds per stage.
+#[pyfunction]
+#[pyo3(signature = (seed=0, floors=3, rooms=12, points=1_000_000, episodes=30))]
+pub fn bench_house<'py>(
+    py: Python<'py>,
+    seed: u64,
+    floors: usize,
+    rooms: usize,
+    points: usize,
+    episodes: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let t = py
+        .detach(|| pool.install(|| time_house(seed, floors, rooms, points, episodes)))
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    for (k, v) in [
+        ("generate_s", t.generate_s),
+        ("visibility_s", t.visibility_s),
+        ("point_cloud_s", t.point_cloud_s),
+        ("episodes_s", t.episodes_s),
+        ("house_s", t.house_s),
+    ] {
+        d.set_item(k, v)?;
+    }
+    for (k, v) in [
+        ("points", t.points),
+        ("episodes", t.episodes),
+        ("triangles", t.triangles),
+        ("viewpoints", t.viewpoints),
+    ] {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
