@@ -112,3 +112,11 @@ def test_builtin_world_is_deterministic():
     b = _core.World.builtin("r2r")
     assert a.instructions() == b.instructions()
     assert a.instr_ids() == b.instr_ids()
+
+
+def test_bench_houses_prints_house_s(capsys):
+    result = run_json(
+        capsys, ["bench", "houses", "--json", "--repeat", "1", "--points", "20000", "--episodes", "6"]
+    )
+    assert result["house_s"] > 0
+    assert result["points"] == 20000 and result["viewpoints"] > 0
