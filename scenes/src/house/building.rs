@@ -4,7 +4,7 @@
 use crate::category::{Category, RoomType};
 use crate::geometry::Obb;
 use crate::mesh::{Surface, TriMesh};
-use crate::scene::{DoorKind, SceneObject};
+use crate::scene::SceneObject;
 
 use super::layout::{Plan, Rect, HALF_WALL, STEP_COUNT, TREAD};
 
@@ -80,32 +80,19 @@ pub fn build(plan: &Plan, objects: &[SceneObject], h: Storeys) -> TriMesh {
         // Walls, with gaps for doors and a lintel above each.
         for (k, (s, a, _)) in plan.boundaries(f).into_iter().enumerate() {
             let wall = surface(Category::WALL, 0, 5000 + a as u64 * 31 + k as u64 % 3);
-            let mut pieces = vec![(s.lo, s.hi, 0.0)];
-            for d in plan
-                .doors
-                .iter()
-                .filter(|d| d.floor == f && d.kind != DoorKind::Stairs)
-            {
-                let ds = d.segment;
-                if ds.along_x != s.along_x || ds.at != s.at || ds.hi <= s.lo || ds.lo >= s.hi {
-                    continue;
-                }
-                let mut next = Vec::new();
-                for (lo, hi, bottom) in pieces {
-                    if bottom > 0.0 || ds.hi <= lo || ds.lo >= hi {
-                        next.push((lo, hi, bottom));
-                        continue;
-                    }
-                    if ds.lo > lo {
-                        next.push((lo, ds.lo, 0.0));
-                    }
-                    next.push((ds.lo.max(lo), ds.hi.min(hi), h.door));
-                    if ds.hi < hi {
-                        next.push((ds.hi, hi, 0.0));
-                    }
-                }
-                pieces = next;
-            }
+            // Solid wall beside the gaps, a lintel above each gap, in order along the line.
+            let gaps = plan.gaps_on(f, &s);
+            let mut pieces: Vec<(i32, i32, f64)> = s
+                .minus(&gaps, 0)
+                .into_iter()
+                .map(|p| (p.lo, p.hi, 0.0))
+                .chain(
+                    gaps.iter()
+                        .map(|&(lo, hi)| (lo.max(s.lo), hi.min(s.hi), h.door))
+                        .filter(|(lo, hi, _)| lo < hi),
+                )
+                .collect();
+            pieces.sort_by_key(|p| p.0);
             for (lo, hi, bottom) in pieces {
                 let (a0, a1) = (cm(lo), cm(hi));
                 let t = cm(HALF_WALL);

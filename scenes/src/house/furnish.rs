@@ -1031,33 +1031,8 @@ fn wall_pieces(plan: &Plan, room: usize) -> Vec<WallPiece> {
             [-1, 0]
         };
         // Cut out the doors on this line (with a margin for frames).
-        let mut pieces = vec![(s.lo, s.hi)];
-        for d in plan.doors.iter().filter(|d| d.floor == floor) {
-            let ds = d.segment;
-            if ds.along_x != s.along_x || ds.at != s.at {
-                continue;
-            }
-            pieces = pieces
-                .into_iter()
-                .flat_map(|(lo, hi)| {
-                    let (a, b) = (ds.lo - 15, ds.hi + 15);
-                    let mut v = Vec::new();
-                    if a > lo {
-                        v.push((lo, a.min(hi)));
-                    }
-                    if b < hi {
-                        v.push((b.max(lo), hi));
-                    }
-                    v
-                })
-                .filter(|(lo, hi)| hi > lo)
-                .collect();
-        }
-        for (lo, hi) in pieces {
-            out.push(WallPiece {
-                segment: Segment { lo, hi, ..s },
-                inward,
-            });
+        for segment in s.minus(&plan.gaps_on(floor, &s), 15) {
+            out.push(WallPiece { segment, inward });
         }
     }
     out

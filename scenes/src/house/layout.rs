@@ -125,6 +125,35 @@ pub struct Segment {
 }
 
 impl Segment {
+    /// The parts of this segment outside `gaps` (intervals along its line, each widened by
+    /// `margin` on both ends), in order along the line.
+    pub fn minus(&self, gaps: &[(i32, i32)], margin: i32) -> Vec<Segment> {
+        let mut pieces = vec![(self.lo, self.hi)];
+        for &(g_lo, g_hi) in gaps {
+            let (a, b) = (g_lo - margin, g_hi + margin);
+            pieces = pieces
+                .into_iter()
+                .flat_map(|(lo, hi)| {
+                    if b <= lo || a >= hi {
+                        return vec![(lo, hi)];
+                    }
+                    let mut v = Vec::new();
+                    if a > lo {
+                        v.push((lo, a));
+                    }
+                    if b < hi {
+                        v.push((b, hi));
+                    }
+                    v
+                })
+                .collect();
+        }
+        pieces
+            .into_iter()
+            .map(|(lo, hi)| Segment { lo, hi, ..*self })
+            .collect()
+    }
+
     /// The segment's end points in cm.
     pub fn ends(&self) -> [[i32; 2]; 2] {
         if self.along_x {
@@ -239,6 +268,21 @@ impl Plan {
     /// The flights leaving a floor upwards.
     pub fn flights_from(&self, floor: usize) -> impl Iterator<Item = &Flight> {
         self.flights.iter().filter(move |f| f.from_floor == floor)
+    }
+
+    /// The door and opening gaps (not stair feet, which are not in walls) on the line of a
+    /// boundary segment, as intervals along it, sorted.
+    pub fn gaps_on(&self, floor: usize, s: &Segment) -> Vec<(i32, i32)> {
+        let mut gaps: Vec<(i32, i32)> = self
+            .doors
+            .iter()
+            .filter(|d| d.floor == floor && d.kind != DoorKind::Stairs)
+            .map(|d| d.segment)
+            .filter(|ds| ds.along_x == s.along_x && ds.at == s.at)
+            .map(|ds| (ds.lo, ds.hi))
+            .collect();
+        gaps.sort_unstable();
+        gaps
     }
 
     /// Whether two rooms share one open space (no wall between them).
@@ -827,6 +871,23 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn segment_minus_gaps() {
+        let s = seg(true, 0, 0, 1000);
+        let spans = |v: Vec<Segment>| v.iter().map(|p| (p.lo, p.hi)).collect::<Vec<_>>();
+        assert_eq!(
+            spans(s.minus(&[(100, 190), (500, 590)], 0)),
+            vec![(0, 100), (190, 500), (590, 1000)]
+        );
+        assert_eq!(
+            spans(s.minus(&[(100, 190)], 15)),
+            vec![(0, 85), (205, 1000)]
+        );
+        // Gaps beyond the segment or covering it.
+        assert_eq!(spans(s.minus(&[(2000, 2090)], 0)), vec![(0, 1000)]);
+        assert!(s.minus(&[(-10, 1010)], 0).is_empty());
     }
 
     #[test]

@@ -32,37 +32,9 @@ impl FloorObstacles {
         let mut rects = Vec::new();
         let t = HALF_WALL as f64 / 100.0;
         for (s, _, _) in plan.boundaries(floor) {
-            let mut pieces = vec![(s.lo, s.hi)];
-            for d in plan
-                .doors
-                .iter()
-                .filter(|d| d.floor == floor && d.kind != DoorKind::Stairs)
-            {
-                let ds = d.segment;
-                if ds.along_x != s.along_x || ds.at != s.at {
-                    continue;
-                }
-                pieces = pieces
-                    .into_iter()
-                    .flat_map(|(lo, hi)| {
-                        let mut v = Vec::new();
-                        if ds.lo > lo {
-                            v.push((lo, ds.lo.min(hi)));
-                        }
-                        if ds.hi < hi {
-                            v.push((ds.hi.max(lo), hi));
-                        }
-                        if ds.hi <= lo || ds.lo >= hi {
-                            v = vec![(lo, hi)];
-                        }
-                        v
-                    })
-                    .filter(|(lo, hi)| hi > lo)
-                    .collect();
-            }
             let at = s.at as f64 / 100.0;
-            for (lo, hi) in pieces {
-                let (a, b) = (lo as f64 / 100.0, hi as f64 / 100.0);
+            for piece in s.minus(&plan.gaps_on(floor, &s), 0) {
+                let (a, b) = (piece.lo as f64 / 100.0, piece.hi as f64 / 100.0);
                 rects.push(if s.along_x {
                     [a, at - t, b, at + t]
                 } else {
