@@ -43,18 +43,24 @@ pub struct GeneratedHouse {
 /// Generates a house and its per-viewpoint object sightings.
 pub fn generate_house(seed: u64, config: &HouseConfig) -> Result<GeneratedHouse> {
     let scene = house::generate(seed, config)?;
-    let visible = exploration::visible_objects(
-        &scene.mesh,
-        &viewpoint_positions(&scene),
-        VISIBILITY_RAYS,
-        synthetic::visibility::MIN_HITS,
-        10.0,
-    )?;
+    let visible = sightings(&scene)?;
     Ok(GeneratedHouse {
         seed,
         scene,
         visible,
     })
+}
+
+/// For each viewpoint of a scene, the objects its rays hit ([`VISIBILITY_RAYS`] rays within
+/// 10 m) at least [`MIN_HITS`](synthetic::visibility::MIN_HITS) times, with their hit counts.
+pub fn sightings(scene: &Scene) -> Result<Vec<Vec<(u32, usize)>>> {
+    Ok(exploration::visible_objects(
+        &scene.mesh,
+        &viewpoint_positions(scene),
+        VISIBILITY_RAYS,
+        synthetic::visibility::MIN_HITS,
+        10.0,
+    )?)
 }
 
 /// The camera positions of a scene's viewpoints.
@@ -362,15 +368,9 @@ pub fn time_house(
     let t0 = Instant::now();
     let scene = house::generate(seed, &config)?;
     let t1 = Instant::now();
-    let positions = viewpoint_positions(&scene);
-    let visible = exploration::visible_objects(
-        &scene.mesh,
-        &positions,
-        VISIBILITY_RAYS,
-        synthetic::visibility::MIN_HITS,
-        10.0,
-    )?;
+    let visible = sightings(&scene)?;
     let t2 = Instant::now();
+    let positions = viewpoint_positions(&scene);
     let cloud = exploration::explore(
         &scene.mesh,
         &positions,

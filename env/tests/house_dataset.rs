@@ -2,7 +2,7 @@
 
 use spatialnav_env::house_dataset::{builtin_world, write_dataset, DatasetConfig};
 use spatialnav_env::synthetic::EpisodeCounts;
-use spatialnav_env::{Action, DiscreteConfig, DiscreteWorld, Task};
+use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_scenes::exploration::ExplorationConfig;
 
 fn oracle_success(world: &DiscreteWorld) -> (usize, usize) {
@@ -104,7 +104,6 @@ fn the_builtin_world_needs_no_file_and_the_oracle_succeeds() {
         assert!(n >= 30, "{task:?}: only {n} episodes");
         assert_eq!(ok, n, "{task:?}");
     }
-    let _ = Action::Stay;
 }
 
 #[test]

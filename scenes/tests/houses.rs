@@ -40,7 +40,7 @@ fn inside(b: &([f32; 3], [f32; 3]), p: [f64; 3], margin: f64) -> bool {
     (0..3).all(|d| p[d] > b.0[d] as f64 - margin && p[d] < b.1[d] as f64 + margin)
 }
 
-fn check_house(seed: u64, scene: &Scene) -> Result<(), String> {
+fn check_house(scene: &Scene) -> Result<(), String> {
     let gt = &scene.ground_truth;
     let g = &scene.graph;
     let camera = 1.5;
@@ -175,7 +175,6 @@ fn check_house(seed: u64, scene: &Scene) -> Result<(), String> {
     } else if !steps.is_empty() {
         return Err("stairs in a one-floor house".into());
     }
-    let _ = seed;
     Ok(())
 }
 
@@ -189,7 +188,7 @@ fn houses_hold_their_invariants_over_many_seeds() {
     for seed in 0..SEEDS {
         let scene =
             generate(seed, &HouseConfig::default()).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
-        if let Err(e) = check_house(seed, &scene) {
+        if let Err(e) = check_house(&scene) {
             failures.push(format!("seed {seed}: {e}"));
         }
         let gt = &scene.ground_truth;

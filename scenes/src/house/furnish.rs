@@ -743,7 +743,7 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
             } else {
                 rng.random_range(it.count.0..=it.count.1)
             };
-            for k in 0..n {
+            for _ in 0..n {
                 if !rng.random_bool(it.p) {
                     continue;
                 }
@@ -769,18 +769,8 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
                     others: &placed[first..],
                     ceiling: ceiling_cm,
                 };
-                let candidate = (0..40).find_map(|attempt| {
-                    place_one(
-                        rng,
-                        &it,
-                        k + attempt,
-                        size,
-                        room_id,
-                        category,
-                        &pieces,
-                        &ctx,
-                    )
-                });
+                let candidate = (0..40)
+                    .find_map(|_| place_one(rng, &it, size, room_id, category, &pieces, &ctx));
                 if let Some(obj) = candidate {
                     if on_floor {
                         covered += fp_area;
@@ -820,11 +810,9 @@ struct Context<'a> {
     ceiling: f64,
 }
 
-#[allow(clippy::too_many_arguments)]
 fn place_one(
     rng: &mut ChaCha8Rng,
     it: &Item,
-    _attempt: u32,
     size: [f64; 3],
     room: usize,
     category: Category,

@@ -644,7 +644,7 @@ pub fn plan(
             let y_dining = y_hall1 + 120;
             let group = Some(next_group);
             next_group += 1;
-            let living = push_rect_room(
+            push_rect_room(
                 &mut p,
                 f,
                 RoomType::LivingRoom,
@@ -658,14 +658,13 @@ pub fn plan(
                 Rect::new(x0, y_hall0, x1, y_dining),
                 group,
             );
-            let kitchen = push_rect_room(
+            push_rect_room(
                 &mut p,
                 f,
                 RoomType::Kitchen,
                 Rect::new(x0, y_dining, x1, total_d),
                 group,
             );
-            let _ = (living, kitchen);
             p.doors.push(PlanDoor {
                 floor: f,
                 kind: DoorKind::Opening,

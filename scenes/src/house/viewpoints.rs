@@ -229,9 +229,9 @@ pub fn build(
                 continue;
             };
             let xy = [p[0] / 100.0, p[1] / 100.0];
-            let near = spots.iter().position(|s| {
-                s.floor == floor && s.room == room && (s.xy[0] - xy[0]).hypot(s.xy[1] - xy[1]) < 0.6
-            });
+            let near = spots
+                .iter()
+                .position(|s| s.floor == floor && s.room == room && dist(s.xy, xy) < 0.6);
             let index = match near {
                 Some(i) => i,
                 None if obstacles[floor].clearance(xy) >= VIEWPOINT_CLEARANCE - 0.1 => {
@@ -258,7 +258,6 @@ pub fn build(
     for (room_id, room) in plan.rooms.iter().enumerate() {
         let f = room.floor;
         let obs = &obstacles[f];
-        let before = spots.len();
         for r in &room.rects {
             let (w, d) = (r.width() as f64 / 100.0, r.depth() as f64 / 100.0);
             let nx = (w / spacing).round().max(1.0) as usize;
@@ -314,7 +313,6 @@ pub fn build(
                 }
             }
         }
-        let _ = before;
     }
 
     // Edges: every pair on one floor within reach whose straight line is clear.
@@ -327,7 +325,7 @@ pub fn build(
             if a.floor != b.floor || a.on_flight || b.on_flight {
                 continue;
             }
-            let d = (a.xy[0] - b.xy[0]).hypot(a.xy[1] - b.xy[1]);
+            let d = dist(a.xy, b.xy);
             if d <= max_edge && obstacles[a.floor].line_is_clear(a.xy, b.xy, EDGE_CLEARANCE) {
                 edges.push((i, j));
             }
@@ -598,9 +596,7 @@ fn random_id(rng: &mut ChaCha8Rng) -> String {
 }
 
 fn near_existing(spots: &[Spot], floor: usize, p: [f64; 2], r: f64) -> bool {
-    spots
-        .iter()
-        .any(|s| s.floor == floor && (s.xy[0] - p[0]).hypot(s.xy[1] - p[1]) < r)
+    spots.iter().any(|s| s.floor == floor && dist(s.xy, p) < r)
 }
 
 /// The free point nearest to `c` within `reach`, inside rectangle `r` (cm).
