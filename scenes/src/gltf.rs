@@ -221,14 +221,8 @@ fn encode(mesh: &TriMesh, path: &Path) -> Result<Vec<u8>> {
 
 /// The unit normal of a triangle; a degenerate triangle gets +y (up), since the spec wants
 /// every normal of unit length.
-fn flat_normal([a, b, c]: [[f32; 3]; 3]) -> [f32; 3] {
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    let n = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
+fn flat_normal(corners: [[f32; 3]; 3]) -> [f32; 3] {
+    let n = crate::mesh::triangle_cross(corners);
     let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     if len > 0.0 && len.is_finite() {
         n.map(|x| x / len)

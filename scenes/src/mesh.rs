@@ -119,14 +119,7 @@ impl TriMesh {
 
     /// The unit normal of a triangle (zero for a degenerate one).
     pub fn normal(&self, index: usize) -> [f32; 3] {
-        let [a, b, c] = self.triangle(index);
-        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let n = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
+        let n = triangle_cross(self.triangle(index));
         let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
         if len == 0.0 {
             [0.0; 3]
@@ -137,14 +130,7 @@ impl TriMesh {
 
     /// The area of a triangle.
     pub fn area(&self, index: usize) -> f32 {
-        let [a, b, c] = self.triangle(index);
-        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let n = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
+        let n = triangle_cross(self.triangle(index));
         0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
     }
 
@@ -195,6 +181,18 @@ impl TriMesh {
         }
         Ok(())
     }
+}
+
+/// `(b − a) × (c − a)` of a triangle `a b c`: normal to it (counter-clockwise side), twice its
+/// area long.
+pub fn triangle_cross([a, b, c]: [[f32; 3]; 3]) -> [f32; 3] {
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ]
 }
 
 fn to_f32(p: [f64; 3]) -> [f32; 3] {
