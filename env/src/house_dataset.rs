@@ -281,20 +281,17 @@ fn write_scene_files(dir: &Path, house: &GeneratedHouse, config: &DatasetConfig)
     Ok(())
 }
 
-/// The seeds of the built-in houses behind `SpatialNav/Synthetic-*` (small houses of one to
+/// The seeds of the built-in houses behind `SpatialNav/Synthetic-*` (default houses of one to
 /// three floors, generated on the fly).
 pub const BUILTIN_SEEDS: [u64; 4] = [1, 2, 3, 4];
 
 /// The split name of the built-in episodes.
 pub const BUILTIN_SPLIT: &str = "builtin";
 
-/// The embedded default: a few small houses generated in memory, with R2R- or REVERIE-style
+/// The embedded default: a few houses generated in memory, with R2R- or REVERIE-style
 /// episodes, ready to simulate. Needs no file.
 pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld> {
-    let house_config = HouseConfig {
-        rooms: None,
-        ..HouseConfig::default()
-    };
+    let house_config = HouseConfig::default();
     let counts = EpisodeCounts {
         r2r: 25,
         reverie: 15,
