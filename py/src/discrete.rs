@@ -53,7 +53,7 @@ impl World {
         })
     }
 
-    /// The built-in synthetic split: a few small procedural houses generated in memory, with
+    /// The built-in synthetic split: a few procedural houses generated in memory, with
     /// R2R- or REVERIE-style episodes (no file needed).
     #[staticmethod]
     #[pyo3(signature = (task, max_steps=15))]
