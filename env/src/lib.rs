@@ -12,6 +12,7 @@ pub mod house_dataset;
 pub mod metrics;
 pub mod predictions;
 pub(crate) mod record;
+pub mod ssg_quality;
 pub mod synthetic;
 pub mod vector;
 pub mod world;

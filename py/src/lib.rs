@@ -9,6 +9,7 @@ mod errors;
 mod evaluate;
 mod house;
 mod rollout;
+mod ssg;
 mod vector;
 
 pub use errors::SpatialNavError;
@@ -25,6 +26,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bench::load_all_graphs, m)?)?;
     m.add_function(wrap_pyfunction!(house::generate_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(house::bench_house, m)?)?;
+    m.add_function(wrap_pyfunction!(ssg::ssg_build, m)?)?;
+    m.add_function(wrap_pyfunction!(ssg::ssg_render, m)?)?;
+    m.add_function(wrap_pyfunction!(ssg::ssg_eval, m)?)?;
+    m.add_function(wrap_pyfunction!(ssg::bench_ssg, m)?)?;
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;
     m.add_class::<vector::VecEnv>()?;

@@ -18,6 +18,8 @@ pub mod navgraph;
 pub mod ply;
 pub mod pointcloud;
 pub mod scene;
+pub mod sources;
+pub mod ssg;
 
 pub use category::{Category, RoomType};
 pub use data_dir::{default_data_dir, DATA_DIR_VAR};

@@ -106,6 +106,75 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+SSG_METRICS = [
+    ("floors_acc", "floors right"),
+    ("rooms_precision", "rooms precision (IoU >= 0.5)"),
+    ("rooms_recall", "rooms recall"),
+    ("open_plan_rooms_precision", "open-plan rooms precision"),
+    ("open_plan_rooms_recall", "open-plan rooms recall"),
+    ("room_type_acc", "room type accuracy (matched rooms)"),
+    ("objects_precision", "objects precision (3-D IoU >= 0.25)"),
+    ("objects_recall", "objects recall"),
+    ("objects_f1", "objects F1"),
+]
+
+
+def format_ssg_table(result: dict) -> str:
+    lines = [f"scene-graph quality over {result['houses']} houses", f"{'metric':<40}{'value':>8}"]
+    lines += [f"{label:<40}{result[key]:>8.3f}" for key, label in SSG_METRICS]
+    lines.append(f"{'largest floor height error (m)':<40}{result['max_floor_height_error']:>8.3f}")
+    lines.append("")
+    lines.append(f"{'objects by category':<24}{'P':>6}{'R':>6}{'F1':>6}{'truth':>7}")
+    for name, c in sorted(result["objects_per_category"].items(), key=lambda kv: -kv[1]["truth"]):
+        lines.append(f"{name:<24}{c['precision']:>6.2f}{c['recall']:>6.2f}{c['f1']:>6.2f}{c['truth']:>7}")
+    return "\n".join(lines)
+
+
+def cmd_ssg_build(args: argparse.Namespace) -> int:
+    r = _core.ssg_build(args.input, args.out, args.points, args.noise, args.label_noise, args.seed)
+    if args.json:
+        print(json.dumps(r))
+        return 0
+    print(
+        f"{r['scene']}: {r['points']:,} points -> {r['floors']} floors, {r['rooms']} rooms, "
+        f"{r['objects']} objects, {r['connections']} connections in {r['build_s']:.2f} s -> {r['out']}"
+    )
+    return 0
+
+
+def cmd_ssg_render(args: argparse.Namespace) -> int:
+    for path in _core.ssg_render(args.ssg, args.out, args.truth):
+        print(path)
+    return 0
+
+
+def cmd_ssg_eval(args: argparse.Namespace) -> int:
+    procthor = args.procthor
+    data_dir = args.data_dir or (_core.default_data_dir() if procthor else None)
+    if data_dir is None:
+        print("spatialnav ssg eval: give --data-dir (a dataset from spatialnav generate)", file=sys.stderr)
+        return 2
+    result = _core.ssg_eval(
+        data_dir,
+        args.split,
+        args.noise,
+        args.label_noise,
+        args.points,
+        args.seed,
+        args.report,
+        procthor,
+        not args.quiet and not args.json,
+    )
+    if args.json:
+        result = {k: v for k, v in result.items() if args.per_house or k != "reports"}
+        print(json.dumps(result))
+        return 0
+    print(format_ssg_table(result))
+    if args.report:
+        print(f"comparison pictures: {args.report}")
+    return 0
+
+
 def cmd_policies(_args: argparse.Namespace) -> int:
     for name, description in _core.policy_names():
         print(f"{name:<10} {description}")
@@ -154,11 +223,41 @@ def build_parser() -> argparse.ArgumentParser:
     ge.add_argument("--json", action="store_true", help="print one JSON object")
     ge.set_defaults(run=cmd_generate)
 
+    ssg = sub.add_parser("ssg", help="build, draw and measure spatial scene graphs")
+    ssg_sub = ssg.add_subparsers(dest="ssg_command", required=True)
+    sb = ssg_sub.add_parser("build", help="build the scene graph of a point cloud")
+    sb.add_argument("input", metavar="SCENE_OR_PLY", help="a .ply cloud, a dataset scene folder, or houseNNNNN")
+    sb.add_argument("--out", required=True, metavar="SSG.json")
+    sb.add_argument("--points", type=int, default=200_000, help="points when exploring a procedural house")
+    sb.add_argument("--noise", type=float, default=0.01, help="position noise (m) when exploring")
+    sb.add_argument("--label-noise", type=float, default=0.0, help="wrong-label fraction when exploring")
+    sb.add_argument("--seed", type=int, default=0)
+    sb.add_argument("--json", action="store_true", help="print one JSON object")
+    sb.set_defaults(run=cmd_ssg_build)
+    sr = ssg_sub.add_parser("render", help="draw each floor of a scene graph as a PNG")
+    sr.add_argument("ssg", metavar="SSG.json")
+    sr.add_argument("--out", required=True, metavar="DIR")
+    sr.add_argument("--truth", metavar="GT.json", help="draw against this ground truth (or scene graph)")
+    sr.set_defaults(run=cmd_ssg_render)
+    se = ssg_sub.add_parser("eval", help="measure built scene graphs against ground truth")
+    se.add_argument("--data-dir", help="a dataset from spatialnav generate (or, with --procthor, the data directory)")
+    se.add_argument("--split", default="val_unseen")
+    se.add_argument("--procthor", action="store_true", help="the ProcTHOR houses of the data directory instead")
+    se.add_argument("--noise", type=float, help="re-explore each house with this position noise (m)")
+    se.add_argument("--label-noise", type=float, help="re-explore with this fraction of wrong labels")
+    se.add_argument("--points", type=int, help="points per re-explored house (default 200000)")
+    se.add_argument("--seed", type=int, default=0)
+    se.add_argument("--report", metavar="DIR", help="write a comparison PNG per floor here")
+    se.add_argument("--per-house", action="store_true", help="with --json, include each house's report")
+    se.add_argument("--quiet", action="store_true", help="no progress bar")
+    se.add_argument("--json", action="store_true", help="print one JSON object")
+    se.set_defaults(run=cmd_ssg_eval)
+
     po = sub.add_parser("policies", help="list the registered policies")
     po.set_defaults(run=cmd_policies)
 
     be = sub.add_parser("bench", help="run a benchmark and print its table")
-    be.add_argument("what", choices=["discrete", "houses"])
+    be.add_argument("what", choices=["discrete", "houses", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
     return parser

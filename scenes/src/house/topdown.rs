@@ -141,12 +141,12 @@ pub fn room_marker_colour(room: usize) -> [u8; 3] {
     PALETTE[room % PALETTE.len()]
 }
 
-const WALL: [u8; 4] = [58, 58, 62, 255];
+pub(crate) const WALL: [u8; 4] = [58, 58, 62, 255];
 const RAILING: [u8; 4] = [120, 80, 40, 255];
-const DOOR_FRAME: [u8; 4] = [150, 110, 70, 255];
+pub(crate) const DOOR_FRAME: [u8; 4] = [150, 110, 70, 255];
 const WINDOW: [u8; 4] = [120, 180, 230, 255];
-const INK: [u8; 4] = [25, 25, 30, 255];
-const HALO: [u8; 4] = [255, 255, 255, 235];
+pub(crate) const INK: [u8; 4] = [25, 25, 30, 255];
+pub(crate) const HALO: [u8; 4] = [255, 255, 255, 235];
 const TREAD_FILL: [u8; 4] = [250, 250, 250, 255];
 const TREAD_LINE: [u8; 4] = [90, 90, 100, 255];
 const HATCH: [u8; 4] = [110, 110, 120, 255];
@@ -350,7 +350,7 @@ pub fn write_floor_pngs(scene: &Scene, dir: &Path, style: &TopDownStyle) -> Resu
     Ok(out)
 }
 
-fn encode(pixmap: &Pixmap, path: &Path) -> Result<Vec<u8>> {
+pub(crate) fn encode(pixmap: &Pixmap, path: &Path) -> Result<Vec<u8>> {
     pixmap.encode_png().map_err(|e| SceneError::Io {
         path: path.to_path_buf(),
         source: std::io::Error::other(format!("cannot encode PNG: {e}")),
@@ -747,7 +747,7 @@ fn shared_edges(a: &[[f64; 2]], b: &[[f64; 2]]) -> Vec<Segment2> {
 // The picture's frame and drawing helpers.
 
 #[derive(Debug, Clone, Copy)]
-struct Bounds {
+pub(crate) struct Bounds {
     lo: [f64; 2],
     hi: [f64; 2],
 }
@@ -762,7 +762,7 @@ impl Default for Bounds {
 }
 
 impl Bounds {
-    fn add(&mut self, p: [f64; 2]) {
+    pub(crate) fn add(&mut self, p: [f64; 2]) {
         if p[0].is_finite() && p[1].is_finite() {
             for (d, v) in p.into_iter().enumerate() {
                 self.lo[d] = self.lo[d].min(v);
@@ -776,7 +776,7 @@ impl Bounds {
     }
 
     /// These bounds, at least 1 m on each side (a unit square at the origin when empty).
-    fn or_unit(self) -> Self {
+    pub(crate) fn or_unit(self) -> Self {
         if self.is_empty() {
             return Self {
                 lo: [0.0, 0.0],
@@ -802,21 +802,21 @@ impl Bounds {
 
 /// Where the plan sits in the picture: world metres to pixels, +y up.
 #[derive(Debug, Clone)]
-struct Frame {
-    ppm: f64,
+pub(crate) struct Frame {
+    pub(crate) ppm: f64,
     origin: [f64; 2],
     /// Pixel position of the plan's top-left corner (world `lo.x`, `hi.y`).
     left: f64,
     top: f64,
-    width: u32,
-    height: u32,
+    pub(crate) width: u32,
+    pub(crate) height: u32,
     /// The band below the plan for the scale bar and the north arrow.
     footer_band: u32,
-    margin: u32,
+    pub(crate) margin: u32,
 }
 
 impl Frame {
-    fn fit(bounds: &Bounds, style: &TopDownStyle, title: &str) -> Result<Self> {
+    pub(crate) fn fit(bounds: &Bounds, style: &TopDownStyle, title: &str) -> Result<Self> {
         let ppm = style.pixels_per_metre as f64;
         if !(ppm.is_finite() && ppm > 0.0) {
             return Err(SceneError::Config(format!(
@@ -869,7 +869,7 @@ impl Frame {
     }
 
     /// The pixel position of a world point.
-    fn px(&self, p: [f64; 2]) -> (f32, f32) {
+    pub(crate) fn px(&self, p: [f64; 2]) -> (f32, f32) {
         (
             (self.left + (p[0] - self.origin[0]) * self.ppm) as f32,
             (self.top + (self.origin[1] - p[1]) * self.ppm) as f32,
@@ -877,19 +877,19 @@ impl Frame {
     }
 }
 
-struct Canvas<'a> {
-    pixmap: &'a mut Pixmap,
-    frame: &'a Frame,
+pub(crate) struct Canvas<'a> {
+    pub(crate) pixmap: &'a mut Pixmap,
+    pub(crate) frame: &'a Frame,
 }
 
-fn paint(c: [u8; 4]) -> Paint<'static> {
+pub(crate) fn paint(c: [u8; 4]) -> Paint<'static> {
     let mut p = Paint::default();
     p.set_color_rgba8(c[0], c[1], c[2], c[3]);
     p.anti_alias = true;
     p
 }
 
-fn stroke(width: f32, dash: Option<&[f32]>) -> Stroke {
+pub(crate) fn stroke(width: f32, dash: Option<&[f32]>) -> Stroke {
     Stroke {
         width,
         line_cap: LineCap::Butt,
@@ -900,13 +900,13 @@ fn stroke(width: f32, dash: Option<&[f32]>) -> Stroke {
 }
 
 impl Canvas<'_> {
-    fn polygon_path(&self, pts: &[[f64; 2]]) -> Option<SkPath> {
+    pub(crate) fn polygon_path(&self, pts: &[[f64; 2]]) -> Option<SkPath> {
         let mut pb = PathBuilder::new();
         self.add_polygon(&mut pb, pts);
         pb.finish()
     }
 
-    fn add_polygon(&self, pb: &mut PathBuilder, pts: &[[f64; 2]]) {
+    pub(crate) fn add_polygon(&self, pb: &mut PathBuilder, pts: &[[f64; 2]]) {
         for (k, p) in pts.iter().enumerate() {
             let (x, y) = self.frame.px(*p);
             if k == 0 {
@@ -920,7 +920,7 @@ impl Canvas<'_> {
         }
     }
 
-    fn fill_polygon(&mut self, pts: &[[f64; 2]], c: [u8; 4]) {
+    pub(crate) fn fill_polygon(&mut self, pts: &[[f64; 2]], c: [u8; 4]) {
         if let Some(path) = self.polygon_path(pts) {
             self.pixmap.fill_path(
                 &path,
@@ -932,7 +932,7 @@ impl Canvas<'_> {
         }
     }
 
-    fn stroke_polygon(&mut self, pts: &[[f64; 2]], width: f32, c: [u8; 4]) {
+    pub(crate) fn stroke_polygon(&mut self, pts: &[[f64; 2]], width: f32, c: [u8; 4]) {
         if let Some(path) = self.polygon_path(pts) {
             self.pixmap.stroke_path(
                 &path,
@@ -944,7 +944,13 @@ impl Canvas<'_> {
         }
     }
 
-    fn stroke_polygon_dashed(&mut self, pts: &[[f64; 2]], width: f32, c: [u8; 4], dash: &[f32]) {
+    pub(crate) fn stroke_polygon_dashed(
+        &mut self,
+        pts: &[[f64; 2]],
+        width: f32,
+        c: [u8; 4],
+        dash: &[f32],
+    ) {
         if let Some(path) = self.polygon_path(pts) {
             self.pixmap.stroke_path(
                 &path,
@@ -974,13 +980,20 @@ impl Canvas<'_> {
         }
     }
 
-    fn line(&mut self, a: [f64; 2], b: [f64; 2], width: f32, c: [u8; 4], dash: Option<&[f32]>) {
+    pub(crate) fn line(
+        &mut self,
+        a: [f64; 2],
+        b: [f64; 2],
+        width: f32,
+        c: [u8; 4],
+        dash: Option<&[f32]>,
+    ) {
         let (ax, ay) = self.frame.px(a);
         let (bx, by) = self.frame.px(b);
         self.line_px((ax, ay), (bx, by), width, c, dash);
     }
 
-    fn line_px(
+    pub(crate) fn line_px(
         &mut self,
         a: (f32, f32),
         b: (f32, f32),
@@ -1002,7 +1015,13 @@ impl Canvas<'_> {
         }
     }
 
-    fn disc_px(&mut self, c: (f32, f32), r: f32, fill: [u8; 4], outline: Option<[u8; 4]>) {
+    pub(crate) fn disc_px(
+        &mut self,
+        c: (f32, f32),
+        r: f32,
+        fill: [u8; 4],
+        outline: Option<[u8; 4]>,
+    ) {
         if let Some(path) = PathBuilder::from_circle(c.0, c.1, r) {
             self.pixmap.fill_path(
                 &path,
@@ -1023,7 +1042,7 @@ impl Canvas<'_> {
         }
     }
 
-    fn rect_px(&mut self, x: f32, y: f32, w: f32, h: f32, c: [u8; 4]) {
+    pub(crate) fn rect_px(&mut self, x: f32, y: f32, w: f32, h: f32, c: [u8; 4]) {
         if let Some(r) = tiny_skia::Rect::from_xywh(x, y, w, h) {
             self.pixmap
                 .fill_rect(r, &paint(c), Transform::identity(), None);
@@ -1031,7 +1050,14 @@ impl Canvas<'_> {
     }
 
     /// An arrow from `a` to `b` (pixels) with a filled head.
-    fn arrow_px(&mut self, a: (f32, f32), b: (f32, f32), width: f32, head: f32, c: [u8; 4]) {
+    pub(crate) fn arrow_px(
+        &mut self,
+        a: (f32, f32),
+        b: (f32, f32),
+        width: f32,
+        head: f32,
+        c: [u8; 4],
+    ) {
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
         let len = (dx * dx + dy * dy).sqrt();
         if len < 1.0 {
@@ -1254,7 +1280,7 @@ fn draw_room_label(canvas: &mut Canvas, room: &crate::scene::Room, scale: u32) -
 /// Where a room's label goes: its centroid, unless that lies outside the room or within
 /// 0.4 m of its outline (an L-shaped room), then the point of the room farthest from its
 /// outline on a 10 cm grid.
-fn label_point(room: &crate::scene::Room) -> [f64; 2] {
+pub(crate) fn label_point(room: &crate::scene::Room) -> [f64; 2] {
     let poly = &room.polygon;
     let clearance = |p: [f64; 2]| {
         (0..poly.len())
@@ -1294,7 +1320,7 @@ fn label_point(room: &crate::scene::Room) -> [f64; 2] {
 
 /// A box of pixels, `x0 ≤ x < x1`, `y0 ≤ y < y1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct PxBox {
+pub(crate) struct PxBox {
     x0: i32,
     y0: i32,
     x1: i32,
@@ -1302,7 +1328,7 @@ struct PxBox {
 }
 
 impl PxBox {
-    fn new(x: i32, y: i32, w: u32, h: u32) -> Self {
+    pub(crate) fn new(x: i32, y: i32, w: u32, h: u32) -> Self {
         Self {
             x0: x,
             y0: y,
@@ -1311,7 +1337,7 @@ impl PxBox {
         }
     }
 
-    fn grow(self, d: i32) -> Self {
+    pub(crate) fn grow(self, d: i32) -> Self {
         Self {
             x0: self.x0 - d,
             y0: self.y0 - d,
@@ -1320,7 +1346,7 @@ impl PxBox {
         }
     }
 
-    fn overlaps(&self, o: &PxBox) -> bool {
+    pub(crate) fn overlaps(&self, o: &PxBox) -> bool {
         self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
     }
 }
@@ -1358,7 +1384,7 @@ fn draw_object_label(canvas: &mut Canvas, o: &crate::scene::SceneObject, taken: 
     }
 }
 
-fn draw_title(canvas: &mut Canvas, title: &str, scale: u32) {
+pub(crate) fn draw_title(canvas: &mut Canvas, title: &str, scale: u32) {
     let scale = scale.clamp(1, 8);
     glyphs::draw_text(
         canvas.pixmap,
@@ -1371,7 +1397,7 @@ fn draw_title(canvas: &mut Canvas, title: &str, scale: u32) {
     );
 }
 
-fn draw_scale_bar(canvas: &mut Canvas) {
+pub(crate) fn draw_scale_bar(canvas: &mut Canvas) {
     let f = canvas.frame;
     let ppm = f.ppm as f32;
     let x0 = f.margin as f32;
@@ -1441,7 +1467,7 @@ fn draw_scale_bar(canvas: &mut Canvas) {
     }
 }
 
-fn draw_north_arrow(canvas: &mut Canvas) {
+pub(crate) fn draw_north_arrow(canvas: &mut Canvas) {
     let f = canvas.frame;
     let x = f.width as f32 - f.margin as f32 - 8.0;
     let y_base = f.height as f32 - 8.0;

@@ -1,0 +1,390 @@
+//! The scene-graph quality report over a generated dataset (or ProcTHOR houses): build the
+//! SSG of every house from its point cloud and compare it with the house's ground truth.
+//!
+//! The per-scene comparison lives in `spatialnav_scenes::ssg::eval`; this module knows the
+//! dataset's folder layout (`dataset.json`, `scenes/<scan>/`, `connectivity/`).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use spatialnav_scenes::exploration::{self, ExplorationConfig};
+use spatialnav_scenes::ssg::eval::{evaluate, EvalConfig, QualitySummary, SsgReport};
+use spatialnav_scenes::ssg::render::{write_comparison_pngs, SsgStyle};
+use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
+use spatialnav_scenes::{gltf, ply, GroundTruth, NavGraph, Scene};
+
+use crate::error::{EnvError, Result};
+
+/// How the clouds are obtained and what is written besides the numbers.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct QualityConfig {
+    /// Re-explore every house with this position noise (m) instead of reading its
+    /// `pointcloud.ply`.
+    pub noise: Option<f32>,
+    /// Re-explore with this fraction of wrong labels.
+    pub label_noise: Option<f32>,
+    /// Points per re-explored house (default 200 000, as `spatialnav generate` writes).
+    pub points: Option<usize>,
+    /// The seed of the re-exploration.
+    pub seed: u64,
+    /// Write a comparison PNG per floor of every house here.
+    pub report_dir: Option<PathBuf>,
+}
+
+impl QualityConfig {
+    /// Whether the clouds are made anew rather than read.
+    pub fn reexplores(&self) -> bool {
+        self.noise.is_some() || self.label_noise.is_some() || self.points.is_some()
+    }
+
+    fn exploration(&self, house: usize) -> ExplorationConfig {
+        let d = ExplorationConfig::default();
+        ExplorationConfig {
+            points: self.points.unwrap_or(d.points),
+            position_noise: self.noise.unwrap_or(d.position_noise),
+            label_noise: self.label_noise.unwrap_or(d.label_noise),
+            seed: self.seed.wrapping_mul(1_000_003).wrapping_add(house as u64),
+            ..d
+        }
+    }
+}
+
+/// The scenes of a split of a generated dataset: `val_unseen` → its unseen houses, `train` and
+/// `val_seen` → the training houses.
+pub fn split_scenes(dir: &Path, split: &str) -> Result<Vec<String>> {
+    let path = dir.join("dataset.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| EnvError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let meta: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| EnvError::Config(format!("{}: not valid JSON: {e}", path.display())))?;
+    let key = match split {
+        "val_unseen" => "val_unseen_scenes",
+        "train" | "val_seen" => "train_scenes",
+        other => {
+            return Err(EnvError::Config(format!(
+                "split {other:?}: expected train, val_seen or val_unseen"
+            )))
+        }
+    };
+    let scenes = meta[key].as_array().ok_or_else(|| {
+        EnvError::Config(format!(
+            "{}: no list {key:?} (expected a dataset written by spatialnav generate)",
+            path.display()
+        ))
+    })?;
+    Ok(scenes
+        .iter()
+        .filter_map(|s| s.as_str().map(String::from))
+        .collect())
+}
+
+/// One house to measure: its ground truth, its viewpoints and either its cloud file or its
+/// mesh to explore.
+struct Job {
+    truth: GroundTruth,
+    viewpoints: Vec<[f64; 3]>,
+    cloud: CloudSource,
+}
+
+enum CloudSource {
+    File(PathBuf),
+    Mesh(spatialnav_scenes::TriMesh),
+}
+
+/// Builds and scores the SSG of every house of a split of a generated dataset; `progress`
+/// is called with (done, total) as houses finish.
+pub fn evaluate_dataset(
+    dir: &Path,
+    split: &str,
+    config: &QualityConfig,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(QualitySummary, Vec<SsgReport>)> {
+    let scenes = split_scenes(dir, split)?;
+    if scenes.is_empty() {
+        return Err(EnvError::Config(format!(
+            "{}: split {split} has no house",
+            dir.display()
+        )));
+    }
+    let jobs = scenes
+        .iter()
+        .map(|scan| {
+            let folder = dir.join("scenes").join(scan);
+            let truth = GroundTruth::read_json(&folder.join("ground_truth.json"))?;
+            let graph = NavGraph::from_connectivity_file(
+                scan.clone(),
+                &dir.join("connectivity")
+                    .join(format!("{scan}_connectivity.json")),
+            )?;
+            let viewpoints = graph.viewpoints().iter().map(|v| v.position).collect();
+            let cloud = if config.reexplores() {
+                CloudSource::Mesh(gltf::read_glb(&folder.join("mesh.glb"))?)
+            } else {
+                CloudSource::File(folder.join("pointcloud.ply"))
+            };
+            Ok(Job {
+                truth,
+                viewpoints,
+                cloud,
+            })
+        })
+        .collect::<Result<Vec<Job>>>()?;
+    run(jobs, config, progress)
+}
+
+/// Builds and scores the SSG of in-memory scenes (ProcTHOR houses, procedural houses), each
+/// explored with the configuration's noise.
+pub fn evaluate_scenes(
+    scenes: Vec<Scene>,
+    config: &QualityConfig,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(QualitySummary, Vec<SsgReport>)> {
+    let jobs = scenes
+        .into_iter()
+        .map(|s| Job {
+            viewpoints: s.graph.viewpoints().iter().map(|v| v.position).collect(),
+            truth: s.ground_truth,
+            cloud: CloudSource::Mesh(s.mesh),
+        })
+        .collect();
+    run(jobs, config, progress)
+}
+
+fn run(
+    jobs: Vec<Job>,
+    config: &QualityConfig,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(QualitySummary, Vec<SsgReport>)> {
+    let builder = SsgBuilder::default();
+    let done = AtomicUsize::new(0);
+    let total = jobs.len();
+    if let Some(d) = &config.report_dir {
+        std::fs::create_dir_all(d).map_err(|source| EnvError::Io {
+            path: d.clone(),
+            source,
+        })?;
+    }
+    let reports = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, job)| {
+            let cloud = match &job.cloud {
+                CloudSource::File(path) => ply::read_point_cloud(path)?,
+                CloudSource::Mesh(mesh) => {
+                    exploration::explore(mesh, &job.viewpoints, &config.exploration(i))?
+                }
+            };
+            let predicted = builder.build(&job.truth.scene, &cloud, &job.viewpoints)?;
+            let truth = Ssg::from_ground_truth(&job.truth);
+            let report = evaluate(&predicted, &truth, &EvalConfig::default());
+            if let Some(d) = &config.report_dir {
+                write_comparison_pngs(
+                    &predicted,
+                    &truth,
+                    &report.room_matches,
+                    d,
+                    &job.truth.scene,
+                    &SsgStyle::default(),
+                )?;
+            }
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            Ok(report)
+        })
+        .collect::<Result<Vec<SsgReport>>>()?;
+    let mut summary = QualitySummary::default();
+    for r in &reports {
+        summary.add(r);
+    }
+    Ok((summary, reports))
+}
+
+/// The ProcTHOR houses of a data directory (`procthor/*.json` but the asset database), read
+/// with the asset database.
+pub fn procthor_scenes(data_dir: &Path) -> Result<Vec<Scene>> {
+    use spatialnav_scenes::sources::procthor::{read_houses, ProcthorAssets};
+    let folder = data_dir.join("procthor");
+    let assets = ProcthorAssets::read(&folder.join("asset-database.json"))?;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
+        .map_err(|source| EnvError::Io {
+            path: folder.clone(),
+            source,
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "json")
+                && p.file_name().is_some_and(|n| n != "asset-database.json")
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(EnvError::Config(format!(
+            "{}: no ProcTHOR house file (*.json)",
+            folder.display()
+        )));
+    }
+    let mut scenes = Vec::new();
+    for f in files {
+        scenes.extend(read_houses(&f, &assets)?);
+    }
+    Ok(scenes)
+}
+
+/// What `spatialnav ssg build` builds from: a cloud, the viewpoints it was taken from (maybe
+/// none) and a scene id.
+#[derive(Debug)]
+pub struct BuildInput {
+    /// The scene id.
+    pub scene: String,
+    /// The point cloud.
+    pub cloud: spatialnav_scenes::PointCloud,
+    /// Camera positions.
+    pub viewpoints: Vec<[f64; 3]>,
+}
+
+impl BuildInput {
+    /// Resolves what a user names: a `.ply` point cloud; a scene folder of a generated
+    /// dataset (its `pointcloud.ply`, and the viewpoints of `../../connectivity/`); or a
+    /// procedural house id `houseNNNNN`, generated and explored in memory with `exploration`.
+    pub fn resolve(input: &str, exploration: &ExplorationConfig) -> Result<Self> {
+        let path = Path::new(input);
+        if path.is_file() {
+            let cloud = ply::read_point_cloud(path)?;
+            let scene = path
+                .file_stem()
+                .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
+            return Ok(Self {
+                scene,
+                cloud,
+                viewpoints: Vec::new(),
+            });
+        }
+        if path.is_dir() {
+            let cloud = ply::read_point_cloud(&path.join("pointcloud.ply"))?;
+            let scene = path
+                .file_name()
+                .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
+            let conn = path
+                .join("../../connectivity")
+                .join(format!("{scene}_connectivity.json"));
+            let viewpoints = if conn.is_file() {
+                NavGraph::from_connectivity_file(scene.clone(), &conn)?
+                    .viewpoints()
+                    .iter()
+                    .map(|v| v.position)
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            return Ok(Self {
+                scene,
+                cloud,
+                viewpoints,
+            });
+        }
+        if let Some(seed) = input
+            .strip_prefix("house")
+            .and_then(|s| s.parse::<u64>().ok())
+        {
+            let scene = spatialnav_scenes::house::generate(seed, &Default::default())?;
+            let viewpoints: Vec<[f64; 3]> = scene
+                .graph
+                .viewpoints()
+                .iter()
+                .map(|v| v.position)
+                .collect();
+            let cloud = exploration::explore(&scene.mesh, &viewpoints, exploration)?;
+            return Ok(Self {
+                scene: scene.id().to_string(),
+                cloud,
+                viewpoints,
+            });
+        }
+        Err(EnvError::Config(format!(
+            "{input:?}: not a .ply point cloud, a scene folder with pointcloud.ply, or a procedural house id like house00001"
+        )))
+    }
+}
+
+/// The time of one SSG build, by stage, on the calling thread pool.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SsgTiming {
+    /// Points in the cloud.
+    pub points: usize,
+    /// Floors, rooms and objects built.
+    pub built: (usize, usize, usize),
+    /// The stages.
+    pub stages: spatialnav_scenes::ssg::BuildTiming,
+    /// Mean time of one `locate` query (s).
+    pub locate_s: f64,
+    /// Mean time of one `objects_within(·, 3 m)` query (s).
+    pub objects_within_s: f64,
+}
+
+/// Times the SSG construction of a procedural house (`floors`, `rooms`) explored with `points`
+/// points (2 cm noise, 10 % wrong labels); the room-type model is trained before the clock
+/// starts, the best of `repeats` builds is kept.
+pub fn time_ssg(
+    seed: u64,
+    floors: usize,
+    rooms: usize,
+    points: usize,
+    repeats: usize,
+) -> Result<SsgTiming> {
+    use std::time::Instant;
+    let config = spatialnav_scenes::house::HouseConfig {
+        floors: Some(floors),
+        rooms: Some(rooms),
+        ..Default::default()
+    };
+    let scene = spatialnav_scenes::house::generate(seed, &config)?;
+    let viewpoints: Vec<[f64; 3]> = scene
+        .graph
+        .viewpoints()
+        .iter()
+        .map(|v| v.position)
+        .collect();
+    let cloud = exploration::explore(
+        &scene.mesh,
+        &viewpoints,
+        &ExplorationConfig {
+            points,
+            position_noise: 0.02,
+            label_noise: 0.1,
+            seed,
+            ..ExplorationConfig::default()
+        },
+    )?;
+    let builder = SsgBuilder::default();
+    let mut best: Option<(Ssg, spatialnav_scenes::ssg::BuildTiming)> = None;
+    for _ in 0..repeats.max(1) {
+        let (ssg, t) = builder.build_timed(scene.id(), &cloud, &viewpoints)?;
+        if best.as_ref().is_none_or(|b| t.total_s < b.1.total_s) {
+            best = Some((ssg, t));
+        }
+    }
+    let (ssg, stages) = best.expect("at least one build");
+    let queries: Vec<[f64; 3]> = viewpoints.iter().cycle().take(10_000).copied().collect();
+    let t = Instant::now();
+    let found = queries
+        .iter()
+        .filter(|q| ssg.locate(**q).is_some_and(|l| l.room.is_some()))
+        .count();
+    let locate_s = t.elapsed().as_secs_f64() / queries.len() as f64;
+    let t = Instant::now();
+    let near: usize = queries
+        .iter()
+        .map(|q| ssg.objects_within(*q, 3.0).len())
+        .sum();
+    let objects_within_s = t.elapsed().as_secs_f64() / queries.len() as f64;
+    std::hint::black_box((found, near));
+    Ok(SsgTiming {
+        points: cloud.len(),
+        built: (ssg.floors.len(), ssg.rooms.len(), ssg.objects.len()),
+        stages,
+        locate_s,
+        objects_within_s,
+    })
+}

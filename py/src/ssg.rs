@@ -1,0 +1,228 @@
+//! The spatial scene graph from Python: build, render, evaluate, benchmark.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spatialnav_env::ssg_quality::{
+    evaluate_dataset, evaluate_scenes, procthor_scenes, time_ssg, BuildInput, QualityConfig,
+};
+use spatialnav_scenes::exploration::ExplorationConfig;
+use spatialnav_scenes::ssg::eval::{MatchCounts, QualitySummary};
+use spatialnav_scenes::ssg::render::{write_comparison_pngs, write_floor_pngs, SsgStyle};
+use spatialnav_scenes::ssg::{eval, Ssg, SsgBuilder};
+use spatialnav_scenes::GroundTruth;
+
+use crate::errors::to_py;
+
+fn counts<'py>(py: Python<'py>, c: &MatchCounts) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("matched", c.matched)?;
+    d.set_item("predicted", c.predicted)?;
+    d.set_item("truth", c.truth)?;
+    d.set_item("precision", c.precision())?;
+    d.set_item("recall", c.recall())?;
+    d.set_item("f1", c.f1())?;
+    Ok(d)
+}
+
+fn summary_dict<'py>(py: Python<'py>, s: &QualitySummary) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in s.metrics() {
+        d.set_item(k, v)?;
+    }
+    d.set_item("houses", s.houses)?;
+    d.set_item("max_floor_height_error", s.max_floor_height_error)?;
+    d.set_item("rooms", counts(py, &s.rooms)?)?;
+    d.set_item("open_plan_rooms", counts(py, &s.open_plan_rooms)?)?;
+    d.set_item("objects", counts(py, &s.objects)?)?;
+    let per = PyDict::new(py);
+    for (k, v) in &s.objects_per_category {
+        per.set_item(k, counts(py, v)?)?;
+    }
+    d.set_item("objects_per_category", per)?;
+    Ok(d)
+}
+
+/// Builds the scene graph of `input` (a `.ply` cloud, a dataset scene folder or a procedural
+/// house id) and writes it to `out`; returns what was built and how long each stage took.
+#[pyfunction]
+#[pyo3(signature = (input, out, points=200_000, noise=0.01, label_noise=0.0, seed=0))]
+pub fn ssg_build<'py>(
+    py: Python<'py>,
+    input: String,
+    out: PathBuf,
+    points: usize,
+    noise: f32,
+    label_noise: f32,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let exploration = ExplorationConfig {
+        points,
+        position_noise: noise,
+        label_noise,
+        seed,
+        ..ExplorationConfig::default()
+    };
+    let (ssg, t, n) = py
+        .detach(|| -> spatialnav_env::Result<_> {
+            let input = BuildInput::resolve(&input, &exploration)?;
+            let (ssg, t) =
+                SsgBuilder::default().build_timed(&input.scene, &input.cloud, &input.viewpoints)?;
+            ssg.write_json(&out)?;
+            Ok((ssg, t, input.cloud.len()))
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("scene", &ssg.scene)?;
+    d.set_item("out", out.to_string_lossy().into_owned())?;
+    d.set_item("points", n)?;
+    d.set_item("floors", ssg.floors.len())?;
+    d.set_item("rooms", ssg.rooms.len())?;
+    d.set_item("objects", ssg.objects.len())?;
+    d.set_item("connections", ssg.connections.len())?;
+    d.set_item("build_s", t.total_s)?;
+    Ok(d)
+}
+
+/// Draws every floor of a scene-graph file into `out_dir`; with `truth` (a ground-truth file
+/// or another scene graph) draws the comparison instead. Returns the paths written.
+#[pyfunction]
+#[pyo3(signature = (ssg, out_dir, truth=None))]
+pub fn ssg_render(ssg: PathBuf, out_dir: PathBuf, truth: Option<PathBuf>) -> PyResult<Vec<String>> {
+    let graph = Ssg::read_json(&ssg).map_err(to_py)?;
+    let style = SsgStyle::default();
+    let paths = match truth {
+        None => write_floor_pngs(&graph, &out_dir, &graph.scene, &style),
+        Some(t) => {
+            let truth = GroundTruth::read_json(&t)
+                .map(|gt| Ssg::from_ground_truth(&gt))
+                .or_else(|_| Ssg::read_json(&t))
+                .map_err(to_py)?;
+            let report = eval::evaluate(&graph, &truth, &eval::EvalConfig::default());
+            write_comparison_pngs(
+                &graph,
+                &truth,
+                &report.room_matches,
+                &out_dir,
+                &graph.scene,
+                &style,
+            )
+        }
+    }
+    .map_err(to_py)?;
+    Ok(paths
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect())
+}
+
+/// The scene-graph quality report: builds the SSG of every house of a split of a generated
+/// dataset (or, with `procthor`, of the ProcTHOR houses of the data directory `data_dir`)
+/// and compares it with the ground truth. Returns the summary dict plus per-house reports.
+#[pyfunction]
+#[pyo3(signature = (data_dir, split="val_unseen".to_string(), noise=None, label_noise=None, points=None, seed=0, report_dir=None, procthor=false, progress=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn ssg_eval<'py>(
+    py: Python<'py>,
+    data_dir: PathBuf,
+    split: String,
+    noise: Option<f32>,
+    label_noise: Option<f32>,
+    points: Option<usize>,
+    seed: u64,
+    report_dir: Option<PathBuf>,
+    procthor: bool,
+    progress: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut config = QualityConfig {
+        noise,
+        label_noise,
+        points,
+        seed,
+        report_dir,
+    };
+    if procthor && config.points.is_none() {
+        config.points = Some(ExplorationConfig::default().points);
+    }
+    let bar = if progress {
+        indicatif::ProgressBar::new(0)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "scene graphs {bar:30} {pos}/{len} {elapsed} (eta {eta})",
+        )
+        .expect("a valid template"),
+    );
+    let tick = |done: usize, total: usize| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    };
+    let (summary, reports) = py
+        .detach(|| {
+            if procthor {
+                evaluate_scenes(procthor_scenes(&data_dir)?, &config, tick)
+            } else {
+                evaluate_dataset(&data_dir, &split, &config, tick)
+            }
+        })
+        .map_err(to_py)?;
+    bar.finish_and_clear();
+    let d = summary_dict(py, &summary)?;
+    let houses = pyo3::types::PyList::empty(py);
+    for r in &reports {
+        let h = PyDict::new(py);
+        h.set_item("scene", &r.scene)?;
+        h.set_item("floors", r.floors)?;
+        h.set_item("floors_correct", r.floors_correct)?;
+        h.set_item("rooms", counts(py, &r.rooms)?)?;
+        h.set_item("open_plan_rooms", counts(py, &r.open_plan_rooms)?)?;
+        h.set_item("room_types", r.room_types)?;
+        h.set_item("objects", counts(py, &r.objects)?)?;
+        houses.append(h)?;
+    }
+    d.set_item("reports", houses)?;
+    Ok(d)
+}
+
+/// Times one SSG build of a procedural house on one thread.
+#[pyfunction]
+#[pyo3(signature = (seed=0, floors=3, rooms=12, points=1_000_000, repeats=3))]
+pub fn bench_ssg<'py>(
+    py: Python<'py>,
+    seed: u64,
+    floors: usize,
+    rooms: usize,
+    points: usize,
+    repeats: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    // Trained once per process, outside the clock.
+    spatialnav_scenes::ssg::room_types::NaiveBayesRooms::default_model();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let t = py
+        .detach(|| pool.install(|| time_ssg(seed, floors, rooms, points, repeats)))
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    for (k, v) in [
+        ("fuse_s", t.stages.fuse_s),
+        ("floors_s", t.stages.floors_s),
+        ("objects_s", t.stages.objects_s),
+        ("rooms_s", t.stages.rooms_s),
+        ("types_s", t.stages.types_s),
+        ("ssg_build_s", t.stages.total_s),
+        ("locate_us", t.locate_s * 1e6),
+        ("objects_within_us", t.objects_within_s * 1e6),
+    ] {
+        d.set_item(k, v)?;
+    }
+    d.set_item("points", t.points)?;
+    d.set_item("floors", t.built.0)?;
+    d.set_item("rooms", t.built.1)?;
+    d.set_item("objects", t.built.2)?;
+    Ok(d)
+}

@@ -1,0 +1,10 @@
+//! Readers of other tools' scene annotations, each turned into our [`GroundTruth`]
+//! (and, where a format describes geometry, a [`Scene`]).
+//!
+//! [`GroundTruth`]: crate::scene::GroundTruth
+//! [`Scene`]: crate::scene::Scene
+
+pub mod habitat_regions;
+pub mod mp3d_annotations;
+pub mod mp3d_house;
+pub mod procthor;

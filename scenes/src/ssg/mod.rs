@@ -1,0 +1,19 @@
+//! The spatial scene graph (SSG): the paper's floor → room → object knowledge base, built once
+//! after pre-exploration and reused by every episode.
+//!
+//! - [`scene_graph`]: the model, its JSON form and its queries.
+
+pub mod build;
+pub mod eval;
+pub mod floors;
+pub mod objects;
+pub mod open_plan;
+pub mod render;
+pub mod room_types;
+pub mod rooms;
+pub mod scene_graph;
+pub mod spatiallm;
+pub mod voxels;
+
+pub use build::{BuildTiming, SsgBuilder};
+pub use scene_graph::{Connection, ConnectionKind, Location, Ssg, SsgObject, SsgRoom, SSG_SCHEMA};
