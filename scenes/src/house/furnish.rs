@@ -758,7 +758,7 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
                 if on_floor && covered + fp_area > 0.35 * area {
                     continue;
                 }
-                if matches!(it.place, Place::Center) && min_side < 330 {
+                if matches!(it.place, Place::Center) && min_side < 240 {
                     continue;
                 }
                 let category =
