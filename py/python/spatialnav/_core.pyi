@@ -43,6 +43,36 @@ def generate_dataset(
 def bench_house(
     seed: int = 0, floors: int = 3, rooms: int = 12, points: int = 1_000_000, episodes: int = 30
 ) -> dict[str, float]: ...
+def ssg_build(
+    input: str,
+    out: str,
+    points: int = 200_000,
+    noise: float = 0.01,
+    label_noise: float = 0.0,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Build the scene graph of a .ply cloud, a dataset scene folder or a house id; write it."""
+
+def ssg_render(ssg: str, out_dir: str, truth: str | None = None) -> list[str]:
+    """Draw each floor of a scene-graph file (against a ground truth with ``truth``)."""
+
+def ssg_eval(
+    data_dir: str,
+    split: str = "val_unseen",
+    noise: float | None = None,
+    label_noise: float | None = None,
+    points: int | None = None,
+    seed: int = 0,
+    report_dir: str | None = None,
+    procthor: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Build and score the scene graph of every house of a split (or the ProcTHOR houses)."""
+
+def bench_ssg(
+    seed: int = 0, floors: int = 3, rooms: int = 12, points: int = 1_000_000, repeats: int = 3
+) -> dict[str, float]:
+    """Time one scene-graph build on one thread; key ``ssg_build_s``."""
 
 class World:
     def __init__(self, task: str, split: str, data_dir: str | None = None, max_steps: int = 15) -> None: ...

@@ -226,7 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     ssg = sub.add_parser("ssg", help="build, draw and measure spatial scene graphs")
     ssg_sub = ssg.add_subparsers(dest="ssg_command", required=True)
     sb = ssg_sub.add_parser("build", help="build the scene graph of a point cloud")
-    sb.add_argument("input", metavar="SCENE_OR_PLY", help="a .ply cloud, a dataset scene folder, or houseNNNNN")
+    sb.add_argument(
+        "input", metavar="SCENE_OR_PLY", help="a .ply cloud, a dataset scene folder, or houseNNNNN"
+    )
     sb.add_argument("--out", required=True, metavar="SSG.json")
     sb.add_argument("--points", type=int, default=200_000, help="points when exploring a procedural house")
     sb.add_argument("--noise", type=float, default=0.01, help="position noise (m) when exploring")
@@ -240,9 +242,13 @@ def build_parser() -> argparse.ArgumentParser:
     sr.add_argument("--truth", metavar="GT.json", help="draw against this ground truth (or scene graph)")
     sr.set_defaults(run=cmd_ssg_render)
     se = ssg_sub.add_parser("eval", help="measure built scene graphs against ground truth")
-    se.add_argument("--data-dir", help="a dataset from spatialnav generate (or, with --procthor, the data directory)")
+    se.add_argument(
+        "--data-dir", help="a dataset from spatialnav generate (or, with --procthor, the data directory)"
+    )
     se.add_argument("--split", default="val_unseen")
-    se.add_argument("--procthor", action="store_true", help="the ProcTHOR houses of the data directory instead")
+    se.add_argument(
+        "--procthor", action="store_true", help="the ProcTHOR houses of the data directory instead"
+    )
     se.add_argument("--noise", type=float, help="re-explore each house with this position noise (m)")
     se.add_argument("--label-noise", type=float, help="re-explore with this fraction of wrong labels")
     se.add_argument("--points", type=int, help="points per re-explored house (default 200000)")

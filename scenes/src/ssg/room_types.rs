@@ -122,6 +122,14 @@ const STAIRS_BELOW: f64 = 1.5;
 /// being wrong scatters a few stairs voxels everywhere).
 const STAIRS_VOXELS: usize = 25;
 
+/// The least variance of a log-shape Gaussian (σ ≈ 0.14). Procedural rooms of one type vary
+/// little in size; a floor of 0.25 (σ 0.5) suits ProcTHOR's larger rooms better but costs the
+/// open-plan split on procedural houses (measured: open-plan recall 0.81 → 0.67).
+const MIN_LOG_VARIANCE: f64 = 0.02;
+
+/// mpcat40's catch-all categories say nothing of a room's type: every room has small props.
+const CATCH_ALL: [&str; 2] = ["objects", "misc"];
+
 /// A Gaussian over a log feature.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct LogGaussian {
@@ -166,6 +174,10 @@ struct TypeModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NaiveBayesRooms {
     types: Vec<TypeModel>,
+    /// Whether each mpcat40 category occurs in the training rooms at all: an unseen category
+    /// carries no evidence, and scoring it through the smoothing alone would favour the types
+    /// with the fewest training rooms.
+    known: Vec<bool>,
     /// The Laplace smoothing count (default 0.5).
     smoothing: f64,
 }
@@ -185,6 +197,12 @@ impl NaiveBayesRooms {
         let mut seen: Vec<RoomType> = examples.iter().map(|e| e.room_type).collect();
         seen.sort();
         seen.dedup();
+        let mut known = vec![false; MPCAT40.len()];
+        for e in examples {
+            for c in &e.categories {
+                known[c.index() as usize] = !CATCH_ALL.contains(&c.name());
+            }
+        }
         let types = seen
             .into_iter()
             .map(|t| {
@@ -207,8 +225,8 @@ impl NaiveBayesRooms {
                         .iter()
                         .map(|c| ((c + smoothing) / denom).ln())
                         .collect(),
-                    area: LogGaussian::fit(&areas, 0.02),
-                    elongation: LogGaussian::fit(&elong, 0.02),
+                    area: LogGaussian::fit(&areas, MIN_LOG_VARIANCE),
+                    elongation: LogGaussian::fit(&elong, MIN_LOG_VARIANCE),
                     log_stairs: {
                         let k = of_type.iter().filter(|e| e.stairs).count() as f64;
                         let p = (k + smoothing) / (of_type.len() as f64 + 2.0 * smoothing);
@@ -217,7 +235,11 @@ impl NaiveBayesRooms {
                 }
             })
             .collect();
-        Ok(Self { types, smoothing })
+        Ok(Self {
+            types,
+            known,
+            smoothing,
+        })
     }
 
     /// The model trained on the ground truth of `houses` default procedural houses (seeds
@@ -255,6 +277,7 @@ impl NaiveBayesRooms {
                 let mut s = m.log_prior
                     + categories
                         .iter()
+                        .filter(|c| self.known[c.index() as usize])
                         .map(|c| m.log_category[c.index() as usize])
                         .sum::<f64>();
                 if let Some((area, elong, stairs)) = shape {
