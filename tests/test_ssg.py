@@ -64,6 +64,24 @@ def test_build_then_render(capsys, tmp_path):
     assert all(open(p, "rb").read(8) == PNG for p in paths)
 
 
+def test_spatiallm_boxes_replace_the_detector(capsys, tmp_path):
+    layout = tmp_path / "layout.txt"
+    layout.write_text(
+        "wall_0=Wall(0.0,0.0,0.0,4.0,0.0,0.0,2.7,0.0)\n"
+        "bbox_0=Bbox(sofa,1.5,1.0,0.4,0.0,2.0,0.9,0.8)\n"
+        "bbox_1=Bbox(dining_chair,3.0,3.0,0.45,1.5708,0.5,0.5,0.9)\n"
+    )
+    out = tmp_path / "ssg.json"
+    argv = ["ssg", "build", "house00003", "--out", str(out), "--objects", str(layout), "--json"]
+    assert run_json(capsys, argv)["objects"] == 2
+    objects = json.loads(out.read_text())["objects"]
+    assert [o["category"] for o in objects] == ["sofa", "chair"]
+    assert objects[0]["obb"]["radii"] == pytest.approx([1.0, 0.45, 0.4])
+    layout.write_text("bbox_0=Bbox(sofa,1.5,nan,0.4,0.0,2.0,0.9,0.8)\n")
+    with pytest.raises(_core.SpatialNavError, match="line 1"):
+        _core.ssg_build("house00003", str(out), objects=str(layout))
+
+
 def test_build_from_a_dataset_scene_folder(capsys, dataset, tmp_path):
     scan = json.loads((dataset / "dataset.json").read_text())["val_unseen_scenes"][0]
     folder = dataset / "scenes" / scan

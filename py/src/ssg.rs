@@ -10,6 +10,7 @@ use spatialnav_env::ssg_quality::{
 use spatialnav_scenes::exploration::ExplorationConfig;
 use spatialnav_scenes::ssg::eval::{MatchCounts, QualitySummary};
 use spatialnav_scenes::ssg::render::{write_comparison_pngs, write_floor_pngs, SsgStyle};
+use spatialnav_scenes::ssg::spatiallm::{SpatialLmDetector, SpatialLmLayout};
 use spatialnav_scenes::ssg::{eval, Ssg, SsgBuilder};
 use spatialnav_scenes::GroundTruth;
 
@@ -45,9 +46,11 @@ fn summary_dict<'py>(py: Python<'py>, s: &QualitySummary) -> PyResult<Bound<'py,
 }
 
 /// Builds the scene graph of `input` (a `.ply` cloud, a dataset scene folder or a procedural
-/// house id) and writes it to `out`; returns what was built and how long each stage took.
+/// house id) and writes it to `out`; with `objects` (a SpatialLM layout file) its boxes are the
+/// objects. Returns what was built and how long it took.
 #[pyfunction]
-#[pyo3(signature = (input, out, points=200_000, noise=0.01, label_noise=0.0, seed=0))]
+#[pyo3(signature = (input, out, points=200_000, noise=0.01, label_noise=0.0, seed=0, objects=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn ssg_build<'py>(
     py: Python<'py>,
     input: String,
@@ -56,6 +59,7 @@ pub fn ssg_build<'py>(
     noise: f32,
     label_noise: f32,
     seed: u64,
+    objects: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let exploration = ExplorationConfig {
         points,
@@ -67,8 +71,13 @@ pub fn ssg_build<'py>(
     let (ssg, t, n) = py
         .detach(|| -> spatialnav_env::Result<_> {
             let input = BuildInput::resolve(&input, &exploration)?;
-            let (ssg, t) =
-                SsgBuilder::default().build_timed(&input.scene, &input.cloud, &input.viewpoints)?;
+            let mut builder = SsgBuilder::default();
+            if let Some(layout) = &objects {
+                builder.objects = Box::new(SpatialLmDetector {
+                    layout: SpatialLmLayout::read(layout)?,
+                });
+            }
+            let (ssg, t) = builder.build_timed(&input.scene, &input.cloud, &input.viewpoints)?;
             ssg.write_json(&out)?;
             Ok((ssg, t, input.cloud.len()))
         })

@@ -1,5 +1,6 @@
-//! Scenes for spatialnav: geometry, navigation graphs, dataset loaders for scene formats and,
-//! later, procedural houses and the spatial scene graph.
+//! Scenes for spatialnav: geometry, navigation graphs, readers of scene formats and
+//! annotations, procedural houses, and the spatial scene graph (model, construction,
+//! evaluation).
 //!
 //! This crate knows nothing of simulators or policies.
 

@@ -50,8 +50,11 @@ def ssg_build(
     noise: float = 0.01,
     label_noise: float = 0.0,
     seed: int = 0,
+    objects: str | None = None,
 ) -> dict[str, Any]:
-    """Build the scene graph of a .ply cloud, a dataset scene folder or a house id; write it."""
+    """Build the scene graph of a .ply cloud, a dataset scene folder or a house id; write it.
+
+    With ``objects`` (a SpatialLM layout file) its boxes are the graph's objects."""
 
 def ssg_render(ssg: str, out_dir: str, truth: str | None = None) -> list[str]:
     """Draw each floor of a scene-graph file (against a ground truth with ``truth``)."""

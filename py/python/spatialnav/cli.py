@@ -131,7 +131,9 @@ def format_ssg_table(result: dict) -> str:
 
 
 def cmd_ssg_build(args: argparse.Namespace) -> int:
-    r = _core.ssg_build(args.input, args.out, args.points, args.noise, args.label_noise, args.seed)
+    r = _core.ssg_build(
+        args.input, args.out, args.points, args.noise, args.label_noise, args.seed, args.objects
+    )
     if args.json:
         print(json.dumps(r))
         return 0
@@ -234,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     sb.add_argument("--noise", type=float, default=0.01, help="position noise (m) when exploring")
     sb.add_argument("--label-noise", type=float, default=0.0, help="wrong-label fraction when exploring")
     sb.add_argument("--seed", type=int, default=0)
+    sb.add_argument("--objects", metavar="LAYOUT.txt", help="take the objects from a SpatialLM layout file")
     sb.add_argument("--json", action="store_true", help="print one JSON object")
     sb.set_defaults(run=cmd_ssg_build)
     sr = ssg_sub.add_parser("render", help="draw each floor of a scene graph as a PNG")

@@ -1,7 +1,12 @@
 //! The spatial scene graph (SSG): the paper's floor → room → object knowledge base, built once
 //! after pre-exploration and reused by every episode.
 //!
-//! - [`scene_graph`]: the model, its JSON form and its queries.
+//! - [`scene_graph`]: the model ([`Ssg`]), its JSON form and its queries.
+//! - [`build`]: the construction pipeline ([`SsgBuilder`]) over its stages, each a trait:
+//!   [`voxels`] (fusion), [`floors`], [`objects`], [`rooms`], [`open_plan`] (functional split
+//!   of open spaces), [`room_types`]; [`spatiallm`] reads SpatialLM layouts and can stand in
+//!   for the object stage.
+//! - [`eval`]: the quality of a graph against ground truth; [`render`]: its pictures.
 
 pub mod build;
 pub mod eval;
@@ -17,3 +22,4 @@ pub mod voxels;
 
 pub use build::{BuildTiming, SsgBuilder};
 pub use scene_graph::{Connection, ConnectionKind, Location, Ssg, SsgObject, SsgRoom, SSG_SCHEMA};
+pub use spatiallm::{SpatialLmDetector, SpatialLmLayout};

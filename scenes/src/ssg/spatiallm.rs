@@ -611,3 +611,18 @@ impl SpatialLmLayout {
         (objects, unmapped)
     }
 }
+
+/// SpatialLM's boxes as the object stage of [`crate::ssg::SsgBuilder`]: the layout was made
+/// from the same cloud by SpatialLM, so the cloud itself is not looked at. Boxes whose class
+/// has no mpcat40 category are left out ([`SpatialLmLayout::to_ssg_objects`] names them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpatialLmDetector {
+    /// The layout.
+    pub layout: SpatialLmLayout,
+}
+
+impl crate::ssg::objects::ObjectDetector for SpatialLmDetector {
+    fn detect(&self, _cloud: &crate::ssg::voxels::VoxelCloud) -> Result<Vec<SsgObject>> {
+        Ok(self.layout.to_ssg_objects(1).0)
+    }
+}
