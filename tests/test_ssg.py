@@ -99,6 +99,16 @@ def test_bad_inputs_fail_with_clear_errors(tmp_path):
     bad.write_text("ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nend_header\n1\n")
     with pytest.raises(_core.SpatialNavError, match="bad.ply"):
         _core.ssg_build(str(bad), str(tmp_path / "out.json"))
+    header = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+    labelled = tmp_path / "labels.ply"
+    labelled.write_text(header + "property uchar label\nend_header\n0 0 0 200\n1 1 1 3\n")
+    with pytest.raises(_core.SpatialNavError, match="label 200 is not an mpcat40 index"):
+        _core.ssg_build(str(labelled), str(tmp_path / "out.json"))
+    # Two points and no labels: a documented degenerate graph (one floor, nothing in it).
+    tiny = tmp_path / "tiny.ply"
+    tiny.write_text(header + "end_header\n0 0 0\n1 1 1\n")
+    r = _core.ssg_build(str(tiny), str(tmp_path / "tiny.json"))
+    assert (r["floors"], r["rooms"], r["objects"]) == (1, 0, 0)
     with pytest.raises(_core.SpatialNavError, match="not a .ply point cloud"):
         _core.ssg_build("no-such-thing", str(tmp_path / "out.json"))
     with pytest.raises(_core.SpatialNavError, match="dataset.json"):
