@@ -255,6 +255,9 @@ pub fn evaluate(pred: &Ssg, truth: &Ssg, config: &EvalConfig) -> SsgReport {
     report
 }
 
+/// The most raster cells of one floor's IoU grid.
+const MAX_IOU_CELLS: f64 = 4e6;
+
 /// Every (predicted room, true room, IoU > 0) on matched floors, by rasterising both outlines
 /// on a common grid per floor.
 fn room_overlaps(
@@ -286,8 +289,11 @@ fn room_overlaps(
                 hi[d] = hi[d].max(p[d]);
             }
         }
-        let w = (((hi[0] - lo[0]) / cell).ceil() as usize + 1).min(20_000);
-        let h = (((hi[1] - lo[1]) / cell).ceil() as usize + 1).min(20_000);
+        // A floor kilometres wide (a stray room) is compared on a coarser grid rather than
+        // allocating gigabytes.
+        let cell = cell.max(((hi[0] - lo[0]) * (hi[1] - lo[1]) / MAX_IOU_CELLS).sqrt());
+        let w = (((hi[0] - lo[0]) / cell).ceil() as usize + 1).min(1 << 14);
+        let h = (((hi[1] - lo[1]) / cell).ceil() as usize + 1).min(1 << 14);
         let raster = |poly: &[[f64; 2]]| rasterise(poly, lo, cell, w, h);
         let mut truth_at: Vec<Vec<u32>> = vec![Vec::new(); w * h];
         let mut truth_size = vec![0usize; truth.rooms.len()];
@@ -407,5 +413,30 @@ impl QualitySummary {
             ("objects_recall", self.objects.recall()),
             ("objects_f1", self.objects.f1()),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::house::{generate, HouseConfig};
+
+    #[test]
+    fn a_graph_matches_itself_and_a_stray_room_far_away_is_cheap_and_unmatched() {
+        let scene = generate(3, &HouseConfig::default()).unwrap();
+        let truth = Ssg::from_ground_truth(&scene.ground_truth);
+        let r = evaluate(&truth, &truth, &EvalConfig::default());
+        assert!(r.floors_correct);
+        assert_eq!(r.rooms.matched, truth.rooms.len());
+        assert_eq!(r.objects.matched, truth.objects.len());
+        assert_eq!(r.room_types, (truth.rooms.len(), truth.rooms.len()));
+        assert!(r.room_matches.iter().all(|m| m.0 == m.1 && m.2 > 0.99));
+        let mut moved = truth.clone();
+        for p in &mut moved.rooms[0].polygon {
+            p[0] += 5000.0;
+        }
+        let r = evaluate(&moved, &truth, &EvalConfig::default());
+        assert_eq!(r.rooms.matched, truth.rooms.len() - 1);
+        assert!(r.room_matches.iter().all(|m| m.0 != 0));
     }
 }

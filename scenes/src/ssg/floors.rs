@@ -4,7 +4,7 @@
 use crate::error::{Result, SceneError};
 use crate::scene::Floor;
 
-use super::voxels::VoxelCloud;
+use super::voxels::{robust_range, VoxelCloud};
 
 /// The first stage of the scene-graph construction: split the cloud into storeys.
 pub trait FloorSegmenter: Send + Sync {
@@ -73,17 +73,19 @@ impl FloorSegmenter for HistogramFloors {
         if cloud.is_empty() {
             return Err(SceneError::Config("floors: empty cloud".into()));
         }
-        let (z_lo, z_hi) = cloud
-            .positions
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p[2] as f64), b.max(p[2] as f64))
-            });
+        // Far strays are left out: one point kilometres up would stretch the histogram into
+        // bins that are nearly all empty, and the percentile would no longer tell peaks apart.
+        let mut heights: Vec<f64> = cloud.positions.iter().map(|p| p[2] as f64).collect();
+        let Some((z_lo, z_hi)) = robust_range(&mut heights) else {
+            return Err(SceneError::Config("floors: empty cloud".into()));
+        };
         let bins = (((z_hi - z_lo) / self.bin).floor() as usize + 1).min(1 << 20);
         let mut hist = vec![0.0f64; bins];
         for p in &cloud.positions {
-            let b = (((p[2] as f64 - z_lo) / self.bin) as usize).min(bins - 1);
-            hist[b] += 1.0;
+            let z = p[2] as f64;
+            if z >= z_lo && z <= z_hi {
+                hist[(((z - z_lo) / self.bin) as usize).min(bins - 1)] += 1.0;
+            }
         }
         let smooth = gaussian_smooth(&hist, self.sigma_bins);
         let height = |b: usize| z_lo + (b as f64 + 0.5) * self.bin;

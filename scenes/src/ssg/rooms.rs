@@ -14,7 +14,7 @@ use std::collections::{BinaryHeap, VecDeque};
 use crate::error::{Result, SceneError};
 use crate::scene::Floor;
 
-use super::voxels::VoxelCloud;
+use super::voxels::{robust_range, VoxelCloud};
 
 /// A raster of one floor, `cell` metres per cell, cell `(i, j)` covering
 /// `[x0 + i·cell, x0 + (i+1)·cell) × [y0 + j·cell, …)`.
@@ -163,26 +163,26 @@ impl RoomSegmenter for WatershedRooms {
         }
         let (z0, top) = (floor.z_min, floor.z_min + floor.ceiling);
         let in_storey = |z: f64| z >= z0 - 0.15 && z <= top + 0.15;
-        let mut lo = [f64::INFINITY; 2];
-        let mut hi = [f64::NEG_INFINITY; 2];
-        for p in &cloud.positions {
-            if in_storey(p[2] as f64) {
-                for d in 0..2 {
-                    lo[d] = lo[d].min(p[d] as f64);
-                    hi[d] = hi[d].max(p[d] as f64);
-                }
-            }
-        }
-        if !lo[0].is_finite() {
+        let Some((lo, hi)) = storey_extent(cloud, in_storey) else {
             return Ok(empty_plan(self.cell));
-        }
+        };
         let pad = 4.0 * self.cell;
+        let cells = |d: usize| ((hi[d] - lo[d] + 2.0 * pad) / self.cell).ceil().max(1.0);
+        if cells(0) * cells(1) > MAX_RASTER_CELLS {
+            return Err(SceneError::Config(format!(
+                "rooms: floor {} spans {:.0} m × {:.0} m, more than {MAX_RASTER_CELLS:.0} cells of {} m (expected one building)",
+                floor.index,
+                hi[0] - lo[0],
+                hi[1] - lo[1],
+                self.cell
+            )));
+        }
         let grid = Grid {
             x0: lo[0] - pad,
             y0: lo[1] - pad,
             cell: self.cell,
-            width: (((hi[0] - lo[0] + 2.0 * pad) / self.cell).ceil() as usize).clamp(1, 20_000),
-            height: (((hi[1] - lo[1] + 2.0 * pad) / self.cell).ceil() as usize).clamp(1, 20_000),
+            width: cells(0) as usize,
+            height: cells(1) as usize,
         };
         let n = grid.width * grid.height;
         let mut interior = vec![false; n];
@@ -278,6 +278,29 @@ impl RoomSegmenter for WatershedRooms {
             doorways,
         })
     }
+}
+
+/// The most cells a floor's raster may have (about 70 bytes each while it is segmented: a
+/// 250 m × 250 m floor at 5 cm).
+const MAX_RASTER_CELLS: f64 = 25e6;
+
+/// The x-y extent of a storey's points without far strays (see [`robust_range`]), `None`
+/// without any point.
+fn storey_extent(
+    cloud: &VoxelCloud,
+    in_storey: impl Fn(f64) -> bool,
+) -> Option<([f64; 2], [f64; 2])> {
+    let mut axes: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for p in &cloud.positions {
+        if in_storey(p[2] as f64) {
+            for (d, axis) in axes.iter_mut().enumerate() {
+                axis.push(p[d] as f64);
+            }
+        }
+    }
+    let [x, y] = &mut axes;
+    let ((x0, x1), (y0, y1)) = (robust_range(x)?, robust_range(y)?);
+    Some(([x0, y0], [x1, y1]))
 }
 
 fn empty_plan(cell: f64) -> FloorPlan {

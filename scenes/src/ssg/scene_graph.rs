@@ -439,8 +439,14 @@ impl Ssg {
         serde_json::to_string_pretty(self).expect("an Ssg always serialises")
     }
 
-    /// Writes the graph as JSON.
+    /// Writes the graph as JSON; refuses a graph that [`Ssg::validate`] rejects (JSON has no
+    /// NaN: it would be written as `null`, a file [`Ssg::read_json`] cannot read).
     pub fn write_json(&self, path: &Path) -> Result<()> {
+        self.validate().map_err(|message| SceneError::Format {
+            path: path.to_path_buf(),
+            record: "graph".into(),
+            message,
+        })?;
         std::fs::write(path, self.to_json()).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,

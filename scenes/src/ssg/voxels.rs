@@ -130,6 +130,30 @@ impl VoxelCloud {
     }
 }
 
+/// The range of coordinates without far strays (a misregistered depth reading kilometres
+/// away), `None` for no value: the least and greatest values within the span between the
+/// 0.1 % and 99.9 % quantiles plus 1 m beyond them, so it is the exact range of any set
+/// without such strays, and a stray changes nothing. Reorders `values`.
+pub(crate) fn robust_range(values: &mut [f64]) -> Option<(f64, f64)> {
+    let n = values.len();
+    if n == 0 {
+        return None;
+    }
+    let k = n / 1000;
+    let q_lo = *values.select_nth_unstable_by(k, f64::total_cmp).1;
+    let q_hi = *values.select_nth_unstable_by(n - 1 - k, f64::total_cmp).1;
+    let reach = q_hi - q_lo + 1.0;
+    let (lo, hi) = (q_lo - reach, q_hi + reach);
+    Some(
+        values
+            .iter()
+            .filter(|&&x| x >= lo && x <= hi)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            }),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
