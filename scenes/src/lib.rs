@@ -10,6 +10,7 @@ pub mod category;
 pub mod data_dir;
 pub mod error;
 pub mod exploration;
+mod free_grid;
 pub mod geometry;
 pub mod gltf;
 pub mod glyphs;

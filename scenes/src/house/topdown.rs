@@ -313,7 +313,7 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
         let area = |o: &&&crate::scene::SceneObject| o.obb.radii[0] * o.obb.radii[1];
         by_size.sort_by(|a, b| area(b).total_cmp(&area(a)));
         for o in by_size {
-            draw_object_label(&mut canvas, o, &mut taken);
+            draw_object_label(&mut canvas, &o.name, &o.obb, &mut taken);
         }
     }
     if style.show_annotations {
@@ -1351,14 +1351,19 @@ impl PxBox {
     }
 }
 
-/// Writes an object's name on it, or just above or below it when that spot is taken by
+/// Writes a label on an object's box, or just above or below it when that spot is taken by
 /// another label; leaves it out when all three are taken.
-fn draw_object_label(canvas: &mut Canvas, o: &crate::scene::SceneObject, taken: &mut Vec<PxBox>) {
-    let (w, h) = glyphs::text_size(&o.name, 1);
-    let foot = o.obb.footprint().map(|p| canvas.frame.px(p));
+pub(crate) fn draw_object_label(
+    canvas: &mut Canvas,
+    name: &str,
+    obb: &crate::geometry::Obb,
+    taken: &mut Vec<PxBox>,
+) {
+    let (w, h) = glyphs::text_size(name, 1);
+    let foot = obb.footprint().map(|p| canvas.frame.px(p));
     let top = foot.iter().map(|p| p.1).fold(f32::INFINITY, f32::min);
     let bottom = foot.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max);
-    let (cx, cy) = canvas.frame.px([o.obb.center[0], o.obb.center[1]]);
+    let (cx, cy) = canvas.frame.px([obb.center[0], obb.center[1]]);
     let cx = cx.round() as i32 - w as i32 / 2;
     let candidates = [
         cy.round() as i32 - h as i32 / 2,
@@ -1372,7 +1377,7 @@ fn draw_object_label(canvas: &mut Canvas, o: &crate::scene::SceneObject, taken: 
         }
         glyphs::draw_text(
             canvas.pixmap,
-            &o.name,
+            name,
             cx,
             y,
             1,

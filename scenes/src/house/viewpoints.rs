@@ -6,6 +6,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Result, SceneError};
+use crate::free_grid::{components, FreeGrid};
 use crate::navgraph::{NavGraph, Viewpoint};
 use crate::scene::{DoorKind, SceneObject};
 
@@ -334,7 +335,15 @@ pub fn build(
     // Join what is still apart: walk the free floor from a stranded group of viewpoints to the
     // nearest other viewpoint and put viewpoints along the way, as a capture crew would.
     let grids: Vec<FreeGrid> = (0..plan.floors)
-        .map(|f| FreeGrid::new(&obstacles[f], &plan.footprints[f], EDGE_CLEARANCE + 0.05))
+        .map(|f| {
+            let r = &plan.footprints[f];
+            FreeGrid::outside_rects(
+                [r.x0 as f64 / 100.0, r.y0 as f64 / 100.0],
+                [r.width() as f64 / 100.0, r.depth() as f64 / 100.0],
+                &obstacles[f].rects,
+                EDGE_CLEARANCE + 0.05,
+            )
+        })
         .collect();
     let mut dropped = vec![false; spots.len()];
     loop {
@@ -460,136 +469,6 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
-/// The free floor of one storey on a 10 cm grid: cells whose centre keeps a clearance from every
-/// obstacle.
-struct FreeGrid {
-    x0: f64,
-    y0: f64,
-    nx: usize,
-    ny: usize,
-    free: Vec<bool>,
-}
-
-const CELL: f64 = 0.1;
-
-impl FreeGrid {
-    fn new(obstacles: &FloorObstacles, footprint: &Rect, clearance: f64) -> Self {
-        let (x0, y0) = (footprint.x0 as f64 / 100.0, footprint.y0 as f64 / 100.0);
-        let nx = (footprint.width() as f64 / 100.0 / CELL).ceil() as usize;
-        let ny = (footprint.depth() as f64 / 100.0 / CELL).ceil() as usize;
-        let mut free = vec![true; nx * ny];
-        for r in &obstacles.rects {
-            let (gx0, gy0, gx1, gy1) = (
-                r[0] - clearance,
-                r[1] - clearance,
-                r[2] + clearance,
-                r[3] + clearance,
-            );
-            let i0 = (((gx0 - x0) / CELL - 0.5).ceil().max(0.0)) as usize;
-            let j0 = (((gy0 - y0) / CELL - 0.5).ceil().max(0.0)) as usize;
-            let i1 = (((gx1 - x0) / CELL - 0.5).floor()).min(nx as f64 - 1.0);
-            let j1 = (((gy1 - y0) / CELL - 0.5).floor()).min(ny as f64 - 1.0);
-            if i1 < 0.0 || j1 < 0.0 {
-                continue;
-            }
-            for j in j0..=j1 as usize {
-                for i in i0..=i1 as usize {
-                    free[j * nx + i] = false;
-                }
-            }
-        }
-        Self {
-            x0,
-            y0,
-            nx,
-            ny,
-            free,
-        }
-    }
-
-    fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
-        let i = ((p[0] - self.x0) / CELL).floor();
-        let j = ((p[1] - self.y0) / CELL).floor();
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
-            .then(|| j as usize * self.nx + i as usize)
-    }
-
-    fn centre(&self, c: usize) -> [f64; 2] {
-        [
-            self.x0 + ((c % self.nx) as f64 + 0.5) * CELL,
-            self.y0 + ((c / self.nx) as f64 + 0.5) * CELL,
-        ]
-    }
-
-    /// The shortest free walk (8-connected, breadth first) from any source to the cell of any
-    /// target, as points from a source's cell to the target itself.
-    fn path(
-        &self,
-        sources: &[[f64; 2]],
-        targets: &[(usize, [f64; 2])],
-    ) -> Option<(Vec<[f64; 2]>, usize)> {
-        let mut goal = vec![usize::MAX; self.free.len()];
-        for &(t, p) in targets {
-            if let Some(c) = self.cell_of(p) {
-                goal[c] = t;
-            }
-        }
-        let mut prev = vec![usize::MAX; self.free.len()];
-        let mut queue = std::collections::VecDeque::new();
-        for &s in sources {
-            if let Some(c) = self.cell_of(s) {
-                if prev[c] == usize::MAX {
-                    prev[c] = c;
-                    queue.push_back(c);
-                }
-            }
-        }
-        while let Some(c) = queue.pop_front() {
-            if goal[c] != usize::MAX {
-                let mut cells = vec![c];
-                let mut k = c;
-                while prev[k] != k {
-                    k = prev[k];
-                    cells.push(k);
-                }
-                cells.reverse();
-                let mut points: Vec<[f64; 2]> = cells.iter().map(|&k| self.centre(k)).collect();
-                let target = goal[c];
-                let tp = targets.iter().find(|t| t.0 == target).expect("a target").1;
-                *points.last_mut().expect("non-empty") = tp;
-                return Some((points, target));
-            }
-            let (i, j) = ((c % self.nx) as i64, (c / self.nx) as i64);
-            for (di, dj) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (a, b) = (i + di, j + dj);
-                if a < 0 || b < 0 || a >= self.nx as i64 || b >= self.ny as i64 {
-                    continue;
-                }
-                let n = b as usize * self.nx + a as usize;
-                // Diagonal steps must not cut a blocked corner.
-                let corner_ok = di == 0
-                    || dj == 0
-                    || (self.free[j as usize * self.nx + a as usize]
-                        && self.free[b as usize * self.nx + i as usize]);
-                if prev[n] == usize::MAX && (self.free[n] || goal[n] != usize::MAX) && corner_ok {
-                    prev[n] = c;
-                    queue.push_back(n);
-                }
-            }
-        }
-        None
-    }
-}
-
 /// A 32-digit hexadecimal id, as Matterport3D names its panoramas.
 fn random_id(rng: &mut ChaCha8Rng) -> String {
     format!("{:016x}{:016x}", rng.random::<u64>(), rng.random::<u64>())
@@ -633,34 +512,4 @@ fn fine_grid(r: &Rect) -> Vec<[f64; 2]> {
         x += 10;
     }
     out
-}
-
-/// Component labels (0 = the component of node 0).
-fn components(n: usize, edges: &[(usize, usize)]) -> Vec<usize> {
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for &(a, b) in edges {
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-        if ra != rb {
-            parent[ra.max(rb)] = ra.min(rb);
-        }
-    }
-    let mut label = vec![usize::MAX; n];
-    let mut next = 0;
-    (0..n)
-        .map(|i| {
-            let r = find(&mut parent, i);
-            if label[r] == usize::MAX {
-                label[r] = next;
-                next += 1;
-            }
-            label[r]
-        })
-        .collect()
 }

@@ -44,6 +44,7 @@ use serde_json::Value;
 
 use crate::category::{Category, RoomType};
 use crate::error::{Result, SceneError};
+use crate::free_grid::{components, FreeGrid, CELL};
 use crate::geometry::{point_segment_distance, polygon_area, polygon_contains, Obb};
 use crate::house::building::vary;
 use crate::mesh::{Surface, TriMesh};
@@ -1174,11 +1175,20 @@ fn join_stranded(
         let targets: Vec<usize> = (0..spots.len())
             .filter(|&i| comp[i] != comp[stray] && !dropped[i])
             .collect();
-        let grid = walk.get_or_insert_with(|| FreeGrid::new(rooms, blockers));
+        let grid = walk.get_or_insert_with(|| {
+            let (lo, hi) = bounds(rooms.iter().flat_map(|r| r.polygon.iter().copied()));
+            FreeGrid::from_fn(lo, hi, |p| {
+                rooms.iter().any(|r| r.contains_xy(p)) && blockers.clearance(p) >= EDGE_CLEARANCE
+            })
+        });
         let sources: Vec<[f64; 2]> = group.iter().map(|&i| spots[i].0).collect();
         let Some((path, target)) = grid.path(
             &sources,
-            &targets.iter().map(|&i| spots[i].0).collect::<Vec<_>>(),
+            &targets
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| (k, spots[i].0))
+                .collect::<Vec<_>>(),
         ) else {
             for &i in &group {
                 dropped[i] = true;
@@ -1233,121 +1243,6 @@ fn join_stranded(
         ));
     }
     Ok(())
-}
-
-/// The floor of the house on a 10 cm grid: cells inside a room that keep [`EDGE_CLEARANCE`]
-/// from every blocker.
-struct FreeGrid {
-    lo: [f64; 2],
-    nx: usize,
-    ny: usize,
-    free: Vec<bool>,
-}
-
-const CELL: f64 = 0.1;
-
-impl FreeGrid {
-    fn new(rooms: &[Room], blockers: &Blockers) -> Self {
-        let (lo, hi) = bounds(rooms.iter().flat_map(|r| r.polygon.iter().copied()));
-        let nx = ((hi[0] - lo[0]) / CELL).ceil() as usize;
-        let ny = ((hi[1] - lo[1]) / CELL).ceil() as usize;
-        let mut free = vec![false; nx * ny];
-        for (c, f) in free.iter_mut().enumerate() {
-            let p = [
-                lo[0] + ((c % nx) as f64 + 0.5) * CELL,
-                lo[1] + ((c / nx) as f64 + 0.5) * CELL,
-            ];
-            *f = rooms.iter().any(|r| r.contains_xy(p)) && blockers.clearance(p) >= EDGE_CLEARANCE;
-        }
-        Self { lo, nx, ny, free }
-    }
-
-    fn cell(&self, p: [f64; 2]) -> Option<usize> {
-        let (i, j) = ((p[0] - self.lo[0]) / CELL, (p[1] - self.lo[1]) / CELL);
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny)
-            .then(|| j as usize * self.nx + i as usize)
-    }
-
-    fn centre(&self, c: usize) -> [f64; 2] {
-        [
-            self.lo[0] + ((c % self.nx) as f64 + 0.5) * CELL,
-            self.lo[1] + ((c / self.nx) as f64 + 0.5) * CELL,
-        ]
-    }
-
-    /// The shortest free walk (8-connected, breadth first) from any source to any target: the
-    /// points from a source's cell to the target itself, and the target's index.
-    fn path(&self, sources: &[[f64; 2]], targets: &[[f64; 2]]) -> Option<(Vec<[f64; 2]>, usize)> {
-        let mut goal = vec![usize::MAX; self.free.len()];
-        for (t, &p) in targets.iter().enumerate() {
-            if let Some(c) = self.cell(p) {
-                goal[c] = t;
-            }
-        }
-        let mut prev = vec![usize::MAX; self.free.len()];
-        let mut queue = std::collections::VecDeque::new();
-        for c in sources.iter().filter_map(|&p| self.cell(p)) {
-            if prev[c] == usize::MAX {
-                prev[c] = c;
-                queue.push_back(c);
-            }
-        }
-        let open = |c: usize| self.free[c] || goal[c] != usize::MAX;
-        while let Some(c) = queue.pop_front() {
-            if goal[c] != usize::MAX {
-                let mut cells = vec![c];
-                while prev[*cells.last()?] != *cells.last()? {
-                    cells.push(prev[*cells.last()?]);
-                }
-                let mut points: Vec<[f64; 2]> =
-                    cells.iter().rev().map(|&k| self.centre(k)).collect();
-                *points.last_mut()? = targets[goal[c]];
-                return Some((points, goal[c]));
-            }
-            let (i, j) = ((c % self.nx) as i64, (c / self.nx) as i64);
-            for (di, dj) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (a, b) = (i + di, j + dj);
-                if a < 0 || b < 0 || a >= self.nx as i64 || b >= self.ny as i64 {
-                    continue;
-                }
-                let at = |x: i64, y: i64| y as usize * self.nx + x as usize;
-                // A diagonal step must not cut a blocked corner.
-                let corner = di == 0 || dj == 0 || (open(at(a, j)) && open(at(i, b)));
-                let n = at(a, b);
-                if prev[n] == usize::MAX && open(n) && corner {
-                    prev[n] = c;
-                    queue.push_back(n);
-                }
-            }
-        }
-        None
-    }
-}
-
-/// Component labels of an undirected graph.
-fn components(n: usize, edges: &[(usize, usize)]) -> Vec<usize> {
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    let mut parent: Vec<usize> = (0..n).collect();
-    for &(a, b) in edges {
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-        parent[ra.max(rb)] = ra.min(rb);
-    }
-    (0..n).map(|i| find(&mut parent, i)).collect()
 }
 
 /// The bounding box of points.

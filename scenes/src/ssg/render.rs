@@ -246,7 +246,7 @@ pub fn render_floor_framed(
         let area = |o: &&SsgObject| o.obb.radii[0] * o.obb.radii[1];
         by_size.sort_by(|a, b| area(b).total_cmp(&area(a)));
         for o in by_size {
-            draw_object_label(&mut canvas, o, &mut taken);
+            topdown::draw_object_label(&mut canvas, o.category.name(), &o.obb, &mut taken);
         }
     }
     if style.show_annotations {
@@ -1051,40 +1051,6 @@ fn name_scale(canvas: &Canvas, r: &SsgRoom, name: &str, scale: u32) -> u32 {
         1
     } else {
         scale
-    }
-}
-
-/// Writes an object's category on it, or just above or below it when that spot is taken by
-/// another label; leaves it out when all three are taken.
-fn draw_object_label(canvas: &mut Canvas, o: &SsgObject, taken: &mut Vec<PxBox>) {
-    let name = o.category.name();
-    let (w, h) = glyphs::text_size(name, 1);
-    let foot = o.obb.footprint().map(|p| canvas.frame.px(p));
-    let top = foot.iter().map(|p| p.1).fold(f32::INFINITY, f32::min);
-    let bottom = foot.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max);
-    let (cx, cy) = canvas.frame.px([o.obb.center[0], o.obb.center[1]]);
-    let cx = cx.round() as i32 - w as i32 / 2;
-    let candidates = [
-        cy.round() as i32 - h as i32 / 2,
-        top.floor() as i32 - 2 - h as i32,
-        bottom.ceil() as i32 + 2,
-    ];
-    for y in candidates {
-        let b = PxBox::new(cx, y, w, h).grow(1);
-        if taken.iter().any(|t| t.overlaps(&b)) {
-            continue;
-        }
-        glyphs::draw_text(
-            canvas.pixmap,
-            name,
-            cx,
-            y,
-            1,
-            [20, 20, 25, 255],
-            Some([255, 255, 255, 190]),
-        );
-        taken.push(b);
-        return;
     }
 }
 
