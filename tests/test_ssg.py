@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import spatialnav
 from spatialnav import _core
 from spatialnav.cli import main
 
@@ -80,6 +81,32 @@ def test_spatiallm_boxes_replace_the_detector(capsys, tmp_path):
     layout.write_text("bbox_0=Bbox(sofa,1.5,nan,0.4,0.0,2.0,0.9,0.8)\n")
     with pytest.raises(_core.SpatialNavError, match="line 1"):
         _core.ssg_build("house00003", str(out), objects=str(layout))
+
+
+def test_scene_graph_queries_from_python(capsys, dataset, tmp_path):
+    scan = json.loads((dataset / "dataset.json").read_text())["val_unseen_scenes"][0]
+    folder = dataset / "scenes" / scan
+    truth = spatialnav.SceneGraph.from_ground_truth(str(folder / "ground_truth.json"))
+    gt = json.loads((folder / "ground_truth.json").read_text())
+    assert truth.scene == scan and len(truth) == len(gt["rooms"])
+    for o in gt["objects"]:
+        floor, room = truth.locate(o["obb"]["center"])
+        assert room == o["room"] and gt["rooms"][room]["floor"] == floor
+        assert o["room"] in [r for r, _ in truth.rooms_within(o["obb"]["center"], 0.0)]
+    centre = gt["objects"][0]["obb"]["center"]
+    near = truth.objects_within(centre, 3.0)
+    assert near[0] == (0, 0.0) and all(a[1] <= b[1] <= 3.0 for a, b in zip(near, near[1:], strict=False))
+    brute = sorted(
+        i for i, o in enumerate(gt["objects"])
+        if sum((a - b) ** 2 for a, b in zip(o["obb"]["center"], centre, strict=True)) <= 9.0
+    )  # fmt: skip
+    assert sorted(i for i, _ in near) == brute
+    assert truth.locate([1e6, 1e6, 1.0])[1] is None
+    graph = tmp_path / "g.json"
+    run_json(capsys, ["ssg", "build", str(folder), "--out", str(graph), "--json"])
+    built = spatialnav.SceneGraph.read(str(graph))
+    assert built.to_dict()["schema"] == "spatialnav.ssg/1"
+    assert repr(built).startswith(f'SceneGraph("{scan}"')
 
 
 def test_build_from_a_dataset_scene_folder(capsys, dataset, tmp_path):

@@ -30,6 +30,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ssg::ssg_render, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::ssg_eval, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::bench_ssg, m)?)?;
+    m.add_class::<ssg::SceneGraph>()?;
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;
     m.add_class::<vector::VecEnv>()?;

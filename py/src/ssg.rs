@@ -235,3 +235,85 @@ pub fn bench_ssg<'py>(
     d.set_item("objects", t.built.2)?;
     Ok(d)
 }
+
+/// A spatial scene graph loaded from JSON, with its queries.
+#[pyclass(name = "SceneGraph", module = "spatialnav._core", frozen)]
+pub struct SceneGraph {
+    inner: Ssg,
+}
+
+fn location<'py>(
+    py: Python<'py>,
+    l: Option<spatialnav_scenes::ssg::Location>,
+) -> PyResult<Bound<'py, PyAny>> {
+    match l {
+        None => Ok(py.None().into_bound(py)),
+        Some(l) => Ok((l.floor, l.room).into_pyobject(py)?.into_any()),
+    }
+}
+
+#[pymethods]
+impl SceneGraph {
+    /// Reads a scene-graph file (`spatialnav ssg build` writes them).
+    #[staticmethod]
+    fn read(path: PathBuf) -> PyResult<Self> {
+        Ok(Self {
+            inner: Ssg::read_json(&path).map_err(to_py)?,
+        })
+    }
+
+    /// The graph of a ground-truth file.
+    #[staticmethod]
+    fn from_ground_truth(path: PathBuf) -> PyResult<Self> {
+        let gt = GroundTruth::read_json(&path).map_err(to_py)?;
+        Ok(Self {
+            inner: Ssg::from_ground_truth(&gt),
+        })
+    }
+
+    /// The scene id.
+    #[getter]
+    fn scene(&self) -> &str {
+        &self.inner.scene
+    }
+
+    /// The graph as a dict (the JSON file's content).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = py.import("json")?;
+        json.call_method1("loads", (self.inner.to_json(),))
+    }
+
+    /// `(floor, room or None)` of a point, or None when the graph has no floor.
+    fn locate<'py>(&self, py: Python<'py>, point: [f64; 3]) -> PyResult<Bound<'py, PyAny>> {
+        location(py, self.inner.locate(point))
+    }
+
+    /// `[(room, distance)]` on the point's floor within `radius` m, nearest first.
+    fn rooms_within(&self, point: [f64; 3], radius: f64) -> Vec<(usize, f64)> {
+        self.inner.rooms_within(point, radius)
+    }
+
+    /// `[(object index, distance)]` of objects whose centre is within `radius` m, nearest first.
+    fn objects_within(&self, point: [f64; 3], radius: f64) -> Vec<(usize, f64)> {
+        self.inner.objects_within(point, radius)
+    }
+
+    /// The object indices a room contains.
+    fn objects_in(&self, room: usize) -> Vec<usize> {
+        self.inner.objects_in(room).to_vec()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.rooms.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SceneGraph({:?}: {} floors, {} rooms, {} objects)",
+            self.inner.scene,
+            self.inner.floors.len(),
+            self.inner.rooms.len(),
+            self.inner.objects.len()
+        )
+    }
+}
