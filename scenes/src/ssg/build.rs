@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use crate::category::Category;
 use crate::error::{Result, SceneError};
-use crate::geometry::{polygon_centroid, polygon_contains};
+use crate::geometry::polygon_contains;
 use crate::pointcloud::PointCloud;
 use crate::scene::Floor;
 
@@ -109,6 +109,8 @@ impl SsgBuilder {
         let mut objects = self.objects.detect(&voxels)?;
         lap(&mut timing.objects_s, &mut t);
 
+        // Surfaces up to the next walking surface belong to the storey below (its ceiling,
+        // its ceiling lights); `Ssg::locate` is more lenient below a floor, for query points.
         let floor_of = |z: f64| -> usize {
             floors
                 .iter()
@@ -378,6 +380,5 @@ fn doors(plan: &FloorPlan, parts: &[Vec<usize>], rooms: &[SsgRoom]) -> Vec<Conne
             }
         }
     }
-    let _ = polygon_centroid;
     out
 }
