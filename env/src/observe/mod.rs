@@ -1,0 +1,7 @@
+//! Observations derived from the spatial scene graph.
+
+pub mod compass;
+pub mod observer;
+pub mod panorama;
+pub mod remote_objects;
+pub mod spatial_map;

@@ -1,0 +1,392 @@
+//! The observation builder: which SSG-derived components an agent sees, from which annotation
+//! source, for the agent's current state in the discrete simulator.
+//!
+//! These are the axes the SpatialNav paper's ablations vary: the spatial map {off, ground
+//! truth, predicted}, the panorama {off, text, compass image, eight separate views}, remote
+//! objects {off, ground truth, predicted}, the map radius and the image sizes. Each scene's
+//! assets (ground-truth graph, graph built from the point cloud, rasteriser, maps) are built
+//! once on first use; each viewpoint's eight views are rendered once (see [`super::panorama`]).
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use spatialnav_scenes::exploration::{self, ExplorationConfig};
+use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
+use spatialnav_scenes::{gltf, house, ply, GroundTruth, PointCloud, TriMesh};
+
+use crate::discrete::DiscreteSim;
+use crate::error::{EnvError, Result};
+use crate::render::raster::Rasteriser;
+
+use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
+use super::panorama::{turn_ring, PanoramaCache};
+use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
+use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
+
+/// Which scene graph a component reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Annotation {
+    /// The component is off.
+    #[default]
+    Off,
+    /// The ground-truth graph of the scene.
+    GroundTruth,
+    /// The graph built from the scene's point cloud by [`SsgBuilder`].
+    Predicted,
+}
+
+impl Annotation {
+    /// `"off"`, `"gt"` (or `"ground_truth"`) or `"predicted"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "off" => Ok(Self::Off),
+            "gt" | "ground_truth" => Ok(Self::GroundTruth),
+            "predicted" => Ok(Self::Predicted),
+            other => Err(EnvError::Config(format!(
+                "annotation {other:?}: expected off, gt or predicted"
+            ))),
+        }
+    }
+}
+
+/// How the surroundings are shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PanoramaKind {
+    /// No panorama.
+    #[default]
+    Off,
+    /// For each of the 8 directions, the visible objects with distances, as text.
+    Text,
+    /// The compass image: 8 views around a compass in a 3×3 grid.
+    Compass,
+    /// The 8 views as separate images ("seq").
+    Seq,
+}
+
+impl PanoramaKind {
+    /// `"off"`, `"text"`, `"compass"` or `"seq"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "off" => Ok(Self::Off),
+            "text" => Ok(Self::Text),
+            "compass" => Ok(Self::Compass),
+            "seq" => Ok(Self::Seq),
+            other => Err(EnvError::Config(format!(
+                "panorama {other:?}: expected off, text, compass or seq"
+            ))),
+        }
+    }
+}
+
+/// Which components an observation has.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservationConfig {
+    /// The spatial map (image and text form).
+    pub spatial_map: Annotation,
+    /// The panorama.
+    pub panorama: PanoramaKind,
+    /// Remote object localization for every candidate.
+    pub remote_objects: Annotation,
+    /// How the map is drawn (radius, size, heading-up, …).
+    pub map: SpatialMapConfig,
+    /// The side of the compass image; the views are a third of it (also for "seq" and text).
+    pub compass_size: CompassSize,
+    /// Remote-object parameters.
+    pub remote: RemoteObjectsConfig,
+    /// The memory the cached viewpoint panoramas may take (default 512 MiB).
+    pub cache_bytes: usize,
+}
+
+impl Default for ObservationConfig {
+    /// Everything off; the paper's sizes.
+    fn default() -> Self {
+        Self {
+            spatial_map: Annotation::Off,
+            panorama: PanoramaKind::Off,
+            remote_objects: Annotation::Off,
+            map: SpatialMapConfig::default(),
+            compass_size: CompassSize::default(),
+            remote: RemoteObjectsConfig::default(),
+            cache_bytes: 512 << 20,
+        }
+    }
+}
+
+impl ObservationConfig {
+    /// The full SpatialNav agent's observation: ground-truth map, compass image, ground-truth
+    /// remote objects.
+    pub fn spatialnav() -> Self {
+        Self {
+            spatial_map: Annotation::GroundTruth,
+            panorama: PanoramaKind::Compass,
+            remote_objects: Annotation::GroundTruth,
+            ..Self::default()
+        }
+    }
+}
+
+/// Where the scenes' files are.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SceneSource {
+    /// The built-in procedural houses (`houseNNNNN`, generated from the number), explored in
+    /// memory for the predicted graph.
+    Builtin,
+    /// A dataset written by `spatialnav generate`: `scenes/<scan>/{ground_truth.json,
+    /// mesh.glb, pointcloud.ply}`.
+    Dataset(PathBuf),
+}
+
+/// An RGB picture, rows top first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width · height · 3` bytes.
+    pub rgb: Vec<u8>,
+}
+
+/// One observation; a component that is off is `None`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Observation {
+    /// The agent-centric map.
+    pub spatial_map: Option<Image>,
+    /// The map in words.
+    pub map_text: Option<String>,
+    /// The compass image.
+    pub compass: Option<Image>,
+    /// The 8 views, front first, turning right.
+    pub views: Option<Vec<Image>>,
+    /// The text panorama.
+    pub panorama_text: Option<String>,
+    /// One line per candidate: its room and the objects there.
+    pub remote_objects: Option<String>,
+}
+
+/// What one scene needs for observations, built once.
+struct SceneAssets {
+    truth: SpatialMap,
+    predicted: Option<SpatialMap>,
+    rasteriser: Rasteriser,
+    names: HashMap<u32, String>,
+}
+
+/// Builds observations for agents in discrete simulators over one [`SceneSource`].
+pub struct Observer {
+    config: ObservationConfig,
+    source: SceneSource,
+    scenes: Mutex<HashMap<String, Arc<SceneAssets>>>,
+    cache: PanoramaCache,
+}
+
+impl Observer {
+    /// An observer; fails on an invalid map configuration.
+    pub fn new(config: ObservationConfig, source: SceneSource) -> Result<Self> {
+        config.map.validate()?;
+        Ok(Self {
+            cache: PanoramaCache::new(config.compass_size.view_side(), config.cache_bytes),
+            config,
+            source,
+            scenes: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ObservationConfig {
+        &self.config
+    }
+
+    /// How many viewpoint panoramas were rendered so far.
+    pub fn panorama_renders(&self) -> usize {
+        self.cache.renders()
+    }
+
+    /// The observation of the simulator's current state.
+    pub fn observe(&self, sim: &DiscreteSim) -> Result<Observation> {
+        let c = &self.config;
+        let scan = sim.graph().scan().to_string();
+        let state = sim.state();
+        let agent = sim.position();
+        let graph = sim.graph();
+        // Candidates carry the number of the action that moves there (0 is STOP).
+        let candidates: Vec<(usize, [f64; 3])> = sim
+            .candidates()
+            .iter()
+            .enumerate()
+            .map(|(i, cand)| (i + 1, graph.viewpoint(cand.viewpoint).position))
+            .collect();
+        let trail: Vec<[f64; 3]> = sim
+            .trajectory()
+            .iter()
+            .map(|s| graph.viewpoint(s.viewpoint).position)
+            .collect();
+        let mut out = Observation::default();
+        let needs_scene = c.spatial_map != Annotation::Off
+            || c.panorama != PanoramaKind::Off
+            || c.remote_objects != Annotation::Off;
+        if !needs_scene {
+            return Ok(out);
+        }
+        let assets = self.assets(&scan)?;
+        let map_of = |a: Annotation| -> Result<&SpatialMap> {
+            match a {
+                Annotation::Predicted => assets.predicted.as_ref().ok_or_else(|| {
+                    EnvError::Config(format!("scan {scan}: no predicted scene graph"))
+                }),
+                _ => Ok(&assets.truth),
+            }
+        };
+        if c.spatial_map != Annotation::Off {
+            let map = map_of(c.spatial_map)?;
+            let (width, height, rgb) =
+                map.render_rgb(agent, state.heading, &candidates, &trail, &c.map)?;
+            out.spatial_map = Some(Image { width, height, rgb });
+            out.map_text = Some(map_text(
+                map.ssg(),
+                agent,
+                state.heading,
+                &candidates,
+                &c.map,
+            ));
+        }
+        if c.panorama != PanoramaKind::Off {
+            let ring = self
+                .cache
+                .ring(&scan, state.viewpoint, agent, &assets.rasteriser)?;
+            let views = turn_ring(&ring, state.heading)?;
+            match c.panorama {
+                PanoramaKind::Compass => {
+                    let (width, height, rgb) =
+                        pixmap_to_rgb(&compose_compass(&views, state.heading, c.compass_size)?);
+                    out.compass = Some(Image { width, height, rgb });
+                }
+                PanoramaKind::Seq => {
+                    out.views = Some(
+                        views
+                            .into_iter()
+                            .map(|f| Image {
+                                width: f.width,
+                                height: f.height,
+                                rgb: f.rgb,
+                            })
+                            .collect(),
+                    );
+                }
+                PanoramaKind::Text => {
+                    let names = |i: u32| assets.names.get(&i).cloned();
+                    out.panorama_text = Some(text_panorama(&views, names, PANORAMA_MIN_PIXELS)?);
+                }
+                PanoramaKind::Off => {}
+            }
+        }
+        if c.remote_objects != Annotation::Off {
+            let ssg = map_of(c.remote_objects)?.ssg();
+            out.remote_objects = Some(remote_objects_text(ssg, &candidates, &c.remote));
+        }
+        Ok(out)
+    }
+
+    fn assets(&self, scan: &str) -> Result<Arc<SceneAssets>> {
+        let lock = |m: &Mutex<HashMap<String, Arc<SceneAssets>>>| {
+            m.lock()
+                .map(|g| g.get(scan).cloned())
+                .map_err(|_| EnvError::Config("observer: a loader thread panicked".into()))
+        };
+        if let Some(a) = lock(&self.scenes)? {
+            return Ok(a);
+        }
+        let (truth, mesh, cloud, viewpoints) = self.load(scan)?;
+        let wants_predicted = self.config.spatial_map == Annotation::Predicted
+            || self.config.remote_objects == Annotation::Predicted;
+        let truth_ssg = Ssg::from_ground_truth(&truth);
+        let predicted = if wants_predicted {
+            let built = SsgBuilder::default().build(scan, &cloud, &viewpoints)?;
+            Some(SpatialMap::with_band(
+                &built,
+                Some(&cloud),
+                MAP_BAND.0,
+                MAP_BAND.1,
+            )?)
+        } else {
+            None
+        };
+        let assets = Arc::new(SceneAssets {
+            truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
+            predicted,
+            rasteriser: Rasteriser::new(&mesh)?,
+            names: truth
+                .objects
+                .iter()
+                .map(|o| (o.id, o.name.clone()))
+                .collect(),
+        });
+        let mut scenes = self
+            .scenes
+            .lock()
+            .map_err(|_| EnvError::Config("observer: a loader thread panicked".into()))?;
+        Ok(scenes.entry(scan.to_string()).or_insert(assets).clone())
+    }
+
+    /// Ground truth, mesh, point cloud and viewpoints of a scan.
+    fn load(&self, scan: &str) -> Result<(GroundTruth, TriMesh, PointCloud, Vec<[f64; 3]>)> {
+        match &self.source {
+            SceneSource::Builtin => {
+                let seed = scan
+                    .strip_prefix("house")
+                    .and_then(|s| s.parse::<u64>().ok())
+                    .ok_or_else(|| {
+                        EnvError::Config(format!(
+                            "scan {scan}: not a built-in procedural house (houseNNNNN)"
+                        ))
+                    })?;
+                let scene = house::generate(seed, &house::HouseConfig::default())?;
+                let viewpoints: Vec<[f64; 3]> = scene
+                    .graph
+                    .viewpoints()
+                    .iter()
+                    .map(|v| v.position)
+                    .collect();
+                let cloud = exploration::explore(
+                    &scene.mesh,
+                    &viewpoints,
+                    &ExplorationConfig {
+                        seed,
+                        ..ExplorationConfig::default()
+                    },
+                )?;
+                Ok((scene.ground_truth, scene.mesh, cloud, viewpoints))
+            }
+            SceneSource::Dataset(dir) => {
+                let folder = dir.join("scenes").join(scan);
+                if !folder.is_dir() {
+                    return Err(EnvError::Config(format!(
+                        "scan {scan}: no scene folder {} (observations need the built-in houses or a dataset from spatialnav generate)",
+                        folder.display()
+                    )));
+                }
+                let truth = GroundTruth::read_json(&folder.join("ground_truth.json"))?;
+                let mesh = gltf::read_glb(&folder.join("mesh.glb"))?;
+                let cloud = ply::read_point_cloud(&folder.join("pointcloud.ply"))?;
+                let conn = dir
+                    .join("connectivity")
+                    .join(format!("{scan}_connectivity.json"));
+                let viewpoints = spatialnav_scenes::NavGraph::from_connectivity_file(scan, &conn)?
+                    .viewpoints()
+                    .iter()
+                    .map(|v| v.position)
+                    .collect();
+                Ok((truth, mesh, cloud, viewpoints))
+            }
+        }
+    }
+}
+
+/// The height band (above the floor, m) whose points the map draws as walls: below door
+/// lintels, so doorways show as gaps.
+const MAP_BAND: (f64, f64) = (0.3, 1.8);
+
+/// An object must cover this many pixels of a direction's band to be listed in the text
+/// panorama.
+const PANORAMA_MIN_PIXELS: usize = 20;

@@ -1,0 +1,165 @@
+//! Each viewpoint's panorama, rendered once and turned to any heading.
+//!
+//! In the discrete env a view depends only on the viewpoint and the heading. The eight level
+//! views of a viewpoint at headings 0°, 45°, …, 315° (90° field of view each, so they overlap)
+//! are rendered once and cached; the views at any other heading are derived from them exactly:
+//! two pinhole images from the same centre differ by a rotation, so each output pixel's ray is
+//! turned into the source view whose axis is nearest (at most 22.5° away, well inside its
+//! ±45°) and read there (nearest pixel). Depth is converted from the source's view axis to the
+//! output's.
+
+use std::collections::{HashMap, VecDeque};
+use std::f64::consts::FRAC_PI_4;
+use std::sync::{Arc, Mutex};
+
+use crate::error::{EnvError, Result};
+use crate::render::raster::{Frame, Rasteriser};
+
+use super::compass::{view_options, VIEW_COUNT};
+
+/// The eight cached views of one viewpoint, view `k` at heading `k · 45°`.
+pub type Ring = Arc<Vec<Frame>>;
+
+/// Rendered rings by (scene, viewpoint), evicted oldest first beyond a memory budget.
+#[derive(Debug)]
+pub struct PanoramaCache {
+    budget_bytes: usize,
+    side: u32,
+    state: Mutex<CacheState>,
+}
+
+#[derive(Debug, Default)]
+struct CacheState {
+    rings: HashMap<(String, usize), Ring>,
+    order: VecDeque<(String, usize)>,
+    bytes: usize,
+    renders: usize,
+}
+
+/// The bytes a ring of `side`-pixel views takes (colour, depth, semantics, instances).
+pub fn ring_bytes(side: u32) -> usize {
+    VIEW_COUNT * (side as usize).pow(2) * (3 + 4 + 2 + 4)
+}
+
+impl PanoramaCache {
+    /// A cache of `side`-pixel views holding at most `budget_bytes` (at least one ring is
+    /// always kept).
+    pub fn new(side: u32, budget_bytes: usize) -> Self {
+        Self {
+            budget_bytes,
+            side,
+            state: Mutex::new(CacheState::default()),
+        }
+    }
+
+    /// The view side in pixels.
+    pub fn side(&self) -> u32 {
+        self.side
+    }
+
+    /// How many rings were rendered so far (cache misses).
+    pub fn renders(&self) -> usize {
+        self.state.lock().map_or(0, |s| s.renders)
+    }
+
+    /// The ring of a viewpoint, rendered on first use.
+    pub fn ring(
+        &self,
+        scene: &str,
+        viewpoint: usize,
+        position: [f64; 3],
+        rasteriser: &Rasteriser,
+    ) -> Result<Ring> {
+        let key = (scene.to_string(), viewpoint);
+        if let Some(r) = self.lock()?.rings.get(&key) {
+            return Ok(r.clone());
+        }
+        // Rendered outside the lock, so other viewpoints are not held up.
+        let ring: Ring = Arc::new(rasteriser.render_views(
+            position,
+            0.0,
+            0.0,
+            VIEW_COUNT,
+            self.side,
+            &view_options(),
+        )?);
+        let mut s = self.lock()?;
+        if let Some(r) = s.rings.get(&key) {
+            return Ok(r.clone());
+        }
+        s.renders += 1;
+        let size = ring_bytes(self.side);
+        while s.bytes + size > self.budget_bytes && !s.order.is_empty() {
+            let old = s.order.pop_front().expect("non-empty");
+            s.rings.remove(&old);
+            s.bytes -= size;
+        }
+        s.rings.insert(key.clone(), ring.clone());
+        s.order.push_back(key);
+        s.bytes += size;
+        Ok(ring)
+    }
+
+    fn lock(&self) -> Result<std::sync::MutexGuard<'_, CacheState>> {
+        self.state
+            .lock()
+            .map_err(|_| EnvError::Config("panorama cache: a renderer thread panicked".into()))
+    }
+}
+
+/// The eight views at `heading` (view `k` looks `k · 45°` right of it), derived from a ring
+/// rendered at headings `0, 45°, …` (see the module documentation).
+pub fn turn_ring(ring: &[Frame], heading: f64) -> Result<Vec<Frame>> {
+    if ring.len() != VIEW_COUNT || !heading.is_finite() {
+        return Err(EnvError::Config(format!(
+            "panorama: {} views and heading {heading} (expected {VIEW_COUNT} views and a finite heading)",
+            ring.len()
+        )));
+    }
+    let (w, h) = (ring[0].width, ring[0].height);
+    // 90° field of view: the focal length is half the width.
+    let f = w as f64 / 2.0;
+    let n = (w * h) as usize;
+    Ok((0..VIEW_COUNT)
+        .map(|j| {
+            let yaw = heading + j as f64 * FRAC_PI_4;
+            let mut out = Frame {
+                width: w,
+                height: h,
+                rgb: vec![0; n * 3],
+                depth: ring[0].depth.as_ref().map(|_| vec![f32::INFINITY; n]),
+                semantic: ring[0].semantic.as_ref().map(|_| vec![0; n]),
+                instance: ring[0].instance.as_ref().map(|_| vec![0; n]),
+            };
+            for x in 0..w {
+                let u = (x as f64 + 0.5 - w as f64 / 2.0) / f;
+                let psi = yaw + u.atan();
+                let k = (psi / FRAC_PI_4).round().rem_euclid(VIEW_COUNT as f64) as usize;
+                let delta = yaw - k as f64 * FRAC_PI_4;
+                let (s, c) = delta.sin_cos();
+                // The ray (u, v, 1) of the output view, in the source view's frame.
+                let (rx, rz) = (u * c + s, -u * s + c);
+                let us = rx / rz;
+                let xs = ((us * f + w as f64 / 2.0).floor() as i64).clamp(0, w as i64 - 1) as usize;
+                let src = &ring[k];
+                for y in 0..h {
+                    let v = (h as f64 / 2.0 - y as f64 - 0.5) / f;
+                    let ys = ((h as f64 / 2.0 - (v / rz) * f).floor() as i64).clamp(0, h as i64 - 1)
+                        as usize;
+                    let (o, i) = (y as usize * w as usize + x as usize, ys * w as usize + xs);
+                    out.rgb[o * 3..o * 3 + 3].copy_from_slice(&src.rgb[i * 3..i * 3 + 3]);
+                    if let (Some(d), Some(sd)) = (out.depth.as_mut(), src.depth.as_ref()) {
+                        d[o] = (sd[i] as f64 / rz) as f32;
+                    }
+                    if let (Some(d), Some(sd)) = (out.semantic.as_mut(), src.semantic.as_ref()) {
+                        d[o] = sd[i];
+                    }
+                    if let (Some(d), Some(sd)) = (out.instance.as_mut(), src.instance.as_ref()) {
+                        d[o] = sd[i];
+                    }
+                }
+            }
+            out
+        })
+        .collect())
+}

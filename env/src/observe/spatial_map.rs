@@ -1,0 +1,1013 @@
+//! SpatialNav's agent-centric spatial map: a top-down picture of the agent's floor centred on
+//! the agent, and its text form for text-only models.
+//!
+//! The picture ([`SpatialMap::render`]) covers a square of `2·radius` metres on a side around
+//! the agent, [`SpatialMapConfig::size_px`] pixels wide, so one pixel is
+//! [`SpatialMapConfig::metres_per_pixel`] = `2·radius / size` metres (0.015 m at the defaults,
+//! as in the paper). It shows, bottom to top:
+//!
+//! 1. the rooms of the agent's floor ([`Ssg::floor_at`] of its height) as polygons filled with
+//!    the pastel colour of their type ([`room_colour`]);
+//! 2. with [`Background::Occupancy`], walls and obstacles as dark pixels: the points of the
+//!    pre-exploration cloud between 0.3 m above the floor and 0.3 m below the ceiling, binned
+//!    once per floor into a world-aligned raster of [`OCCUPANCY_CELL`] cells when the map is
+//!    built ([`SpatialMap::new`]), so that a render only resamples it;
+//! 3. the room types written inside the rooms (the part of each room inside the picture);
+//! 4. the trail of visited places on this floor as an orange polyline;
+//! 5. each candidate as a cyan dot with its number, joined to the agent by a dashed line;
+//! 6. the agent as a red dot at the centre with an arrow along its heading.
+//!
+//! With [`SpatialMapConfig::heading_up`] (the default) the world is rotated so that the agent's
+//! heading points up and what lies to its right is drawn right of the centre; otherwise north
+//! (+y) is up and east (+x) right, and the arrow turns with the agent. Every world-to-pixel
+//! conversion goes through [`to_pixel`].
+//!
+//! [`map_text`] says the same in words: the room the agent is in, each room of its floor
+//! within the radius with its direction (one of 8 sectors relative to the heading, by the
+//! angle of the room's centroid) and distance (to the room's outline, 0 inside), and each
+//! candidate with its number, direction, distance and room:
+//!
+//! ```text
+//! Spatial map of floor 0 (radius 7.7 m): you are in the kitchen (room 2).
+//! Rooms within 7.7 m:
+//! - kitchen (room 2): front-left, 0.0 m (you are here)
+//! - living room (room 3): right, 1.5 m
+//! Candidates:
+//! - 1: front, 2.0 m, kitchen (room 2)
+//! ```
+
+use spatialnav_scenes::geometry::{polygon_area, polygon_centroid, polygon_contains};
+use spatialnav_scenes::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop};
+use spatialnav_scenes::house::topdown::room_colour;
+use spatialnav_scenes::ssg::Ssg;
+use spatialnav_scenes::PointCloud;
+use tiny_skia::{
+    Color, FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, PremultipliedColorU8, Stroke,
+    StrokeDash, Transform,
+};
+
+use crate::error::{EnvError, Result};
+
+/// The side of an occupancy cell at full resolution (m).
+pub const OCCUPANCY_CELL: f64 = 0.025;
+/// Points closer than this (m) to the floor or the ceiling are not walls or obstacles.
+pub const OCCUPANCY_MARGIN: f64 = 0.3;
+/// The largest picture side [`SpatialMap::render`] accepts (pixels).
+pub const MAX_SIZE_PX: u32 = 8192;
+/// The most cells one floor's full-resolution raster may have; a larger floor gets coarser
+/// cells.
+const MAX_CELLS: usize = 64 << 20;
+/// The empty cells around a floor's raster.
+const PAD: usize = 2;
+
+const BACKGROUND: [u8; 3] = [255, 255, 255];
+const OCCUPIED: [u8; 3] = [45, 45, 52];
+const AGENT: [u8; 4] = [220, 30, 30, 255];
+const CANDIDATE: [u8; 4] = [0, 200, 230, 255];
+const CANDIDATE_LINE: [u8; 4] = [0, 150, 180, 255];
+const TRAIL: [u8; 4] = [245, 140, 20, 230];
+const INK: [u8; 4] = [25, 25, 30, 255];
+const HALO: [u8; 4] = [255, 255, 255, 230];
+
+/// What is drawn under the map's symbols besides the room fills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Background {
+    /// Only the rooms.
+    None,
+    /// Walls and obstacles from the point cloud as dark pixels (the default; nothing is drawn
+    /// when the map was built without a cloud).
+    #[default]
+    Occupancy,
+}
+
+/// How the spatial map is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialMapConfig {
+    /// Half the side of the square the map covers, in metres (default 7.68; the paper's
+    /// ablation uses 3.84, 7.68 and 11.52).
+    pub radius: f64,
+    /// The side of the picture in pixels (default 1024, at most [`MAX_SIZE_PX`]).
+    pub size_px: u32,
+    /// Rotate the world so the agent's heading points up (default true); false draws north
+    /// (+y) up.
+    pub heading_up: bool,
+    /// Draw the trail of visited places (default true).
+    pub show_trail: bool,
+    /// Write the room types inside the rooms (default true).
+    pub show_room_labels: bool,
+    /// What is drawn besides the room fills (default [`Background::Occupancy`]).
+    pub background: Background,
+}
+
+impl Default for SpatialMapConfig {
+    fn default() -> Self {
+        Self {
+            radius: 7.68,
+            size_px: 1024,
+            heading_up: true,
+            show_trail: true,
+            show_room_labels: true,
+            background: Background::Occupancy,
+        }
+    }
+}
+
+impl SpatialMapConfig {
+    /// The size of one pixel in metres: `2·radius / size_px`.
+    pub fn metres_per_pixel(&self) -> f64 {
+        2.0 * self.radius / self.size_px as f64
+    }
+
+    /// Checks the configuration: a finite positive radius, a size from 1 to [`MAX_SIZE_PX`].
+    pub fn validate(&self) -> Result<()> {
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(EnvError::Config(format!(
+                "spatial map radius must be a finite number of metres above 0, got {}",
+                self.radius
+            )));
+        }
+        if self.size_px == 0 || self.size_px > MAX_SIZE_PX {
+            return Err(EnvError::Config(format!(
+                "spatial map size_px must be between 1 and {MAX_SIZE_PX}, got {}",
+                self.size_px
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The unit vectors of the map's right and up directions in the world's x-y plane.
+fn basis(heading: f64, heading_up: bool) -> ([f64; 2], [f64; 2]) {
+    if heading_up {
+        // Heading 0 faces +y and positive turns right (clockwise seen from above).
+        let (s, c) = heading.sin_cos();
+        ([c, -s], [s, c])
+    } else {
+        ([1.0, 0.0], [0.0, 1.0])
+    }
+}
+
+/// Where a world point `p` (its x-y; z is ignored) is drawn on the map of an agent at `agent`
+/// facing `heading` (radians, 0 = +y, clockwise positive): `(x, y)` in pixels from the
+/// picture's top-left corner, y down, the agent at `(size/2, size/2)`.
+///
+/// Heading-up: `x = size/2 + right/mpp`, `y = size/2 − ahead/mpp`, where `ahead` and `right`
+/// are the offsets of `p` along the heading and along the direction 90° to its right. North-up:
+/// the same with east (+x) as right and north (+y) as ahead. `mpp` is
+/// [`SpatialMapConfig::metres_per_pixel`]. Points outside the map get coordinates outside
+/// `[0, size]`.
+pub fn to_pixel(
+    agent: [f64; 3],
+    heading: f64,
+    p: [f64; 3],
+    config: &SpatialMapConfig,
+) -> (f32, f32) {
+    let (right, up) = basis(heading, config.heading_up);
+    let mpp = config.metres_per_pixel();
+    let c = config.size_px as f64 / 2.0;
+    let d = [p[0] - agent[0], p[1] - agent[1]];
+    let x = c + (d[0] * right[0] + d[1] * right[1]) / mpp;
+    let y = c - (d[0] * up[0] + d[1] * up[1]) / mpp;
+    (x as f32, y as f32)
+}
+
+/// One resolution of a floor's occupancy raster.
+#[derive(Debug, Clone)]
+struct Level {
+    cell: f64,
+    width: usize,
+    height: usize,
+    /// Row-major, row 0 at the lowest y; 1 = occupied.
+    cells: Vec<u8>,
+}
+
+impl Level {
+    fn get(&self, origin: [f64; 2], x: f64, y: f64) -> bool {
+        let i = ((x - origin[0]) / self.cell).floor();
+        let j = ((y - origin[1]) / self.cell).floor();
+        if i < 0.0 || j < 0.0 || i >= self.width as f64 || j >= self.height as f64 {
+            return false;
+        }
+        self.cells[j as usize * self.width + i as usize] != 0
+    }
+
+    /// The next coarser level: each cell is occupied when any of its 2×2 children is.
+    fn coarser(&self) -> Self {
+        let (w, h) = (self.width.div_ceil(2), self.height.div_ceil(2));
+        let mut cells = vec![0u8; w * h];
+        for j in 0..self.height {
+            for i in 0..self.width {
+                if self.cells[j * self.width + i] != 0 {
+                    cells[(j / 2) * w + i / 2] = 1;
+                }
+            }
+        }
+        Self {
+            cell: self.cell * 2.0,
+            width: w,
+            height: h,
+            cells,
+        }
+    }
+}
+
+/// The occupancy raster of one floor, at full resolution and max-pooled coarser ones, so that
+/// a zoomed-out map does not miss thin walls.
+#[derive(Debug, Clone, Default)]
+struct FloorOccupancy {
+    origin: [f64; 2],
+    levels: Vec<Level>,
+}
+
+impl FloorOccupancy {
+    fn build(points: &[[f64; 2]]) -> Self {
+        if points.is_empty() {
+            return Self::default();
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let mut cell = OCCUPANCY_CELL;
+        // A margin of PAD cells on every side, so that closing does not lose the border.
+        let dims = |cell: f64| {
+            (
+                ((hi[0] - lo[0]) / cell).floor() as usize + 1 + 2 * PAD,
+                ((hi[1] - lo[1]) / cell).floor() as usize + 1 + 2 * PAD,
+            )
+        };
+        while {
+            let (w, h) = dims(cell);
+            w.saturating_mul(h) > MAX_CELLS
+        } {
+            cell *= 2.0;
+        }
+        let lo = [lo[0] - PAD as f64 * cell, lo[1] - PAD as f64 * cell];
+        let (w, h) = dims(cell);
+        let mut counts = vec![0u8; w * h];
+        for p in points {
+            let i = (((p[0] - lo[0]) / cell).floor() as usize).min(w - 1);
+            let j = (((p[1] - lo[1]) / cell).floor() as usize).min(h - 1);
+            let c = &mut counts[j * w + i];
+            *c = c.saturating_add(1);
+        }
+        // A cell is occupied when it holds a point and its 3×3 neighbourhood holds another:
+        // isolated points (outliers, noise) are dropped, sparse walls kept.
+        let mut cells = vec![0u8; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                let own = counts[j * w + i] as u32;
+                if own == 0 {
+                    continue;
+                }
+                let mut total = 0u32;
+                for jj in j.saturating_sub(1)..(j + 2).min(h) {
+                    for ii in i.saturating_sub(1)..(i + 2).min(w) {
+                        total += counts[jj * w + ii] as u32;
+                    }
+                }
+                if total >= 2 {
+                    cells[j * w + i] = 1;
+                }
+            }
+        }
+        // Closing (3×3 dilation, then erosion) fills the gaps of sparsely sampled surfaces
+        // without thickening walls.
+        let cells = erode(&dilate(&cells, w, h), w, h);
+        let mut levels = vec![Level {
+            cell,
+            width: w,
+            height: h,
+            cells,
+        }];
+        while levels.len() < 8 {
+            let last = &levels[levels.len() - 1];
+            if last.width <= 1 && last.height <= 1 {
+                break;
+            }
+            let next = last.coarser();
+            levels.push(next);
+        }
+        Self { origin: lo, levels }
+    }
+
+    /// The level to sample for pixels of `mpp` metres: the finest whose cells are at least
+    /// at least a pixel, so that no wall falls between two samples.
+    fn level_for(&self, mpp: f64) -> Option<&Level> {
+        self.levels
+            .iter()
+            .find(|l| l.cell >= mpp)
+            .or(self.levels.last())
+    }
+}
+
+/// The cells of a `w × h` raster with any occupied cell in their 3×3 neighbourhood.
+fn dilate(cells: &[u8], w: usize, h: usize) -> Vec<u8> {
+    morph(cells, w, h, |n| n > 0)
+}
+
+/// The cells of a `w × h` raster whose whole 3×3 neighbourhood is occupied.
+fn erode(cells: &[u8], w: usize, h: usize) -> Vec<u8> {
+    morph(cells, w, h, |n| n == 9)
+}
+
+/// Each cell set when `keep(occupied cells in its 3×3 neighbourhood)`; cells beyond the border
+/// count as empty (the raster's margin of [`PAD`] empty cells keeps this from mattering).
+fn morph(cells: &[u8], w: usize, h: usize, keep: impl Fn(u32) -> bool) -> Vec<u8> {
+    let mut out = vec![0u8; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let mut n = 0u32;
+            for jj in [j.wrapping_sub(1), j, j + 1] {
+                for ii in [i.wrapping_sub(1), i, i + 1] {
+                    if jj < h && ii < w && cells[jj * w + ii] != 0 {
+                        n += 1;
+                    }
+                }
+            }
+            if keep(n) {
+                out[j * w + i] = 1;
+            }
+        }
+    }
+    out
+}
+
+/// The spatial map of one scene: its scene graph and, per floor, the occupancy raster of the
+/// pre-exploration cloud. Build it once per scene with [`SpatialMap::new`], then
+/// [`SpatialMap::render`] for every step.
+#[derive(Debug, Clone)]
+pub struct SpatialMap {
+    ssg: Ssg,
+    occupancy: Vec<FloorOccupancy>,
+    occupied_cells: Vec<usize>,
+}
+
+impl SpatialMap {
+    /// Builds the map of a scene from its scene graph and, when given, its point cloud: each
+    /// point between 0.3 m above a floor and 0.3 m below its ceiling (the floor's
+    /// `z_min + ceiling`; `z_max` when the ceiling is not usable) marks its [`OCCUPANCY_CELL`]
+    /// cell of that floor; cells holding a single isolated point are dropped as noise.
+    /// Non-finite points are skipped.
+    pub fn new(ssg: &Ssg, cloud: Option<&PointCloud>) -> Result<Self> {
+        Self::with_band(ssg, cloud, OCCUPANCY_MARGIN, f64::INFINITY)
+    }
+
+    /// [`SpatialMap::new`] with another height band for walls and obstacles: points from
+    /// `low` metres above a floor up to `high` metres above it (and never closer than 0.3 m
+    /// to its ceiling). A band below door height, such as `(0.3, 1.8)`, keeps the lintels
+    /// above doors from closing the door gaps on the map.
+    ///
+    /// Fails unless `0 ≤ low < high` (`high` may be infinite).
+    pub fn with_band(ssg: &Ssg, cloud: Option<&PointCloud>, low: f64, high: f64) -> Result<Self> {
+        if !(low.is_finite() && low >= 0.0 && high > low) {
+            return Err(EnvError::Config(format!(
+                "spatial map occupancy band must satisfy 0 <= low < high, got {low} to {high}"
+            )));
+        }
+        let mut per_floor: Vec<Vec<[f64; 2]>> = vec![Vec::new(); ssg.floors.len()];
+        let bands: Vec<(f64, f64)> = ssg
+            .floors
+            .iter()
+            .map(|f| {
+                let top = if f.ceiling.is_finite() && f.ceiling > 2.0 * OCCUPANCY_MARGIN {
+                    f.z_min + f.ceiling
+                } else {
+                    f.z_max
+                };
+                (f.z_min + low, (top - OCCUPANCY_MARGIN).min(f.z_min + high))
+            })
+            .collect();
+        if let Some(cloud) = cloud {
+            for p in &cloud.positions {
+                let [x, y, z] = p.map(f64::from);
+                if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                    continue;
+                }
+                if let Some(f) = bands.iter().position(|&(lo, hi)| z >= lo && z <= hi) {
+                    per_floor[f].push([x, y]);
+                }
+            }
+        }
+        let occupancy: Vec<FloorOccupancy> =
+            per_floor.iter().map(|p| FloorOccupancy::build(p)).collect();
+        let occupied_cells = occupancy
+            .iter()
+            .map(|o| {
+                o.levels
+                    .first()
+                    .map_or(0, |l| l.cells.iter().filter(|&&c| c != 0).count())
+            })
+            .collect();
+        Ok(Self {
+            ssg: ssg.clone(),
+            occupancy,
+            occupied_cells,
+        })
+    }
+
+    /// The scene graph the map draws.
+    pub fn ssg(&self) -> &Ssg {
+        &self.ssg
+    }
+
+    /// The number of occupied full-resolution cells of each floor.
+    pub fn occupied_cells(&self) -> &[usize] {
+        &self.occupied_cells
+    }
+
+    /// Draws the map of an agent at `agent` (world, z up) facing `heading` (radians, 0 = +y,
+    /// clockwise positive), with the candidates `(number, position)` it may move to and the
+    /// places it visited (`trail`, oldest first; only those on its floor are drawn). Only the
+    /// agent's floor is drawn. The picture is opaque, `size_px × size_px`.
+    ///
+    /// Fails on an invalid configuration or a non-finite agent, heading, candidate or trail
+    /// point.
+    pub fn render(
+        &self,
+        agent: [f64; 3],
+        heading: f64,
+        candidates: &[(usize, [f64; 3])],
+        trail: &[[f64; 3]],
+        config: &SpatialMapConfig,
+    ) -> Result<Pixmap> {
+        config.validate()?;
+        check_pose(agent, heading)?;
+        for (n, p) in candidates {
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(EnvError::Config(format!(
+                    "spatial map candidate {n} has a non-finite position {p:?}"
+                )));
+            }
+        }
+        if let Some(p) = trail.iter().find(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(EnvError::Config(format!(
+                "spatial map trail has a non-finite position {p:?}"
+            )));
+        }
+        let size = config.size_px;
+        let mut pixmap = Pixmap::new(size, size).ok_or_else(|| {
+            EnvError::Config(format!("cannot allocate a {size}×{size} spatial map"))
+        })?;
+        pixmap.fill(rgb(BACKGROUND));
+        let floor = self.ssg.floor_at(agent[2]);
+        let px = |p: [f64; 3]| to_pixel(agent, heading, p, config);
+        // The size of symbols follows the picture, so a small map stays legible.
+        let s = (size as f32 / 1024.0).max(0.25);
+        let (cx0, cy0) = px(agent);
+
+        if let Some(floor) = floor {
+            // 1. Rooms.
+            for &r in self.ssg.rooms_on(floor) {
+                let room = &self.ssg.rooms[r];
+                let Some(path) = polygon_path(room.polygon.iter().map(|q| px([q[0], q[1], 0.0])))
+                else {
+                    continue;
+                };
+                let [cr, cg, cb] = room_colour(room.room_type);
+                let mut paint = Paint::default();
+                paint.set_color_rgba8(cr, cg, cb, 255);
+                paint.anti_alias = true;
+                pixmap.fill_path(
+                    &path,
+                    &paint,
+                    FillRule::Winding,
+                    Transform::identity(),
+                    None,
+                );
+                paint.set_color_rgba8(
+                    (cr as f32 * 0.7) as u8,
+                    (cg as f32 * 0.7) as u8,
+                    (cb as f32 * 0.7) as u8,
+                    255,
+                );
+                let stroke = Stroke {
+                    width: (1.5 * s).max(1.0),
+                    line_join: LineJoin::Round,
+                    ..Stroke::default()
+                };
+                pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+            }
+            // 2. Occupancy.
+            if config.background == Background::Occupancy {
+                self.draw_occupancy(&mut pixmap, floor, agent, heading, config);
+            }
+            // 3. Room labels, kept off the agent and the candidates.
+            if config.show_room_labels {
+                let r = 12.0 * s;
+                let mut keep_clear = vec![[cx0 - r, cy0 - 46.0 * s, cx0 + r, cy0 + r]];
+                let label_scale = (size / 512).max(1);
+                for (n, p) in candidates {
+                    let (x, y) = px(*p);
+                    let (w, h) = text_size(&n.to_string(), label_scale);
+                    keep_clear.push([
+                        x - r,
+                        y - r - 4.0 * s - h as f32,
+                        x + r + w as f32 + 8.0 * s,
+                        y + r,
+                    ]);
+                }
+                self.draw_room_labels(&mut pixmap, floor, agent, heading, config, &keep_clear);
+            }
+        }
+
+        // 4. Trail: the runs of consecutive places on the agent's floor.
+        if config.show_trail && trail.len() > 1 {
+            let on_floor = |p: &[f64; 3]| self.ssg.floor_at(p[2]) == floor;
+            let paint = paint_of(TRAIL);
+            let stroke = Stroke {
+                width: 4.0 * s,
+                line_cap: LineCap::Round,
+                line_join: LineJoin::Round,
+                ..Stroke::default()
+            };
+            let mut pb = PathBuilder::new();
+            let mut open = false;
+            for p in trail {
+                if !on_floor(p) {
+                    open = false;
+                    continue;
+                }
+                let (x, y) = px(*p);
+                if open {
+                    pb.line_to(x, y);
+                } else {
+                    pb.move_to(x, y);
+                    open = true;
+                }
+            }
+            if let Some(path) = pb.finish() {
+                pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+            }
+            for p in trail.iter().filter(|p| on_floor(p)) {
+                let (x, y) = px(*p);
+                fill_circle(&mut pixmap, x, y, 4.5 * s, TRAIL);
+            }
+        }
+
+        let (cx, cy) = px(agent);
+        // 5. Candidates: dashed lines first, then dots and numbers on top.
+        let dash = StrokeDash::new(vec![10.0 * s, 7.0 * s], 0.0);
+        let line = Stroke {
+            width: 2.5 * s,
+            line_cap: LineCap::Butt,
+            dash,
+            ..Stroke::default()
+        };
+        for (_, p) in candidates {
+            let (x, y) = px(*p);
+            let mut pb = PathBuilder::new();
+            pb.move_to(cx, cy);
+            pb.line_to(x, y);
+            if let Some(path) = pb.finish() {
+                let paint = paint_of(CANDIDATE_LINE);
+                pixmap.stroke_path(&path, &paint, &line, Transform::identity(), None);
+            }
+        }
+        let radius = 10.0 * s;
+        let label_scale = (size / 512).max(1);
+        for (n, p) in candidates {
+            let (x, y) = px(*p);
+            fill_circle(&mut pixmap, x, y, radius, CANDIDATE);
+            stroke_circle(&mut pixmap, x, y, radius, 1.5 * s, [0, 90, 110, 255]);
+            draw_text_anchored(
+                &mut pixmap,
+                &n.to_string(),
+                (x + radius + 2.0 * s) as i32,
+                (y - radius - 2.0 * s) as i32,
+                Anchor::BottomLeft,
+                label_scale,
+                INK,
+                Backdrop::Box {
+                    colour: [255, 255, 255, 235],
+                    padding: label_scale + 1,
+                },
+            );
+        }
+
+        // 6. The agent and its heading.
+        // The heading in picture coordinates (y down): up when heading-up, else the heading.
+        let (hs, hc) = heading.sin_cos();
+        let dir = if config.heading_up {
+            [0.0f32, -1.0]
+        } else {
+            [hs as f32, -hc as f32]
+        };
+        let len = 42.0 * s;
+        let (tx, ty) = (cx + dir[0] * len, cy + dir[1] * len);
+        let mut pb = PathBuilder::new();
+        pb.move_to(cx, cy);
+        pb.line_to(
+            cx + dir[0] * (len - 12.0 * s),
+            cy + dir[1] * (len - 12.0 * s),
+        );
+        if let Some(path) = pb.finish() {
+            let stroke = Stroke {
+                width: 5.0 * s,
+                line_cap: LineCap::Butt,
+                ..Stroke::default()
+            };
+            pixmap.stroke_path(
+                &path,
+                &paint_of(AGENT),
+                &stroke,
+                Transform::identity(),
+                None,
+            );
+        }
+        let (nx, ny) = (-dir[1], dir[0]);
+        let back = len - 18.0 * s;
+        let half = 10.0 * s;
+        let mut pb = PathBuilder::new();
+        pb.move_to(tx, ty);
+        pb.line_to(
+            cx + dir[0] * back + nx * half,
+            cy + dir[1] * back + ny * half,
+        );
+        pb.line_to(
+            cx + dir[0] * back - nx * half,
+            cy + dir[1] * back - ny * half,
+        );
+        pb.close();
+        if let Some(path) = pb.finish() {
+            pixmap.fill_path(
+                &path,
+                &paint_of(AGENT),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        fill_circle(&mut pixmap, cx, cy, 11.0 * s, AGENT);
+        stroke_circle(&mut pixmap, cx, cy, 11.0 * s, 2.0 * s, [255, 255, 255, 255]);
+        Ok(pixmap)
+    }
+
+    /// [`SpatialMap::render`] as `(width, height, RGB bytes)`, rows top first, for numpy
+    /// (`array.reshape(height, width, 3)`).
+    pub fn render_rgb(
+        &self,
+        agent: [f64; 3],
+        heading: f64,
+        candidates: &[(usize, [f64; 3])],
+        trail: &[[f64; 3]],
+        config: &SpatialMapConfig,
+    ) -> Result<(u32, u32, Vec<u8>)> {
+        let pixmap = self.render(agent, heading, candidates, trail, config)?;
+        let mut out = Vec::with_capacity(pixmap.pixels().len() * 3);
+        for p in pixmap.pixels() {
+            // The picture is opaque, so premultiplied and straight colours agree.
+            let c = p.demultiply();
+            out.extend_from_slice(&[c.red(), c.green(), c.blue()]);
+        }
+        Ok((pixmap.width(), pixmap.height(), out))
+    }
+
+    /// Darkens the pixels whose centre falls in an occupied cell of the floor.
+    fn draw_occupancy(
+        &self,
+        pixmap: &mut Pixmap,
+        floor: usize,
+        agent: [f64; 3],
+        heading: f64,
+        config: &SpatialMapConfig,
+    ) {
+        let Some(occ) = self.occupancy.get(floor) else {
+            return;
+        };
+        let mpp = config.metres_per_pixel();
+        let Some(level) = occ.level_for(mpp) else {
+            return;
+        };
+        let (right, up) = basis(heading, config.heading_up);
+        let size = config.size_px as usize;
+        let c = config.size_px as f64 / 2.0;
+        let ink = PremultipliedColorU8::from_rgba(OCCUPIED[0], OCCUPIED[1], OCCUPIED[2], 255)
+            .unwrap_or(PremultipliedColorU8::TRANSPARENT);
+        let pixels = pixmap.pixels_mut();
+        for row in 0..size {
+            // World = agent + a·right + b·up with a = (x − c)·mpp, b = (c − y)·mpp.
+            let b = (c - (row as f64 + 0.5)) * mpp;
+            let row_x = agent[0] + b * up[0];
+            let row_y = agent[1] + b * up[1];
+            for col in 0..size {
+                let a = ((col as f64 + 0.5) - c) * mpp;
+                let x = row_x + a * right[0];
+                let y = row_y + a * right[1];
+                if level.get(occ.origin, x, y) {
+                    pixels[row * size + col] = ink;
+                }
+            }
+        }
+    }
+
+    /// Writes each room's type at the centre of the part of it inside the picture, when that
+    /// part is large enough to hold it.
+    fn draw_room_labels(
+        &self,
+        pixmap: &mut Pixmap,
+        floor: usize,
+        agent: [f64; 3],
+        heading: f64,
+        config: &SpatialMapConfig,
+        keep_clear: &[[f32; 4]],
+    ) {
+        let size = config.size_px as f64;
+        let scale = (config.size_px / 512).max(1);
+        for &r in self.ssg.rooms_on(floor) {
+            let room = &self.ssg.rooms[r];
+            let poly: Vec<[f64; 2]> = room
+                .polygon
+                .iter()
+                .map(|q| {
+                    let (x, y) = to_pixel(agent, heading, [q[0], q[1], 0.0], config);
+                    [x as f64, y as f64]
+                })
+                .collect();
+            let visible = clip_to_square(&poly, size);
+            if visible.len() < 3 {
+                continue;
+            }
+            let text = room.room_type.name();
+            let (w, h) = text_size(text, scale);
+            let area = polygon_area(&visible).abs();
+            if area < (w as f64 * h as f64) {
+                continue;
+            }
+            let [cx, cy] = polygon_centroid(&visible);
+            // Keep the whole label inside the picture.
+            let half_w = w as f64 / 2.0 + 2.0;
+            let half_h = h as f64 / 2.0 + 2.0;
+            let clamp = |x: f64, y: f64| {
+                (
+                    x.clamp(half_w, (size - half_w).max(half_w)),
+                    y.clamp(half_h, (size - half_h).max(half_h)),
+                )
+            };
+            // The centroid, or the first place near it inside the room that is clear of
+            // the symbols.
+            let (fw, fh) = (w as f64, h as f64);
+            let (mx, my) = [
+                (0.0, 0.0),
+                (0.0, -1.6 * fh),
+                (0.0, 1.6 * fh),
+                (-0.7 * fw, 0.0),
+                (0.7 * fw, 0.0),
+                (0.0, -3.2 * fh),
+                (0.0, 3.2 * fh),
+                (-0.7 * fw, -1.6 * fh),
+                (0.7 * fw, -1.6 * fh),
+                (-0.7 * fw, 1.6 * fh),
+                (0.7 * fw, 1.6 * fh),
+            ]
+            .iter()
+            .map(|(dx, dy)| clamp(cx + dx, cy + dy))
+            .find(|&(x, y)| {
+                let b = [
+                    (x - half_w) as f32,
+                    (y - half_h) as f32,
+                    (x + half_w) as f32,
+                    (y + half_h) as f32,
+                ];
+                let clear = keep_clear
+                    .iter()
+                    .all(|k| b[2] < k[0] || b[0] > k[2] || b[3] < k[1] || b[1] > k[3]);
+                clear && polygon_contains(&visible, [x, y])
+            })
+            .unwrap_or_else(|| clamp(cx, cy));
+            draw_text_anchored(
+                pixmap,
+                text,
+                mx.round() as i32,
+                my.round() as i32,
+                Anchor::Center,
+                scale,
+                INK,
+                Backdrop::Halo(HALO),
+            );
+        }
+    }
+}
+
+/// Fails unless the agent's position and heading are finite.
+fn check_pose(agent: [f64; 3], heading: f64) -> Result<()> {
+    if !agent.iter().all(|v| v.is_finite()) {
+        return Err(EnvError::Config(format!(
+            "spatial map agent position must be finite, got {agent:?}"
+        )));
+    }
+    if !heading.is_finite() {
+        return Err(EnvError::Config(format!(
+            "spatial map agent heading must be finite, got {heading}"
+        )));
+    }
+    Ok(())
+}
+
+fn rgb(c: [u8; 3]) -> Color {
+    Color::from_rgba8(c[0], c[1], c[2], 255)
+}
+
+fn paint_of(c: [u8; 4]) -> Paint<'static> {
+    let mut paint = Paint::default();
+    paint.set_color_rgba8(c[0], c[1], c[2], c[3]);
+    paint.anti_alias = true;
+    paint
+}
+
+fn polygon_path(points: impl Iterator<Item = (f32, f32)>) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    let mut n = 0;
+    for (x, y) in points {
+        if n == 0 {
+            pb.move_to(x, y);
+        } else {
+            pb.line_to(x, y);
+        }
+        n += 1;
+    }
+    if n < 3 {
+        return None;
+    }
+    pb.close();
+    pb.finish()
+}
+
+fn fill_circle(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, c: [u8; 4]) {
+    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+        pixmap.fill_path(
+            &path,
+            &paint_of(c),
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+    }
+}
+
+fn stroke_circle(pixmap: &mut Pixmap, x: f32, y: f32, r: f32, width: f32, c: [u8; 4]) {
+    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+        let stroke = Stroke {
+            width,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&path, &paint_of(c), &stroke, Transform::identity(), None);
+    }
+}
+
+/// The part of a polygon inside the square `[0, size]²` (Sutherland–Hodgman).
+fn clip_to_square(poly: &[[f64; 2]], size: f64) -> Vec<[f64; 2]> {
+    let mut out = poly.to_vec();
+    // Each edge of the square as (axis, bound, keep the side below the bound).
+    for (axis, bound, below) in [
+        (0, 0.0, false),
+        (0, size, true),
+        (1, 0.0, false),
+        (1, size, true),
+    ] {
+        let inside = |p: &[f64; 2]| {
+            if below {
+                p[axis] <= bound
+            } else {
+                p[axis] >= bound
+            }
+        };
+        let input = std::mem::take(&mut out);
+        let n = input.len();
+        for i in 0..n {
+            let (a, b) = (input[i], input[(i + 1) % n]);
+            let (ia, ib) = (inside(&a), inside(&b));
+            if ia {
+                out.push(a);
+            }
+            if ia != ib {
+                let t = (bound - a[axis]) / (b[axis] - a[axis]);
+                out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
+/// The 8 direction sectors, clockwise from straight ahead, each 45° wide.
+pub const SECTORS: [&str; 8] = [
+    "front",
+    "front-right",
+    "right",
+    "rear-right",
+    "rear",
+    "rear-left",
+    "left",
+    "front-left",
+];
+
+/// The sector ([`SECTORS`]) in which `p` lies as seen by an agent at `agent` facing `heading`
+/// (radians, 0 = +y, clockwise positive), by the angle of its x-y offset from the heading:
+/// "front" within ±22.5°, "front-right" from 22.5° to 67.5° to the right, and so on. A point at
+/// the agent's position is "front".
+pub fn sector(agent: [f64; 3], heading: f64, p: [f64; 3]) -> &'static str {
+    let (right, ahead) = basis(heading, true);
+    let d = [p[0] - agent[0], p[1] - agent[1]];
+    let a = d[0] * ahead[0] + d[1] * ahead[1];
+    let r = d[0] * right[0] + d[1] * right[1];
+    // Clockwise angle from the heading, in [0, 360).
+    let angle = r.atan2(a).to_degrees().rem_euclid(360.0);
+    let index = ((angle + 22.5) / 45.0).floor() as usize % 8;
+    SECTORS[index]
+}
+
+/// The spatial map in words for text-only models; see the module documentation for the form.
+/// Directions are relative to the agent's heading whatever [`SpatialMapConfig::heading_up`]
+/// says; distances are horizontal, in metres to 0.1 m. On invalid input (see
+/// [`try_map_text`]) the text says why there is no map.
+pub fn map_text(
+    ssg: &Ssg,
+    agent: [f64; 3],
+    heading: f64,
+    candidates: &[(usize, [f64; 3])],
+    config: &SpatialMapConfig,
+) -> String {
+    try_map_text(ssg, agent, heading, candidates, config)
+        .unwrap_or_else(|e| format!("Spatial map unavailable: {e}.\n"))
+}
+
+/// [`map_text`], failing on an invalid configuration or a non-finite agent pose or candidate.
+pub fn try_map_text(
+    ssg: &Ssg,
+    agent: [f64; 3],
+    heading: f64,
+    candidates: &[(usize, [f64; 3])],
+    config: &SpatialMapConfig,
+) -> Result<String> {
+    use std::fmt::Write;
+    config.validate()?;
+    check_pose(agent, heading)?;
+    for (n, p) in candidates {
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(EnvError::Config(format!(
+                "spatial map candidate {n} has a non-finite position {p:?}"
+            )));
+        }
+    }
+    let room_name = |r: usize| format!("{} (room {})", ssg.rooms[r].room_type.name(), r);
+    let mut out = String::new();
+    let location = ssg.locate(agent);
+    let here = location.and_then(|l| l.room);
+    match location {
+        None => {
+            let _ = writeln!(out, "Spatial map: the scene has no floors.");
+        }
+        Some(l) => {
+            let place = match here {
+                Some(r) => format!("you are in the {}", room_name(r)),
+                None => "you are in no room".to_string(),
+            };
+            let _ = writeln!(
+                out,
+                "Spatial map of floor {} (radius {:.1} m): {place}.",
+                l.floor, config.radius
+            );
+        }
+    }
+    let rooms = ssg.rooms_within(agent, config.radius);
+    let _ = writeln!(out, "Rooms within {:.1} m:", config.radius);
+    if rooms.is_empty() {
+        let _ = writeln!(out, "- none");
+    }
+    for (r, d) in rooms {
+        let c = ssg.rooms[r].centroid;
+        let dir = sector(agent, heading, [c[0], c[1], agent[2]]);
+        let mark = if Some(r) == here {
+            " (you are here)"
+        } else {
+            ""
+        };
+        let _ = writeln!(out, "- {}: {dir}, {d:.1} m{mark}", room_name(r));
+    }
+    let _ = writeln!(out, "Candidates:");
+    if candidates.is_empty() {
+        let _ = writeln!(out, "- none");
+    }
+    let agent_floor = location.map(|l| l.floor);
+    for (n, p) in candidates {
+        let d = ((p[0] - agent[0]).powi(2) + (p[1] - agent[1]).powi(2)).sqrt();
+        let dir = sector(agent, heading, *p);
+        let loc = ssg.locate(*p);
+        let room = match loc.and_then(|l| l.room) {
+            Some(r) => room_name(r),
+            None => "no room".to_string(),
+        };
+        let floor = match loc.map(|l| l.floor) {
+            Some(f) if Some(f) != agent_floor => format!(" on floor {f}"),
+            _ => String::new(),
+        };
+        let _ = writeln!(out, "- {n}: {dir}, {d:.1} m, {room}{floor}");
+    }
+    Ok(out)
+}

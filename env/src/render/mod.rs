@@ -1,0 +1,3 @@
+//! Pictures of a scene for observations: the egocentric software rasteriser.
+
+pub mod raster;

@@ -1,0 +1,491 @@
+//! The egocentric rasteriser against geometry with known answers.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use spatialnav_env::render::raster::{Camera, Frame, Rasteriser, RenderOptions};
+use spatialnav_scenes::geometry::Obb;
+use spatialnav_scenes::house::{generate, HouseConfig};
+use spatialnav_scenes::{Category, Surface, TriMesh};
+
+const RED: [u8; 3] = [220, 20, 20];
+const BLUE: [u8; 3] = [20, 20, 220];
+
+fn surface(category: u8, instance: u32, colour: [u8; 3]) -> Surface {
+    Surface {
+        category: Category::from_index(category).unwrap(),
+        instance,
+        colour,
+    }
+}
+
+/// A box of half-size `r` around `centre`.
+fn push_cube(mesh: &mut TriMesh, centre: [f64; 3], r: f64, s: Surface) {
+    mesh.push_box(
+        &Obb::from_corners(
+            [centre[0] - r, centre[1] - r, centre[2] - r],
+            [centre[0] + r, centre[1] + r, centre[2] + r],
+        ),
+        s,
+    );
+}
+
+fn flat() -> RenderOptions {
+    RenderOptions {
+        shading: false,
+        fog_start: f64::INFINITY,
+        fog_end: f64::INFINITY,
+        ..RenderOptions::default()
+    }
+}
+
+/// Centroid and count of the pixels whose instance is `instance`.
+fn centroid(frame: &Frame, instance: u32) -> Option<([f64; 2], usize)> {
+    let inst = frame.instance.as_ref().unwrap();
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+    for y in 0..frame.height {
+        for x in 0..frame.width {
+            if inst[frame.index(x, y).unwrap()] == instance {
+                sx += x as f64 + 0.5;
+                sy += y as f64 + 0.5;
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| ([sx / n as f64, sy / n as f64], n))
+}
+
+fn camera(heading: f64, elevation: f64) -> Camera {
+    Camera::new([0.0, 0.0, 0.0], heading, elevation)
+}
+
+#[test]
+fn a_box_straight_ahead_is_centred_and_red() {
+    let mut mesh = TriMesh::new();
+    push_cube(&mut mesh, [0.0, 4.0, 0.0], 0.5, surface(5, 7, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    let ([cx, cy], n) = centroid(&frame, 7).expect("box visible");
+    assert!(
+        (cx - 128.0).abs() < 2.0 && (cy - 128.0).abs() < 2.0,
+        "{cx} {cy}"
+    );
+    assert!(n > 1000, "{n} pixels");
+    assert_eq!(frame.rgb_at(128, 128), Some(RED));
+    assert_eq!(frame.rgb_at(0, 0), Some(flat().background));
+    assert_eq!(
+        frame.semantic.as_ref().unwrap()[frame.index(128, 128).unwrap()],
+        5
+    );
+    assert_eq!(frame.semantic.as_ref().unwrap()[0], 0);
+    assert_eq!(frame.instance.as_ref().unwrap()[0], 0);
+    assert_eq!(frame.depth.as_ref().unwrap()[0], f32::INFINITY);
+    // A face at 3.5 m spanning 1 m is 128 / 3.5 ≈ 36.6 px wide (focal 128 px).
+    let side = (n as f64).sqrt();
+    assert!((side - 128.0 / 3.5).abs() < 1.0, "{side}");
+}
+
+#[test]
+fn heading_turns_right_towards_plus_x() {
+    let mut mesh = TriMesh::new();
+    push_cube(&mut mesh, [4.0, 0.0, 0.0], 0.5, surface(5, 1, RED));
+    push_cube(&mut mesh, [0.0, 4.0, 0.0], 0.5, surface(6, 2, BLUE));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(FRAC_PI_2, 0.0), &flat()).unwrap();
+    let ([cx, cy], _) = centroid(&frame, 1).expect("+x box visible");
+    assert!(
+        (cx - 128.0).abs() < 2.0 && (cy - 128.0).abs() < 2.0,
+        "{cx} {cy}"
+    );
+    // The +y box is now 90° to the left: out of view or at the left edge.
+    if let Some(([bx, _], _)) = centroid(&frame, 2) {
+        assert!(bx < 20.0, "{bx}");
+    }
+    // At heading 0 the +x box is right of centre (here 90° right: out of view) …
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    if let Some(([ax, _], _)) = centroid(&frame, 1) {
+        assert!(ax > 236.0, "{ax}");
+    }
+}
+
+#[test]
+fn a_box_to_the_right_appears_right_of_centre() {
+    let mut mesh = TriMesh::new();
+    push_cube(&mut mesh, [1.5, 4.0, 0.0], 0.3, surface(5, 3, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    let ([cx, cy], _) = centroid(&frame, 3).expect("visible");
+    assert!(cx > 160.0, "{cx}");
+    assert!((cy - 128.0).abs() < 2.0, "{cy}");
+    // The projection of the centre of the front face agrees with Camera::project.
+    let p = camera(0.0, 0.0).project([1.5, 3.7, 0.0]).unwrap();
+    assert!((p[0] - (128.0 + 128.0 * 1.5 / 3.7)).abs() < 1e-9);
+    assert!((p[1] - 128.0).abs() < 1e-9 && (p[2] - 3.7).abs() < 1e-12);
+}
+
+#[test]
+fn looking_up_moves_a_box_below_the_centre() {
+    let mut mesh = TriMesh::new();
+    push_cube(&mut mesh, [0.0, 4.0, 0.0], 0.5, surface(5, 4, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.3), &flat()).unwrap();
+    let ([cx, cy], _) = centroid(&frame, 4).expect("visible");
+    assert!((cx - 128.0).abs() < 2.0, "{cx}");
+    assert!(cy > 150.0, "{cy}");
+    let frame = r.render(&camera(0.0, -0.3), &flat()).unwrap();
+    let ([_, cy], _) = centroid(&frame, 4).expect("visible");
+    assert!(cy < 106.0, "{cy}");
+}
+
+/// A wall across y = `y`, spanning x, z in ±`half`.
+fn wall(y: f64, half: f64, s: Surface) -> TriMesh {
+    let mut mesh = TriMesh::new();
+    mesh.push_quad(
+        [
+            [-half, y, -half],
+            [half, y, -half],
+            [half, y, half],
+            [-half, y, half],
+        ],
+        s,
+    );
+    mesh
+}
+
+#[test]
+fn depth_of_a_wall_is_the_distance_along_the_view_axis() {
+    let mesh = wall(3.0, 10.0, surface(1, 0, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    let depth = frame.depth.as_ref().unwrap();
+    let centre = depth[frame.index(128, 128).unwrap()];
+    assert!((centre - 3.0).abs() < 0.01, "{centre}");
+    // Planar depth, not Euclidean: the same at the corners of the image.
+    for (x, y) in [(0, 0), (255, 0), (0, 255), (255, 255), (40, 200)] {
+        let d = depth[frame.index(x, y).unwrap()];
+        assert!((d - 3.0).abs() < 0.01, "({x}, {y}): {d}");
+    }
+    // Turned by 30°, the centre ray meets the wall at 3 / cos 30°.
+    let frame = r.render(&camera(PI / 6.0, 0.0), &flat()).unwrap();
+    let d = frame.depth.as_ref().unwrap()[frame.index(128, 128).unwrap()];
+    let want = 3.0 / (PI / 6.0).cos() as f32;
+    assert!((d - want).abs() < 0.01, "{d} vs {want}");
+}
+
+#[test]
+fn a_near_box_hides_a_far_box() {
+    let mut mesh = TriMesh::new();
+    // The far one first, so drawing order alone would get it wrong.
+    push_cube(&mut mesh, [0.0, 6.0, 0.0], 0.5, surface(6, 2, BLUE));
+    push_cube(&mut mesh, [0.0, 3.0, 0.0], 0.5, surface(5, 1, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    assert_eq!(frame.rgb_at(128, 128), Some(RED));
+    let d = frame.depth.as_ref().unwrap()[frame.index(128, 128).unwrap()];
+    assert!((d - 2.5).abs() < 0.01, "{d}");
+    assert!(centroid(&frame, 2).is_none(), "the far box is hidden");
+    // From behind (heading 180°, camera beyond the far box) the order flips.
+    let back = Camera::new([0.0, 9.0, 0.0], PI, 0.0);
+    let frame = r.render(&back, &flat()).unwrap();
+    assert_eq!(frame.rgb_at(128, 128), Some(BLUE));
+}
+
+#[test]
+fn a_wall_crossing_the_near_plane_is_clipped_not_dropped() {
+    // A wall 0.2 m ahead, and a floor under the camera that reaches behind it.
+    let mut mesh = wall(0.2, 3.0, surface(1, 9, RED));
+    mesh.push_quad(
+        [
+            [-5.0, -5.0, -1.5],
+            [5.0, -5.0, -1.5],
+            [5.0, 5.0, -1.5],
+            [-5.0, 5.0, -1.5],
+        ],
+        surface(2, 8, BLUE),
+    );
+    let r = Rasteriser::new(&mesh).unwrap();
+    let frame = r.render(&camera(0.0, 0.0), &flat()).unwrap();
+    let inst = frame.instance.as_ref().unwrap();
+    assert!(inst.iter().all(|&i| i == 9), "the wall fills the image");
+    // Looking down steeply, the wall (which crosses the near plane) and the floor both show.
+    let frame = r.render(&camera(0.0, -1.2), &flat()).unwrap();
+    let ([_, wy], _) = centroid(&frame, 9).expect("wall visible");
+    let (_, floor) = centroid(&frame, 8).expect("floor visible");
+    assert!(wy < 128.0 && floor > 1000, "{wy} {floor}");
+    // A wall the camera stands beside (from behind the camera to far ahead) fills the right.
+    let mut side = TriMesh::new();
+    side.push_quad(
+        [
+            [0.3, -5.0, -2.0],
+            [0.3, 5.0, -2.0],
+            [0.3, 5.0, 2.0],
+            [0.3, -5.0, 2.0],
+        ],
+        surface(1, 5, RED),
+    );
+    let frame = Rasteriser::new(&side)
+        .unwrap()
+        .render(&camera(0.0, 0.0), &flat())
+        .unwrap();
+    assert_eq!(frame.rgb_at(255, 128), Some(RED));
+    assert_eq!(frame.rgb_at(200, 128), Some(RED));
+    assert_eq!(frame.rgb_at(100, 128), Some(flat().background));
+}
+
+#[test]
+fn shared_edges_cover_every_pixel_once() {
+    // Two triangles of a quad filling the image: no gap along the diagonal.
+    let mesh = wall(1.0, 5.0, surface(1, 3, RED));
+    let frame = Rasteriser::new(&mesh)
+        .unwrap()
+        .render(
+            &Camera {
+                width: 97,
+                height: 61,
+                ..camera(0.0, 0.0)
+            },
+            &flat(),
+        )
+        .unwrap();
+    assert!(frame.instance.unwrap().iter().all(|&i| i == 3));
+}
+
+#[test]
+fn rendering_is_deterministic_and_options_are_respected() {
+    let scene = generate(3, &HouseConfig::default()).unwrap();
+    let r = Rasteriser::new(&scene.mesh).unwrap();
+    let vp = scene.graph.viewpoints()[0].position;
+    let options = RenderOptions::default();
+    let a = r.render(&Camera::new(vp, 0.7, 0.1), &options).unwrap();
+    let b = r.render(&Camera::new(vp, 0.7, 0.1), &options).unwrap();
+    assert_eq!(a, b);
+    let views = r.render_views(vp, 0.7, 0.1, 4, 256, &options).unwrap();
+    assert_eq!(views.len(), 4);
+    assert_eq!(views[0], a);
+    let quiet = RenderOptions {
+        depth: false,
+        semantics: false,
+        ..options
+    };
+    let c = r.render(&Camera::new(vp, 0.7, 0.1), &quiet).unwrap();
+    assert!(c.depth.is_none() && c.semantic.is_none() && c.instance.is_none());
+    assert_eq!(c.rgb, a.rgb);
+}
+
+#[test]
+fn bad_cameras_and_options_are_errors() {
+    let mesh = wall(3.0, 1.0, surface(1, 0, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let o = flat();
+    let base = camera(0.0, 0.0);
+    let bad = [
+        Camera { width: 0, ..base },
+        Camera { height: 0, ..base },
+        Camera {
+            width: 100_000,
+            ..base
+        },
+        Camera {
+            position: [f64::NAN, 0.0, 0.0],
+            ..base
+        },
+        Camera {
+            heading: f64::INFINITY,
+            ..base
+        },
+        Camera {
+            elevation: f64::NAN,
+            ..base
+        },
+        Camera { hfov: 0.0, ..base },
+        Camera { hfov: PI, ..base },
+        Camera { hfov: -1.0, ..base },
+        Camera {
+            hfov: f64::NAN,
+            ..base
+        },
+        Camera { near: 0.0, ..base },
+        Camera {
+            near: f64::NAN,
+            ..base
+        },
+        Camera { far: 0.01, ..base },
+    ];
+    for c in bad {
+        assert!(r.render(&c, &o).is_err(), "{c:?}");
+    }
+    assert!(r
+        .render(
+            &base,
+            &RenderOptions {
+                fog_start: 5.0,
+                fog_end: 1.0,
+                ..o
+            }
+        )
+        .is_err());
+    assert!(r
+        .render(
+            &base,
+            &RenderOptions {
+                fog_start: f64::NAN,
+                ..o
+            }
+        )
+        .is_err());
+    assert!(r.render_views([0.0; 3], 0.0, 0.0, 0, 64, &o).is_err());
+    assert!(r.render_views([0.0; 3], 0.0, 0.0, 4, 0, &o).is_err());
+    let msg = r
+        .render(&Camera { hfov: 4.0, ..base }, &o)
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("hfov"), "{msg}");
+    // An inconsistent mesh is an error too, not a panic.
+    let mut broken = wall(3.0, 1.0, surface(1, 0, RED));
+    broken.colours.pop();
+    assert!(Rasteriser::new(&broken).is_err());
+    // An empty mesh renders background.
+    let empty = Rasteriser::new(&TriMesh::new()).unwrap();
+    let frame = empty.render(&base, &o).unwrap();
+    assert!(frame.rgb.chunks(3).all(|p| p == o.background));
+}
+
+#[test]
+fn a_procedural_house_renders_from_a_viewpoint() {
+    let scene = generate(7, &HouseConfig::default()).unwrap();
+    let r = Rasteriser::new(&scene.mesh).unwrap();
+    let vp = scene.graph.viewpoints()[0].position;
+    let frames = r
+        .render_views(vp, 0.0, 0.0, 4, 256, &RenderOptions::default())
+        .unwrap();
+    for f in &frames {
+        let sem = f.semantic.as_ref().unwrap();
+        let seen = sem.iter().filter(|&&s| s != 0).count();
+        // Indoors, almost every pixel sees a wall, floor, ceiling or object.
+        assert!(seen > sem.len() * 9 / 10, "{seen}");
+        let depth = f.depth.as_ref().unwrap();
+        assert!(depth.iter().all(|d| *d > 0.0));
+    }
+    // The four views side by side as one picture, for a look.
+    let (w, h) = (256 * 4, 256);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for y in 0..256 {
+        for f in &frames {
+            rgb.extend_from_slice(&f.rgb[y * 256 * 3..(y + 1) * 256 * 3]);
+        }
+    }
+    let mut ppm = format!("P6\n{w} {h}\n255\n").into_bytes();
+    ppm.extend_from_slice(&rgb);
+    let path = std::env::temp_dir().join("spatialnav_raster_house.ppm");
+    std::fs::write(&path, ppm).unwrap();
+    std::fs::write(
+        std::env::temp_dir().join("spatialnav_raster_view0.ppm"),
+        frames[0].to_ppm(),
+    )
+    .unwrap();
+}
+
+#[test]
+#[ignore = "timing; run with --release -- --ignored --nocapture"]
+fn timing_of_eight_views_of_a_three_floor_house() {
+    let config = HouseConfig {
+        floors: Some(3),
+        ..HouseConfig::default()
+    };
+    let scene = generate(11, &config).unwrap();
+    time_mesh(&scene, &scene.mesh);
+    // The same house with every triangle cut into 25, for a mesh of a real scan's size.
+    time_mesh(&scene, &subdivide(&scene.mesh, 5));
+}
+
+/// Every triangle of `mesh` cut into `n²` with the same labels.
+fn subdivide(mesh: &TriMesh, n: usize) -> TriMesh {
+    let mut out = TriMesh::new();
+    for t in 0..mesh.len() {
+        let [a, b, c] = mesh.triangle(t);
+        let s = Surface {
+            category: mesh.categories[t],
+            instance: mesh.instances[t],
+            colour: mesh.colours[t],
+        };
+        let p = |i: usize, j: usize| -> [f32; 3] {
+            let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+            std::array::from_fn(|d| a[d] + (b[d] - a[d]) * u + (c[d] - a[d]) * v)
+        };
+        for i in 0..n {
+            for j in 0..n - i {
+                out.push_triangle([p(i, j), p(i + 1, j), p(i, j + 1)], s);
+                if i + j + 1 < n {
+                    out.push_triangle([p(i + 1, j), p(i + 1, j + 1), p(i, j + 1)], s);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn time_mesh(scene: &spatialnav_scenes::Scene, mesh: &TriMesh) {
+    let t0 = std::time::Instant::now();
+    let r = Rasteriser::new(mesh).unwrap();
+    let build = t0.elapsed();
+    let viewpoints = scene.graph.viewpoints();
+    let full = RenderOptions::default();
+    let plain = RenderOptions {
+        shading: false,
+        fog_start: f64::INFINITY,
+        fog_end: f64::INFINITY,
+        depth: false,
+        semantics: false,
+        ..full
+    };
+    println!(
+        "rasteriser: {} triangles, {} viewpoints, build {build:?}, {} rayon threads",
+        r.len(),
+        viewpoints.len(),
+        rayon::current_num_threads()
+    );
+    for (name, options) in [("all channels", full), ("rgb only, flat", plain)] {
+        // Warm up, then time every viewpoint three times.
+        r.render_views(viewpoints[0].position, 0.0, 0.0, 8, 256, &options)
+            .unwrap();
+        let mut times = Vec::new();
+        for _ in 0..3 {
+            for v in viewpoints {
+                let t = std::time::Instant::now();
+                r.render_views(v.position, 0.0, 0.0, 8, 256, &options)
+                    .unwrap();
+                times.push(t.elapsed());
+            }
+        }
+        times.sort();
+        report(name, &times);
+        // The same, reusing the frames' buffers.
+        let mut frames = Vec::new();
+        let mut times = Vec::new();
+        for _ in 0..3 {
+            for v in viewpoints {
+                let t = std::time::Instant::now();
+                let camera = Camera {
+                    width: 256,
+                    height: 256,
+                    ..Camera::new(v.position, 0.0, 0.0)
+                };
+                r.render_ring_into(&camera, 8, &options, &mut frames)
+                    .unwrap();
+                times.push(t.elapsed());
+            }
+        }
+        times.sort();
+        report(&format!("{name}, reused frames"), &times);
+    }
+}
+
+fn report(name: &str, times: &[std::time::Duration]) {
+    {
+        println!(
+            "render_views(8 × 256²), {name}: min {:?}, median {:?}, mean {:?}",
+            times[0],
+            times[times.len() / 2],
+            times.iter().sum::<std::time::Duration>() / times.len() as u32
+        );
+    }
+}
