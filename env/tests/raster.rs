@@ -394,33 +394,7 @@ fn timing_of_eight_views_of_a_three_floor_house() {
     let scene = generate(11, &config).unwrap();
     time_mesh(&scene, &scene.mesh);
     // The same house with every triangle cut into 25, for a mesh of a real scan's size.
-    time_mesh(&scene, &subdivide(&scene.mesh, 5));
-}
-
-/// Every triangle of `mesh` cut into `n²` with the same labels.
-fn subdivide(mesh: &TriMesh, n: usize) -> TriMesh {
-    let mut out = TriMesh::new();
-    for t in 0..mesh.len() {
-        let [a, b, c] = mesh.triangle(t);
-        let s = Surface {
-            category: mesh.categories[t],
-            instance: mesh.instances[t],
-            colour: mesh.colours[t],
-        };
-        let p = |i: usize, j: usize| -> [f32; 3] {
-            let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
-            std::array::from_fn(|d| a[d] + (b[d] - a[d]) * u + (c[d] - a[d]) * v)
-        };
-        for i in 0..n {
-            for j in 0..n - i {
-                out.push_triangle([p(i, j), p(i + 1, j), p(i, j + 1)], s);
-                if i + j + 1 < n {
-                    out.push_triangle([p(i + 1, j), p(i + 1, j + 1), p(i, j + 1)], s);
-                }
-            }
-        }
-    }
-    out
+    time_mesh(&scene, &scene.mesh.subdivided(5));
 }
 
 fn time_mesh(scene: &spatialnav_scenes::Scene, mesh: &TriMesh) {

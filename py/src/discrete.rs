@@ -159,7 +159,7 @@ impl World {
 #[pyclass(module = "spatialnav._core")]
 pub struct DiscreteEnv {
     world: Arc<DiscreteWorld>,
-    sim: DiscreteSim,
+    pub(crate) sim: DiscreteSim,
     index: usize,
     max_candidates: usize,
     max_objects: usize,

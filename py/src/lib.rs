@@ -8,6 +8,7 @@ mod discrete;
 mod errors;
 mod evaluate;
 mod house;
+mod observe;
 mod rollout;
 mod ssg;
 mod vector;
@@ -30,6 +31,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ssg::ssg_render, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::ssg_eval, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::bench_ssg, m)?)?;
+    m.add_function(wrap_pyfunction!(observe::bench_observations, m)?)?;
+    m.add_function(wrap_pyfunction!(observe::render_episode, m)?)?;
+    m.add_class::<observe::Observer>()?;
     m.add_class::<ssg::SceneGraph>()?;
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;

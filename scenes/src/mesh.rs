@@ -92,6 +92,34 @@ impl TriMesh {
         }
     }
 
+    /// The mesh with every triangle cut into `n²` smaller ones with the same labels (`n ≥ 1`):
+    /// the same surfaces with more triangles, for timing renderers at a real scan's size.
+    pub fn subdivided(&self, n: usize) -> TriMesh {
+        let n = n.max(1);
+        let mut out = TriMesh::new();
+        for t in 0..self.len() {
+            let [a, b, c] = self.triangle(t);
+            let s = Surface {
+                category: self.categories[t],
+                instance: self.instances[t],
+                colour: self.colours[t],
+            };
+            let p = |i: usize, j: usize| -> [f32; 3] {
+                let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+                std::array::from_fn(|d| a[d] + (b[d] - a[d]) * u + (c[d] - a[d]) * v)
+            };
+            for i in 0..n {
+                for j in 0..n - i {
+                    out.push_triangle([p(i, j), p(i + 1, j), p(i, j + 1)], s);
+                    if i + j + 1 < n {
+                        out.push_triangle([p(i + 1, j), p(i + 1, j + 1), p(i, j + 1)], s);
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Appends another mesh.
     pub fn append(&mut self, other: &TriMesh) {
         let base = self.positions.len() as u32;

@@ -5,3 +5,4 @@ pub mod observer;
 pub mod panorama;
 pub mod remote_objects;
 pub mod spatial_map;
+pub mod timing;

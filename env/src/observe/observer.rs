@@ -165,6 +165,85 @@ pub struct Observation {
     pub remote_objects: Option<String>,
 }
 
+impl Image {
+    /// The picture as PNG bytes.
+    pub fn png(&self) -> Result<Vec<u8>> {
+        let bad = || {
+            EnvError::Config(format!(
+                "image {}×{}: not a valid picture",
+                self.width, self.height
+            ))
+        };
+        let mut pixmap = tiny_skia::Pixmap::new(self.width, self.height).ok_or_else(bad)?;
+        if self.rgb.len() != (self.width * self.height * 3) as usize {
+            return Err(bad());
+        }
+        for (px, rgb) in pixmap
+            .data_mut()
+            .chunks_exact_mut(4)
+            .zip(self.rgb.chunks_exact(3))
+        {
+            px.copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
+        }
+        pixmap
+            .encode_png()
+            .map_err(|e| EnvError::Config(format!("PNG encoding failed: {e}")))
+    }
+}
+
+impl Observation {
+    /// Writes the components into `dir` (created when missing): `<stem>_map.png`,
+    /// `<stem>_compass.png`, `<stem>_view<k>.png` and one `<stem>.txt` with the texts, each
+    /// under its name; returns the paths written.
+    pub fn write(&self, dir: &std::path::Path, stem: &str, header: &str) -> Result<Vec<PathBuf>> {
+        let io = |path: &std::path::Path, e: std::io::Error| EnvError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let mut written = Vec::new();
+        let mut images: Vec<(String, &Image)> = Vec::new();
+        if let Some(m) = &self.spatial_map {
+            images.push((format!("{stem}_map.png"), m));
+        }
+        if let Some(c) = &self.compass {
+            images.push((format!("{stem}_compass.png"), c));
+        }
+        for (k, v) in self.views.iter().flatten().enumerate() {
+            images.push((format!("{stem}_view{k}.png"), v));
+        }
+        for (name, im) in images {
+            let path = dir.join(name);
+            std::fs::write(&path, im.png()?).map_err(|e| io(&path, e))?;
+            written.push(path);
+        }
+        let mut text = String::from(header);
+        for (name, t) in [
+            ("spatial map", &self.map_text),
+            ("panorama", &self.panorama_text),
+            ("remote objects", &self.remote_objects),
+        ] {
+            if let Some(t) = t {
+                text.push_str(&format!("\n## {name}\n{}\n", t.trim_end()));
+            }
+        }
+        let path = dir.join(format!("{stem}.txt"));
+        std::fs::write(&path, text).map_err(|e| io(&path, e))?;
+        written.push(path);
+        Ok(written)
+    }
+
+    /// Adds the components another observation has and this one lacks.
+    pub fn merge(&mut self, other: Observation) {
+        self.spatial_map = self.spatial_map.take().or(other.spatial_map);
+        self.map_text = self.map_text.take().or(other.map_text);
+        self.compass = self.compass.take().or(other.compass);
+        self.views = self.views.take().or(other.views);
+        self.panorama_text = self.panorama_text.take().or(other.panorama_text);
+        self.remote_objects = self.remote_objects.take().or(other.remote_objects);
+    }
+}
+
 /// What one scene needs for observations, built once.
 struct SceneAssets {
     truth: SpatialMap,
@@ -390,3 +469,53 @@ const MAP_BAND: (f64, f64) = (0.3, 1.8);
 /// An object must cover this many pixels of a direction's band to be listed in the text
 /// panorama.
 const PANORAMA_MIN_PIXELS: usize = 20;
+
+/// Walks episode `index` of `world` with the shortest-path expert and writes what the agent
+/// observes at every step (see [`Observation::write`]) into `dir`: the components of `config`,
+/// plus the text panorama when `config` shows another panorama. Returns the paths written.
+pub fn render_episode(
+    world: &crate::world::DiscreteWorld,
+    source: SceneSource,
+    index: usize,
+    config: ObservationConfig,
+    dir: &std::path::Path,
+) -> Result<Vec<PathBuf>> {
+    let main = Observer::new(config, source.clone())?;
+    let text = (config.panorama != PanoramaKind::Text)
+        .then(|| {
+            Observer::new(
+                ObservationConfig {
+                    panorama: PanoramaKind::Text,
+                    spatial_map: Annotation::Off,
+                    remote_objects: Annotation::Off,
+                    ..config
+                },
+                source,
+            )
+        })
+        .transpose()?;
+    let mut sim = world.start(index)?;
+    let episode = sim.episode().clone();
+    let mut written = Vec::new();
+    for step in 0.. {
+        let mut obs = main.observe(&sim)?;
+        if let Some(t) = &text {
+            obs.merge(t.observe(&sim)?);
+        }
+        let header = format!(
+            "# {} step {step}: viewpoint {} of {}, heading {:.1}°\n\n{}\n",
+            episode.instr_id,
+            sim.viewpoint_id(),
+            sim.graph().scan(),
+            sim.state().heading.to_degrees(),
+            episode.instruction
+        );
+        written.extend(obs.write(dir, &format!("step{step:02}"), &header)?);
+        if sim.is_done() {
+            break;
+        }
+        let action = sim.oracle_action();
+        sim.step(&action)?;
+    }
+    Ok(written)
+}

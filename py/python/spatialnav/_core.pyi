@@ -77,6 +77,24 @@ def bench_ssg(
 ) -> dict[str, float]:
     """Time one scene-graph build on one thread; key ``ssg_build_s``."""
 
+def bench_observations(
+    seed: int = 3, subdivide: int = 5, repeats: int = 20, steps: int = 200, threads: int = 2
+) -> dict[str, float]:
+    """Time the map, the compass image (1 thread) and fully observed env steps (``threads``)."""
+
+def render_episode(
+    world: World, index: int, out: str, config: dict[str, Any], data_dir: str | None = None
+) -> list[str]:
+    """Walk an episode with the expert and write every step's observations into ``out``."""
+
+class Observer:
+    """Builds the SSG observations of discrete envs (built-in houses, or a dataset)."""
+
+    def __init__(self, config: dict[str, Any], data_dir: str | None = None) -> None: ...
+    def observe(self, env: DiscreteEnv) -> dict[str, Any]: ...
+    @property
+    def panorama_renders(self) -> int: ...
+
 class SceneGraph:
     """A spatial scene graph loaded from JSON, with its queries."""
 

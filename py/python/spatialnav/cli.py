@@ -177,6 +177,24 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from spatialnav.registration import BUILTIN_SPLIT
+    from spatialnav.spaces import SPATIALNAV_OBSERVATIONS, observation_config
+
+    kwargs = ENV_IDS[args.env]
+    split = args.split or kwargs.get("split", "val_unseen")
+    world = open_world(None, kwargs["task"], split, args.data_dir, args.max_steps)
+    index = world.index_of(args.episode) if not args.episode.isdigit() else int(args.episode)
+    config = observation_config({**SPATIALNAV_OBSERVATIONS, "radius": args.radius})
+    scenes = None if split == BUILTIN_SPLIT else (args.data_dir or _core.default_data_dir())
+    paths = _core.render_episode(world, index, args.out, config, scenes)
+    steps = sum(p.endswith(".txt") for p in paths)
+    print(f"{args.env} {split} episode {args.episode}: {steps} steps -> {args.out}")
+    for p in paths:
+        print(f"  {p}")
+    return 0
+
+
 def cmd_policies(_args: argparse.Namespace) -> int:
     for name, description in _core.policy_names():
         print(f"{name:<10} {description}")
@@ -262,11 +280,21 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(run=cmd_ssg_eval)
 
+    rd = sub.add_parser("render", help="write what the agent observes at every step of an episode")
+    rd.add_argument("--env", required=True, help=f"one of {', '.join(ENV_IDS)}")
+    rd.add_argument("--episode", required=True, help="an episode index or instr_id")
+    rd.add_argument("--out", required=True, metavar="DIR")
+    rd.add_argument("--split", help="default: val_unseen, or builtin for the Synthetic ids")
+    rd.add_argument("--data-dir", help="a dataset from spatialnav generate (scenes/ with meshes)")
+    rd.add_argument("--radius", type=float, default=7.68, help="spatial map radius in metres")
+    rd.add_argument("--max-steps", type=int, default=15)
+    rd.set_defaults(run=cmd_render)
+
     po = sub.add_parser("policies", help="list the registered policies")
     po.set_defaults(run=cmd_policies)
 
     be = sub.add_parser("bench", help="run a benchmark and print its table")
-    be.add_argument("what", choices=["discrete", "houses", "ssg"])
+    be.add_argument("what", choices=["discrete", "houses", "observations", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
     return parser

@@ -8,7 +8,14 @@ import gymnasium as gym
 import numpy as np
 
 from spatialnav import _core
-from spatialnav.spaces import action_space, capacity, observation_space, open_world
+from spatialnav.spaces import (
+    action_space,
+    capacity,
+    component_spaces,
+    observation_config,
+    observation_space,
+    open_world,
+)
 
 
 class DiscreteNavEnv(gym.Env):
@@ -22,6 +29,12 @@ class DiscreteNavEnv(gym.Env):
     truncates after ``max_steps`` moves. The reward is the progress made towards the goal
     (metres of shortest-path distance), plus 3 for stopping within 3 m of it and minus 3 for
     stopping elsewhere.
+
+    ``observations`` adds the SpatialNav paper's SSG-derived components (built-in houses or a
+    dataset from ``spatialnav generate``): a dict with ``spatial_map`` and ``remote_objects`` in
+    {"off", "gt", "predicted"}, ``panorama`` in {"off", "text", "compass", "seq"}, ``radius``,
+    ``map_size``, ``heading_up``, ``compass_size``; or ``"spatialnav"`` for the full agent
+    (ground-truth map, compass image, ground-truth remote objects). See ``component_spaces``.
 
     ``info`` carries the ids (``instr_id``, ``scan``, ``viewpoint``, ``candidate_viewpoints``),
     ``goal_distance``, the shortest-path expert's ``oracle_action`` and, when the episode is
@@ -39,10 +52,18 @@ class DiscreteNavEnv(gym.Env):
         max_candidates: int | None = None,
         max_objects: int | None = None,
         world: Any | None = None,
+        observations: dict | str | None = None,
     ):
         self.world = open_world(world, task, split, data_dir, max_steps)
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
+        self.observation_config = observation_config(observations)
+        self._observer = None
+        if self.observation_config is not None:
+            scenes = None if self.world.split == "builtin" else (data_dir or _core.default_data_dir())
+            self._observer = _core.Observer(self.observation_config, scenes)
+            extra = component_spaces(self.observation_config)
+            self.observation_space = gym.spaces.Dict({**self.observation_space.spaces, **extra})
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)
         self._sim = _core.DiscreteEnv(self.world, self.max_candidates, self.max_objects)
         self._reverie = self.world.task == "reverie"
@@ -80,4 +101,9 @@ class DiscreteNavEnv(gym.Env):
         if self._reverie:
             obs["objects"] = objects
             obs["object_mask"] = (objects >= 0).astype(np.int8)
+        if self._observer is not None:
+            extra = self._observer.observe(self._sim)
+            if "views" in extra:
+                extra["views"] = np.stack(extra["views"])
+            obs.update(extra)
         return obs

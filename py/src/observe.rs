@@ -1,0 +1,176 @@
+//! SSG-derived observations from Python: the observation builder over a discrete env, and
+//! its benchmark.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use spatialnav_env::observe::compass::CompassSize;
+use spatialnav_env::observe::observer::{
+    Annotation, Image, ObservationConfig, Observer as RustObserver, PanoramaKind, SceneSource,
+};
+use spatialnav_env::observe::timing::time_observations;
+
+use crate::discrete::DiscreteEnv;
+use crate::errors::to_py;
+
+/// An observation config from keyword-style entries (see `ObservationConfig` in the stubs).
+fn parse_config(entries: &Bound<'_, PyDict>) -> PyResult<ObservationConfig> {
+    let mut c = ObservationConfig::default();
+    for (k, v) in entries.iter() {
+        let key: String = k.extract()?;
+        let text = || v.extract::<String>();
+        match key.as_str() {
+            "spatial_map" => c.spatial_map = Annotation::parse(&text()?).map_err(to_py)?,
+            "panorama" => c.panorama = PanoramaKind::parse(&text()?).map_err(to_py)?,
+            "remote_objects" => c.remote_objects = Annotation::parse(&text()?).map_err(to_py)?,
+            "radius" => c.map.radius = v.extract()?,
+            "map_size" => c.map.size_px = v.extract()?,
+            "heading_up" => c.map.heading_up = v.extract()?,
+            "compass_size" => {
+                c.compass_size = CompassSize::from_pixels(v.extract()?).map_err(to_py)?
+            }
+            "cache_mb" => c.cache_bytes = v.extract::<usize>()? << 20,
+            other => {
+                return Err(to_py(format!(
+                    "observation config: unknown key {other:?} (expected spatial_map, panorama, remote_objects, radius, map_size, heading_up, compass_size, cache_mb)"
+                )))
+            }
+        }
+    }
+    Ok(c)
+}
+
+fn image<'py>(py: Python<'py>, im: Image) -> PyResult<Bound<'py, PyAny>> {
+    let shape = [im.height as usize, im.width as usize, 3];
+    Ok(PyArray1::from_vec(py, im.rgb).reshape(shape)?.into_any())
+}
+
+/// Builds the SSG observations (spatial map, panorama, remote objects) of discrete envs over
+/// the built-in houses or a generated dataset.
+#[pyclass(module = "spatialnav._core", frozen)]
+pub struct Observer {
+    inner: RustObserver,
+}
+
+#[pymethods]
+impl Observer {
+    /// An observer with `config` (a dict: spatial_map / remote_objects in {"off", "gt",
+    /// "predicted"}, panorama in {"off", "text", "compass", "seq"}, radius, map_size,
+    /// heading_up, compass_size, cache_mb) over the built-in houses (`data_dir=None`) or the
+    /// dataset in `data_dir`.
+    #[new]
+    #[pyo3(signature = (config, data_dir=None))]
+    fn new(config: &Bound<'_, PyDict>, data_dir: Option<PathBuf>) -> PyResult<Self> {
+        let source = data_dir.map_or(SceneSource::Builtin, SceneSource::Dataset);
+        let inner = RustObserver::new(parse_config(config)?, source).map_err(to_py)?;
+        Ok(Self { inner })
+    }
+
+    /// The observation of an env's current state: a dict with the components that are on
+    /// (`spatial_map` and `compass` as (H, W, 3) uint8 arrays, `views` a list of them,
+    /// `map_text`, `panorama_text`, `remote_objects` strings).
+    fn observe<'py>(
+        &self,
+        py: Python<'py>,
+        env: PyRef<'_, DiscreteEnv>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sim = &env.sim;
+        let obs = py.detach(|| self.inner.observe(sim)).map_err(to_py)?;
+        let d = PyDict::new(py);
+        if let Some(m) = obs.spatial_map {
+            d.set_item("spatial_map", image(py, m)?)?;
+        }
+        if let Some(t) = obs.map_text {
+            d.set_item("map_text", t)?;
+        }
+        if let Some(c) = obs.compass {
+            d.set_item("compass", image(py, c)?)?;
+        }
+        if let Some(views) = obs.views {
+            let list = PyList::empty(py);
+            for v in views {
+                list.append(image(py, v)?)?;
+            }
+            d.set_item("views", list)?;
+        }
+        if let Some(t) = obs.panorama_text {
+            d.set_item("panorama_text", t)?;
+        }
+        if let Some(t) = obs.remote_objects {
+            d.set_item("remote_objects", t)?;
+        }
+        Ok(d)
+    }
+
+    /// How many viewpoint panoramas were rendered so far (the rest came from the cache).
+    #[getter]
+    fn panorama_renders(&self) -> usize {
+        self.inner.panorama_renders()
+    }
+}
+
+/// Times the observation components: the map and the compass image (on a mesh subdivided to a
+/// real scan's size) on one thread, and observed env steps on `threads` threads.
+#[pyfunction]
+#[pyo3(signature = (seed=3, subdivide=5, repeats=20, steps=200, threads=2))]
+pub fn bench_observations<'py>(
+    py: Python<'py>,
+    seed: u64,
+    subdivide: usize,
+    repeats: usize,
+    steps: usize,
+    threads: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+    };
+    let (one, many) = (pool(1)?, pool(threads)?);
+    let single = py
+        .detach(|| one.install(|| time_observations(seed, subdivide, repeats, 0)))
+        .map_err(to_py)?;
+    let parallel = py
+        .detach(|| many.install(|| time_observations(seed, 1, 1, steps)))
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("map_ms", single.map_ms)?;
+    d.set_item("compass_ms", single.compass_ms)?;
+    d.set_item("compose_ms", single.compose_ms)?;
+    d.set_item("triangles", single.triangles)?;
+    d.set_item("full_obs_steps_per_s", parallel.full_obs_steps_per_s)?;
+    d.set_item("steps", parallel.steps)?;
+    d.set_item("threads", threads)?;
+    Ok(d)
+}
+
+/// Walks episode `index` of `world` with the shortest-path expert and writes the map, the
+/// compass image and the text observations of every step into `out`; `config` as for
+/// `Observer`, scenes from the built-in houses (`data_dir=None`) or a dataset. Returns the
+/// paths written.
+#[pyfunction]
+#[pyo3(signature = (world, index, out, config, data_dir=None))]
+pub fn render_episode(
+    py: Python<'_>,
+    world: PyRef<'_, crate::discrete::World>,
+    index: usize,
+    out: PathBuf,
+    config: &Bound<'_, PyDict>,
+    data_dir: Option<PathBuf>,
+) -> PyResult<Vec<String>> {
+    let config = parse_config(config)?;
+    let source = data_dir.map_or(SceneSource::Builtin, SceneSource::Dataset);
+    let world = world.inner.clone();
+    let paths = py
+        .detach(|| {
+            spatialnav_env::observe::observer::render_episode(&world, source, index, config, &out)
+        })
+        .map_err(to_py)?;
+    Ok(paths
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect())
+}

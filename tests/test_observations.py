@@ -1,0 +1,83 @@
+"""SSG-derived observations in the Gymnasium envs and the ``spatialnav render`` command."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import spatialnav  # noqa: F401
+from gymnasium.utils.env_checker import check_env
+from spatialnav import _core
+from spatialnav.cli import main
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def spatialnav_env():
+    env = gym.make("SpatialNav/Synthetic-R2R-v0", observations={"spatial_map": "gt", "panorama": "compass",
+                   "remote_objects": "gt", "map_size": 256})  # fmt: skip
+    yield env
+    env.close()
+
+
+def test_the_full_agent_observation_passes_the_checker(spatialnav_env):
+    check_env(spatialnav_env.unwrapped, skip_render_check=True)
+    obs, _ = spatialnav_env.reset(seed=1)
+    assert spatialnav_env.observation_space.contains(obs)
+    assert obs["spatial_map"].shape == (256, 256, 3) and obs["spatial_map"].dtype == np.uint8
+    assert obs["compass"].shape == (768, 768, 3)
+    lines = obs["remote_objects"].splitlines()
+    assert len(lines) == int(obs["candidate_mask"].sum())
+    assert all(line.startswith(f"{k + 1}: ") for k, line in enumerate(lines))
+    assert "you are in" in obs["map_text"]
+
+
+def test_observations_follow_the_agent_and_repeat_exactly(spatialnav_env):
+    obs, _ = spatialnav_env.reset(options={"episode": 0})
+    again, _ = spatialnav_env.reset(options={"episode": 0})
+    assert np.array_equal(obs["compass"], again["compass"])
+    assert obs["remote_objects"] == again["remote_objects"]
+    moved, *_ = spatialnav_env.step(1)
+    assert not np.array_equal(moved["spatial_map"], obs["spatial_map"])
+
+
+@pytest.mark.parametrize(
+    ("panorama", "key", "shape"),
+    [("seq", "views", (8, 256, 256, 3)), ("text", "panorama_text", None)],
+)
+def test_panorama_forms_and_predicted_annotations(panorama, key, shape):
+    config = {"panorama": panorama, "remote_objects": "predicted"}
+    env = gym.make("SpatialNav/Synthetic-R2R-v0", observations=config)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    if shape is None:
+        assert len(obs[key].splitlines()) == 8 and obs[key].startswith("front: ")
+    else:
+        assert obs[key].shape == shape
+    assert "spatial_map" not in obs and "compass" not in obs
+    assert obs["remote_objects"].startswith("1: ")
+
+
+def test_bad_observation_settings_are_refused():
+    with pytest.raises(ValueError, match="unknown observation settings"):
+        gym.make("SpatialNav/Synthetic-R2R-v0", observations={"map": "gt"})
+    with pytest.raises(_core.SpatialNavError, match="expected off, gt or predicted"):
+        gym.make("SpatialNav/Synthetic-R2R-v0", observations={"spatial_map": "truth"})
+    with pytest.raises(_core.SpatialNavError, match="compass"):
+        gym.make("SpatialNav/Synthetic-R2R-v0", observations={"panorama": "compass", "compass_size": 500})
+
+
+def test_render_writes_every_step(capsys, tmp_path):
+    argv = ["render", "--env", "SpatialNav/Synthetic-R2R-v0", "--episode", "0", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    texts = sorted(tmp_path.glob("step*.txt"))
+    assert len(texts) >= 2
+    for t in texts:
+        stem = t.stem
+        assert (tmp_path / f"{stem}_map.png").read_bytes()[:8] == PNG
+        assert (tmp_path / f"{stem}_compass.png").read_bytes()[:8] == PNG
+        body = t.read_text()
+        for section in ("## spatial map", "## panorama", "## remote objects"):
+            assert section in body
+    assert "steps ->" in capsys.readouterr().out
