@@ -20,7 +20,7 @@ use crate::error::{EnvError, Result};
 use crate::render::raster::Rasteriser;
 
 use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
-use super::panorama::{turn_ring, PanoramaCache};
+use super::panorama::{turn_ring_channels, PanoramaCache};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
 
@@ -334,7 +334,7 @@ impl Observer {
             let ring = self
                 .cache
                 .ring(&scan, state.viewpoint, agent, &assets.rasteriser)?;
-            let views = turn_ring(&ring, state.heading)?;
+            let views = turn_ring_channels(&ring, state.heading, c.panorama == PanoramaKind::Text)?;
             match c.panorama {
                 PanoramaKind::Compass => {
                     let (width, height, rgb) =

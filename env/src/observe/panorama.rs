@@ -108,58 +108,105 @@ impl PanoramaCache {
 }
 
 /// The eight views at `heading` (view `k` looks `k · 45°` right of it), derived from a ring
-/// rendered at headings `0, 45°, …` (see the module documentation).
+/// rendered at headings `0, 45°, …` (see the module documentation), with every channel the
+/// ring has.
 pub fn turn_ring(ring: &[Frame], heading: f64) -> Result<Vec<Frame>> {
+    turn_ring_channels(ring, heading, true)
+}
+
+/// [`turn_ring`], with the depth, semantic and instance channels only when `labels` (colour
+/// alone is what an image observation needs, and a third of the work).
+pub fn turn_ring_channels(ring: &[Frame], heading: f64, labels: bool) -> Result<Vec<Frame>> {
     if ring.len() != VIEW_COUNT || !heading.is_finite() {
         return Err(EnvError::Config(format!(
             "panorama: {} views and heading {heading} (expected {VIEW_COUNT} views and a finite heading)",
             ring.len()
         )));
     }
-    let (w, h) = (ring[0].width, ring[0].height);
+    let (w, h) = (ring[0].width as usize, ring[0].height as usize);
     // 90° field of view: the focal length is half the width.
     let f = w as f64 / 2.0;
-    let n = (w * h) as usize;
+    let n = w * h;
     Ok((0..VIEW_COUNT)
         .map(|j| {
             let yaw = heading + j as f64 * FRAC_PI_4;
-            let mut out = Frame {
-                width: w,
-                height: h,
-                rgb: vec![0; n * 3],
-                depth: ring[0].depth.as_ref().map(|_| vec![f32::INFINITY; n]),
-                semantic: ring[0].semantic.as_ref().map(|_| vec![0; n]),
-                instance: ring[0].instance.as_ref().map(|_| vec![0; n]),
-            };
-            for x in 0..w {
-                let u = (x as f64 + 0.5 - w as f64 / 2.0) / f;
-                let psi = yaw + u.atan();
-                let k = (psi / FRAC_PI_4).round().rem_euclid(VIEW_COUNT as f64) as usize;
-                let delta = yaw - k as f64 * FRAC_PI_4;
-                let (s, c) = delta.sin_cos();
-                // The ray (u, v, 1) of the output view, in the source view's frame.
-                let (rx, rz) = (u * c + s, -u * s + c);
-                let us = rx / rz;
-                let xs = ((us * f + w as f64 / 2.0).floor() as i64).clamp(0, w as i64 - 1) as usize;
-                let src = &ring[k];
-                for y in 0..h {
-                    let v = (h as f64 / 2.0 - y as f64 - 0.5) / f;
-                    let ys = ((h as f64 / 2.0 - (v / rz) * f).floor() as i64).clamp(0, h as i64 - 1)
-                        as usize;
-                    let (o, i) = (y as usize * w as usize + x as usize, ys * w as usize + xs);
-                    out.rgb[o * 3..o * 3 + 3].copy_from_slice(&src.rgb[i * 3..i * 3 + 3]);
-                    if let (Some(d), Some(sd)) = (out.depth.as_mut(), src.depth.as_ref()) {
-                        d[o] = (sd[i] as f64 / rz) as f32;
-                    }
-                    if let (Some(d), Some(sd)) = (out.semantic.as_mut(), src.semantic.as_ref()) {
-                        d[o] = sd[i];
-                    }
-                    if let (Some(d), Some(sd)) = (out.instance.as_mut(), src.instance.as_ref()) {
-                        d[o] = sd[i];
-                    }
-                }
+            // Per output column: the source view, its column, and 1/rz, the factor that turns
+            // the source's depth and row offset into this view's.
+            let columns: Vec<(usize, usize, f64)> = (0..w)
+                .map(|x| {
+                    let u = (x as f64 + 0.5 - w as f64 / 2.0) / f;
+                    let k = ((yaw + u.atan()) / FRAC_PI_4)
+                        .round()
+                        .rem_euclid(VIEW_COUNT as f64) as usize;
+                    let (s, c) = (yaw - k as f64 * FRAC_PI_4).sin_cos();
+                    // The ray (u, v, 1) of the output view, in the source view's frame.
+                    let (rx, rz) = (u * c + s, -u * s + c);
+                    let xs = ((rx / rz * f + w as f64 / 2.0).floor() as i64).clamp(0, w as i64 - 1);
+                    (k, xs as usize, 1.0 / rz)
+                })
+                .collect();
+            // Per output pixel, the source pixel (view, index): the source row is linear in
+            // the output row, `h/2 − (h/2 − y − ½) / rz`.
+            let mut sources: Vec<(u8, u32)> = Vec::with_capacity(n);
+            let top = h as f64 / 2.0;
+            for y in 0..h {
+                let v = top - y as f64 - 0.5;
+                sources.extend(columns.iter().map(|&(k, xs, inv)| {
+                    let ys = ((top - v * inv) as usize).min(h - 1);
+                    (k as u8, (ys * w + xs) as u32)
+                }));
             }
-            out
+            let mut rgb = vec![0u8; n * 3];
+            for (dst, &(k, i)) in rgb.chunks_exact_mut(3).zip(&sources) {
+                let i = i as usize * 3;
+                dst.copy_from_slice(&ring[k as usize].rgb[i..i + 3]);
+            }
+            let channel = |get: &dyn Fn(&Frame) -> Option<&Vec<u32>>| -> Option<Vec<u32>> {
+                get(&ring[0])?;
+                Some(
+                    sources
+                        .iter()
+                        .map(|&(k, i)| get(&ring[k as usize]).map_or(0, |c| c[i as usize]))
+                        .collect(),
+                )
+            };
+            let (depth, semantic, instance) = if labels {
+                let depth = ring[0].depth.as_ref().map(|_| {
+                    sources
+                        .iter()
+                        .enumerate()
+                        .map(|(o, &(k, i))| {
+                            let d = ring[k as usize]
+                                .depth
+                                .as_ref()
+                                .map_or(f32::INFINITY, |d| d[i as usize]);
+                            (d as f64 * columns[o % w].2) as f32
+                        })
+                        .collect()
+                });
+                let semantic = ring[0].semantic.as_ref().map(|_| {
+                    sources
+                        .iter()
+                        .map(|&(k, i)| {
+                            ring[k as usize]
+                                .semantic
+                                .as_ref()
+                                .map_or(0, |s| s[i as usize])
+                        })
+                        .collect()
+                });
+                (depth, semantic, channel(&|f: &Frame| f.instance.as_ref()))
+            } else {
+                (None, None, None)
+            };
+            Frame {
+                width: w as u32,
+                height: h as u32,
+                rgb,
+                depth,
+                semantic,
+                instance,
+            }
         })
         .collect())
 }
