@@ -11,11 +11,16 @@
 //! 2. with [`Background::Occupancy`], walls and obstacles as dark pixels: the points of the
 //!    pre-exploration cloud between 0.3 m above the floor and 0.3 m below the ceiling, binned
 //!    once per floor into a world-aligned raster of [`OCCUPANCY_CELL`] cells when the map is
-//!    built ([`SpatialMap::new`]), so that a render only resamples it;
+//!    built ([`SpatialMap::new`]);
 //! 3. the room types written inside the rooms (the part of each room inside the picture);
 //! 4. the trail of visited places on this floor as an orange polyline;
 //! 5. each candidate as a cyan dot with its number, joined to the agent by a dashed line;
 //! 6. the agent as a red dot at the centre with an arrow along its heading.
+//!
+//! Layers 1 and 2 do not move with the agent: they are drawn north up once per floor and scale
+//! (pixel size, picture size, background) on first use and kept, and each render resamples
+//! them with the agent's pose (nearest pixel), then draws the rest on top. A scale so fine that
+//! this layer would be too large draws them directly instead.
 //!
 //! With [`SpatialMapConfig::heading_up`] (the default) the world is rotated so that the agent's
 //! heading points up and what lies to its right is drawn right of the centre; otherwise north
@@ -41,6 +46,7 @@ use spatialnav_scenes::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop}
 use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::ssg::Ssg;
 use spatialnav_scenes::PointCloud;
+use std::sync::{Arc, Mutex};
 use tiny_skia::{
     Color, FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, PremultipliedColorU8, Stroke,
     StrokeDash, Transform,
@@ -59,6 +65,11 @@ pub const MAX_SIZE_PX: u32 = 8192;
 const MAX_CELLS: usize = 64 << 20;
 /// The empty cells around a floor's raster.
 const PAD: usize = 2;
+/// The most pixels a pre-rendered static layer may have; a larger one (a tiny scale on a
+/// large floor) is not cached and the map is drawn directly instead.
+const MAX_LAYER_PIXELS: f64 = (24u64 << 20) as f64;
+/// The most static layers a map keeps (one per floor and scale drawn).
+const MAX_CACHED_LAYERS: usize = 8;
 
 const BACKGROUND: [u8; 3] = [255, 255, 255];
 const OCCUPIED: [u8; 3] = [45, 45, 52];
@@ -344,6 +355,111 @@ pub struct SpatialMap {
     ssg: Ssg,
     occupancy: Vec<FloorOccupancy>,
     occupied_cells: Vec<usize>,
+    layers: LayerCache,
+}
+
+/// What a static layer depends on: the floor, the pixel size (its bits), the picture size
+/// (which sets the outline width) and whether it holds the occupancy.
+type LayerKey = (usize, u64, u32, bool);
+
+/// The static layers drawn so far, oldest first; `None` marks a layer too large to cache.
+#[derive(Default)]
+struct LayerCache(Mutex<Vec<(LayerKey, Option<Arc<StaticLayer>>)>>);
+
+impl LayerCache {
+    fn entries(&self) -> std::sync::MutexGuard<'_, Vec<(LayerKey, Option<Arc<StaticLayer>>)>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Clone for LayerCache {
+    fn clone(&self) -> Self {
+        Self(Mutex::new(self.entries().clone()))
+    }
+}
+
+impl std::fmt::Debug for LayerCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "LayerCache({} layers)", self.entries().len())
+    }
+}
+
+/// The static part of a floor's map (room fills and outlines, then the occupancy) drawn once,
+/// north up, at the map's pixel size, so that a render only resamples it with the agent's
+/// pose.
+struct StaticLayer {
+    /// The world x of the left edge and the world y of the top edge.
+    origin: [f64; 2],
+    width: usize,
+    height: usize,
+    /// Row-major, row 0 at the top (the highest y).
+    pixels: Vec<PremultipliedColorU8>,
+}
+
+impl StaticLayer {
+    /// Fills `out` (a `size × size` picture) with the layer seen from `agent` facing
+    /// `heading`: each pixel takes the layer pixel under its centre (nearest), white outside.
+    fn resample(
+        &self,
+        out: &mut [PremultipliedColorU8],
+        size: usize,
+        agent: [f64; 3],
+        heading: f64,
+        config: &SpatialMapConfig,
+    ) {
+        let white = opaque(BACKGROUND);
+        let (right, up) = basis(heading, config.heading_up);
+        let mpp = config.metres_per_pixel();
+        let c = size as f64 / 2.0;
+        // The layer coordinates (pixels, y down) of the world point at picture pixel centre
+        // (col + 0.5, row + 0.5) are u = ua + a·right.x + b·up.x, v = va − a·right.y − b·up.y
+        // with a = col + 0.5 − c and b = c − row − 0.5.
+        let ua = (agent[0] - self.origin[0]) / mpp;
+        let va = (self.origin[1] - agent[1]) / mpp;
+        let (du, dv) = (right[0], -right[1]);
+        const ONE: f64 = (1u64 << 32) as f64;
+        let (fdu, fdv) = ((du * ONE).round() as i64, (dv * ONE).round() as i64);
+        let (w, h) = (self.width as u64, self.height as u64);
+        for (row, line) in out.chunks_exact_mut(size).enumerate() {
+            let b = c - (row as f64 + 0.5);
+            let a0 = 0.5 - c;
+            let u0 = ua + a0 * du + b * up[0];
+            let v0 = va + a0 * dv - b * up[1];
+            // The columns whose centres may fall inside the layer (one more on each side).
+            let (mut lo, mut hi) = (0.0f64, size as f64);
+            for (x0, d, n) in [(u0, du, w as f64), (v0, dv, h as f64)] {
+                if d.abs() < 1e-12 {
+                    if !(x0 >= 0.0 && x0 < n) {
+                        hi = lo;
+                    }
+                } else {
+                    let (t0, t1) = (-x0 / d, (n - x0) / d);
+                    lo = lo.max(t0.min(t1));
+                    hi = hi.min(t0.max(t1));
+                }
+            }
+            if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+                line.fill(white);
+                continue;
+            }
+            let start = (lo.floor() - 1.0).max(0.0) as usize;
+            let end = ((hi.ceil() + 1.0).min(size as f64) as usize).max(start);
+            line[..start].fill(white);
+            line[end..].fill(white);
+            let mut fu = ((u0 + start as f64 * du) * ONE).floor() as i64;
+            let mut fv = ((v0 + start as f64 * dv) * ONE).floor() as i64;
+            for px in &mut line[start..end] {
+                let (i, j) = ((fu >> 32) as u64, (fv >> 32) as u64);
+                *px = if i < w && j < h {
+                    self.pixels[(j * w + i) as usize]
+                } else {
+                    white
+                };
+                fu += fdu;
+                fv += fdv;
+            }
+        }
+    }
 }
 
 impl SpatialMap {
@@ -406,6 +522,7 @@ impl SpatialMap {
             ssg: ssg.clone(),
             occupancy,
             occupied_cells,
+            layers: LayerCache::default(),
         })
     }
 
@@ -452,48 +569,24 @@ impl SpatialMap {
         let mut pixmap = Pixmap::new(size, size).ok_or_else(|| {
             EnvError::Config(format!("cannot allocate a {size}×{size} spatial map"))
         })?;
-        pixmap.fill(rgb(BACKGROUND));
         let floor = self.ssg.floor_at(agent[2]);
         let px = |p: [f64; 3]| to_pixel(agent, heading, p, config);
         // The size of symbols follows the picture, so a small map stays legible.
-        let s = (size as f32 / 1024.0).max(0.25);
+        let s = symbol_scale(size);
         let (cx0, cy0) = px(agent);
 
         if let Some(floor) = floor {
-            // 1. Rooms.
-            for &r in self.ssg.rooms_on(floor) {
-                let room = &self.ssg.rooms[r];
-                let Some(path) = polygon_path(room.polygon.iter().map(|q| px([q[0], q[1], 0.0])))
-                else {
-                    continue;
-                };
-                let [cr, cg, cb] = room_colour(room.room_type);
-                let mut paint = Paint::default();
-                paint.set_color_rgba8(cr, cg, cb, 255);
-                paint.anti_alias = true;
-                pixmap.fill_path(
-                    &path,
-                    &paint,
-                    FillRule::Winding,
-                    Transform::identity(),
-                    None,
-                );
-                paint.set_color_rgba8(
-                    (cr as f32 * 0.7) as u8,
-                    (cg as f32 * 0.7) as u8,
-                    (cb as f32 * 0.7) as u8,
-                    255,
-                );
-                let stroke = Stroke {
-                    width: (1.5 * s).max(1.0),
-                    line_join: LineJoin::Round,
-                    ..Stroke::default()
-                };
-                pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
-            }
-            // 2. Occupancy.
-            if config.background == Background::Occupancy {
-                self.draw_occupancy(&mut pixmap, floor, agent, heading, config);
+            // 1–2. Rooms and occupancy: resampled from the floor's pre-rendered layer, or drawn
+            // directly when the scale makes that layer too large.
+            if let Some(layer) = self.static_layer(floor, config) {
+                let size = size as usize;
+                layer.resample(pixmap.pixels_mut(), size, agent, heading, config);
+            } else {
+                pixmap.fill(rgb(BACKGROUND));
+                draw_rooms(&mut pixmap, &self.ssg, floor, s, |q| px([q[0], q[1], 0.0]));
+                if config.background == Background::Occupancy {
+                    self.draw_occupancy(&mut pixmap, floor, agent, heading, config);
+                }
             }
             // 3. Room labels, kept off the agent and the candidates.
             if config.show_room_labels {
@@ -512,6 +605,8 @@ impl SpatialMap {
                 }
                 self.draw_room_labels(&mut pixmap, floor, agent, heading, config, &keep_clear);
             }
+        } else {
+            pixmap.fill(rgb(BACKGROUND));
         }
 
         // 4. Trail: the runs of consecutive places on the agent's floor.
@@ -657,13 +752,139 @@ impl SpatialMap {
         config: &SpatialMapConfig,
     ) -> Result<(u32, u32, Vec<u8>)> {
         let pixmap = self.render(agent, heading, candidates, trail, config)?;
-        let mut out = Vec::with_capacity(pixmap.pixels().len() * 3);
-        for p in pixmap.pixels() {
+        let mut out = vec![0u8; pixmap.pixels().len() * 3];
+        for (o, p) in out.chunks_exact_mut(3).zip(pixmap.pixels()) {
             // The picture is opaque, so premultiplied and straight colours agree.
-            let c = p.demultiply();
-            out.extend_from_slice(&[c.red(), c.green(), c.blue()]);
+            if p.alpha() == 255 {
+                o.copy_from_slice(&[p.red(), p.green(), p.blue()]);
+            } else {
+                let c = p.demultiply();
+                o.copy_from_slice(&[c.red(), c.green(), c.blue()]);
+            }
         }
         Ok((pixmap.width(), pixmap.height(), out))
+    }
+
+    /// The static layer of a floor for a configuration, drawn on first use and cached; `None`
+    /// when it would be too large.
+    fn static_layer(&self, floor: usize, config: &SpatialMapConfig) -> Option<Arc<StaticLayer>> {
+        let key: LayerKey = (
+            floor,
+            config.metres_per_pixel().to_bits(),
+            config.size_px,
+            config.background == Background::Occupancy,
+        );
+        if let Some((_, layer)) = self.layers.entries().iter().find(|(k, _)| *k == key) {
+            return layer.clone();
+        }
+        // Drawn without the lock, so that other floors and scales are not held up; a layer
+        // drawn twice at once is the same both times.
+        let layer = self.build_layer(floor, config).map(Arc::new);
+        let mut entries = self.layers.entries();
+        if let Some((_, existing)) = entries.iter().find(|(k, _)| *k == key) {
+            return existing.clone();
+        }
+        if entries.len() >= MAX_CACHED_LAYERS {
+            entries.remove(0);
+        }
+        entries.push((key, layer.clone()));
+        layer
+    }
+
+    /// Draws the rooms of a floor and, with [`Background::Occupancy`], its occupied cells
+    /// north up at the configuration's pixel size, over the floor's extent and a margin.
+    fn build_layer(&self, floor: usize, config: &SpatialMapConfig) -> Option<StaticLayer> {
+        let mpp = config.metres_per_pixel();
+        let s = symbol_scale(config.size_px);
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        let mut extend = |p: [f64; 2]| {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        };
+        for &r in self.ssg.rooms_on(floor) {
+            for q in &self.ssg.rooms[r].polygon {
+                if q[0].is_finite() && q[1].is_finite() {
+                    extend([q[0], q[1]]);
+                }
+            }
+        }
+        let occupancy = match config.background {
+            Background::Occupancy => self
+                .occupancy
+                .get(floor)
+                .and_then(|o| Some((o.origin, o.level_for(mpp)?))),
+            Background::None => None,
+        };
+        if let Some((origin, level)) = occupancy {
+            extend(origin);
+            extend([
+                origin[0] + level.width as f64 * level.cell,
+                origin[1] + level.height as f64 * level.cell,
+            ]);
+        }
+        if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+            // Nothing on this floor: an empty layer resamples to white.
+            return Some(StaticLayer {
+                origin: [0.0; 2],
+                width: 0,
+                height: 0,
+                pixels: Vec::new(),
+            });
+        }
+        // A margin for the outlines.
+        let pad = (1.5 * s).max(1.0) as f64 + 2.0;
+        let (fw, fh) = (
+            ((hi[0] - lo[0]) / mpp + 2.0 * pad).ceil(),
+            ((hi[1] - lo[1]) / mpp + 2.0 * pad).ceil(),
+        );
+        if !(fw * fh).is_finite() || fw * fh > MAX_LAYER_PIXELS {
+            return None;
+        }
+        let (width, height) = (fw.max(1.0) as usize, fh.max(1.0) as usize);
+        let origin = [lo[0] - pad * mpp, hi[1] + pad * mpp];
+        let mut pixmap = Pixmap::new(width as u32, height as u32)?;
+        pixmap.fill(rgb(BACKGROUND));
+        draw_rooms(&mut pixmap, &self.ssg, floor, s, |q| {
+            (
+                ((q[0] - origin[0]) / mpp) as f32,
+                ((origin[1] - q[1]) / mpp) as f32,
+            )
+        });
+        if let Some((occ_origin, level)) = occupancy {
+            // The cell column of each pixel column and the cell row of each pixel row, as
+            // `Level::get` finds them for the pixel centres.
+            let cell_index = |t: f64, o: f64, n: usize| {
+                let i = ((t - o) / level.cell).floor();
+                (i >= 0.0 && i < n as f64).then_some(i as usize)
+            };
+            let cols: Vec<Option<usize>> = (0..width)
+                .map(|col| {
+                    let x = origin[0] + (col as f64 + 0.5) * mpp;
+                    cell_index(x, occ_origin[0], level.width)
+                })
+                .collect();
+            let ink = opaque(OCCUPIED);
+            for (row, line) in pixmap.pixels_mut().chunks_exact_mut(width).enumerate() {
+                let y = origin[1] - (row as f64 + 0.5) * mpp;
+                let Some(j) = cell_index(y, occ_origin[1], level.height) else {
+                    continue;
+                };
+                let cells = &level.cells[j * level.width..(j + 1) * level.width];
+                for (p, i) in line.iter_mut().zip(&cols) {
+                    if i.is_some_and(|i| cells[i] != 0) {
+                        *p = ink;
+                    }
+                }
+            }
+        }
+        Some(StaticLayer {
+            origin,
+            width,
+            height,
+            pixels: pixmap.pixels().to_vec(),
+        })
     }
 
     /// Darkens the pixels whose centre falls in an occupied cell of the floor.
@@ -685,8 +906,7 @@ impl SpatialMap {
         let (right, up) = basis(heading, config.heading_up);
         let size = config.size_px as usize;
         let c = config.size_px as f64 / 2.0;
-        let ink = PremultipliedColorU8::from_rgba(OCCUPIED[0], OCCUPIED[1], OCCUPIED[2], 255)
-            .unwrap_or(PremultipliedColorU8::TRANSPARENT);
+        let ink = opaque(OCCUPIED);
         let pixels = pixmap.pixels_mut();
         for row in 0..size {
             // World = agent + a·right + b·up with a = (x − c)·mpp, b = (c − y)·mpp.
@@ -805,6 +1025,56 @@ fn check_pose(agent: [f64; 3], heading: f64) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The size of the map's symbols relative to a 1024-pixel picture.
+fn symbol_scale(size_px: u32) -> f32 {
+    (size_px as f32 / 1024.0).max(0.25)
+}
+
+fn opaque(c: [u8; 3]) -> PremultipliedColorU8 {
+    PremultipliedColorU8::from_rgba(c[0], c[1], c[2], 255)
+        .unwrap_or(PremultipliedColorU8::TRANSPARENT)
+}
+
+/// Fills each room of a floor with the colour of its type and outlines it a little darker,
+/// `px` placing its world x-y corners on the pixmap.
+fn draw_rooms(
+    pixmap: &mut Pixmap,
+    ssg: &Ssg,
+    floor: usize,
+    s: f32,
+    px: impl Fn([f64; 2]) -> (f32, f32),
+) {
+    for &r in ssg.rooms_on(floor) {
+        let room = &ssg.rooms[r];
+        let Some(path) = polygon_path(room.polygon.iter().map(|q| px([q[0], q[1]]))) else {
+            continue;
+        };
+        let [cr, cg, cb] = room_colour(room.room_type);
+        let mut paint = Paint::default();
+        paint.set_color_rgba8(cr, cg, cb, 255);
+        paint.anti_alias = true;
+        pixmap.fill_path(
+            &path,
+            &paint,
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+        paint.set_color_rgba8(
+            (cr as f32 * 0.7) as u8,
+            (cg as f32 * 0.7) as u8,
+            (cb as f32 * 0.7) as u8,
+            255,
+        );
+        let stroke = Stroke {
+            width: (1.5 * s).max(1.0),
+            line_join: LineJoin::Round,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
 }
 
 fn rgb(c: [u8; 3]) -> Color {
