@@ -81,3 +81,27 @@ def test_render_writes_every_step(capsys, tmp_path):
         for section in ("## spatial map", "## panorama", "## remote objects"):
             assert section in body
     assert "steps ->" in capsys.readouterr().out
+
+
+def test_the_vector_env_batches_the_components():
+    config = {"spatial_map": "gt", "panorama": "seq", "remote_objects": "predicted", "map_size": 128}
+    venv = gym.make_vec(
+        "SpatialNav/Synthetic-R2R-v0",
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        observations=config,
+    )
+    obs, _ = venv.reset(seed=0)
+    assert venv.observation_space.contains(obs)
+    assert obs["spatial_map"].shape == (3, 128, 128, 3)
+    assert obs["views"].shape == (3, 8, 256, 256, 3)
+    assert len(obs["remote_objects"]) == 3
+    # Each sub-env's observation is the single env's on the same state.
+    single = gym.make("SpatialNav/Synthetic-R2R-v0", observations=config)
+    first = venv.unwrapped.sub_env_info(0)["instr_id"]
+    alone, _ = single.reset(options={"instr_id": first})
+    assert np.array_equal(alone["spatial_map"], obs["spatial_map"][0])
+    assert alone["remote_objects"] == obs["remote_objects"][0]
+    obs, *_ = venv.step(np.ones(3, dtype=np.int64))
+    assert venv.observation_space.contains(obs)
+    venv.close()

@@ -104,6 +104,67 @@ impl Observer {
         Ok(d)
     }
 
+    /// The observations of every sub-env of a vector env, batched: images stacked into
+    /// `(num_envs, …)` uint8 arrays, texts as tuples of strings.
+    fn observe_vec<'py>(
+        &self,
+        py: Python<'py>,
+        env: PyRef<'_, crate::vector::VecEnv>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sims = env.inner.sims();
+        let all = py.detach(|| self.inner.observe_all(sims)).map_err(to_py)?;
+        let d = PyDict::new(py);
+        let n = all.len();
+        let stack = |images: Vec<&Image>| -> PyResult<Bound<'py, PyAny>> {
+            let (w, h) = (images[0].width as usize, images[0].height as usize);
+            let mut data = Vec::with_capacity(images.len() * w * h * 3);
+            for im in &images {
+                data.extend_from_slice(&im.rgb);
+            }
+            Ok(PyArray1::from_vec(py, data)
+                .reshape([images.len(), h, w, 3])?
+                .into_any())
+        };
+        if n == 0 {
+            return Ok(d);
+        }
+        if all[0].spatial_map.is_some() {
+            d.set_item(
+                "spatial_map",
+                stack(all.iter().filter_map(|o| o.spatial_map.as_ref()).collect())?,
+            )?;
+        }
+        if all[0].compass.is_some() {
+            d.set_item(
+                "compass",
+                stack(all.iter().filter_map(|o| o.compass.as_ref()).collect())?,
+            )?;
+        }
+        if all[0].views.is_some() {
+            let views: Vec<&Image> = all.iter().flat_map(|o| o.views.iter().flatten()).collect();
+            let (w, h) = (views[0].width as usize, views[0].height as usize);
+            d.set_item(
+                "views",
+                stack(views)?.call_method1("reshape", ((n, 8, h, w, 3),))?,
+            )?;
+        }
+        for (key, get) in [
+            (
+                "map_text",
+                (|o: &spatialnav_env::observe::observer::Observation| o.map_text.clone())
+                    as fn(&_) -> Option<String>,
+            ),
+            ("panorama_text", |o| o.panorama_text.clone()),
+            ("remote_objects", |o| o.remote_objects.clone()),
+        ] {
+            if get(&all[0]).is_some() {
+                let texts: Vec<String> = all.iter().map(|o| get(o).unwrap_or_default()).collect();
+                d.set_item(key, pyo3::types::PyTuple::new(py, texts)?)?;
+            }
+        }
+        Ok(d)
+    }
+
     /// How many viewpoint panoramas were rendered so far (the rest came from the cache).
     #[getter]
     fn panorama_renders(&self) -> usize {

@@ -13,7 +13,7 @@ use crate::errors::to_py;
 /// `num_envs` discrete simulators stepped together.
 #[pyclass(module = "spatialnav._core")]
 pub struct VecEnv {
-    inner: DiscreteVecEnv,
+    pub(crate) inner: DiscreteVecEnv,
     /// Python strings of instructions, made once per episode: handing out a cached string is a
     /// reference count, building one is an allocation and a UTF-8 decode.
     instructions: Vec<Option<Py<PyString>>>,

@@ -367,6 +367,12 @@ impl Observer {
         Ok(out)
     }
 
+    /// The observations of many simulators (a vector env's sub-envs), in parallel.
+    pub fn observe_all(&self, sims: &[DiscreteSim]) -> Result<Vec<Observation>> {
+        use rayon::prelude::*;
+        sims.par_iter().map(|s| self.observe(s)).collect()
+    }
+
     fn assets(&self, scan: &str) -> Result<Arc<SceneAssets>> {
         let lock = |m: &Mutex<HashMap<String, Arc<SceneAssets>>>| {
             m.lock()

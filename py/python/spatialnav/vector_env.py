@@ -6,11 +6,19 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from gymnasium import spaces as gym_spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from spatialnav import _core
-from spatialnav.spaces import action_space, capacity, observation_space, open_world
+from spatialnav.spaces import (
+    action_space,
+    capacity,
+    component_spaces,
+    observation_config,
+    observation_space,
+    open_world,
+)
 
 
 class DiscreteNavVectorEnv(VectorEnv):
@@ -20,7 +28,8 @@ class DiscreteNavVectorEnv(VectorEnv):
     handed out in sub-env order, so the same seed gives the same episodes and results with any
     number of threads. Autoreset is Gymnasium's ``NEXT_STEP`` mode. ``instruction`` is a tuple
     of strings (as Gymnasium batches ``Text``); everything else is an array with a leading
-    ``num_envs`` axis. ``info`` holds arrays: ``episode_index``, ``steps``, ``oracle_action``
+    ``num_envs`` axis; ``observations`` adds the SSG components as the single env does
+    (images stacked, texts as tuples). ``info`` holds arrays: ``episode_index``, ``steps``, ``oracle_action``
     and ``goal_distance``.
     """
 
@@ -39,11 +48,19 @@ class DiscreteNavVectorEnv(VectorEnv):
         shuffle: bool = True,
         seed: int = 0,
         world=None,
+        observations: dict | str | None = None,
     ):
         self.world = open_world(world, task, split, data_dir, max_steps)
         self.num_envs = num_envs
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
+        self.observation_config = observation_config(observations)
+        self._observer = None
+        if self.observation_config is not None:
+            scenes = None if self.world.split == "builtin" else (data_dir or _core.default_data_dir())
+            self._observer = _core.Observer(self.observation_config, scenes)
+            extra = component_spaces(self.observation_config)
+            self.single_observation_space = gym_spaces.Dict({**self.single_observation_space.spaces, **extra})
         self.single_action_space = action_space(self.world, self.max_candidates, self.max_objects)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -93,6 +110,8 @@ class DiscreteNavVectorEnv(VectorEnv):
         if self._reverie:
             obs["objects"] = objects
             obs["object_mask"] = (objects >= 0).astype(np.int8)
+        if self._observer is not None:
+            obs.update(self._observer.observe_vec(self._core))
         info = {
             "episode_index": episode,
             "steps": steps,
