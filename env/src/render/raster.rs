@@ -444,11 +444,31 @@ struct ScreenVertex {
 struct Target {
     inv_depth: Vec<f32>,
     ids: Vec<u32>,
+    /// The length of the viewing ray of each pixel at unit depth, for the view geometry in
+    /// `rays_for` (width, height, focal length bits): the same for every view of a ring.
+    ray_len: Vec<f32>,
+    rays_for: (usize, usize, u32),
 }
 
 thread_local! {
     /// Buffers reused by the renders of one thread.
     static SCRATCH: std::cell::RefCell<Target> = std::cell::RefCell::new(Target::default());
+}
+
+/// The length of each pixel's viewing ray at unit depth, `√(a² + b² + 1)` for the ray
+/// `(a, b, 1)` through the pixel's centre in the camera frame, row by row.
+fn ray_lengths(view: &View, out: &mut Vec<f32>) {
+    let inv_focal = 1.0 / view.focal;
+    let a0 = (0.5 - view.cx) * inv_focal;
+    out.clear();
+    for y in 0..view.height {
+        let b = -((y as f32 + 0.5) - view.cy) * inv_focal;
+        let b2 = b * b + 1.0;
+        out.extend((0..view.width).map(|x| {
+            let a = a0 + x as f32 * inv_focal;
+            (a * a + b2).sqrt()
+        }));
+    }
 }
 
 /// Rounds to the nearest integer (halves up) without a libm call.
@@ -614,6 +634,11 @@ impl Rasteriser {
             for t in cluster.start..cluster.end {
                 self.draw_triangle(t, &view, side == Side::Partial, &mut target);
             }
+        }
+        let key = (view.width, view.height, view.focal.to_bits());
+        if target.rays_for != key || target.ray_len.len() != pixels {
+            ray_lengths(&view, &mut target.ray_len);
+            target.rays_for = key;
         }
         self.resolve(&view, &target, options, frame);
         SCRATCH.with(|s| *s.borrow_mut() = target);
@@ -822,26 +847,32 @@ impl Rasteriser {
         let a0 = (0.5 - view.cx) * inv_focal;
         // The colour and camera-frame normal of the last triangle seen: neighbours repeat.
         let mut last = NONE;
+        let flat = !options.shading && fog_start == f32::INFINITY;
         let mut base_colour = [0.0f32; 3];
         let mut n_cam = [0.0f32; 3];
         for y in 0..view.height {
             let b = -((y as f32 + 0.5) - view.cy) * inv_focal;
-            let b2 = b * b + 1.0;
             let start = y * view.width;
+            let rays = &target.ray_len[start..start + view.width];
             let ids = &target.ids[start..start + view.width];
             let inv = &target.inv_depth[start..start + view.width];
             let out_row = &mut rgb[start * 3..(start + view.width) * 3];
-            for (x, ((&id, &iz), out)) in ids
+            for (x, (((&id, &iz), out), &ray_len)) in ids
                 .iter()
                 .zip(inv)
                 .zip(out_row.chunks_exact_mut(3))
+                .zip(rays)
                 .enumerate()
             {
                 if id == NONE {
                     out.copy_from_slice(&options.background);
                     continue;
                 }
-                let z = 1.0 / iz;
+                if flat {
+                    // No shading and no fog: the triangle's colour as it is.
+                    out.copy_from_slice(&self.colours[id as usize]);
+                    continue;
+                }
                 if id != last {
                     last = id;
                     base_colour = self.colours[id as usize].map(f32::from);
@@ -849,7 +880,6 @@ impl Rasteriser {
                     n_cam = [dot3(n, view.right), dot3(n, view.up), dot3(n, view.forward)];
                 }
                 let a = a0 + x as f32 * inv_focal;
-                let ray_len = (a * a + b2).sqrt();
                 let mut colour = base_colour;
                 if options.shading {
                     let cos = ((a * n_cam[0] + b * n_cam[1] + n_cam[2]) / ray_len)
@@ -858,7 +888,7 @@ impl Rasteriser {
                     let f = 0.6 + 0.4 * cos;
                     colour = colour.map(|c| c * f);
                 }
-                let distance = z * ray_len;
+                let distance = (1.0 / iz) * ray_len;
                 if distance >= fog_start {
                     let fog = ((distance - fog_start) * fog_scale).min(1.0);
                     for d in 0..3 {
