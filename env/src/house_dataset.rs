@@ -65,12 +65,7 @@ pub fn sightings(scene: &Scene) -> Result<Vec<Vec<(u32, usize)>>> {
 
 /// The camera positions of a scene's viewpoints.
 pub fn viewpoint_positions(scene: &Scene) -> Vec<[f64; 3]> {
-    scene
-        .graph
-        .viewpoints()
-        .iter()
-        .map(|v| v.position)
-        .collect()
+    scene.graph.positions()
 }
 
 /// What to generate.

@@ -119,7 +119,7 @@ pub fn evaluate_dataset(
                 &dir.join("connectivity")
                     .join(format!("{scan}_connectivity.json")),
             )?;
-            let viewpoints = graph.viewpoints().iter().map(|v| v.position).collect();
+            let viewpoints = graph.positions();
             let cloud = if config.reexplores() {
                 CloudSource::Mesh(gltf::read_glb(&folder.join("mesh.glb"))?)
             } else {
@@ -145,7 +145,7 @@ pub fn evaluate_scenes(
     let jobs = scenes
         .into_iter()
         .map(|s| Job {
-            viewpoints: s.graph.viewpoints().iter().map(|v| v.position).collect(),
+            viewpoints: s.graph.positions(),
             truth: s.ground_truth,
             cloud: CloudSource::Mesh(s.mesh),
         })
@@ -270,11 +270,7 @@ impl BuildInput {
                 .join("../../connectivity")
                 .join(format!("{scene}_connectivity.json"));
             let viewpoints = if conn.is_file() {
-                NavGraph::from_connectivity_file(scene.clone(), &conn)?
-                    .viewpoints()
-                    .iter()
-                    .map(|v| v.position)
-                    .collect()
+                NavGraph::from_connectivity_file(scene.clone(), &conn)?.positions()
             } else {
                 Vec::new()
             };
@@ -289,12 +285,7 @@ impl BuildInput {
             .and_then(|s| s.parse::<u64>().ok())
         {
             let scene = spatialnav_scenes::house::generate(seed, &Default::default())?;
-            let viewpoints: Vec<[f64; 3]> = scene
-                .graph
-                .viewpoints()
-                .iter()
-                .map(|v| v.position)
-                .collect();
+            let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
             let cloud = exploration::explore(&scene.mesh, &viewpoints, exploration)?;
             return Ok(Self {
                 scene: scene.id().to_string(),
@@ -340,12 +331,7 @@ pub fn time_ssg(
         ..Default::default()
     };
     let scene = spatialnav_scenes::house::generate(seed, &config)?;
-    let viewpoints: Vec<[f64; 3]> = scene
-        .graph
-        .viewpoints()
-        .iter()
-        .map(|v| v.position)
-        .collect();
+    let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
     let cloud = exploration::explore(
         &scene.mesh,
         &viewpoints,

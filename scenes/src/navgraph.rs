@@ -261,6 +261,11 @@ impl NavGraph {
         &self.viewpoints
     }
 
+    /// The camera positions of all viewpoints, in index order.
+    pub fn positions(&self) -> Vec<[f64; 3]> {
+        self.viewpoints.iter().map(|v| v.position).collect()
+    }
+
     /// The viewpoint at an index.
     pub fn viewpoint(&self, index: usize) -> &Viewpoint {
         &self.viewpoints[index]

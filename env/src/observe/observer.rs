@@ -427,12 +427,7 @@ impl Observer {
                         ))
                     })?;
                 let scene = house::generate(seed, &house::HouseConfig::default())?;
-                let viewpoints: Vec<[f64; 3]> = scene
-                    .graph
-                    .viewpoints()
-                    .iter()
-                    .map(|v| v.position)
-                    .collect();
+                let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
                 let cloud = exploration::explore(
                     &scene.mesh,
                     &viewpoints,
@@ -457,11 +452,8 @@ impl Observer {
                 let conn = dir
                     .join("connectivity")
                     .join(format!("{scan}_connectivity.json"));
-                let viewpoints = spatialnav_scenes::NavGraph::from_connectivity_file(scan, &conn)?
-                    .viewpoints()
-                    .iter()
-                    .map(|v| v.position)
-                    .collect();
+                let viewpoints =
+                    spatialnav_scenes::NavGraph::from_connectivity_file(scan, &conn)?.positions();
                 Ok((truth, mesh, cloud, viewpoints))
             }
         }

@@ -551,15 +551,7 @@ impl SpatialMap {
         trail: &[[f64; 3]],
         config: &SpatialMapConfig,
     ) -> Result<Pixmap> {
-        config.validate()?;
-        check_pose(agent, heading)?;
-        for (n, p) in candidates {
-            if !p.iter().all(|v| v.is_finite()) {
-                return Err(EnvError::Config(format!(
-                    "spatial map candidate {n} has a non-finite position {p:?}"
-                )));
-            }
-        }
+        check_inputs(agent, heading, candidates, config)?;
         if let Some(p) = trail.iter().find(|p| !p.iter().all(|v| v.is_finite())) {
             return Err(EnvError::Config(format!(
                 "spatial map trail has a non-finite position {p:?}"
@@ -1013,6 +1005,27 @@ impl SpatialMap {
 }
 
 /// Fails unless the agent's position and heading are finite.
+/// The checks both the picture and the text make: a valid configuration, a finite pose and
+/// finite candidates.
+fn check_inputs(
+    agent: [f64; 3],
+    heading: f64,
+    candidates: &[(usize, [f64; 3])],
+    config: &SpatialMapConfig,
+) -> Result<()> {
+    config.validate()?;
+    check_pose(agent, heading)?;
+    match candidates
+        .iter()
+        .find(|(_, p)| !p.iter().all(|v| v.is_finite()))
+    {
+        Some((n, p)) => Err(EnvError::Config(format!(
+            "spatial map candidate {n} has a non-finite position {p:?}"
+        ))),
+        None => Ok(()),
+    }
+}
+
 fn check_pose(agent: [f64; 3], heading: f64) -> Result<()> {
     if !agent.iter().all(|v| v.is_finite()) {
         return Err(EnvError::Config(format!(
@@ -1216,15 +1229,7 @@ pub fn try_map_text(
     config: &SpatialMapConfig,
 ) -> Result<String> {
     use std::fmt::Write;
-    config.validate()?;
-    check_pose(agent, heading)?;
-    for (n, p) in candidates {
-        if !p.iter().all(|v| v.is_finite()) {
-            return Err(EnvError::Config(format!(
-                "spatial map candidate {n} has a non-finite position {p:?}"
-            )));
-        }
-    }
+    check_inputs(agent, heading, candidates, config)?;
     let room_name = |r: usize| format!("{} (room {})", ssg.rooms[r].room_type.name(), r);
     let mut out = String::new();
     let location = ssg.locate(agent);

@@ -49,12 +49,7 @@ pub fn time_observations(
     steps: usize,
 ) -> Result<ObservationTiming> {
     let scene = house::generate(seed, &HouseConfig::default())?;
-    let viewpoints: Vec<[f64; 3]> = scene
-        .graph
-        .viewpoints()
-        .iter()
-        .map(|v| v.position)
-        .collect();
+    let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
     let cloud = exploration::explore(&scene.mesh, &viewpoints, &ExplorationConfig::default())?;
     let ssg = Ssg::from_ground_truth(&scene.ground_truth);
     let map = SpatialMap::with_band(&ssg, Some(&cloud), 0.3, 1.8)?;
