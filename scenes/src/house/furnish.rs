@@ -820,7 +820,8 @@ fn place_one(
     ctx: &Context,
 ) -> Option<Placed> {
     let (hu, hv, h) = (size[0] / 2.0, size[1] / 2.0, size[2]);
-    let candidate = match it.place {
+    // Each placement picks a centre, a bottom, a facing and maybe a wall; the rest is common.
+    let (cx, cy, z0, facing, wall) = match it.place {
         Place::Wall | Place::WallMounted(_) => {
             let piece = pieces.get(rng.random_range(0..pieces.len().max(1)))?;
             let s = piece.segment;
@@ -839,19 +840,7 @@ fn place_one(
                 Place::WallMounted(z) => z as f64,
                 _ => 0.0,
             };
-            Placed {
-                name: it.name,
-                category,
-                room,
-                cx,
-                cy,
-                hu,
-                hv,
-                z0,
-                z1: z0 + h,
-                facing: piece.inward,
-                wall: Some((s, piece.inward)),
-            }
+            (cx, cy, z0, piece.inward, Some((s, piece.inward)))
         }
         Place::Ceiling | Place::Center => {
             let r = ctx.free[rng.random_range(0..ctx.free.len())];
@@ -869,19 +858,7 @@ fn place_one(
             } else {
                 0.0
             };
-            Placed {
-                name: it.name,
-                category,
-                room,
-                cx,
-                cy,
-                hu,
-                hv,
-                z0,
-                z1: z0 + h,
-                facing,
-                wall: None,
-            }
+            (cx, cy, z0, facing, None)
         }
         Place::OnTop(base) => {
             let b = ctx.others.iter().rev().find(|o| o.name == base)?;
@@ -892,19 +869,7 @@ fn place_one(
             }
             let cx = rng.random_range(x0 + ex..=x1 - ex);
             let cy = rng.random_range(y0 + ey..=y1 - ey);
-            Placed {
-                name: it.name,
-                category,
-                room,
-                cx,
-                cy,
-                hu,
-                hv,
-                z0: b.z1,
-                z1: b.z1 + h,
-                facing: b.facing,
-                wall: None,
-            }
+            (cx, cy, b.z1, b.facing, None)
         }
         Place::Above(base) => {
             let b = ctx.others.iter().rev().find(|o| o.name == base)?;
@@ -917,19 +882,7 @@ fn place_one(
                 (s.at as f64 + inward[0] as f64 * off, along)
             };
             let z0 = b.z1 + rng.random_range(25.0..=45.0);
-            Placed {
-                name: it.name,
-                category,
-                room,
-                cx,
-                cy,
-                hu,
-                hv,
-                z0,
-                z1: z0 + h,
-                facing: inward,
-                wall: Some((s, inward)),
-            }
+            (cx, cy, z0, inward, Some((s, inward)))
         }
         Place::Around(base) => {
             let b = ctx.others.iter().rev().find(|o| o.name == base)?;
@@ -959,20 +912,21 @@ fn place_one(
                     rng.random_range(y0 + hu..=(y1 - hu).max(y0 + hu)),
                 ),
             };
-            Placed {
-                name: it.name,
-                category,
-                room,
-                cx,
-                cy,
-                hu,
-                hv,
-                z0: 0.0,
-                z1: h,
-                facing,
-                wall: None,
-            }
+            (cx, cy, 0.0, facing, None)
         }
+    };
+    let candidate = Placed {
+        name: it.name,
+        category,
+        room,
+        cx,
+        cy,
+        hu,
+        hv,
+        z0,
+        z1: z0 + h,
+        facing,
+        wall,
     };
     if candidate.z1 > ctx.ceiling {
         return None;
