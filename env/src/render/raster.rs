@@ -22,7 +22,9 @@ const SUBPIXEL_BITS: u32 = 8;
 /// One pixel in fixed-point units.
 const SUB: i64 = 1 << SUBPIXEL_BITS;
 /// Triangles per culling cluster.
-const CLUSTER: usize = 32;
+const CLUSTER: usize = 64;
+/// Side of the square screen tiles of the occlusion test, in pixels.
+const TILE: usize = 8;
 /// The guard band, in multiples of the half-width of the view: triangles reaching past it are
 /// clipped, the rest are only clamped to the image.
 const GUARD: f32 = 4.0;
@@ -254,17 +256,39 @@ impl Frame {
 /// A group of triangles that are culled together.
 #[derive(Debug, Clone, Copy)]
 struct Cluster {
+    /// Its triangles, `start..end`.
     start: u32,
     end: u32,
+    /// Its distinct corners in `Rasteriser::vertices`, `first_vertex..last_vertex`.
+    first_vertex: u32,
+    last_vertex: u32,
     centre: [f32; 3],
     radius: f32,
+    /// Half the extent of the axis-aligned bounding box around `centre`.
+    half: [f32; 3],
+}
+
+/// A cluster to draw in a view, in front-to-back order of `near`.
+#[derive(Debug, Clone, Copy)]
+struct Visit {
+    /// The smallest camera-frame depth of the cluster's bounding box.
+    near: f32,
+    cluster: u32,
+    partial: bool,
+    /// The tiles `[x0, y0, x1, y1]` (inclusive) the box covers on screen, when the box lies
+    /// wholly in front of the near plane (else it cannot be tested for occlusion).
+    tiles: Option<[u16; 4]>,
 }
 
 /// A mesh prepared for rendering: triangles sorted for locality, with their corners, normals,
 /// colours and labels. Build it once per mesh and render many views.
 #[derive(Debug, Clone)]
 pub struct Rasteriser {
-    corners: Vec<[[f32; 3]; 3]>,
+    /// The distinct corners of each cluster's triangles, cluster after cluster, so that a
+    /// view transforms a shared corner once.
+    vertices: Vec<[f32; 3]>,
+    /// Per triangle, its corners as indices into its cluster's vertices.
+    triangles: Vec<[u16; 3]>,
     normals: Vec<[f32; 3]>,
     colours: Vec<[u8; 3]>,
     categories: Vec<u16>,
@@ -338,6 +362,61 @@ impl View {
             p[2] - self.origin[2],
         ];
         [dot3(d, self.right), dot3(d, self.up), dot3(d, self.forward)]
+    }
+
+    /// The smallest depth of a camera-frame box and, when the box lies in front of the near
+    /// plane, the tiles its projection covers.
+    fn box_extent(&self, centre: [f32; 3], half: [f32; 3]) -> (f32, Option<[u16; 4]>) {
+        let c = self.to_camera(centre);
+        // The camera-frame offsets of the box's corners are ±a ± b ± c of these three.
+        let axes = [
+            [
+                self.right[0] * half[0],
+                self.up[0] * half[0],
+                self.forward[0] * half[0],
+            ],
+            [
+                self.right[1] * half[1],
+                self.up[1] * half[1],
+                self.forward[1] * half[1],
+            ],
+            [
+                self.right[2] * half[2],
+                self.up[2] * half[2],
+                self.forward[2] * half[2],
+            ],
+        ];
+        let reach_z = axes[0][2].abs() + axes[1][2].abs() + axes[2][2].abs();
+        let near = c[2] - reach_z;
+        if near <= self.near {
+            return (near, None);
+        }
+        let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+        for k in 0..8 {
+            let sign = |bit: usize| if k & (1 << bit) == 0 { -1.0 } else { 1.0 };
+            let p: [f32; 3] = std::array::from_fn(|d| {
+                c[d] + sign(0) * axes[0][d] + sign(1) * axes[1][d] + sign(2) * axes[2][d]
+            });
+            let iz = 1.0 / p[2];
+            let sx = self.cx + self.focal * p[0] * iz;
+            let sy = self.cy - self.focal * p[1] * iz;
+            x0 = x0.min(sx);
+            x1 = x1.max(sx);
+            y0 = y0.min(sy);
+            y1 = y1.max(sy);
+        }
+        // A pixel is drawn when its centre is covered; one pixel of margin for rounding.
+        let tile = |v: f32, side: usize| -> u16 {
+            let last = (side - 1) as f32;
+            ((v.clamp(0.0, last) as usize) / TILE) as u16
+        };
+        let tiles = [
+            tile(x0 - 1.0, self.width),
+            tile(y0 - 1.0, self.height),
+            tile(x1 + 1.0, self.width),
+            tile(y1 + 1.0, self.height),
+        ];
+        (near, Some(tiles))
     }
 
     fn classify(&self, centre: [f32; 3], radius: f32) -> Side {
@@ -444,13 +523,133 @@ struct ScreenVertex {
 struct Target {
     inv_depth: Vec<f32>,
     ids: Vec<u32>,
+    /// Per screen tile of `TILE`² pixels, the smallest `1/z` in it (its farthest surface),
+    /// valid where `tile_stale` is false.
+    tile_far: Vec<f32>,
+    tile_stale: Vec<bool>,
+    tiles_x: usize,
+    /// The pixels `[x0, y0, x1, y1]` the triangles drawn since the last
+    /// [`Target::mark_drawn`] may have changed.
+    drawn: [i64; 4],
+    /// The clusters to draw in the current view.
+    visits: Vec<Visit>,
+    /// The current cluster's corners: camera frame, screen, and outcode and clip code.
+    corners: Vec<([f32; 3], ScreenVertex, (u8, u8))>,
     /// The length of the viewing ray of each pixel at unit depth, for the view geometry in
     /// `rays_for` (width, height, focal length bits): the same for every view of a ring.
     ray_len: Vec<f32>,
+    /// `1 / ray_len`.
+    inv_ray_len: Vec<f32>,
     rays_for: (usize, usize, u32),
 }
 
+impl Target {
+    /// Clears the buffers for a view.
+    fn clear(&mut self, view: &View) {
+        let pixels = view.width * view.height;
+        self.inv_depth.clear();
+        self.inv_depth.resize(pixels, 1.0 / view.far);
+        self.ids.clear();
+        self.ids.resize(pixels, NONE);
+        self.tiles_x = view.width.div_ceil(TILE);
+        let tiles = self.tiles_x * view.height.div_ceil(TILE);
+        self.tile_far.clear();
+        self.tile_far.resize(tiles, 1.0 / view.far);
+        self.tile_stale.clear();
+        self.tile_stale.resize(tiles, false);
+        self.drawn = [i64::MAX, i64::MAX, i64::MIN, i64::MIN];
+    }
+
+    /// Marks the tiles under the pixels drawn since the last call as stale.
+    fn mark_drawn(&mut self) {
+        let [x0, y0, x1, y1] = self.drawn;
+        if x0 > x1 {
+            return;
+        }
+        let t = TILE as i64;
+        for ty in y0 / t..=y1 / t {
+            let row = ty as usize * self.tiles_x;
+            self.tile_stale[row + (x0 / t) as usize..=row + (x1 / t) as usize].fill(true);
+        }
+        self.drawn = [i64::MAX, i64::MAX, i64::MIN, i64::MIN];
+    }
+
+    /// The smallest `1/z` of tile `(tx, ty)`.
+    fn farthest_in_tile(&self, tx: usize, ty: usize, width: usize, height: usize) -> f32 {
+        let (px, py) = (tx * TILE, ty * TILE);
+        let (w, h) = (TILE.min(width - px), TILE.min(height - py));
+        let rows = (py..py + h).map(|y| &self.inv_depth[y * width + px..y * width + px + w]);
+        if w == TILE {
+            // Lane-wise minima over whole rows, which vectorise.
+            let mut lanes = [f32::INFINITY; TILE];
+            for row in rows {
+                for (m, &v) in lanes.iter_mut().zip(row) {
+                    *m = if v < *m { v } else { *m };
+                }
+            }
+            lanes.iter().fold(f32::INFINITY, |m, &v| m.min(v))
+        } else {
+            rows.flatten().fold(f32::INFINITY, |m, &v| m.min(v))
+        }
+    }
+
+    /// Whether every pixel of the tiles is nearer than `1/z = iz`, so that nothing at depth
+    /// `1/iz` or beyond can show in them.
+    fn hidden(&mut self, [x0, y0, x1, y1]: [u16; 4], iz: f32, width: usize) -> bool {
+        let height = self.inv_depth.len() / width;
+        for ty in y0 as usize..=y1 as usize {
+            for tx in x0 as usize..=x1 as usize {
+                let t = ty * self.tiles_x + tx;
+                if self.tile_stale[t] {
+                    self.tile_far[t] = self.farthest_in_tile(tx, ty, width, height);
+                    self.tile_stale[t] = false;
+                }
+                if self.tile_far[t] < iz {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Per-row buffers of the colour pass.
+#[derive(Default)]
+struct ShadeRow {
+    /// Per column, the horizontal slope of the viewing ray.
+    slope: Vec<f32>,
+    /// Per pixel, the colour of its triangle as `r | g << 8 | b << 16`.
+    colour: Vec<u32>,
+    /// Per pixel, the camera-frame normal of its triangle: `x`, and `b·y + z` for the row's
+    /// vertical slope `b`.
+    normal_x: Vec<f32>,
+    normal_rest: Vec<f32>,
+    /// Per pixel, the shading factor and the weight of the fog colour.
+    factor: Vec<f32>,
+    fog: Vec<f32>,
+    /// Per pixel, the final colour, packed as `colour`.
+    shaded: Vec<u32>,
+}
+
+impl ShadeRow {
+    fn resize(&mut self, width: usize) {
+        for v in [
+            &mut self.slope,
+            &mut self.normal_x,
+            &mut self.normal_rest,
+            &mut self.factor,
+            &mut self.fog,
+        ] {
+            v.resize(width, 0.0);
+        }
+        self.colour.resize(width, 0);
+        self.shaded.resize(width, 0);
+    }
+}
+
 thread_local! {
+    /// The colour pass's row buffers of one thread.
+    static SHADE: std::cell::RefCell<ShadeRow> = std::cell::RefCell::new(ShadeRow::default());
     /// Buffers reused by the renders of one thread.
     static SCRATCH: std::cell::RefCell<Target> = std::cell::RefCell::new(Target::default());
 }
@@ -469,6 +668,14 @@ fn ray_lengths(view: &View, out: &mut Vec<f32>) {
             (a * a + b2).sqrt()
         }));
     }
+}
+
+/// `v` in `[0, 255]` rounded to the nearest integer (halves to even). Adding 2²³ leaves the
+/// rounded value in the low mantissa bits; unlike `as u8` (a saturating conversion) this
+/// vectorises.
+#[inline(always)]
+fn round_to_byte(v: f32) -> u8 {
+    (v + 8_388_608.0).to_bits() as u8
 }
 
 /// Rounds to the nearest integer (halves up) without a libm call.
@@ -541,10 +748,22 @@ impl Rasteriser {
             .iter()
             .map(|&(_, i)| mesh.instances[i as usize])
             .collect();
+        let mut vertices: Vec<[f32; 3]> = Vec::new();
+        let mut triangles: Vec<[u16; 3]> = Vec::with_capacity(n);
         let clusters = corners
             .chunks(CLUSTER)
             .enumerate()
             .map(|(k, chunk)| {
+                let first_vertex = vertices.len();
+                let mut index = std::collections::HashMap::new();
+                for tri in chunk {
+                    triangles.push(tri.map(|p| {
+                        *index.entry(p.map(f32::to_bits)).or_insert_with(|| {
+                            vertices.push(p);
+                            (vertices.len() - 1 - first_vertex) as u16
+                        })
+                    }));
+                }
                 let mut lo = [f32::INFINITY; 3];
                 let mut hi = [f32::NEG_INFINITY; 3];
                 for p in chunk.iter().flatten() {
@@ -569,13 +788,17 @@ impl Rasteriser {
                 Cluster {
                     start,
                     end: start + chunk.len() as u32,
+                    first_vertex: first_vertex as u32,
+                    last_vertex: vertices.len() as u32,
                     centre,
                     radius,
+                    half: std::array::from_fn(|d| (hi[d] - lo[d]) / 2.0 * 1.0001 + 1e-5),
                 }
             })
             .collect();
         Ok(Self {
-            corners,
+            vertices,
+            triangles,
             normals,
             colours,
             categories,
@@ -586,12 +809,12 @@ impl Rasteriser {
 
     /// The number of triangles.
     pub fn len(&self) -> usize {
-        self.corners.len()
+        self.triangles.len()
     }
 
     /// Whether there is no triangle.
     pub fn is_empty(&self) -> bool {
-        self.corners.is_empty()
+        self.triangles.is_empty()
     }
 
     /// Renders one view.
@@ -622,22 +845,48 @@ impl Rasteriser {
         let pixels = view.width * view.height;
         // The z and id buffers are kept per thread between renders (no page faults per view).
         let mut target = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
-        target.inv_depth.clear();
-        target.inv_depth.resize(pixels, 1.0 / view.far);
-        target.ids.clear();
-        target.ids.resize(pixels, NONE);
-        for cluster in &self.clusters {
+        target.clear(&view);
+        // Clusters in the frustum, nearest first, so that hidden ones can be skipped.
+        let mut visits = std::mem::take(&mut target.visits);
+        visits.clear();
+        for (k, cluster) in self.clusters.iter().enumerate() {
             let side = view.classify(cluster.centre, cluster.radius);
             if side == Side::Outside {
                 continue;
             }
-            for t in cluster.start..cluster.end {
-                self.draw_triangle(t, &view, side == Side::Partial, &mut target);
-            }
+            let (near, tiles) = view.box_extent(cluster.centre, cluster.half);
+            visits.push(Visit {
+                near,
+                cluster: k as u32,
+                partial: side == Side::Partial,
+                tiles,
+            });
         }
+        visits.sort_unstable_by(|a, b| a.near.total_cmp(&b.near).then(a.cluster.cmp(&b.cluster)));
+        for visit in &visits {
+            if let Some(tiles) = visit.tiles {
+                // Interpolated 1/z may exceed the corners' by rounding: a small margin.
+                let iz = 1.0001 / visit.near;
+                if target.hidden(tiles, iz, view.width) {
+                    continue;
+                }
+            }
+            self.draw_cluster(
+                &self.clusters[visit.cluster as usize],
+                &view,
+                visit.partial,
+                &mut target,
+            );
+            target.mark_drawn();
+        }
+        target.visits = visits;
         let key = (view.width, view.height, view.focal.to_bits());
         if target.rays_for != key || target.ray_len.len() != pixels {
             ray_lengths(&view, &mut target.ray_len);
+            target.inv_ray_len.clear();
+            target
+                .inv_ray_len
+                .extend(target.ray_len.iter().map(|l| 1.0 / l));
             target.rays_for = key;
         }
         self.resolve(&view, &target, options, frame);
@@ -718,27 +967,47 @@ impl Rasteriser {
             })
     }
 
-    /// Transforms, culls, clips and rasterises one triangle.
-    #[inline]
-    fn draw_triangle(&self, t: u32, view: &View, partial: bool, target: &mut Target) {
-        let tri = &self.corners[t as usize];
-        let c = [
-            view.to_camera(tri[0]),
-            view.to_camera(tri[1]),
-            view.to_camera(tri[2]),
-        ];
-        if partial {
-            if view.outcode(c[0]) & view.outcode(c[1]) & view.outcode(c[2]) != 0 {
-                return;
+    /// Transforms a cluster's corners, then culls, clips and rasterises its triangles.
+    fn draw_cluster(&self, cluster: &Cluster, view: &View, partial: bool, target: &mut Target) {
+        let corners = &self.vertices[cluster.first_vertex as usize..cluster.last_vertex as usize];
+        let mut cam = std::mem::take(&mut target.corners);
+        cam.clear();
+        cam.extend(corners.iter().map(|&p| {
+            let c = view.to_camera(p);
+            // Only corners in front of the near plane are projected (`partial` triangles
+            // with one behind it are clipped first).
+            let s = if c[2] >= view.near {
+                view.project(c)
+            } else {
+                ScreenVertex {
+                    x: 0,
+                    y: 0,
+                    iz: 0.0,
+                }
+            };
+            let codes = if partial {
+                (view.outcode(c), view.clipcode(c))
+            } else {
+                (0, 0)
+            };
+            (c, s, codes)
+        }));
+        let triangles = &self.triangles[cluster.start as usize..cluster.end as usize];
+        for (t, tri) in (cluster.start..).zip(triangles) {
+            let [a, b, c] = tri.map(|i| &cam[i as usize]);
+            if partial {
+                if a.2 .0 & b.2 .0 & c.2 .0 != 0 {
+                    continue;
+                }
+                let clip = a.2 .1 | b.2 .1 | c.2 .1;
+                if clip != 0 {
+                    self.draw_clipped(t, [a.0, b.0, c.0], clip, view, target);
+                    continue;
+                }
             }
-            let clip = view.clipcode(c[0]) | view.clipcode(c[1]) | view.clipcode(c[2]);
-            if clip != 0 {
-                self.draw_clipped(t, c, clip, view, target);
-                return;
-            }
+            rasterise([a.1, b.1, c.1], t, view, target);
         }
-        let s = [view.project(c[0]), view.project(c[1]), view.project(c[2])];
-        rasterise(s, t, view, target);
+        target.corners = cam;
     }
 
     /// Clips a camera-frame triangle against the planes in `clip` (Sutherland–Hodgman) and
@@ -844,64 +1113,157 @@ impl Rasteriser {
         };
         let fog_colour = options.fog_colour.map(f32::from);
         let inv_focal = 1.0 / view.focal;
-        let a0 = (0.5 - view.cx) * inv_focal;
-        // The colour and camera-frame normal of the last triangle seen: neighbours repeat.
-        let mut last = NONE;
         let flat = !options.shading && fog_start == f32::INFINITY;
-        let mut base_colour = [0.0f32; 3];
-        let mut n_cam = [0.0f32; 3];
+        let background = u32::from_le_bytes([
+            options.background[0],
+            options.background[1],
+            options.background[2],
+            0,
+        ]);
+        let mut shade = SHADE.with(|s| std::mem::take(&mut *s.borrow_mut()));
+        shade.resize(view.width);
+        // The horizontal slope of each column's viewing ray, `(x + ½ - cx) / focal`.
+        for (x, a) in shade.slope.iter_mut().enumerate() {
+            *a = (x as f32 + 0.5 - view.cx) * inv_focal;
+        }
         for y in 0..view.height {
-            let b = -((y as f32 + 0.5) - view.cy) * inv_focal;
             let start = y * view.width;
-            let rays = &target.ray_len[start..start + view.width];
-            let ids = &target.ids[start..start + view.width];
-            let inv = &target.inv_depth[start..start + view.width];
+            let row = start..start + view.width;
+            let ids = &target.ids[row.clone()];
             let out_row = &mut rgb[start * 3..(start + view.width) * 3];
-            for (x, (((&id, &iz), out), &ray_len)) in ids
+            if flat {
+                // No shading and no fog: the triangle's colour as it is.
+                for (&id, out) in ids.iter().zip(out_row.chunks_exact_mut(3)) {
+                    let c = self.colours.get(id as usize).unwrap_or(&options.background);
+                    out.copy_from_slice(c);
+                }
+                continue;
+            }
+            let b = -((y as f32 + 0.5) - view.cy) * inv_focal;
+            let ShadeRow {
+                slope,
+                colour,
+                normal_x,
+                normal_rest,
+                factor,
+                fog,
+                shaded,
+            } = &mut shade;
+            let rays = &target.ray_len[row.clone()];
+            let inv_rays = &target.inv_ray_len[row.clone()];
+            let inv = &target.inv_depth[row];
+            // The cosine between a triangle's normal `n` and the ray `(a, b, 1)` of a pixel is
+            // `(a·n₀ + b·n₁ + n₂) / |ray|`. Gather, per pixel, the colour of its triangle
+            // (packed), `n₀` and `b·n₁ + n₂`: a scalar loop, but neighbours repeat, so the last
+            // triangle's values are kept ...
+            let mut last = NONE;
+            let (mut packed, mut nx, mut rest) = (background, 0.0f32, 0.0f32);
+            for (((&id, colour), normal_x), normal_rest) in ids
                 .iter()
-                .zip(inv)
-                .zip(out_row.chunks_exact_mut(3))
-                .zip(rays)
-                .enumerate()
+                .zip(colour.iter_mut())
+                .zip(normal_x.iter_mut())
+                .zip(normal_rest.iter_mut())
             {
-                if id == NONE {
-                    out.copy_from_slice(&options.background);
-                    continue;
-                }
-                if flat {
-                    // No shading and no fog: the triangle's colour as it is.
-                    out.copy_from_slice(&self.colours[id as usize]);
-                    continue;
-                }
                 if id != last {
                     last = id;
-                    base_colour = self.colours[id as usize].map(f32::from);
-                    let n = self.normals[id as usize];
-                    n_cam = [dot3(n, view.right), dot3(n, view.up), dot3(n, view.forward)];
+                    (packed, nx, rest) =
+                        match (self.colours.get(id as usize), self.normals.get(id as usize)) {
+                            (Some(&[r, g, b_]), Some(&n)) => (
+                                u32::from_le_bytes([r, g, b_, 0]),
+                                dot3(n, view.right),
+                                b * dot3(n, view.up) + dot3(n, view.forward),
+                            ),
+                            _ => (background, 0.0, 0.0),
+                        };
                 }
-                let a = a0 + x as f32 * inv_focal;
-                let mut colour = base_colour;
-                if options.shading {
-                    let cos = ((a * n_cam[0] + b * n_cam[1] + n_cam[2]) / ray_len)
-                        .abs()
-                        .min(1.0);
-                    let f = 0.6 + 0.4 * cos;
-                    colour = colour.map(|c| c * f);
-                }
-                let distance = (1.0 / iz) * ray_len;
-                if distance >= fog_start {
-                    let fog = ((distance - fog_start) * fog_scale).min(1.0);
-                    for d in 0..3 {
-                        colour[d] += (fog_colour[d] - colour[d]) * fog;
-                    }
-                }
-                for d in 0..3 {
-                    // Round half up; `as` saturates at 0 and 255.
-                    out[d] = (colour[d] + 0.5) as u8;
+                *colour = packed;
+                *normal_x = nx;
+                *normal_rest = rest;
+            }
+            // ... and the arithmetic runs in one loop without branches, which vectorises: every
+            // slice is cut to the row's width so the indexing needs no bounds checks. Pixels
+            // that see nothing keep the background: factor 1, no fog.
+            let n = view.width;
+            let (ids, slope, normal_x, normal_rest) =
+                (&ids[..n], &slope[..n], &normal_x[..n], &normal_rest[..n]);
+            let (rays, inv_rays, inv) = (&rays[..n], &inv_rays[..n], &inv[..n]);
+            let (factor, fog) = (&mut factor[..n], &mut fog[..n]);
+            // `0.6 + 0.4·cos` shades, `1 + 0·cos` does not.
+            let (base, gain) = if options.shading {
+                (0.6, 0.4)
+            } else {
+                (1.0, 0.0)
+            };
+            for k in 0..n {
+                // All ones where the pixel sees a triangle: a select by bit masks, which the
+                // compiler turns into vector ands where an `if` would stay a branch.
+                let seen = 0u32.wrapping_sub(u32::from(ids[k] != NONE));
+                let cos = ((slope[k] * normal_x[k] + normal_rest[k]) * inv_rays[k])
+                    .abs()
+                    .min(1.0);
+                let shaded = base + gain * cos;
+                factor[k] = f32::from_bits((shaded.to_bits() & seen) | (1.0f32.to_bits() & !seen));
+                // Nearer than `fog_start` gives a negative weight, clamped to none. Not `clamp`:
+                // at `fog_start` of an empty fog range the product is NaN, which must count
+                // as full fog, as `min` makes it.
+                let distance = rays[k] / inv[k];
+                #[allow(clippy::manual_clamp)]
+                let weight = ((distance - fog_start) * fog_scale).min(1.0).max(0.0);
+                fog[k] = f32::from_bits(weight.to_bits() & seen);
+            }
+            shaded.fill(0);
+            for (d, &fc) in fog_colour.iter().enumerate() {
+                let shift = 8 * d as u32;
+                for (((out, &packed), &f), &fog) in
+                    shaded.iter_mut().zip(&*colour).zip(&*factor).zip(&*fog)
+                {
+                    let c = ((packed >> shift) & 0xff) as f32 * f;
+                    let v = (c + (fc - c) * fog).clamp(0.0, 255.0);
+                    *out |= u32::from(round_to_byte(v)) << shift;
                 }
             }
+            for (out, c) in out_row.chunks_exact_mut(3).zip(&*shaded) {
+                out.copy_from_slice(&c.to_le_bytes()[..3]);
+            }
         }
+        SHADE.with(|s| *s.borrow_mut() = shade);
         frame.rgb = rgb;
+    }
+}
+
+/// Depth-tests a run of pixels whose `1/z` starts at `z` and grows by `dz` a pixel, writing
+/// `id` where the run is nearer. Four pixels at a time without branches, so the compiler can
+/// use vector compares and selects.
+#[inline(always)]
+fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32) {
+    let mut d4 = depths.chunks_exact_mut(4);
+    let mut i4 = ids.chunks_exact_mut(4);
+    let mut z4 = [z, z + dz, z + 2.0 * dz, z + 3.0 * dz];
+    let dz4 = 4.0 * dz;
+    for (d, i) in (&mut d4).zip(&mut i4) {
+        let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
+        dv.copy_from_slice(d);
+        iv.copy_from_slice(i);
+        for l in 0..4 {
+            // All ones where nearer: a select on bits, which stays a vector operation.
+            let m = u32::from(z4[l] > dv[l]).wrapping_neg();
+            dv[l] = f32::from_bits((z4[l].to_bits() & m) | (dv[l].to_bits() & !m));
+            iv[l] = (id & m) | (iv[l] & !m);
+            z4[l] += dz4;
+        }
+        d.copy_from_slice(&dv);
+        i.copy_from_slice(&iv);
+    }
+    for ((d, i), &z) in d4
+        .into_remainder()
+        .iter_mut()
+        .zip(i4.into_remainder())
+        .zip(&z4)
+    {
+        if z > *d {
+            *d = z;
+            *i = id;
+        }
     }
 }
 
@@ -935,6 +1297,16 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
     if min_x > max_x || min_y > max_y {
         return;
     }
+    // Skip the triangle when every pixel under its box is nearer than its nearest corner.
+    let tiles = [min_x, min_y, max_x, max_y].map(|v| (v as usize / TILE) as u16);
+    if target.hidden(tiles, 1.0001 * v0.iz.max(v1.iz).max(v2.iz), view.width) {
+        return;
+    }
+    let drawn = &mut target.drawn;
+    drawn[0] = drawn[0].min(min_x);
+    drawn[1] = drawn[1].min(min_y);
+    drawn[2] = drawn[2].max(max_x);
+    drawn[3] = drawn[3].max(max_y);
     // Edges opposite v0, v1, v2: (v1→v2), (v2→v0), (v0→v1).
     let edges = [(v1, v2), (v2, v0), (v0, v1)];
     let px = min_x * SUB + SUB / 2;
@@ -962,39 +1334,55 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
         + edge(v0, v1, px, py) as f64 * iz[2])
         * inv_area;
     let span = max_x - min_x + 1;
+    // Per edge, the row's covered pixels are `i ≥ -⌊w/m⌋` (rising, `s = m > 0`) or
+    // `i ≤ ⌊w/m⌋` (falling, `s = -m`), `w` the edge value at the row's first pixel. `⌊w/m⌋` is
+    // walked down the rows with its remainder, so rows need no division.
+    let mut quotient = [0i64; 3];
+    let mut remainder = [0i64; 3];
+    let mut step_q = [0i64; 3];
+    let mut step_r = [0i64; 3];
+    let mut modulus = [1i64; 3];
+    for k in 0..3 {
+        let m = step_x[k].abs();
+        if m != 0 {
+            modulus[k] = m;
+            quotient[k] = row[k].div_euclid(m);
+            remainder[k] = row[k].rem_euclid(m);
+            step_q[k] = step_y[k].div_euclid(m);
+            step_r[k] = step_y[k].rem_euclid(m);
+        }
+    }
     for y in min_y as usize..=max_y as usize {
         // The covered pixels of the row, exactly: where every edge value is ≥ 0.
         let mut lo = 0i64;
         let mut hi = span - 1;
         for k in 0..3 {
-            let (w, s) = (row[k], step_x[k]);
+            let s = step_x[k];
             if s > 0 {
-                if w < 0 {
-                    lo = lo.max((-w + s - 1) / s);
-                }
+                lo = lo.max(-quotient[k]);
             } else if s < 0 {
-                if w < 0 {
-                    hi = -1;
-                } else {
-                    hi = hi.min(w / -s);
-                }
-            } else if w < 0 {
+                hi = hi.min(quotient[k]);
+            } else if row[k] < 0 {
                 hi = -1;
+            }
+            quotient[k] += step_q[k];
+            remainder[k] += step_r[k];
+            if remainder[k] >= modulus[k] {
+                remainder[k] -= modulus[k];
+                quotient[k] += 1;
             }
         }
         if lo <= hi {
-            let mut z = (z_row + lo as f64 * dz_dx as f64) as f32;
+            let z = (z_row + lo as f64 * dz_dx as f64) as f32;
             let base = y * view.width + (min_x + lo) as usize;
             let n = (hi - lo + 1) as usize;
-            let depths = &mut target.inv_depth[base..base + n];
-            let ids = &mut target.ids[base..base + n];
-            for (d, i) in depths.iter_mut().zip(ids.iter_mut()) {
-                if z > *d {
-                    *d = z;
-                    *i = id;
-                }
-                z += dz_dx;
-            }
+            depth_test_span(
+                &mut target.inv_depth[base..base + n],
+                &mut target.ids[base..base + n],
+                z,
+                dz_dx,
+                id,
+            );
         }
         row[0] += step_y[0];
         row[1] += step_y[1];
