@@ -13,9 +13,13 @@
 //! ([`view_sequence`]) and composition ([`compose_compass`]) are separate, so rendered views
 //! can be cached and composition timed alone.
 
-use spatialnav_scenes::glyphs::{draw_text_anchored, Anchor, Backdrop};
+use std::sync::OnceLock;
+
+use spatialnav_scenes::glyphs::{
+    draw_text_anchored, draw_text_styled, text_size, Anchor, Backdrop,
+};
 use spatialnav_scenes::Category;
-use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
+use tiny_skia::{FillRule, IntSize, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::error::{EnvError, Result};
 use crate::render::raster::{Frame, Rasteriser, RenderOptions};
@@ -151,11 +155,22 @@ pub fn compass_image_rgb(
 
 /// The RGB bytes of an opaque pixmap: `(width, height, row-major RGB)`.
 pub fn pixmap_to_rgb(pixmap: &Pixmap) -> (u32, u32, Vec<u8>) {
-    let rgb = pixmap
-        .data()
-        .chunks_exact(4)
-        .flat_map(|p| [p[0], p[1], p[2]])
+    // Two pixels at a time as one 64-bit word, dropping the alpha bytes with shifts and masks:
+    // about twice as fast as copying bytes, and collecting arrays from an exact-size iterator
+    // writes straight into the vector.
+    let data = pixmap.data();
+    let pairs = data.chunks_exact(8);
+    let odd = pairs.remainder();
+    let rgb: Vec<[u8; 6]> = pairs
+        .map(|p| {
+            let word = u64::from_le_bytes(p.try_into().unwrap_or_default());
+            let packed = (word & 0xff_ffff) | ((word >> 8) & 0xffff_ff00_0000);
+            let b = packed.to_le_bytes();
+            [b[0], b[1], b[2], b[3], b[4], b[5]]
+        })
         .collect();
+    let mut rgb = rgb.into_flattened();
+    rgb.extend_from_slice(odd.get(..3).unwrap_or_default());
     (pixmap.width(), pixmap.height(), rgb)
 }
 
@@ -172,50 +187,61 @@ pub fn compose_compass(views: &[Frame], heading: f64, size: CompassSize) -> Resu
         )));
     }
     let side = size.pixels();
-    let mut pixmap = Pixmap::new(side, side)
-        .ok_or_else(|| EnvError::Config(format!("compass image: cannot allocate {side}²")))?;
+    let too_big = || EnvError::Config(format!("compass image: cannot allocate {side}²"));
     let bounds = size.tile_bounds();
-    let tile = |row: usize, col: usize| {
-        (
-            bounds[col],
-            bounds[row],
-            bounds[col + 1] - bounds[col],
-            bounds[row + 1] - bounds[row],
-        )
-    };
+    let span = |i: usize| bounds[i + 1] - bounds[i];
+    let layers = Layers::of(size);
+    // Every pixel is written exactly once, top row first, so the image needs no clearing.
+    let mut pixels: Vec<[u8; 4]> = Vec::with_capacity(side as usize * side as usize);
     for (row, cells) in GRID.iter().enumerate() {
-        for (col, cell) in cells.iter().enumerate() {
-            let (x0, y0, w, h) = tile(row, col);
-            if let Some(k) = cell {
-                blit(&mut pixmap, &views[*k], x0, y0, w, h);
+        let h = span(row);
+        let tiles: [Option<Tile>; 3] =
+            std::array::from_fn(|col| cells[col].map(|k| Tile::new(&views[k], span(col), h)));
+        for y in 0..h as usize {
+            for (col, tile) in tiles.iter().enumerate() {
+                match tile {
+                    Some(tile) => tile.push_row(&mut pixels, y),
+                    None => {
+                        let w = span(col) as usize;
+                        pixels.extend_from_slice(&layers.dial[y * w..(y + 1) * w]);
+                    }
+                }
             }
         }
     }
-    let (x0, y0, w, h) = tile(1, 1);
-    draw_compass(&mut pixmap, x0, y0, w, h, heading);
-    draw_separators(&mut pixmap, &bounds, size);
+    let int_size = IntSize::from_wh(side, side).ok_or_else(too_big)?;
+    let mut pixmap = Pixmap::from_vec(pixels.into_flattened(), int_size).ok_or_else(too_big)?;
+    Dial::centre(size).draw_top(&mut pixmap, heading);
+    for stamp in &layers.separators {
+        stamp.apply(&mut pixmap);
+    }
     let scale = size.label_scale();
-    for (row, cells) in GRID.iter().enumerate() {
-        for (col, cell) in cells.iter().enumerate() {
-            if let Some(k) = cell {
-                let (x0, y0, _, _) = tile(row, col);
-                draw_text_anchored(
-                    &mut pixmap,
-                    DIRECTIONS[*k],
-                    (x0 + 3 * scale) as i32,
-                    (y0 + 3 * scale) as i32,
-                    Anchor::TopLeft,
-                    scale,
-                    [255, 255, 255, 255],
-                    Backdrop::Box {
-                        colour: [0, 0, 0, 170],
-                        padding: scale,
-                    },
-                );
-            }
-        }
+    for ((text, x, y), backdrop) in tile_labels(size).zip(&layers.label_boxes) {
+        backdrop.apply(&mut pixmap);
+        draw_text_styled(&mut pixmap, text, x, y, scale, WHITE, Backdrop::None);
     }
     Ok(pixmap)
+}
+
+/// The colour of the direction labels of the views.
+const WHITE: [u8; 4] = [255, 255, 255, 255];
+
+/// The translucent box behind the direction labels of the views.
+const LABEL_BOX: [u8; 4] = [0, 0, 0, 170];
+
+/// The direction labels of the view tiles of `size` in [`GRID`] order: the text and its
+/// top-left corner.
+fn tile_labels(size: CompassSize) -> impl Iterator<Item = (&'static str, i32, i32)> {
+    let bounds = size.tile_bounds();
+    let scale = size.label_scale();
+    GRID.iter().enumerate().flat_map(move |(row, cells)| {
+        cells.iter().enumerate().filter_map(move |(col, cell)| {
+            cell.map(|k| {
+                let (x, y) = (bounds[col] + 3 * scale, bounds[row] + 3 * scale);
+                (DIRECTIONS[k], x as i32, y as i32)
+            })
+        })
+    })
 }
 
 /// Checks that there are 8 non-empty views whose colour buffers match their sizes.
@@ -241,24 +267,54 @@ fn check_views(views: &[Frame]) -> Result<()> {
     Ok(())
 }
 
-/// Copies `frame` into the `w`×`h` tile at `(x0, y0)`, nearest-pixel resampled.
-fn blit(pixmap: &mut Pixmap, frame: &Frame, x0: u32, y0: u32, w: u32, h: u32) {
-    let stride = pixmap.width() as usize;
-    let data = pixmap.data_mut();
-    let (fw, fh) = (frame.width as u64, frame.height as u64);
-    let src_x: Vec<usize> = (0..w as u64)
-        .map(|x| ((2 * x + 1) * fw / (2 * w as u64)) as usize)
-        .collect();
-    for y in 0..h as u64 {
-        let sy = ((2 * y + 1) * fh / (2 * h as u64)) as usize;
-        let src_row = &frame.rgb[sy * fw as usize * 3..(sy + 1) * fw as usize * 3];
-        let start = ((y0 as usize + y as usize) * stride + x0 as usize) * 4;
-        let dst = &mut data[start..start + w as usize * 4];
-        for (d, &sx) in dst.chunks_exact_mut(4).zip(&src_x) {
-            d[..3].copy_from_slice(&src_row[sx * 3..sx * 3 + 3]);
-            d[3] = 255;
+/// A view filling a `w`×`h` tile, nearest-pixel resampled.
+struct Tile<'a> {
+    frame: &'a Frame,
+    h: u32,
+    /// The frame columns the tile's columns show, left to right, as runs of consecutive
+    /// columns `(first, count)`: one run when the widths match, two when the tile is a pixel
+    /// narrower, so rows copy in bulk.
+    runs: Vec<(usize, usize)>,
+}
+
+impl<'a> Tile<'a> {
+    /// The tile of `frame` at `w`×`h` pixels.
+    fn new(frame: &'a Frame, w: u32, h: u32) -> Self {
+        let (fw, w) = (frame.width as u64, w as u64);
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        for x in 0..w {
+            let sx = ((2 * x + 1) * fw / (2 * w)) as usize;
+            match runs.last_mut() {
+                Some((first, count)) if *first + *count == sx => *count += 1,
+                _ => runs.push((sx, 1)),
+            }
+        }
+        Self { frame, h, runs }
+    }
+
+    /// Appends row `y` of the tile to `out` as opaque RGBA.
+    fn push_row(&self, out: &mut Vec<[u8; 4]>, y: usize) {
+        let (fw, fh) = (self.frame.width as usize, self.frame.height as u64);
+        let sy = ((2 * y as u64 + 1) * fh / (2 * self.h as u64)) as usize;
+        let row = &self.frame.rgb[sy * fw * 3..(sy + 1) * fw * 3];
+        for &(first, count) in &self.runs {
+            push_opaque(out, &row[first * 3..(first + count) * 3]);
         }
     }
+}
+
+/// Appends RGB pixels to `out` as opaque RGBA.
+fn push_opaque(out: &mut Vec<[u8; 4]>, rgb: &[u8]) {
+    // Reading each pixel as 4 bytes (its own 3 and the next pixel's first) and forcing the
+    // fourth opaque is one load, or and store a pixel; the last pixel has no next one.
+    let Some(last) = (rgb.len() / 3).checked_sub(1) else {
+        return;
+    };
+    out.extend((0..last).map(|i| {
+        let word = u32::from_le_bytes(rgb[3 * i..3 * i + 4].try_into().unwrap_or_default());
+        (word | 0xff00_0000).to_le_bytes()
+    }));
+    out.push([rgb[3 * last], rgb[3 * last + 1], rgb[3 * last + 2], 255]);
 }
 
 /// A solid anti-aliased paint.
@@ -269,22 +325,125 @@ fn paint([r, g, b, a]: [u8; 4]) -> Paint<'static> {
     p
 }
 
-/// Thin white lines between the tiles.
-fn draw_separators(pixmap: &mut Pixmap, bounds: &[u32; 4], size: CompassSize) {
+/// The thin white lines between the tiles, in drawing order.
+fn separator_rects(size: CompassSize) -> Vec<Rect> {
     let width = (size.label_scale() as f32 / 2.0).max(1.0);
     let side = size.pixels() as f32;
-    let white = paint([255, 255, 255, 255]);
+    let bounds = size.tile_bounds();
+    let mut rects = Vec::with_capacity(4);
     for &b in &bounds[1..3] {
         let b = b as f32 - width / 2.0;
-        for rect in [
-            Rect::from_xywh(b, 0.0, width, side),
-            Rect::from_xywh(0.0, b, side, width),
-        ]
-        .into_iter()
-        .flatten()
-        {
-            pixmap.fill_rect(rect, &white, Transform::identity(), None);
+        rects.extend(Rect::from_xywh(b, 0.0, width, side));
+        rects.extend(Rect::from_xywh(0.0, b, side, width));
+    }
+    rects
+}
+
+/// A layer drawn over the views that changes every pixel of a rectangle by the same
+/// function of each colour channel (anti-aliased white lines, a translucent box), so it can
+/// be replayed with table lookups instead of being drawn again. Only for opaque pixels, which
+/// such layers leave opaque.
+#[derive(Debug, Clone, PartialEq)]
+struct Stamp {
+    /// `[x0, y0, x1, y1]`, exclusive of `x1` and `y1`.
+    rect: [usize; 4],
+    /// The new value of each value of red, green and blue.
+    lut: [[u8; 256]; 3],
+}
+
+impl Stamp {
+    /// Applies the stamp to an image.
+    fn apply(&self, pixmap: &mut Pixmap) {
+        let [x0, y0, x1, y1] = self.rect;
+        let stride = pixmap.width() as usize * 4;
+        let data = pixmap.data_mut();
+        for y in y0..y1 {
+            for p in data[y * stride + x0 * 4..y * stride + x1 * 4].chunks_exact_mut(4) {
+                for (c, lut) in p.iter_mut().zip(&self.lut) {
+                    *c = lut[*c as usize];
+                }
+            }
         }
+    }
+
+    /// The stamps of the separators of `size` ([`separator_rects`]) in drawing order, one per
+    /// column (or row) each touches. A separator spans the image, so each column of a
+    /// vertical one (row of a horizontal one) sees one function, read off by drawing it over
+    /// a ramp of all 256 levels running along it.
+    fn separators(size: CompassSize) -> Vec<Stamp> {
+        let side = size.pixels() as usize;
+        let mut ramp = Pixmap::new(side as u32, side as u32).expect("a 1024² image at most");
+        let mut stamps = Vec::new();
+        for rect in separator_rects(size) {
+            let vertical = rect.height() > rect.width();
+            for (y, row) in ramp.data_mut().chunks_exact_mut(side * 4).enumerate() {
+                for (x, p) in row.chunks_exact_mut(4).enumerate() {
+                    let level = (if vertical { y } else { x } % 256) as u8;
+                    p.copy_from_slice(&[level, level, level, 255]);
+                }
+            }
+            ramp.fill_rect(rect, &paint(WHITE), Transform::identity(), None);
+            let data = ramp.data();
+            // Anti-aliasing touches only the pixels the rectangle overlaps.
+            let (from, to) = match vertical {
+                true => (rect.left(), rect.right()),
+                false => (rect.top(), rect.bottom()),
+            };
+            let (from, to) = (from.floor() as usize, (to.ceil() as usize).min(side));
+            for across in from..to {
+                let at = |level: usize| match vertical {
+                    true => (level * side + across) * 4,
+                    false => (across * side + level) * 4,
+                };
+                let lut: [[u8; 256]; 3] =
+                    std::array::from_fn(|c| std::array::from_fn(|v| data[at(v) + c]));
+                let identity = lut
+                    .iter()
+                    .all(|l| l.iter().enumerate().all(|(v, &out)| out as usize == v));
+                if !identity {
+                    let rect = match vertical {
+                        true => [across, 0, across + 1, side],
+                        false => [0, across, side, across + 1],
+                    };
+                    stamps.push(Stamp { rect, lut });
+                }
+            }
+        }
+        stamps
+    }
+
+    /// The box [`Backdrop::Box`] draws behind `text` at `(x, y)` (padding `scale`, as the
+    /// view labels have) on a `side`² image, with `lut` the function of the box colour.
+    fn label_box(text: &str, x: i32, y: i32, scale: u32, side: usize, lut: [[u8; 256]; 3]) -> Self {
+        let (w, h) = text_size(text, scale);
+        let p = scale as i64;
+        let clip = |v: i64| v.clamp(0, side as i64) as usize;
+        let (x, y) = (x as i64, y as i64);
+        Self {
+            rect: [
+                clip(x - p),
+                clip(y - p),
+                clip(x + w as i64 + p),
+                clip(y + h as i64 + p),
+            ],
+            lut,
+        }
+    }
+
+    /// The function the label box applies to each channel: the box drawn over a ramp of all
+    /// 256 levels.
+    fn label_box_lut() -> [[u8; 256]; 3] {
+        let mut ramp = Pixmap::new(256, 1).expect("a 256×1 image");
+        for (level, p) in ramp.data_mut().chunks_exact_mut(4).enumerate() {
+            p.copy_from_slice(&[level as u8, level as u8, level as u8, 255]);
+        }
+        let backdrop = Backdrop::Box {
+            colour: LABEL_BOX,
+            padding: 256,
+        };
+        draw_text_styled(&mut ramp, " ", 0, 0, 1, WHITE, backdrop);
+        let data = ramp.data();
+        std::array::from_fn(|c| std::array::from_fn(|v| data[v * 4 + c]))
     }
 }
 
@@ -334,146 +493,273 @@ fn draw_arrow(
     }
 }
 
-/// The centre tile: a ring with Front/Right/Rear/Left arrows around "me" and the north
-/// marker.
-fn draw_compass(pixmap: &mut Pixmap, x0: u32, y0: u32, w: u32, h: u32, heading: f64) {
-    let background = paint([246, 244, 238, 255]);
-    if let Some(rect) = Rect::from_xywh(x0 as f32, y0 as f32, w as f32, h as f32) {
-        pixmap.fill_rect(rect, &background, Transform::identity(), None);
-    }
-    let t = w.min(h) as f32;
-    let (cx, cy) = (x0 as f32 + w as f32 / 2.0, y0 as f32 + h as f32 / 2.0);
-    let ink = [40, 40, 48, 255];
-    let line = (t / 90.0).max(1.5);
-    let radius = 0.34 * t;
-    let ring = PathBuilder::from_circle(cx, cy, radius);
-    if let Some(ring) = &ring {
-        pixmap.fill_path(
-            ring,
-            &paint([255, 255, 255, 255]),
-            FillRule::Winding,
-            Transform::identity(),
-            None,
-        );
-        let stroke = Stroke {
-            width: line,
-            ..Stroke::default()
+/// The dial's ink colour.
+const INK: [u8; 4] = [40, 40, 48, 255];
+
+/// What composing a compass image of one size reuses, drawn once per size: the anti-aliased
+/// paths and translucent boxes are most of the cost of drawing them.
+struct Layers {
+    /// The centre tile below the north marker ([`Dial::draw_base`]), as the RGBA pixels of
+    /// its rows, top first. Drawn at its place in a full-size image, so every pixel is exactly
+    /// what drawing it in place gives.
+    dial: Vec<[u8; 4]>,
+    /// The separators between the tiles, in drawing order.
+    separators: Vec<Stamp>,
+    /// The boxes behind the direction labels of the views, in [`tile_labels`] order.
+    label_boxes: Vec<Stamp>,
+}
+
+impl Layers {
+    /// The layers of `size`, drawn on first use.
+    fn of(size: CompassSize) -> &'static Self {
+        static LAYERS: [OnceLock<Layers>; 3] = [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+        let slot = match size {
+            CompassSize::S512 => 0,
+            CompassSize::S768 => 1,
+            CompassSize::S1024 => 2,
         };
-        pixmap.stroke_path(ring, &paint(ink), &stroke, Transform::identity(), None);
+        LAYERS[slot].get_or_init(|| Self::draw(size))
     }
-    // Ticks at the diagonals.
-    for k in [1, 3, 5, 7] {
-        let (dx, dy) = image_direction(k as f64 * std::f64::consts::FRAC_PI_4);
-        let mut tick = PathBuilder::new();
-        tick.move_to(cx + dx * (radius - 0.05 * t), cy + dy * (radius - 0.05 * t));
-        tick.line_to(cx + dx * radius, cy + dy * radius);
-        if let Some(path) = tick.finish() {
-            let stroke = Stroke {
-                width: line * 0.7,
-                ..Stroke::default()
-            };
-            pixmap.stroke_path(&path, &paint(ink), &stroke, Transform::identity(), None);
+
+    /// Draws the layers of `size`.
+    fn draw(size: CompassSize) -> Self {
+        let side = size.pixels() as usize;
+        let mut pixmap = Pixmap::new(side as u32, side as u32).expect("a 1024² image at most");
+        let dial = Dial::centre(size);
+        dial.draw_base(&mut pixmap);
+        let (x0, y0, w, h) = (
+            dial.x0 as usize,
+            dial.y0 as usize,
+            dial.w as usize,
+            dial.h as usize,
+        );
+        let mut rows = Vec::with_capacity(w * h);
+        for y in y0..y0 + h {
+            let start = (y * side + x0) * 4;
+            rows.extend(
+                pixmap.data()[start..start + w * 4]
+                    .chunks_exact(4)
+                    .map(|p| [p[0], p[1], p[2], p[3]]),
+            );
+        }
+        let lut = Stamp::label_box_lut();
+        let scale = size.label_scale();
+        Self {
+            dial: rows,
+            separators: Stamp::separators(size),
+            label_boxes: tile_labels(size)
+                .map(|(text, x, y)| Stamp::label_box(text, x, y, scale, side, lut))
+                .collect(),
         }
     }
-    let me_radius = 0.075 * t;
-    for k in 0..4 {
-        let angle = k as f64 * std::f64::consts::FRAC_PI_2;
-        draw_arrow(
-            pixmap,
+}
+
+/// The layout of the centre tile: a ring with Front/Right/Rear/Left arrows around "me" and
+/// the north marker, in a `w`×`h` tile at `(x0, y0)`.
+struct Dial {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    h: u32,
+    /// The side of the largest square in the tile.
+    t: f32,
+    cx: f32,
+    cy: f32,
+    /// The width of the ring's line.
+    line: f32,
+    radius: f32,
+    me_radius: f32,
+    /// The size of the north marker.
+    marker: f32,
+    /// The text scale of "N" and "me".
+    small: u32,
+}
+
+impl Dial {
+    /// The centre tile of a compass image of `size`.
+    fn centre(size: CompassSize) -> Self {
+        let bounds = size.tile_bounds();
+        let (x0, y0) = (bounds[1], bounds[1]);
+        let (w, h) = (bounds[2] - bounds[1], bounds[2] - bounds[1]);
+        let t = w.min(h) as f32;
+        Self {
+            x0,
+            y0,
+            w,
+            h,
+            t,
+            cx: x0 as f32 + w as f32 / 2.0,
+            cy: y0 as f32 + h as f32 / 2.0,
+            line: (t / 90.0).max(1.5),
+            radius: 0.34 * t,
+            me_radius: 0.075 * t,
+            marker: 0.075 * t,
+            small: (t / 128.0).floor().max(1.0) as u32,
+        }
+    }
+
+    /// The layers below the north marker: background, ring, ticks and arrows.
+    fn draw_base(&self, pixmap: &mut Pixmap) {
+        let Self {
+            x0,
+            y0,
+            w,
+            h,
+            t,
             cx,
             cy,
-            angle,
-            me_radius + line,
-            radius - line,
-            line * 1.2,
-            ink,
-        );
+            line,
+            radius,
+            me_radius,
+            ..
+        } = *self;
+        let background = paint([246, 244, 238, 255]);
+        if let Some(rect) = Rect::from_xywh(x0 as f32, y0 as f32, w as f32, h as f32) {
+            pixmap.fill_rect(rect, &background, Transform::identity(), None);
+        }
+        let ring = PathBuilder::from_circle(cx, cy, radius);
+        if let Some(ring) = &ring {
+            pixmap.fill_path(
+                ring,
+                &paint([255, 255, 255, 255]),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+            let stroke = Stroke {
+                width: line,
+                ..Stroke::default()
+            };
+            pixmap.stroke_path(ring, &paint(INK), &stroke, Transform::identity(), None);
+        }
+        // Ticks at the diagonals.
+        for k in [1, 3, 5, 7] {
+            let (dx, dy) = image_direction(k as f64 * std::f64::consts::FRAC_PI_4);
+            let mut tick = PathBuilder::new();
+            tick.move_to(cx + dx * (radius - 0.05 * t), cy + dy * (radius - 0.05 * t));
+            tick.line_to(cx + dx * radius, cy + dy * radius);
+            if let Some(path) = tick.finish() {
+                let stroke = Stroke {
+                    width: line * 0.7,
+                    ..Stroke::default()
+                };
+                pixmap.stroke_path(&path, &paint(INK), &stroke, Transform::identity(), None);
+            }
+        }
+        for k in 0..4 {
+            let angle = k as f64 * std::f64::consts::FRAC_PI_2;
+            draw_arrow(
+                pixmap,
+                cx,
+                cy,
+                angle,
+                me_radius + line,
+                radius - line,
+                line * 1.2,
+                INK,
+            );
+        }
     }
-    // North marker: a red triangle on the ring pointing outwards, "N" just inside.
-    let north = -heading;
-    let (dx, dy) = image_direction(north);
-    let (nx, ny) = (-dy, dx);
-    let red = [210, 30, 30, 255];
-    let marker = 0.075 * t;
-    let mut tri = PathBuilder::new();
-    tri.move_to(cx + dx * (radius + marker), cy + dy * (radius + marker));
-    tri.line_to(
-        cx + dx * (radius - marker * 0.3) + nx * marker * 0.6,
-        cy + dy * (radius - marker * 0.3) + ny * marker * 0.6,
-    );
-    tri.line_to(
-        cx + dx * (radius - marker * 0.3) - nx * marker * 0.6,
-        cy + dy * (radius - marker * 0.3) - ny * marker * 0.6,
-    );
-    tri.close();
-    if let Some(path) = tri.finish() {
-        pixmap.fill_path(
-            &path,
-            &paint(red),
-            FillRule::Winding,
-            Transform::identity(),
-            None,
-        );
-    }
-    let small = (t / 128.0).floor().max(1.0) as u32;
-    let n_at = radius - marker * 0.3 - 0.06 * t;
-    draw_text_anchored(
-        pixmap,
-        "N",
-        (cx + dx * n_at).round() as i32,
-        (cy + dy * n_at).round() as i32,
-        Anchor::Center,
-        small,
-        red,
-        Backdrop::Halo([255, 255, 255, 255]),
-    );
-    // "me" in the middle.
-    if let Some(dot) = PathBuilder::from_circle(cx, cy, me_radius) {
-        pixmap.fill_path(
-            &dot,
-            &paint([40, 90, 200, 255]),
-            FillRule::Winding,
-            Transform::identity(),
-            None,
-        );
-    }
-    draw_text_anchored(
-        pixmap,
-        "me",
-        cx.round() as i32,
-        cy.round() as i32,
-        Anchor::Center,
-        small,
-        [255, 255, 255, 255],
-        Backdrop::None,
-    );
-    // Direction labels: Front and Rear outside the ring, Left and Right inside, above their
-    // arrows.
-    let label = (t / 100.0).floor().max(1.0) as u32;
-    let gap = (0.02 * t).max(2.0);
-    let halo = Backdrop::Halo([255, 255, 255, 255]);
-    let labels = [
-        (
-            "Front",
+
+    /// The layers from the north marker up, drawn over [`Dial::draw_base`]: the red north
+    /// marker for `heading`, "me" and the direction labels (the last two are cheap, and
+    /// drawing them after the marker keeps them on top of it).
+    fn draw_top(&self, pixmap: &mut Pixmap, heading: f64) {
+        let Self {
+            t,
             cx,
-            cy - radius - gap - marker * 0.2,
-            Anchor::Bottom,
-        ),
-        ("Rear", cx, cy + radius + gap, Anchor::Top),
-        ("Right", cx + 0.2 * t, cy - line - gap, Anchor::Bottom),
-        ("Left", cx - 0.2 * t, cy - line - gap, Anchor::Bottom),
-    ];
-    for (text, x, y, anchor) in labels {
+            cy,
+            line,
+            radius,
+            me_radius,
+            marker,
+            small,
+            ..
+        } = *self;
+        // North marker: a red triangle on the ring pointing outwards, "N" just inside.
+        let north = -heading;
+        let (dx, dy) = image_direction(north);
+        let (nx, ny) = (-dy, dx);
+        let red = [210, 30, 30, 255];
+        let mut tri = PathBuilder::new();
+        tri.move_to(cx + dx * (radius + marker), cy + dy * (radius + marker));
+        tri.line_to(
+            cx + dx * (radius - marker * 0.3) + nx * marker * 0.6,
+            cy + dy * (radius - marker * 0.3) + ny * marker * 0.6,
+        );
+        tri.line_to(
+            cx + dx * (radius - marker * 0.3) - nx * marker * 0.6,
+            cy + dy * (radius - marker * 0.3) - ny * marker * 0.6,
+        );
+        tri.close();
+        if let Some(path) = tri.finish() {
+            pixmap.fill_path(
+                &path,
+                &paint(red),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        let n_at = radius - marker * 0.3 - 0.06 * t;
         draw_text_anchored(
             pixmap,
-            text,
-            x.round() as i32,
-            y.round() as i32,
-            anchor,
-            label,
-            ink,
-            halo,
+            "N",
+            (cx + dx * n_at).round() as i32,
+            (cy + dy * n_at).round() as i32,
+            Anchor::Center,
+            small,
+            red,
+            Backdrop::Halo([255, 255, 255, 255]),
         );
+        // "me" in the middle.
+        if let Some(dot) = PathBuilder::from_circle(cx, cy, me_radius) {
+            pixmap.fill_path(
+                &dot,
+                &paint([40, 90, 200, 255]),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        draw_text_anchored(
+            pixmap,
+            "me",
+            cx.round() as i32,
+            cy.round() as i32,
+            Anchor::Center,
+            small,
+            [255, 255, 255, 255],
+            Backdrop::None,
+        );
+        // Direction labels: Front and Rear outside the ring, Left and Right inside, above their
+        // arrows.
+        let label = (t / 100.0).floor().max(1.0) as u32;
+        let gap = (0.02 * t).max(2.0);
+        let halo = Backdrop::Halo([255, 255, 255, 255]);
+        let labels = [
+            (
+                "Front",
+                cx,
+                cy - radius - gap - marker * 0.2,
+                Anchor::Bottom,
+            ),
+            ("Rear", cx, cy + radius + gap, Anchor::Top),
+            ("Right", cx + 0.2 * t, cy - line - gap, Anchor::Bottom),
+            ("Left", cx - 0.2 * t, cy - line - gap, Anchor::Bottom),
+        ];
+        for (text, x, y, anchor) in labels {
+            draw_text_anchored(
+                pixmap,
+                text,
+                x.round() as i32,
+                y.round() as i32,
+                anchor,
+                label,
+                INK,
+                halo,
+            );
+        }
     }
 }
 
@@ -623,4 +909,112 @@ pub fn text_panorama(
         })
         .collect();
     Ok(lines.join("\n"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Eight `side`² views of pseudo-random colours.
+    fn noise_views(side: u32, seed: u64) -> Vec<Frame> {
+        let mut state = seed;
+        let mut byte = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 56) as u8
+        };
+        (0..VIEW_COUNT)
+            .map(|_| Frame {
+                width: side,
+                height: side,
+                rgb: (0..side * side * 3).map(|_| byte()).collect(),
+                depth: None,
+                semantic: None,
+                instance: None,
+            })
+            .collect()
+    }
+
+    /// The compass image drawn directly, layer by layer, without the cached layers.
+    fn drawn_directly(views: &[Frame], heading: f64, size: CompassSize) -> Pixmap {
+        let side = size.pixels();
+        let bounds = size.tile_bounds();
+        let mut pixmap = Pixmap::new(side, side).unwrap();
+        for (row, cells) in GRID.iter().enumerate() {
+            for (col, cell) in cells.iter().enumerate() {
+                let Some(k) = cell else { continue };
+                let frame = &views[*k];
+                let (w, h) = (bounds[col + 1] - bounds[col], bounds[row + 1] - bounds[row]);
+                for y in 0..h {
+                    let sy = ((2 * y + 1) * frame.height / (2 * h)) as usize;
+                    for x in 0..w {
+                        let sx = ((2 * x + 1) * frame.width / (2 * w)) as usize;
+                        let s = (sy * frame.width as usize + sx) * 3;
+                        let d = (((bounds[row] + y) * side + bounds[col] + x) * 4) as usize;
+                        pixmap.data_mut()[d..d + 3].copy_from_slice(&frame.rgb[s..s + 3]);
+                        pixmap.data_mut()[d + 3] = 255;
+                    }
+                }
+            }
+        }
+        let dial = Dial::centre(size);
+        dial.draw_base(&mut pixmap);
+        dial.draw_top(&mut pixmap, heading);
+        for rect in separator_rects(size) {
+            pixmap.fill_rect(rect, &paint(WHITE), Transform::identity(), None);
+        }
+        let scale = size.label_scale();
+        for (text, x, y) in tile_labels(size) {
+            let backdrop = Backdrop::Box {
+                colour: LABEL_BOX,
+                padding: scale,
+            };
+            draw_text_anchored(
+                &mut pixmap,
+                text,
+                x,
+                y,
+                Anchor::TopLeft,
+                scale,
+                WHITE,
+                backdrop,
+            );
+        }
+        pixmap
+    }
+
+    #[test]
+    fn cached_layers_give_the_directly_drawn_image() {
+        for size in [CompassSize::S512, CompassSize::S768, CompassSize::S1024] {
+            // The size the views are rendered at, and smaller and larger ones (resampled).
+            for (i, view_side) in [size.view_side(), 200, 400].into_iter().enumerate() {
+                let views = noise_views(view_side, i as u64);
+                for heading in [0.0, 0.3, -1.9, std::f64::consts::PI, 5.5, 123.4] {
+                    let fast = compose_compass(&views, heading, size).unwrap();
+                    let direct = drawn_directly(&views, heading, size);
+                    assert!(
+                        fast.data() == direct.data(),
+                        "{size:?}, views of {view_side}², heading {heading}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rgb_drops_alpha() {
+        for side in [1, 3, 4] {
+            let mut pixmap = Pixmap::new(side, side).unwrap();
+            for (i, b) in pixmap.data_mut().iter_mut().enumerate() {
+                *b = (i * 37 % 256) as u8;
+            }
+            let expected: Vec<u8> = pixmap
+                .data()
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect();
+            assert_eq!(pixmap_to_rgb(&pixmap), (side, side, expected));
+        }
+    }
 }
