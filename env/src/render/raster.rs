@@ -21,6 +21,9 @@ use crate::error::{EnvError, Result};
 const SUBPIXEL_BITS: u32 = 8;
 /// One pixel in fixed-point units.
 const SUB: i64 = 1 << SUBPIXEL_BITS;
+/// The largest side, in pixels, of the bounding box of a triangle drawn as a
+/// [`SmallTriangle`].
+const SMALL: i64 = 32;
 /// Triangles per culling cluster.
 const CLUSTER: usize = 64;
 /// Side of the square screen tiles of the occlusion test, in pixels.
@@ -1267,6 +1270,87 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
     }
 }
 
+/// A triangle whose bounding box lies on screen and spans at most [`SMALL`] pixels each way,
+/// so that its edge values over the box and the up to 3 pixels beside it that groups of 4
+/// reach fit in `i32` (below 2·(36·256)² < 2³¹). Its pixels are tested four at a time over the
+/// whole box: no per-row span, no division, and every row's loop runs the same number of
+/// times, so its branches are predicted.
+struct SmallTriangle {
+    /// The three edge values at the box's first pixel, biased by the top-left rule so that
+    /// covered means ≥ 0.
+    edges: [i32; 3],
+    /// Their steps one pixel right and one pixel down.
+    step_x: [i32; 3],
+    step_y: [i32; 3],
+    /// `1/z` at the box's first pixel and its steps.
+    z: f64,
+    dz_dx: f32,
+    dz_dy: f64,
+}
+
+impl SmallTriangle {
+    /// Depth-tests the box `[x0, y0, x1, y1]` (inclusive) of a `width`-wide target.
+    #[inline(always)]
+    fn draw(&self, [x0, y0, x1, y1]: [usize; 4], id: u32, width: usize, target: &mut Target) {
+        let g0 = x0 & !3;
+        // The lanes of a group: pixel `g0 + 4j + l` for lane `l`.
+        let lane = |start: i32, step: i32| -> [i32; 4] {
+            std::array::from_fn(|l| start + (l as i32 - (x0 - g0) as i32) * step)
+        };
+        let mut row_edges = self.edges;
+        let mut z_row = self.z - (x0 - g0) as f64 * self.dz_dx as f64;
+        let dz4 = 4.0 * self.dz_dx;
+        for y in y0..=y1 {
+            let line = y * width..(y + 1) * width;
+            let depths = &mut target.inv_depth[line.clone()];
+            let ids = &mut target.ids[line];
+            let mut e: [[i32; 4]; 3] = std::array::from_fn(|k| lane(row_edges[k], self.step_x[k]));
+            let z0 = z_row as f32;
+            let mut z4: [f32; 4] = std::array::from_fn(|l| z0 + l as f32 * self.dz_dx);
+            let mut gx = g0;
+            while gx <= x1 {
+                if gx + 4 <= width {
+                    let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
+                    dv.copy_from_slice(&depths[gx..gx + 4]);
+                    iv.copy_from_slice(&ids[gx..gx + 4]);
+                    for l in 0..4 {
+                        // Covered: no edge value negative, i.e. the sign bit of their or clear.
+                        let outside = ((e[0][l] | e[1][l] | e[2][l]) >> 31) as u32;
+                        let nearer = u32::from(z4[l] > dv[l]).wrapping_neg();
+                        let m = nearer & !outside;
+                        dv[l] = f32::from_bits((z4[l].to_bits() & m) | (dv[l].to_bits() & !m));
+                        iv[l] = (id & m) | (iv[l] & !m);
+                    }
+                    depths[gx..gx + 4].copy_from_slice(&dv);
+                    ids[gx..gx + 4].copy_from_slice(&iv);
+                } else {
+                    // The row's last group, cut short by a width that is not a multiple of 4.
+                    for l in 0..width - gx {
+                        let covered = (e[0][l] | e[1][l] | e[2][l]) >= 0;
+                        if covered && z4[l] > depths[gx + l] {
+                            depths[gx + l] = z4[l];
+                            ids[gx + l] = id;
+                        }
+                    }
+                }
+                for k in 0..3 {
+                    for v in &mut e[k] {
+                        *v += 4 * self.step_x[k];
+                    }
+                }
+                for z in &mut z4 {
+                    *z += dz4;
+                }
+                gx += 4;
+            }
+            for k in 0..3 {
+                row_edges[k] += self.step_y[k];
+            }
+            z_row += self.dz_dy;
+        }
+    }
+}
+
 /// The edge function of `a → b` at `p` (fixed point): positive on the interior side of a
 /// triangle with positive area.
 #[inline(always)]
@@ -1290,10 +1374,18 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
     // The pixels whose centres (at +½) lie in the bounding box.
     let first = |v: i64| (v - SUB / 2 + SUB - 1) >> SUBPIXEL_BITS;
     let last = |v: i64| (v - SUB / 2) >> SUBPIXEL_BITS;
-    let min_x = first(v0.x.min(v1.x).min(v2.x)).max(0);
-    let max_x = last(v0.x.max(v1.x).max(v2.x)).min(view.width as i64 - 1);
-    let min_y = first(v0.y.min(v1.y).min(v2.y)).max(0);
-    let max_y = last(v0.y.max(v1.y).max(v2.y)).min(view.height as i64 - 1);
+    let box_x = [
+        first(v0.x.min(v1.x).min(v2.x)),
+        last(v0.x.max(v1.x).max(v2.x)),
+    ];
+    let box_y = [
+        first(v0.y.min(v1.y).min(v2.y)),
+        last(v0.y.max(v1.y).max(v2.y)),
+    ];
+    let min_x = box_x[0].max(0);
+    let max_x = box_x[1].min(view.width as i64 - 1);
+    let min_y = box_y[0].max(0);
+    let max_y = box_y[1].min(view.height as i64 - 1);
     if min_x > max_x || min_y > max_y {
         return;
     }
@@ -1334,6 +1426,29 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
         + edge(v0, v1, px, py) as f64 * iz[2])
         * inv_area;
     let span = max_x - min_x + 1;
+    let on_screen = [min_x, max_x, min_y, max_y] == [box_x[0], box_x[1], box_y[0], box_y[1]];
+    if on_screen && span <= SMALL && max_y - min_y < SMALL {
+        let small = SmallTriangle {
+            edges: row.map(|v| v as i32),
+            step_x: step_x.map(|v| v as i32),
+            step_y: step_y.map(|v| v as i32),
+            z: z_row,
+            dz_dx,
+            dz_dy,
+        };
+        small.draw(
+            [
+                min_x as usize,
+                min_y as usize,
+                max_x as usize,
+                max_y as usize,
+            ],
+            id,
+            view.width,
+            target,
+        );
+        return;
+    }
     // Per edge, the row's covered pixels are `i ≥ -⌊w/m⌋` (rising, `s = m > 0`) or
     // `i ≤ ⌊w/m⌋` (falling, `s = -m`), `w` the edge value at the row's first pixel. `⌊w/m⌋` is
     // walked down the rows with its remainder, so rows need no division.
@@ -1365,12 +1480,11 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
             } else if row[k] < 0 {
                 hi = -1;
             }
-            quotient[k] += step_q[k];
-            remainder[k] += step_r[k];
-            if remainder[k] >= modulus[k] {
-                remainder[k] -= modulus[k];
-                quotient[k] += 1;
-            }
+            // The carry without a branch: it is as often taken as not.
+            let r = remainder[k] + step_r[k];
+            let carry = i64::from(r >= modulus[k]);
+            remainder[k] = r - (modulus[k] & -carry);
+            quotient[k] += step_q[k] + carry;
         }
         if lo <= hi {
             let z = (z_row + lo as f64 * dz_dx as f64) as f32;
