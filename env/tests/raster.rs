@@ -463,3 +463,187 @@ fn report(name: &str, times: &[std::time::Duration]) {
         );
     }
 }
+
+/// The colour `c` scaled by `factor`, then mixed with `fog` by `weight`, rounded.
+fn shaded(c: [u8; 3], factor: f64, fog: [u8; 3], weight: f64) -> [f64; 3] {
+    std::array::from_fn(|d| {
+        let s = c[d] as f64 * factor;
+        s + (fog[d] as f64 - s) * weight
+    })
+}
+
+fn assert_colour_near(got: Option<[u8; 3]>, want: [f64; 3], what: &str) {
+    let got = got.expect("pixel in the image");
+    for d in 0..3 {
+        assert!(
+            (got[d] as f64 - want[d]).abs() <= 1.0,
+            "{what}: {got:?} vs {want:?}"
+        );
+    }
+}
+
+#[test]
+fn shading_follows_the_angle_between_ray_and_normal_and_fog_the_distance() {
+    // A wall facing the camera 3 m ahead, filling the view.
+    let mesh = wall(3.0, 10.0, surface(1, 1, RED));
+    let r = Rasteriser::new(&mesh).unwrap();
+    let cam = camera(0.0, 0.0);
+    let shade_only = RenderOptions {
+        fog_start: f64::INFINITY,
+        fog_end: f64::INFINITY,
+        ..RenderOptions::default()
+    };
+    let frame = r.render(&cam, &shade_only).unwrap();
+    // At the centre the ray meets the wall head on: factor 0.6 + 0.4 = 1.
+    assert_colour_near(frame.rgb_at(128, 128), shaded(RED, 1.0, RED, 0.0), "centre");
+    // At pixel column 255 the ray (a, 0, 1) has a = 127.5/128: cos = 1/|ray|.
+    let a: f64 = 127.5 / 128.0;
+    let cos = 1.0 / (1.0 + a * a).sqrt();
+    let edge = shaded(RED, 0.6 + 0.4 * cos, RED, 0.0);
+    assert_colour_near(frame.rgb_at(255, 128), edge, "right edge");
+    assert_colour_near(frame.rgb_at(0, 128), edge, "left edge");
+    // Fog from 2 m to 4 m, no shading: at the centre the wall is 3 m away, half fogged; at
+    // column 255 it is 3·|ray| ≈ 4.2 m away, fully fogged.
+    let fog = [200, 210, 220];
+    let fog_only = RenderOptions {
+        shading: false,
+        fog_start: 2.0,
+        fog_end: 4.0,
+        fog_colour: fog,
+        ..RenderOptions::default()
+    };
+    let frame = r.render(&cam, &fog_only).unwrap();
+    assert_colour_near(
+        frame.rgb_at(128, 128),
+        shaded(RED, 1.0, fog, 0.5),
+        "centre fog",
+    );
+    assert_eq!(frame.rgb_at(255, 128), Some(fog));
+    // Nearer than the fog's start, no fog at all.
+    let near_fog = RenderOptions {
+        fog_start: 3.5,
+        fog_end: 9.0,
+        ..fog_only
+    };
+    let frame = r.render(&cam, &near_fog).unwrap();
+    assert_eq!(frame.rgb_at(128, 128), Some(RED));
+}
+
+#[test]
+fn a_box_half_behind_a_wall_shows_exactly_its_uncovered_half() {
+    // Occlusion culling may skip only what is hidden: the box's pixels right of the wall's
+    // edge are exactly those it has without the wall.
+    let mut with_wall = TriMesh::new();
+    // A wall 2 m ahead covering the left half of the view (x < 0), drawn after the box.
+    push_cube(&mut with_wall, [0.0, 5.0, 0.0], 1.0, surface(6, 2, BLUE));
+    with_wall.push_quad(
+        [
+            [-3.0, 2.0, -3.0],
+            [0.0, 2.0, -3.0],
+            [0.0, 2.0, 3.0],
+            [-3.0, 2.0, 3.0],
+        ],
+        surface(1, 1, RED),
+    );
+    let mut alone = TriMesh::new();
+    push_cube(&mut alone, [0.0, 5.0, 0.0], 1.0, surface(6, 2, BLUE));
+    for n in [1, 5] {
+        let a = Rasteriser::new(&with_wall.subdivided(n)).unwrap();
+        let b = Rasteriser::new(&alone.subdivided(n)).unwrap();
+        let cam = camera(0.0, 0.0);
+        let fa = a.render(&cam, &flat()).unwrap();
+        let fb = b.render(&cam, &flat()).unwrap();
+        let (ia, ib) = (fa.instance.as_ref().unwrap(), fb.instance.as_ref().unwrap());
+        let mut seen = 0;
+        for y in 0..256 {
+            for x in 0..256 {
+                let i = fa.index(x, y).unwrap();
+                if x >= 128 {
+                    assert_eq!(ia[i], ib[i], "subdivided {n}: pixel ({x}, {y})");
+                    seen += usize::from(ia[i] == 2);
+                } else if ib[i] == 2 {
+                    assert_eq!(ia[i], 1, "subdivided {n}: the wall covers ({x}, {y})");
+                }
+            }
+        }
+        assert!(seen > 1000, "the box's right half shows: {seen} pixels");
+    }
+}
+
+#[test]
+fn a_subdivided_house_renders_as_the_original() {
+    // The same surfaces cut into 25 times as many triangles: other clusters, small
+    // triangles drawn by the box path, other occlusion culling; the same picture, up to
+    // pixels on edges shared with rounding of the cut points.
+    let scene = generate(1, &HouseConfig::default()).unwrap();
+    let base = Rasteriser::new(&scene.mesh).unwrap();
+    let fine = Rasteriser::new(&scene.mesh.subdivided(5)).unwrap();
+    let options = RenderOptions::default();
+    let (mut differ, mut total) = (0usize, 0usize);
+    for (i, vp) in scene.graph.viewpoints().iter().enumerate().take(6) {
+        for (k, side) in [256, 97].into_iter().enumerate() {
+            let cam = Camera {
+                width: side,
+                height: side,
+                ..Camera::new(vp.position, i as f64 * 1.3 + k as f64, 0.0)
+            };
+            let a = base.render(&cam, &options).unwrap();
+            let b = fine.render(&cam, &options).unwrap();
+            let (sa, sb) = (a.instance.as_ref().unwrap(), b.instance.as_ref().unwrap());
+            differ += sa.iter().zip(sb).filter(|(x, y)| x != y).count();
+            total += sa.len();
+        }
+    }
+    assert!(
+        differ * 1000 < total,
+        "{differ} of {total} pixels see another object"
+    );
+}
+
+#[test]
+fn a_box_before_a_floor_and_a_far_wall_is_drawn_whole() {
+    // The floor is drawn first (its nearest point is at the camera) and, with the far wall,
+    // covers every tile under the box with something behind the box: nothing may cull it.
+    let cube = |mesh: &mut TriMesh| push_cube(mesh, [0.3, 5.0, -0.5], 0.5, surface(6, 2, BLUE));
+    let mut room = TriMesh::new();
+    room.push_quad(
+        [
+            [-6.0, 0.0, -1.0],
+            [6.0, 0.0, -1.0],
+            [6.0, 9.0, -1.0],
+            [-6.0, 9.0, -1.0],
+        ],
+        surface(2, 3, [90, 90, 90]),
+    );
+    room.append(&wall(9.0, 8.0, surface(1, 4, RED)));
+    cube(&mut room);
+    let mut alone = TriMesh::new();
+    cube(&mut alone);
+    for n in [1, 4] {
+        let cam = camera(0.0, 0.0);
+        let fa = Rasteriser::new(&room.subdivided(n))
+            .unwrap()
+            .render(&cam, &flat())
+            .unwrap();
+        let fb = Rasteriser::new(&alone.subdivided(n))
+            .unwrap()
+            .render(&cam, &flat())
+            .unwrap();
+        let box_a: Vec<bool> = fa
+            .instance
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|&i| i == 2)
+            .collect();
+        let box_b: Vec<bool> = fb
+            .instance
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|&i| i == 2)
+            .collect();
+        assert!(box_b.iter().filter(|&&b| b).count() > 500);
+        assert!(box_a == box_b, "subdivided {n}: the box's pixels change");
+    }
+}

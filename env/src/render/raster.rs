@@ -1333,9 +1333,9 @@ impl SmallTriangle {
                         }
                     }
                 }
-                for k in 0..3 {
-                    for v in &mut e[k] {
-                        *v += 4 * self.step_x[k];
+                for (lanes, &step) in e.iter_mut().zip(&self.step_x) {
+                    for v in lanes {
+                        *v += 4 * step;
                     }
                 }
                 for z in &mut z4 {
@@ -1343,8 +1343,8 @@ impl SmallTriangle {
                 }
                 gx += 4;
             }
-            for k in 0..3 {
-                row_edges[k] += self.step_y[k];
+            for (edge, &step) in row_edges.iter_mut().zip(&self.step_y) {
+                *edge += step;
             }
             z_row += self.dz_dy;
         }
@@ -1502,5 +1502,52 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
         row[1] += step_y[1];
         row[2] += step_y[2];
         z_row += dz_dy;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A cleared target for a `side`² view.
+    fn target(side: u32) -> (View, Target) {
+        let view = View::new(&Camera {
+            width: side,
+            height: side,
+            ..Camera::default()
+        });
+        let mut target = Target::default();
+        target.clear(&view);
+        (view, target)
+    }
+
+    #[test]
+    fn tiles_hide_only_what_is_behind_every_pixel_under_them() {
+        let (view, mut t) = target(20);
+        let w = view.width;
+        // Nothing drawn: the far plane hides nothing nearer than it.
+        assert!(!t.hidden([0, 0, 2, 2], 1.0 / 10.0, w));
+        // Every pixel at 2 m, and one pixel of the last, partial tile at 5 m.
+        t.inv_depth.fill(0.5);
+        t.inv_depth[19 * w + 19] = 0.2;
+        t.drawn = [0, 0, 19, 19];
+        t.mark_drawn();
+        assert!(t.hidden([0, 0, 1, 1], 1.0 / 3.0, w), "3 m is behind 2 m");
+        assert!(!t.hidden([0, 0, 1, 1], 1.0 / 1.5, w), "1.5 m is in front");
+        assert!(
+            !t.hidden([2, 2, 2, 2], 1.0 / 3.0, w),
+            "the 5 m pixel shows 3 m"
+        );
+        assert!(t.hidden([2, 2, 2, 2], 1.0 / 6.0, w));
+        // A change is seen once the tiles under it are marked.
+        t.inv_depth[0] = 0.1;
+        assert!(t.hidden([0, 0, 0, 0], 1.0 / 3.0, w), "not marked yet");
+        t.drawn = [0, 0, 0, 0];
+        t.mark_drawn();
+        assert!(!t.hidden([0, 0, 0, 0], 1.0 / 3.0, w));
+        assert!(
+            t.hidden([1, 0, 1, 0], 1.0 / 3.0, w),
+            "only the touched tile changed"
+        );
     }
 }
