@@ -172,14 +172,15 @@ impl Observer {
     }
 }
 
-/// Times the observation components: the map and the compass image (on a mesh subdivided to a
-/// real scan's size) on one thread, and observed env steps on `threads` threads.
+/// Times the observation components: the map and the compass image (on a mesh subdivided to at
+/// least `min_triangles`, a real scan's size) on one thread, and observed env steps on
+/// `threads` threads.
 #[pyfunction]
-#[pyo3(signature = (seed=3, subdivide=5, repeats=20, steps=200, threads=2))]
+#[pyo3(signature = (seed=3, min_triangles=50_000, repeats=20, steps=200, threads=2))]
 pub fn bench_observations<'py>(
     py: Python<'py>,
     seed: u64,
-    subdivide: usize,
+    min_triangles: usize,
     repeats: usize,
     steps: usize,
     threads: usize,
@@ -192,10 +193,10 @@ pub fn bench_observations<'py>(
     };
     let (one, many) = (pool(1)?, pool(threads)?);
     let single = py
-        .detach(|| one.install(|| time_observations(seed, subdivide, repeats, 0)))
+        .detach(|| one.install(|| time_observations(seed, min_triangles, repeats, 0)))
         .map_err(to_py)?;
     let parallel = py
-        .detach(|| many.install(|| time_observations(seed, 1, 1, steps)))
+        .detach(|| many.install(|| time_observations(seed, 0, 1, steps)))
         .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("map_ms", single.map_ms)?;

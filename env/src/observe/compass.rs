@@ -129,15 +129,33 @@ pub fn view_sequence(
     rasteriser.render_views(position, heading, 0.0, VIEW_COUNT, side, &view_options())
 }
 
-/// The compass image seen from `position` facing `heading`: renders [`view_sequence`] at
-/// [`CompassSize::view_side`] and composes it with [`compose_compass`].
+/// The render options of views that are only looked at: [`view_options`] without the depth,
+/// semantic and instance channels, which the picture does not show.
+pub fn picture_options() -> RenderOptions {
+    RenderOptions {
+        depth: false,
+        semantics: false,
+        ..view_options()
+    }
+}
+
+/// The compass image seen from `position` facing `heading`: the views of [`view_sequence`]
+/// (colour only, [`picture_options`]) at [`CompassSize::view_side`], composed with
+/// [`compose_compass`].
 pub fn compass_image(
     rasteriser: &Rasteriser,
     position: [f64; 3],
     heading: f64,
     size: CompassSize,
 ) -> Result<Pixmap> {
-    let views = view_sequence(rasteriser, position, heading, size.view_side())?;
+    let views = rasteriser.render_views(
+        position,
+        heading,
+        0.0,
+        VIEW_COUNT,
+        size.view_side(),
+        &picture_options(),
+    )?;
     compose_compass(&views, heading, size)
 }
 

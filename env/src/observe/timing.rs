@@ -15,7 +15,7 @@ use crate::error::Result;
 use crate::house_dataset::builtin_world;
 use crate::render::raster::Rasteriser;
 
-use super::compass::{compose_compass, view_sequence, CompassSize};
+use super::compass::{compose_compass, picture_options, CompassSize, VIEW_COUNT};
 use super::observer::{ObservationConfig, Observer, SceneSource};
 use super::spatial_map::{SpatialMap, SpatialMapConfig};
 
@@ -39,12 +39,13 @@ pub struct ObservationTiming {
     pub steps: usize,
 }
 
-/// Times the observation components on procedural house `seed` (its mesh subdivided
-/// `subdivide²`-fold for the compass, to reach a real scan's triangle count) and runs `steps`
-/// observed env steps over the built-in houses (none when `steps` is 0).
+/// Times the observation components on procedural house `seed` (for the compass, its mesh
+/// subdivided `n²`-fold with the smallest `n` that gives at least `min_triangles` triangles, to
+/// reach a real scan's size) and runs `steps` observed env steps over the built-in houses
+/// (none when `steps` is 0).
 pub fn time_observations(
     seed: u64,
-    subdivide: usize,
+    min_triangles: usize,
     repeats: usize,
     steps: usize,
 ) -> Result<ObservationTiming> {
@@ -70,6 +71,8 @@ pub fn time_observations(
     }
     let map_ms = t.elapsed().as_secs_f64() * 1e3 / repeats as f64;
 
+    let base = scene.mesh.len().max(1);
+    let subdivide = (1..).find(|n| n * n * base >= min_triangles).unwrap_or(1);
     let mesh = scene.mesh.subdivided(subdivide);
     let raster = Rasteriser::new(&mesh)?;
     let size = CompassSize::default();
@@ -77,7 +80,15 @@ pub fn time_observations(
     for i in 0..repeats {
         let at = viewpoints[i % viewpoints.len()];
         let t = Instant::now();
-        let views = view_sequence(&raster, at, i as f64 * 0.7, size.view_side())?;
+        // As `compass_image` renders them: colour only.
+        let views = raster.render_views(
+            at,
+            i as f64 * 0.7,
+            0.0,
+            VIEW_COUNT,
+            size.view_side(),
+            &picture_options(),
+        )?;
         let t1 = Instant::now();
         std::hint::black_box(compose_compass(&views, i as f64 * 0.7, size)?);
         let t2 = Instant::now();

@@ -78,9 +78,14 @@ def bench_ssg(
     """Time one scene-graph build on one thread; key ``ssg_build_s``."""
 
 def bench_observations(
-    seed: int = 3, subdivide: int = 5, repeats: int = 20, steps: int = 200, threads: int = 2
+    seed: int = 3,
+    min_triangles: int = 50_000,
+    repeats: int = 20,
+    steps: int = 200,
+    threads: int = 2,
 ) -> dict[str, float]:
-    """Time the map, the compass image (1 thread) and fully observed env steps (``threads``)."""
+    """Time the map, the compass image on a mesh subdivided to at least ``min_triangles``
+    (1 thread) and fully observed env steps (``threads``)."""
 
 def render_episode(
     world: World, index: int, out: str, config: dict[str, Any], data_dir: str | None = None

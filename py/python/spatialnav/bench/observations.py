@@ -3,9 +3,9 @@
 Rust (``_core.bench_observations``, means over ``--repeat`` runs):
 
 - ``map_ms``: one 1024 px agent-centric spatial map, 1 thread;
-- ``compass_ms``: 8 views of 256×256 rendered on a house mesh subdivided to a real scan's size
-  (``triangles``) plus the 3×3 composition at 768 px, 1 thread (``compose_ms`` is the
-  composition alone);
+- ``compass_ms``: 8 colour views of 256×256 rendered on a house mesh subdivided to at least 50k
+  triangles, a real scan's size (``triangles``), plus the 3×3 composition at 768 px, 1 thread
+  (``compose_ms`` is the composition alone);
 - ``full_obs_steps_per_s``: env steps per second with map, compass and remote objects on
   ``threads`` threads, over ``--steps`` steps.
 
@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib, plt, mpimg = _pyplot()
 
     r = _core.bench_observations(
-        seed=args.seed, subdivide=5, repeats=repeat, steps=max(1, args.steps), threads=args.threads
+        seed=args.seed, min_triangles=50_000, repeats=repeat, steps=max(1, args.steps), threads=args.threads
     )
 
     rng = np.random.default_rng(args.seed)
