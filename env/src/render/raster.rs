@@ -289,7 +289,7 @@ struct Visit {
 pub struct Rasteriser {
     /// The distinct corners of each cluster's triangles, cluster after cluster, so that a
     /// view transforms a shared corner once.
-    vertices: Vec<[f32; 3]>,
+    vertices: [Vec<f32>; 3],
     /// Per triangle, its corners as indices into its cluster's vertices.
     triangles: Vec<[u16; 3]>,
     normals: Vec<[f32; 3]>,
@@ -536,8 +536,8 @@ struct Target {
     drawn: [i64; 4],
     /// The clusters to draw in the current view.
     visits: Vec<Visit>,
-    /// The current cluster's corners: camera frame, screen, and outcode and clip code.
-    corners: Vec<([f32; 3], ScreenVertex, (u8, u8))>,
+    /// The current cluster's corners.
+    corners: Corners,
     /// The length of the viewing ray of each pixel at unit depth, for the view geometry in
     /// `rays_for` (width, height, focal length bits): the same for every view of a ring.
     ray_len: Vec<f32>,
@@ -616,6 +616,36 @@ impl Target {
     }
 }
 
+/// A cluster's corners in a view, one vector per quantity so that the transform vectorises.
+#[derive(Debug, Default)]
+struct Corners {
+    /// Camera-frame coordinates.
+    cam: [Vec<f32>; 3],
+    /// Screen position (fixed point) and `1/z`; meaningless behind the near plane.
+    x: Vec<i32>,
+    y: Vec<i32>,
+    iz: Vec<f32>,
+    /// [`View::outcode`] and [`View::clipcode`], for clusters that cross the frustum.
+    outcode: Vec<u8>,
+    clipcode: Vec<u8>,
+}
+
+impl Corners {
+    /// The camera-frame corner `i`.
+    fn camera(&self, i: usize) -> [f32; 3] {
+        [self.cam[0][i], self.cam[1][i], self.cam[2][i]]
+    }
+
+    /// The screen corner `i`.
+    fn screen(&self, i: usize) -> ScreenVertex {
+        ScreenVertex {
+            x: i64::from(self.x[i]),
+            y: i64::from(self.y[i]),
+            iz: self.iz[i],
+        }
+    }
+}
+
 /// Per-row buffers of the colour pass.
 #[derive(Default)]
 struct ShadeRow {
@@ -679,6 +709,19 @@ fn ray_lengths(view: &View, out: &mut Vec<f32>) {
 #[inline(always)]
 fn round_to_byte(v: f32) -> u8 {
     (v + 8_388_608.0).to_bits() as u8
+}
+
+/// Rounds to the nearest integer (halves up) as [`round_i64`] does, exactly for |v| < 2²²
+/// (meaningless beyond), with float operations and bit moves only, so that it vectorises
+/// where `as i32` (a saturating conversion) does not.
+#[inline(always)]
+fn round_i32(v: f32) -> i32 {
+    // Adding 1.5·2²³ leaves an integer in the low mantissa bits.
+    const MAGIC: f32 = 12_582_912.0;
+    let t = v + 0.5;
+    let nearest = (t + MAGIC) - MAGIC;
+    let floor = nearest - f32::from(u8::from(nearest > t));
+    ((floor + MAGIC).to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32)
 }
 
 /// Rounds to the nearest integer (halves up) without a libm call.
@@ -751,19 +794,21 @@ impl Rasteriser {
             .iter()
             .map(|&(_, i)| mesh.instances[i as usize])
             .collect();
-        let mut vertices: Vec<[f32; 3]> = Vec::new();
+        let mut vertices: [Vec<f32>; 3] = Default::default();
         let mut triangles: Vec<[u16; 3]> = Vec::with_capacity(n);
         let clusters = corners
             .chunks(CLUSTER)
             .enumerate()
             .map(|(k, chunk)| {
-                let first_vertex = vertices.len();
+                let first_vertex = vertices[0].len();
                 let mut index = std::collections::HashMap::new();
                 for tri in chunk {
                     triangles.push(tri.map(|p| {
                         *index.entry(p.map(f32::to_bits)).or_insert_with(|| {
-                            vertices.push(p);
-                            (vertices.len() - 1 - first_vertex) as u16
+                            for (coords, v) in vertices.iter_mut().zip(p) {
+                                coords.push(v);
+                            }
+                            (vertices[0].len() - 1 - first_vertex) as u16
                         })
                     }));
                 }
@@ -792,7 +837,7 @@ impl Rasteriser {
                     start,
                     end: start + chunk.len() as u32,
                     first_vertex: first_vertex as u32,
-                    last_vertex: vertices.len() as u32,
+                    last_vertex: vertices[0].len() as u32,
                     centre,
                     radius,
                     half: std::array::from_fn(|d| (hi[d] - lo[d]) / 2.0 * 1.0001 + 1e-5),
@@ -972,45 +1017,76 @@ impl Rasteriser {
 
     /// Transforms a cluster's corners, then culls, clips and rasterises its triangles.
     fn draw_cluster(&self, cluster: &Cluster, view: &View, partial: bool, target: &mut Target) {
-        let corners = &self.vertices[cluster.first_vertex as usize..cluster.last_vertex as usize];
-        let mut cam = std::mem::take(&mut target.corners);
-        cam.clear();
-        cam.extend(corners.iter().map(|&p| {
-            let c = view.to_camera(p);
-            // Only corners in front of the near plane are projected (`partial` triangles
-            // with one behind it are clipped first).
-            let s = if c[2] >= view.near {
-                view.project(c)
-            } else {
-                ScreenVertex {
-                    x: 0,
-                    y: 0,
-                    iz: 0.0,
-                }
-            };
-            let codes = if partial {
-                (view.outcode(c), view.clipcode(c))
-            } else {
-                (0, 0)
-            };
-            (c, s, codes)
-        }));
+        let range = cluster.first_vertex as usize..cluster.last_vertex as usize;
+        let n = range.len();
+        let [xs, ys, zs] = &self.vertices;
+        let (xs, ys, zs) = (&xs[range.clone()], &ys[range.clone()], &zs[range]);
+        let mut corners = std::mem::take(&mut target.corners);
+        let Corners {
+            cam: [cx, cy, cz],
+            x: sx,
+            y: sy,
+            iz: siz,
+            outcode,
+            clipcode,
+        } = &mut corners;
+        for v in [&mut *cx, &mut *cy, &mut *cz, &mut *siz] {
+            v.resize(n, 0.0);
+        }
+        sx.resize(n, 0);
+        sy.resize(n, 0);
+        // Every slice cut to `n`, so that the loop has no bounds checks and vectorises. Corners
+        // behind the near plane get a meaningless screen position: their triangles are culled
+        // or clipped before it is read.
+        let (cx, cy, cz, sx, sy, siz) = (
+            &mut cx[..n],
+            &mut cy[..n],
+            &mut cz[..n],
+            &mut sx[..n],
+            &mut sy[..n],
+            &mut siz[..n],
+        );
+        let sub = SUB as f32;
+        for k in 0..n {
+            let c = view.to_camera([xs[k], ys[k], zs[k]]);
+            (cx[k], cy[k], cz[k]) = (c[0], c[1], c[2]);
+            // As `View::project`.
+            let iz = 1.0 / c[2];
+            sx[k] = round_i32((view.cx + view.focal * c[0] * iz) * sub);
+            sy[k] = round_i32((view.cy - view.focal * c[1] * iz) * sub);
+            siz[k] = iz;
+        }
+        if partial {
+            outcode.clear();
+            clipcode.clear();
+            for k in 0..n {
+                let c = [cx[k], cy[k], cz[k]];
+                outcode.push(view.outcode(c));
+                clipcode.push(view.clipcode(c));
+            }
+        }
         let triangles = &self.triangles[cluster.start as usize..cluster.end as usize];
         for (t, tri) in (cluster.start..).zip(triangles) {
-            let [a, b, c] = tri.map(|i| &cam[i as usize]);
+            let [a, b, c] = [
+                usize::from(tri[0]),
+                usize::from(tri[1]),
+                usize::from(tri[2]),
+            ];
             if partial {
-                if a.2 .0 & b.2 .0 & c.2 .0 != 0 {
+                if corners.outcode[a] & corners.outcode[b] & corners.outcode[c] != 0 {
                     continue;
                 }
-                let clip = a.2 .1 | b.2 .1 | c.2 .1;
+                let clip = corners.clipcode[a] | corners.clipcode[b] | corners.clipcode[c];
                 if clip != 0 {
-                    self.draw_clipped(t, [a.0, b.0, c.0], clip, view, target);
+                    let cam = [a, b, c].map(|i| corners.camera(i));
+                    self.draw_clipped(t, cam, clip, view, target);
                     continue;
                 }
             }
-            rasterise([a.1, b.1, c.1], t, view, target);
+            let screen = [corners.screen(a), corners.screen(b), corners.screen(c)];
+            rasterise(screen, t, view, target);
         }
-        target.corners = cam;
+        target.corners = corners;
     }
 
     /// Clips a camera-frame triangle against the planes in `clip` (Sutherland–Hodgman) and
@@ -1360,7 +1436,7 @@ fn edge(a: ScreenVertex, b: ScreenVertex, px: i64, py: i64) -> i64 {
 
 /// Rasterises one screen triangle with the top-left fill rule into the z-buffer, interpolating
 /// `1/z` linearly in screen space (perspective correct depth).
-#[inline]
+#[inline(always)]
 fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
     let [v0, mut v1, mut v2] = s;
     let mut area = edge(v0, v1, v2.x, v2.y);
