@@ -56,11 +56,14 @@ pub fn time_observations(
     let map = SpatialMap::with_band(&ssg, Some(&cloud), 0.3, 1.8)?;
     let config = SpatialMapConfig::default();
     let repeats = repeats.max(1);
-    let t = Instant::now();
-    for i in 0..repeats {
+    // Run 0 of each is an untimed warm-up: first-use work (buffers, the compass image's
+    // cached layers) is not what a step costs.
+    let mut map_s = 0.0;
+    for i in 0..=repeats {
         let at = viewpoints[i % viewpoints.len()];
         let cands: Vec<(usize, [f64; 3])> =
             viewpoints.iter().take(6).copied().enumerate().collect();
+        let t = Instant::now();
         std::hint::black_box(map.render_rgb(
             at,
             i as f64 * 0.7,
@@ -68,8 +71,11 @@ pub fn time_observations(
             &viewpoints[..3],
             &config,
         )?);
+        if i > 0 {
+            map_s += t.elapsed().as_secs_f64();
+        }
     }
-    let map_ms = t.elapsed().as_secs_f64() * 1e3 / repeats as f64;
+    let map_ms = map_s * 1e3 / repeats as f64;
 
     let base = scene.mesh.len().max(1);
     let subdivide = (1..).find(|n| n * n * base >= min_triangles).unwrap_or(1);
@@ -77,7 +83,7 @@ pub fn time_observations(
     let raster = Rasteriser::new(&mesh)?;
     let size = CompassSize::default();
     let (mut compass, mut compose) = (0.0, 0.0);
-    for i in 0..repeats {
+    for i in 0..=repeats {
         let at = viewpoints[i % viewpoints.len()];
         let t = Instant::now();
         // As `compass_image` renders them: colour only.
@@ -92,8 +98,10 @@ pub fn time_observations(
         let t1 = Instant::now();
         std::hint::black_box(compose_compass(&views, i as f64 * 0.7, size)?);
         let t2 = Instant::now();
-        compass += (t2 - t).as_secs_f64();
-        compose += (t2 - t1).as_secs_f64();
+        if i > 0 {
+            compass += (t2 - t).as_secs_f64();
+            compose += (t2 - t1).as_secs_f64();
+        }
     }
 
     let mut timing = ObservationTiming {
