@@ -294,6 +294,8 @@ pub struct Rasteriser {
     triangles: Vec<[u16; 3]>,
     normals: Vec<[f32; 3]>,
     colours: Vec<[u8; 3]>,
+    /// `colours` packed as `r | g << 8 | b << 16`.
+    packed_colours: Vec<u32>,
     categories: Vec<u16>,
     instances: Vec<u32>,
     clusters: Vec<Cluster>,
@@ -538,6 +540,9 @@ struct Target {
     visits: Vec<Visit>,
     /// The current cluster's corners.
     corners: Corners,
+    /// Per triangle of the drawn clusters, what the colour pass needs (entries of other
+    /// triangles are stale, and no pixel refers to them); a last entry for "no triangle".
+    looks: Vec<ViewLook>,
     /// The length of the viewing ray of each pixel at unit depth, for the view geometry in
     /// `rays_for` (width, height, focal length bits): the same for every view of a ring.
     ray_len: Vec<f32>,
@@ -614,6 +619,17 @@ impl Target {
         }
         true
     }
+}
+
+/// A triangle as one view shades it: its normal in the camera frame and its colour.
+#[derive(Debug, Clone, Copy, Default)]
+struct ViewLook {
+    /// The normal's components along the camera's right, up and forward axes.
+    right: f32,
+    up: f32,
+    forward: f32,
+    /// `r | g << 8 | b << 16`.
+    colour: u32,
 }
 
 /// A cluster's corners in a view, one vector per quantity so that the transform vectorises.
@@ -782,7 +798,7 @@ impl Rasteriser {
             .iter()
             .map(|&(_, i)| mesh.normal(i as usize))
             .collect();
-        let colours = order
+        let colours: Vec<[u8; 3]> = order
             .iter()
             .map(|&(_, i)| mesh.colours[i as usize])
             .collect();
@@ -844,11 +860,16 @@ impl Rasteriser {
                 }
             })
             .collect();
+        let packed_colours = colours
+            .iter()
+            .map(|&[r, g, b]| u32::from_le_bytes([r, g, b, 0]))
+            .collect();
         Ok(Self {
             vertices,
             triangles,
             normals,
             colours,
+            packed_colours,
             categories,
             instances,
             clusters,
@@ -894,6 +915,12 @@ impl Rasteriser {
         // The z and id buffers are kept per thread between renders (no page faults per view).
         let mut target = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
         target.clear(&view);
+        target.looks.resize(self.len() + 1, ViewLook::default());
+        let [r, g, b] = options.background;
+        target.looks[self.len()] = ViewLook {
+            colour: u32::from_le_bytes([r, g, b, 0]),
+            ..ViewLook::default()
+        };
         // Clusters in the frustum, nearest first, so that hidden ones can be skipped.
         let mut visits = std::mem::take(&mut target.visits);
         visits.clear();
@@ -1065,6 +1092,21 @@ impl Rasteriser {
                 clipcode.push(view.clipcode(c));
             }
         }
+        // How the view shades the cluster's triangles, for the colour pass: a pixel can only
+        // show a triangle of a drawn cluster.
+        let span = cluster.start as usize..cluster.end as usize;
+        for ((look, n), &colour) in target.looks[span.clone()]
+            .iter_mut()
+            .zip(&self.normals[span.clone()])
+            .zip(&self.packed_colours[span])
+        {
+            *look = ViewLook {
+                right: dot3(*n, view.right),
+                up: dot3(*n, view.up),
+                forward: dot3(*n, view.forward),
+                colour,
+            };
+        }
         let triangles = &self.triangles[cluster.start as usize..cluster.end as usize];
         for (t, tri) in (cluster.start..).zip(triangles) {
             let [a, b, c] = [
@@ -1193,12 +1235,6 @@ impl Rasteriser {
         let fog_colour = options.fog_colour.map(f32::from);
         let inv_focal = 1.0 / view.focal;
         let flat = !options.shading && fog_start == f32::INFINITY;
-        let background = u32::from_le_bytes([
-            options.background[0],
-            options.background[1],
-            options.background[2],
-            0,
-        ]);
         let mut shade = SHADE.with(|s| std::mem::take(&mut *s.borrow_mut()));
         shade.resize(view.width);
         // The horizontal slope of each column's viewing ray, `(x + ½ - cx) / focal`.
@@ -1231,33 +1267,23 @@ impl Rasteriser {
             let rays = &target.ray_len[row.clone()];
             let inv_rays = &target.inv_ray_len[row.clone()];
             let inv = &target.inv_depth[row];
-            // The cosine between a triangle's normal `n` and the ray `(a, b, 1)` of a pixel is
-            // `(a·n₀ + b·n₁ + n₂) / |ray|`. Gather, per pixel, the colour of its triangle
-            // (packed), `n₀` and `b·n₁ + n₂`: a scalar loop, but neighbours repeat, so the last
-            // triangle's values are kept ...
-            let mut last = NONE;
-            let (mut packed, mut nx, mut rest) = (background, 0.0f32, 0.0f32);
+            // The cosine between a triangle's camera-frame normal `n` and the ray `(a, b, 1)` of
+            // a pixel is `(a·n₀ + b·n₁ + n₂) / |ray|`. Gather, per pixel, the colour of its
+            // triangle (packed), `n₀` and `b·n₁ + n₂` from the view's table, which the drawn
+            // clusters just filled (so it is in cache), without a branch: "no triangle" reads
+            // the last entry ...
+            let none = self.len();
+            let looks = &target.looks;
             for (((&id, colour), normal_x), normal_rest) in ids
                 .iter()
                 .zip(colour.iter_mut())
                 .zip(normal_x.iter_mut())
                 .zip(normal_rest.iter_mut())
             {
-                if id != last {
-                    last = id;
-                    (packed, nx, rest) =
-                        match (self.colours.get(id as usize), self.normals.get(id as usize)) {
-                            (Some(&[r, g, b_]), Some(&n)) => (
-                                u32::from_le_bytes([r, g, b_, 0]),
-                                dot3(n, view.right),
-                                b * dot3(n, view.up) + dot3(n, view.forward),
-                            ),
-                            _ => (background, 0.0, 0.0),
-                        };
-                }
-                *colour = packed;
-                *normal_x = nx;
-                *normal_rest = rest;
+                let look = looks[(id as usize).min(none)];
+                *colour = look.colour;
+                *normal_x = look.right;
+                *normal_rest = b * look.up + look.forward;
             }
             // ... and the arithmetic runs in one loop without branches, which vectorises: every
             // slice is cut to the row's width so the indexing needs no bounds checks. Pixels
