@@ -1307,14 +1307,17 @@ impl Rasteriser {
                     .abs()
                     .min(1.0);
                 let shaded = base + gain * cos;
-                factor[k] = f32::from_bits((shaded.to_bits() & seen) | (1.0f32.to_bits() & !seen));
+                let shaded = f32::from_bits((shaded.to_bits() & seen) | (1.0f32.to_bits() & !seen));
                 // Nearer than `fog_start` gives a negative weight, clamped to none. Not `clamp`:
                 // at `fog_start` of an empty fog range the product is NaN, which must count
                 // as full fog, as `min` makes it.
                 let distance = rays[k] / inv[k];
                 #[allow(clippy::manual_clamp)]
                 let weight = ((distance - fog_start) * fog_scale).min(1.0).max(0.0);
-                fog[k] = f32::from_bits(weight.to_bits() & seen);
+                let weight = f32::from_bits(weight.to_bits() & seen);
+                // The colour's weight and the fog's: `c·shaded·(1 - fog) + fog_colour·fog`.
+                factor[k] = shaded * (1.0 - weight);
+                fog[k] = weight;
             }
             shaded.fill(0);
             for (d, &fc) in fog_colour.iter().enumerate() {
@@ -1322,14 +1325,18 @@ impl Rasteriser {
                 for (((out, &packed), &f), &fog) in
                     shaded.iter_mut().zip(&*colour).zip(&*factor).zip(&*fog)
                 {
-                    let c = ((packed >> shift) & 0xff) as f32 * f;
-                    let v = (c + (fc - c) * fog).clamp(0.0, 255.0);
+                    // The two weights sum to at most 1, so the value stays in [0, 255].
+                    let v = ((packed >> shift) & 0xff) as f32 * f + fc * fog;
                     *out |= u32::from(round_to_byte(v)) << shift;
                 }
             }
-            for (out, c) in out_row.chunks_exact_mut(3).zip(&*shaded) {
-                out.copy_from_slice(&c.to_le_bytes()[..3]);
+            // Four bytes a pixel, the fourth overwritten by the next pixel's red: one store
+            // instead of three; the last pixel has no next one.
+            let (body, last) = shaded[..n].split_at(n - 1);
+            for (k, c) in body.iter().enumerate() {
+                out_row[3 * k..3 * k + 4].copy_from_slice(&c.to_le_bytes());
             }
+            out_row[3 * (n - 1)..].copy_from_slice(&last[0].to_le_bytes()[..3]);
         }
         SHADE.with(|s| *s.borrow_mut() = shade);
         frame.rgb = rgb;
