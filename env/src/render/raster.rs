@@ -5,12 +5,17 @@
 //! turns right (clockwise seen from above, towards +x), a positive elevation looks up; image x
 //! grows to the right and image y downwards.
 //!
-//! The pipeline: triangles are sorted along a Morton curve once and grouped into small
-//! clusters with bounding spheres; per view, clusters outside the frustum are skipped,
-//! triangles are transformed to the camera frame, culled, clipped against the near plane (and
-//! a guard band, so fixed-point coordinates stay small), and rasterised with integer edge
-//! functions (8 sub-pixel bits, top-left fill rule) into a buffer of `1/z` and triangle ids.
-//! Colour, shading, fog and labels are resolved once per pixel afterwards.
+//! The pipeline: triangles are sorted along a Morton curve once and grouped into clusters of
+//! 64 with bounding spheres and boxes, each cluster's distinct corners stored once. Per view,
+//! clusters outside the frustum are skipped and the rest are visited nearest box first; a
+//! cluster, and then a triangle, is skipped when every 8×8 tile under its screen box already
+//! holds something nearer (occlusion culling against lazily refreshed tile minima of `1/z`).
+//! A drawn cluster's corners are transformed to the camera frame four at a time; triangles
+//! are culled, clipped against the near plane (and a guard band, so fixed-point coordinates
+//! stay small), and rasterised with integer edge functions (8 sub-pixel bits, top-left fill
+//! rule) into a buffer of `1/z` and triangle ids: small triangles (box ≤ 32 px) four pixels at
+//! a time over their box, larger ones by exact row spans. Colour, shading, fog and labels are
+//! resolved once per pixel afterwards, in branch-free row loops.
 
 use rayon::prelude::*;
 use spatialnav_scenes::TriMesh;
