@@ -621,28 +621,15 @@ fn a_box_before_a_floor_and_a_far_wall_is_drawn_whole() {
     cube(&mut alone);
     for n in [1, 4] {
         let cam = camera(0.0, 0.0);
-        let fa = Rasteriser::new(&room.subdivided(n))
-            .unwrap()
-            .render(&cam, &flat())
-            .unwrap();
-        let fb = Rasteriser::new(&alone.subdivided(n))
-            .unwrap()
-            .render(&cam, &flat())
-            .unwrap();
-        let box_a: Vec<bool> = fa
-            .instance
-            .as_ref()
-            .unwrap()
-            .iter()
-            .map(|&i| i == 2)
-            .collect();
-        let box_b: Vec<bool> = fb
-            .instance
-            .as_ref()
-            .unwrap()
-            .iter()
-            .map(|&i| i == 2)
-            .collect();
+        // Which pixels show the box.
+        let box_pixels = |mesh: &TriMesh| -> Vec<bool> {
+            let frame = Rasteriser::new(&mesh.subdivided(n))
+                .unwrap()
+                .render(&cam, &flat())
+                .unwrap();
+            frame.instance.unwrap().iter().map(|&i| i == 2).collect()
+        };
+        let (box_a, box_b) = (box_pixels(&room), box_pixels(&alone));
         assert!(box_b.iter().filter(|&&b| b).count() > 500);
         assert!(box_a == box_b, "subdivided {n}: the box's pixels change");
     }
