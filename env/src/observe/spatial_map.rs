@@ -52,6 +52,7 @@ use tiny_skia::{
     StrokeDash, Transform,
 };
 
+use super::compass::pixmap_to_rgb;
 use crate::error::{EnvError, Result};
 
 /// The side of an occupancy cell at full resolution (m).
@@ -744,6 +745,12 @@ impl SpatialMap {
         config: &SpatialMapConfig,
     ) -> Result<(u32, u32, Vec<u8>)> {
         let pixmap = self.render(agent, heading, candidates, trail, config)?;
+        // The picture is opaque (an opaque background under source-over drawing), where the
+        // fast conversion applies; the check is one vectorised pass.
+        let opaque = pixmap.data().chunks_exact(4).fold(255u8, |m, p| m & p[3]) == 255;
+        if opaque {
+            return Ok(pixmap_to_rgb(&pixmap));
+        }
         let mut out = vec![0u8; pixmap.pixels().len() * 3];
         for (o, p) in out.chunks_exact_mut(3).zip(pixmap.pixels()) {
             // The picture is opaque, so premultiplied and straight colours agree.
