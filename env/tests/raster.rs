@@ -634,3 +634,35 @@ fn a_box_before_a_floor_and_a_far_wall_is_drawn_whole() {
         assert!(box_a == box_b, "subdivided {n}: the box's pixels change");
     }
 }
+
+#[test]
+fn a_wide_image_keeps_exact_corners_far_out_in_the_guard_band() {
+    // Fixed-point corners grow with the image: at 8000 px a corner 3.9 half-widths right of
+    // the centre (inside the guard band of 4, so not clipped) lies at 19,600 px, past 2²²
+    // sub-pixel units. The wall's top edge rises along z = x/160 at 1 m: on screen, row
+    // 50 - 25·x for x = (column + ½ - 4000)/4000, which only holds if that far corner is exact.
+    let mut mesh = TriMesh::new();
+    mesh.push_quad(
+        [
+            [-0.5, 1.0, -0.02],
+            [3.9, 1.0, -0.02],
+            [3.9, 1.0, 3.9 / 160.0],
+            [-0.5, 1.0, -0.5 / 160.0],
+        ],
+        surface(1, 7, RED),
+    );
+    let r = Rasteriser::new(&mesh).unwrap();
+    let cam = Camera {
+        width: 8000,
+        height: 100,
+        ..camera(0.0, 0.0)
+    };
+    let frame = r.render(&cam, &flat()).unwrap();
+    let background = Some(flat().background);
+    // Column 7999: the edge at row 25; column 6000: at row 37.5.
+    for (x, below, above) in [(7999, 30, 20), (6000, 40, 35)] {
+        assert_eq!(frame.rgb_at(x, below), Some(RED), "({x}, {below})");
+        assert_eq!(frame.rgb_at(x, above), background, "({x}, {above})");
+    }
+    assert_eq!(frame.rgb_at(1900, 60), background);
+}

@@ -332,6 +332,10 @@ struct View {
     norm_y: f32,
     near: f32,
     far: f32,
+    /// Whether every fixed-point screen coordinate inside the guard band (at most
+    /// `(1 + GUARD)·max(cx, cy)` pixels from the origin) is in the range where [`round_i32`]
+    /// is exact: images up to about 6,500 px.
+    fast_rounding: bool,
 }
 
 impl View {
@@ -360,6 +364,11 @@ impl View {
             } else {
                 f32::INFINITY
             },
+            // With 1% to spare for the rounding of the field of view.
+            fast_rounding: (1.0 + GUARD as f64) * camera.width.max(camera.height) as f64 / 2.0
+                * SUB as f64
+                * 1.01
+                < ROUND_I32_EXACT,
         }
     }
 
@@ -489,16 +498,24 @@ impl View {
         }
     }
 
-    /// The fixed-point screen position and `1/z` of a camera-frame point in front of the
-    /// near plane.
+    /// The screen position in sub-pixel units, not yet rounded, and `1/z` of a camera-frame
+    /// point in front of the near plane.
     #[inline(always)]
-    fn project(&self, [x, y, z]: [f32; 3]) -> ScreenVertex {
+    fn screen(&self, [x, y, z]: [f32; 3]) -> (f32, f32, f32) {
         let iz = 1.0 / z;
         let sx = self.cx + self.focal * x * iz;
         let sy = self.cy - self.focal * y * iz;
+        (sx * SUB as f32, sy * SUB as f32, iz)
+    }
+
+    /// The fixed-point screen position and `1/z` of a camera-frame point in front of the
+    /// near plane.
+    #[inline(always)]
+    fn project(&self, c: [f32; 3]) -> ScreenVertex {
+        let (x, y, iz) = self.screen(c);
         ScreenVertex {
-            x: round_i64(sx * SUB as f32),
-            y: round_i64(sy * SUB as f32),
+            x: round_i64(x),
+            y: round_i64(y),
             iz,
         }
     }
@@ -732,9 +749,12 @@ fn round_to_byte(v: f32) -> u8 {
     (v + 8_388_608.0).to_bits() as u8
 }
 
-/// Rounds to the nearest integer (halves up) as [`round_i64`] does, exactly for |v| < 2²²
-/// (meaningless beyond), with float operations and bit moves only, so that it vectorises
-/// where `as i32` (a saturating conversion) does not.
+/// Below this magnitude [`round_i32`] is exact: 2²².
+const ROUND_I32_EXACT: f64 = 4_194_304.0;
+
+/// Rounds to the nearest integer (halves up) as [`round_i64`] does, exactly for
+/// |v| < [`ROUND_I32_EXACT`] (meaningless beyond), with float operations and bit moves only,
+/// so that it vectorises where `as i32` (a saturating conversion) does not.
 #[inline(always)]
 fn round_i32(v: f32) -> i32 {
     // Adding 1.5·2²³ leaves an integer in the low mantissa bits.
@@ -1067,26 +1087,17 @@ impl Rasteriser {
         }
         sx.resize(n, 0);
         sy.resize(n, 0);
-        // Every slice cut to `n`, so that the loop has no bounds checks and vectorises. Corners
-        // behind the near plane get a meaningless screen position: their triangles are culled
-        // or clipped before it is read.
-        let (cx, cy, cz, sx, sy, siz) = (
-            &mut cx[..n],
-            &mut cy[..n],
-            &mut cz[..n],
-            &mut sx[..n],
-            &mut sy[..n],
-            &mut siz[..n],
-        );
-        let sub = SUB as f32;
-        for k in 0..n {
-            let c = view.to_camera([xs[k], ys[k], zs[k]]);
-            (cx[k], cy[k], cz[k]) = (c[0], c[1], c[2]);
-            // As `View::project`.
-            let iz = 1.0 / c[2];
-            sx[k] = round_i32((view.cx + view.focal * c[0] * iz) * sub);
-            sy[k] = round_i32((view.cy - view.focal * c[1] * iz) * sub);
-            siz[k] = iz;
+        // Corners behind the near plane get a meaningless screen position: their triangles
+        // are culled or clipped before it is read. The fast rounding where the view is small
+        // enough for it to be exact, else the exact scalar one (`as i32` keeps the value,
+        // which lies within the guard band's bound, or else is never read).
+        let xyz = [xs, ys, zs];
+        let cam = [cx.as_mut_slice(), cy.as_mut_slice(), cz.as_mut_slice()];
+        let screen = [sx.as_mut_slice(), sy.as_mut_slice()];
+        if view.fast_rounding {
+            transform_corners(view, xyz, cam, screen, siz, round_i32);
+        } else {
+            transform_corners(view, xyz, cam, screen, siz, |v| round_i64(v) as i32);
         }
         if partial {
             outcode.clear();
@@ -1100,19 +1111,19 @@ impl Rasteriser {
         // How the view shades the cluster's triangles, for the colour pass: a pixel can only
         // show a triangle of a drawn cluster.
         let span = cluster.start as usize..cluster.end as usize;
-        for ((look, n), &colour) in target.looks[span.clone()]
+        for ((look, &normal), &colour) in target.looks[span.clone()]
             .iter_mut()
             .zip(&self.normals[span.clone()])
-            .zip(&self.packed_colours[span])
+            .zip(&self.packed_colours[span.clone()])
         {
             *look = ViewLook {
-                right: dot3(*n, view.right),
-                up: dot3(*n, view.up),
-                forward: dot3(*n, view.forward),
+                right: dot3(normal, view.right),
+                up: dot3(normal, view.up),
+                forward: dot3(normal, view.forward),
                 colour,
             };
         }
-        let triangles = &self.triangles[cluster.start as usize..cluster.end as usize];
+        let triangles = &self.triangles[span];
         for (t, tri) in (cluster.start..).zip(triangles) {
             let [a, b, c] = [
                 usize::from(tri[0]),
@@ -1345,6 +1356,29 @@ impl Rasteriser {
         }
         SHADE.with(|s| *s.borrow_mut() = shade);
         frame.rgb = rgb;
+    }
+}
+
+/// Transforms world corners to the camera frame (`cam`) and the screen (fixed point with
+/// `round`, and `1/z`). Every slice is cut to the corners' count so that the loop has no
+/// bounds checks and vectorises (when `round` does).
+#[inline(always)]
+fn transform_corners(
+    view: &View,
+    [xs, ys, zs]: [&[f32]; 3],
+    [cx, cy, cz]: [&mut [f32]; 3],
+    [sx, sy]: [&mut [i32]; 2],
+    siz: &mut [f32],
+    round: impl Fn(f32) -> i32,
+) {
+    let n = xs.len();
+    let (ys, zs, cx, cy, cz) = (&ys[..n], &zs[..n], &mut cx[..n], &mut cy[..n], &mut cz[..n]);
+    let (sx, sy, siz) = (&mut sx[..n], &mut sy[..n], &mut siz[..n]);
+    for k in 0..n {
+        let c = view.to_camera([xs[k], ys[k], zs[k]]);
+        (cx[k], cy[k], cz[k]) = (c[0], c[1], c[2]);
+        let (x, y, iz) = view.screen(c);
+        (sx[k], sy[k], siz[k]) = (round(x), round(y), iz);
     }
 }
 
