@@ -33,6 +33,9 @@ const SMALL: i64 = 32;
 const CLUSTER: usize = 64;
 /// Side of the square screen tiles of the occlusion test, in pixels.
 const TILE: usize = 8;
+/// The factor on the nearest `1/z` of what the occlusion test asks about: interpolated `1/z`
+/// may exceed the corners' by rounding, so a small margin.
+const DEPTH_MARGIN: f32 = 1.0001;
 /// The guard band, in multiples of the half-width of the view: triangles reaching past it are
 /// clipped, the rest are only clamped to the image.
 const GUARD: f32 = 4.0;
@@ -965,9 +968,7 @@ impl Rasteriser {
         visits.sort_unstable_by(|a, b| a.near.total_cmp(&b.near).then(a.cluster.cmp(&b.cluster)));
         for visit in &visits {
             if let Some(tiles) = visit.tiles {
-                // Interpolated 1/z may exceed the corners' by rounding: a small margin.
-                let iz = 1.0001 / visit.near;
-                if target.hidden(tiles, iz, view.width) {
+                if target.hidden(tiles, DEPTH_MARGIN / visit.near, view.width) {
                     continue;
                 }
             }
@@ -1539,7 +1540,11 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
     }
     // Skip the triangle when every pixel under its box is nearer than its nearest corner.
     let tiles = [min_x, min_y, max_x, max_y].map(|v| (v as usize / TILE) as u16);
-    if target.hidden(tiles, 1.0001 * v0.iz.max(v1.iz).max(v2.iz), view.width) {
+    if target.hidden(
+        tiles,
+        DEPTH_MARGIN * v0.iz.max(v1.iz).max(v2.iz),
+        view.width,
+    ) {
         return;
     }
     let drawn = &mut target.drawn;
