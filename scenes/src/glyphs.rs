@@ -170,6 +170,14 @@ pub fn draw_text_anchored(
     (x0, y0)
 }
 
+/// The pixels `[x0, y0, x1, y1]` (exclusive of `x1`, `y1`, not clipped to any image) of the
+/// [`Backdrop::Box`] with `padding` behind `text` drawn at `(x, y)` with `scale`.
+pub fn backdrop_box(text: &str, x: i32, y: i32, scale: u32, padding: u32) -> [i64; 4] {
+    let (w, h) = text_size(text, scale);
+    let (x, y, p) = (i64::from(x), i64::from(y), i64::from(padding));
+    [x - p, y - p, x + w as i64 + p, y + h as i64 + p]
+}
+
 /// Draws `text` as [`draw_text`] does, with any [`Backdrop`]: none, a halo or a box.
 pub fn draw_text_styled(
     pixmap: &mut Pixmap,
@@ -191,16 +199,8 @@ pub fn draw_text_styled(
             colour: box_colour,
             padding,
         } => {
-            let (w, h) = text_size(text, scale);
-            let p = padding as i64;
-            fill_block(
-                pixmap,
-                x - p,
-                y - p,
-                w as i64 + 2 * p,
-                h as i64 + 2 * p,
-                box_colour,
-            );
+            let [x0, y0, x1, y1] = backdrop_box(text, x as i32, y as i32, scale, padding);
+            fill_block(pixmap, x0, y0, x1 - x0, y1 - y0, box_colour);
         }
         Backdrop::Halo(halo) => {
             // Font pixels next to ink (8-neighbourhood) that are not ink themselves.

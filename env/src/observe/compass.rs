@@ -16,7 +16,7 @@
 use std::sync::OnceLock;
 
 use spatialnav_scenes::glyphs::{
-    draw_text_anchored, draw_text_styled, text_size, Anchor, Backdrop,
+    backdrop_box, draw_text_anchored, draw_text_styled, Anchor, Backdrop,
 };
 use spatialnav_scenes::Category;
 use tiny_skia::{FillRule, IntSize, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
@@ -139,8 +139,25 @@ pub fn picture_options() -> RenderOptions {
     }
 }
 
-/// The compass image seen from `position` facing `heading`: the views of [`view_sequence`]
-/// (colour only, [`picture_options`]) at [`CompassSize::view_side`], composed with
+/// The views a compass image of `size` shows: those of [`view_sequence`], colour only
+/// ([`picture_options`]), at [`CompassSize::view_side`].
+pub fn compass_views(
+    rasteriser: &Rasteriser,
+    position: [f64; 3],
+    heading: f64,
+    size: CompassSize,
+) -> Result<Vec<Frame>> {
+    rasteriser.render_views(
+        position,
+        heading,
+        0.0,
+        VIEW_COUNT,
+        size.view_side(),
+        &picture_options(),
+    )
+}
+
+/// The compass image seen from `position` facing `heading`: [`compass_views`] composed with
 /// [`compose_compass`].
 pub fn compass_image(
     rasteriser: &Rasteriser,
@@ -148,14 +165,7 @@ pub fn compass_image(
     heading: f64,
     size: CompassSize,
 ) -> Result<Pixmap> {
-    let views = rasteriser.render_views(
-        position,
-        heading,
-        0.0,
-        VIEW_COUNT,
-        size.view_side(),
-        &picture_options(),
-    )?;
+    let views = compass_views(rasteriser, position, heading, size)?;
     compose_compass(&views, heading, size)
 }
 
@@ -433,17 +443,9 @@ impl Stamp {
     /// The box [`Backdrop::Box`] draws behind `text` at `(x, y)` (padding `scale`, as the
     /// view labels have) on a `side`² image, with `lut` the function of the box colour.
     fn label_box(text: &str, x: i32, y: i32, scale: u32, side: usize, lut: [[u8; 256]; 3]) -> Self {
-        let (w, h) = text_size(text, scale);
-        let p = scale as i64;
         let clip = |v: i64| v.clamp(0, side as i64) as usize;
-        let (x, y) = (x as i64, y as i64);
         Self {
-            rect: [
-                clip(x - p),
-                clip(y - p),
-                clip(x + w as i64 + p),
-                clip(y + h as i64 + p),
-            ],
+            rect: backdrop_box(text, x, y, scale, scale).map(clip),
             lut,
         }
     }

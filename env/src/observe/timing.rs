@@ -15,7 +15,7 @@ use crate::error::Result;
 use crate::house_dataset::builtin_world;
 use crate::render::raster::Rasteriser;
 
-use super::compass::{compose_compass, picture_options, CompassSize, VIEW_COUNT};
+use super::compass::{compass_views, compose_compass, CompassSize};
 use super::observer::{ObservationConfig, Observer, SceneSource};
 use super::spatial_map::{SpatialMap, SpatialMapConfig};
 
@@ -86,15 +86,7 @@ pub fn time_observations(
     for i in 0..=repeats {
         let at = viewpoints[i % viewpoints.len()];
         let t = Instant::now();
-        // As `compass_image` renders them: colour only.
-        let views = raster.render_views(
-            at,
-            i as f64 * 0.7,
-            0.0,
-            VIEW_COUNT,
-            size.view_side(),
-            &picture_options(),
-        )?;
+        let views = compass_views(&raster, at, i as f64 * 0.7, size)?;
         let t1 = Instant::now();
         std::hint::black_box(compose_compass(&views, i as f64 * 0.7, size)?);
         let t2 = Instant::now();
