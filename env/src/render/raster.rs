@@ -1101,12 +1101,15 @@ impl Rasteriser {
             transform_corners(view, xyz, cam, screen, siz, |v| round_i64(v) as i32);
         }
         if partial {
-            outcode.clear();
-            clipcode.clear();
+            outcode.resize(n, 0);
+            clipcode.resize(n, 0);
+            // Cut to the corners' count: no bounds checks, so the loop vectorises.
+            let (cx, cy, cz) = (&cx[..n], &cy[..n], &cz[..n]);
+            let (outcode, clipcode) = (&mut outcode[..n], &mut clipcode[..n]);
             for k in 0..n {
                 let c = [cx[k], cy[k], cz[k]];
-                outcode.push(view.outcode(c));
-                clipcode.push(view.clipcode(c));
+                outcode[k] = view.outcode(c);
+                clipcode[k] = view.clipcode(c);
             }
         }
         // How the view shades the cluster's triangles, for the colour pass: a pixel can only
