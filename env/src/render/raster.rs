@@ -698,22 +698,13 @@ struct ShadeRow {
     /// vertical slope `b`.
     normal_x: Vec<f32>,
     normal_rest: Vec<f32>,
-    /// Per pixel, the shading factor and the weight of the fog colour.
-    factor: Vec<f32>,
-    fog: Vec<f32>,
     /// Per pixel, the final colour, packed as `colour`.
     shaded: Vec<u32>,
 }
 
 impl ShadeRow {
     fn resize(&mut self, width: usize) {
-        for v in [
-            &mut self.slope,
-            &mut self.normal_x,
-            &mut self.normal_rest,
-            &mut self.factor,
-            &mut self.fog,
-        ] {
+        for v in [&mut self.slope, &mut self.normal_x, &mut self.normal_rest] {
             v.resize(width, 0.0);
         }
         self.colour.resize(width, 0);
@@ -1280,8 +1271,6 @@ impl Rasteriser {
                 colour,
                 normal_x,
                 normal_rest,
-                factor,
-                fog,
                 shaded,
             } = &mut shade;
             let rays = &target.ray_len[row.clone()];
@@ -1293,7 +1282,7 @@ impl Rasteriser {
             // clusters just filled (so it is in cache), without a branch: "no triangle" reads
             // the last entry ...
             let none = self.len();
-            let looks = &target.looks;
+            let looks = &target.looks[..=none];
             for (((&id, colour), normal_x), normal_rest) in ids
                 .iter()
                 .zip(colour.iter_mut())
@@ -1312,13 +1301,14 @@ impl Rasteriser {
             let (ids, slope, normal_x, normal_rest) =
                 (&ids[..n], &slope[..n], &normal_x[..n], &normal_rest[..n]);
             let (rays, inv_rays, inv) = (&rays[..n], &inv_rays[..n], &inv[..n]);
-            let (factor, fog) = (&mut factor[..n], &mut fog[..n]);
             // `0.6 + 0.4·cos` shades, `1 + 0·cos` does not.
             let (base, gain) = if options.shading {
                 (0.6, 0.4)
             } else {
                 (1.0, 0.0)
             };
+            let (colour, shaded) = (&colour[..n], &mut shaded[..n]);
+            let [fog_r, fog_g, fog_b] = fog_colour;
             for k in 0..n {
                 // All ones where the pixel sees a triangle: a select by bit masks, which the
                 // compiler turns into vector ands where an `if` would stay a branch.
@@ -1326,8 +1316,8 @@ impl Rasteriser {
                 let cos = ((slope[k] * normal_x[k] + normal_rest[k]) * inv_rays[k])
                     .abs()
                     .min(1.0);
-                let shaded = base + gain * cos;
-                let shaded = f32::from_bits((shaded.to_bits() & seen) | (1.0f32.to_bits() & !seen));
+                let shade = base + gain * cos;
+                let shade = f32::from_bits((shade.to_bits() & seen) | (1.0f32.to_bits() & !seen));
                 // Nearer than `fog_start` gives a negative weight, clamped to none. Not `clamp`:
                 // at `fog_start` of an empty fog range the product is NaN, which must count
                 // as full fog, as `min` makes it.
@@ -1335,24 +1325,18 @@ impl Rasteriser {
                 #[allow(clippy::manual_clamp)]
                 let weight = ((distance - fog_start) * fog_scale).min(1.0).max(0.0);
                 let weight = f32::from_bits(weight.to_bits() & seen);
-                // The colour's weight and the fog's: `c·shaded·(1 - fog) + fog_colour·fog`.
-                factor[k] = shaded * (1.0 - weight);
-                fog[k] = weight;
-            }
-            shaded.fill(0);
-            for (d, &fc) in fog_colour.iter().enumerate() {
-                let shift = 8 * d as u32;
-                for (((out, &packed), &f), &fog) in
-                    shaded.iter_mut().zip(&*colour).zip(&*factor).zip(&*fog)
-                {
-                    // The two weights sum to at most 1, so the value stays in [0, 255].
-                    let v = ((packed >> shift) & 0xff) as f32 * f + fc * fog;
-                    *out |= u32::from(round_to_byte(v)) << shift;
-                }
+                // `c·shade·(1 - fog) + fog_colour·fog`: the two weights sum to at most 1, so
+                // every channel stays in [0, 255].
+                let factor = shade * (1.0 - weight);
+                let channel = |shift: u32, fog_channel: f32| -> u32 {
+                    let v = ((colour[k] >> shift) & 0xff) as f32 * factor + fog_channel * weight;
+                    u32::from(round_to_byte(v)) << shift
+                };
+                shaded[k] = channel(0, fog_r) | channel(8, fog_g) | channel(16, fog_b);
             }
             // Four bytes a pixel, the fourth overwritten by the next pixel's red: one store
             // instead of three; the last pixel has no next one.
-            let (body, last) = shaded[..n].split_at(n - 1);
+            let (body, last) = shaded.split_at(n - 1);
             for (k, c) in body.iter().enumerate() {
                 out_row[3 * k..3 * k + 4].copy_from_slice(&c.to_le_bytes());
             }
