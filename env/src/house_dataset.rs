@@ -13,6 +13,7 @@ use std::sync::Arc;
 use serde_json::json;
 use spatialnav_scenes::exploration::{self, ExplorationConfig};
 use spatialnav_scenes::house::{self, topdown, HouseConfig};
+use spatialnav_scenes::navgraph::connectivity_file;
 use spatialnav_scenes::ply::{self, PlyEncoding};
 use spatialnav_scenes::{gltf, NavGraphSet, Scene};
 
@@ -27,6 +28,56 @@ pub const DATASET_SCHEMA: &str = "spatialnav.house_dataset/1";
 
 /// Rays cast per viewpoint to find the objects it sees.
 pub const VISIBILITY_RAYS: usize = 2000;
+
+/// Where a dataset folder keeps the files of one house: the layout [`write_dataset`] writes
+/// and the loaders (observations, the SSG quality report) read.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SceneFiles {
+    /// `scenes/<scan>/`.
+    pub folder: PathBuf,
+    /// `scenes/<scan>/ground_truth.json`.
+    pub ground_truth: PathBuf,
+    /// `scenes/<scan>/mesh.glb`.
+    pub mesh: PathBuf,
+    /// `scenes/<scan>/mesh.ply`, the same mesh as PLY.
+    pub mesh_ply: PathBuf,
+    /// `scenes/<scan>/pointcloud.ply`, the cloud of the pre-exploration.
+    pub point_cloud: PathBuf,
+    /// `connectivity/<scan>_connectivity.json`.
+    pub connectivity: PathBuf,
+}
+
+impl SceneFiles {
+    /// The files of house `scan` in the dataset folder `dir`.
+    pub fn of(dir: &Path, scan: &str) -> Self {
+        Self::with(
+            dir.join("scenes").join(scan),
+            &dir.join("connectivity"),
+            scan,
+        )
+    }
+
+    /// The files of house `scan` in its own `folder`, which a dataset names
+    /// `<dir>/scenes/<scan>/`: its connectivity file is then `<dir>/connectivity/…`.
+    pub fn in_folder(folder: &Path, scan: &str) -> Self {
+        Self::with(
+            folder.to_path_buf(),
+            &folder.join("../../connectivity"),
+            scan,
+        )
+    }
+
+    fn with(folder: PathBuf, connectivity_dir: &Path, scan: &str) -> Self {
+        Self {
+            ground_truth: folder.join("ground_truth.json"),
+            mesh: folder.join("mesh.glb"),
+            mesh_ply: folder.join("mesh.ply"),
+            point_cloud: folder.join("pointcloud.ply"),
+            connectivity: connectivity_file(connectivity_dir, scan),
+            folder,
+        }
+    }
+}
 
 /// A generated house with what its episodes need: the scene and the objects each viewpoint
 /// sees.
@@ -247,19 +298,17 @@ pub fn write_dataset(
 /// Writes a house's ground truth, meshes, point cloud and pictures under `scenes/<scan>/`.
 fn write_scene_files(dir: &Path, house: &GeneratedHouse, config: &DatasetConfig) -> Result<()> {
     let scene = &house.scene;
-    let folder = dir.join("scenes").join(scene.id());
-    std::fs::create_dir_all(&folder).map_err(|e| io_err(&folder, e))?;
-    scene
-        .ground_truth
-        .write_json(&folder.join("ground_truth.json"))?;
+    let files = SceneFiles::of(dir, scene.id());
+    std::fs::create_dir_all(&files.folder).map_err(|e| io_err(&files.folder, e))?;
+    scene.ground_truth.write_json(&files.ground_truth)?;
     if config.write_scene_files {
-        gltf::write_glb(&folder.join("mesh.glb"), &scene.mesh)?;
+        gltf::write_glb(&files.mesh, &scene.mesh)?;
         ply::write_mesh(
-            &folder.join("mesh.ply"),
+            &files.mesh_ply,
             &scene.mesh,
             PlyEncoding::BinaryLittleEndian,
         )?;
-        topdown::write_floor_pngs(scene, &folder, &topdown::TopDownStyle::default())?;
+        topdown::write_floor_pngs(scene, &files.folder, &topdown::TopDownStyle::default())?;
     }
     if let Some(pc) = &config.point_cloud {
         let pc = ExplorationConfig {
@@ -267,11 +316,7 @@ fn write_scene_files(dir: &Path, house: &GeneratedHouse, config: &DatasetConfig)
             ..*pc
         };
         let cloud = exploration::explore(&scene.mesh, &viewpoint_positions(scene), &pc)?;
-        ply::write_point_cloud(
-            &folder.join("pointcloud.ply"),
-            &cloud,
-            PlyEncoding::BinaryLittleEndian,
-        )?;
+        ply::write_point_cloud(&files.point_cloud, &cloud, PlyEncoding::BinaryLittleEndian)?;
     }
     Ok(())
 }

@@ -15,6 +15,7 @@ use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
 use spatialnav_scenes::{gltf, ply, GroundTruth, NavGraph, Scene};
 
 use crate::error::{EnvError, Result};
+use crate::house_dataset::SceneFiles;
 
 /// How the clouds are obtained and what is written besides the numbers.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -112,18 +113,14 @@ pub fn evaluate_dataset(
     let jobs = scenes
         .iter()
         .map(|scan| {
-            let folder = dir.join("scenes").join(scan);
-            let truth = GroundTruth::read_json(&folder.join("ground_truth.json"))?;
-            let graph = NavGraph::from_connectivity_file(
-                scan.clone(),
-                &dir.join("connectivity")
-                    .join(format!("{scan}_connectivity.json")),
-            )?;
+            let files = SceneFiles::of(dir, scan);
+            let truth = GroundTruth::read_json(&files.ground_truth)?;
+            let graph = NavGraph::from_connectivity_file(scan.clone(), &files.connectivity)?;
             let viewpoints = graph.positions();
             let cloud = if config.reexplores() {
-                CloudSource::Mesh(gltf::read_glb(&folder.join("mesh.glb"))?)
+                CloudSource::Mesh(gltf::read_glb(&files.mesh)?)
             } else {
-                CloudSource::File(folder.join("pointcloud.ply"))
+                CloudSource::File(files.point_cloud)
             };
             Ok(Job {
                 truth,
@@ -262,15 +259,13 @@ impl BuildInput {
             });
         }
         if path.is_dir() {
-            let cloud = ply::read_point_cloud(&path.join("pointcloud.ply"))?;
             let scene = path
                 .file_name()
                 .map_or("scene".into(), |s| s.to_string_lossy().into_owned());
-            let conn = path
-                .join("../../connectivity")
-                .join(format!("{scene}_connectivity.json"));
-            let viewpoints = if conn.is_file() {
-                NavGraph::from_connectivity_file(scene.clone(), &conn)?.positions()
+            let files = SceneFiles::in_folder(path, &scene);
+            let cloud = ply::read_point_cloud(&files.point_cloud)?;
+            let viewpoints = if files.connectivity.is_file() {
+                NavGraph::from_connectivity_file(scene.clone(), &files.connectivity)?.positions()
             } else {
                 Vec::new()
             };

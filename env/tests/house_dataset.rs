@@ -1,6 +1,6 @@
 //! Generated datasets read back through the loaders, and the oracle reaches every goal on them.
 
-use spatialnav_env::house_dataset::{builtin_world, write_dataset, DatasetConfig};
+use spatialnav_env::house_dataset::{builtin_world, write_dataset, DatasetConfig, SceneFiles};
 use spatialnav_env::synthetic::EpisodeCounts;
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_scenes::exploration::ExplorationConfig;
@@ -81,6 +81,24 @@ fn a_generated_dataset_loads_like_r2r_and_reverie_and_the_oracle_succeeds() {
             "floor_0.png",
         ] {
             assert!(folder.join(f).exists(), "{scene}: no {f}");
+        }
+        // The layout the loaders read is the one written.
+        let files = SceneFiles::of(&dir, scene);
+        assert_eq!(files.folder, folder);
+        let beside = SceneFiles::in_folder(&folder, scene);
+        assert_eq!(beside.point_cloud, files.point_cloud);
+        assert_eq!(
+            beside.connectivity.canonicalize().unwrap(),
+            files.connectivity.canonicalize().unwrap()
+        );
+        for f in [
+            &files.ground_truth,
+            &files.mesh,
+            &files.mesh_ply,
+            &files.point_cloud,
+            &files.connectivity,
+        ] {
+            assert!(f.is_file(), "{scene}: no {}", f.display());
         }
         let mesh = spatialnav_scenes::gltf::read_glb(&folder.join("mesh.glb")).unwrap();
         let ply = spatialnav_scenes::ply::read_mesh(&folder.join("mesh.ply")).unwrap();

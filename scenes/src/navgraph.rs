@@ -158,7 +158,7 @@ impl NavGraph {
             path: dir.to_path_buf(),
             source,
         })?;
-        let path = dir.join(format!("{}_connectivity.json", self.scan));
+        let path = connectivity_file(dir, &self.scan);
         let text = serde_json::to_string(&self.to_connectivity_json()).map_err(|source| {
             SceneError::Json {
                 path: path.clone(),
@@ -537,6 +537,15 @@ pub struct NavGraphSet {
     graphs: Mutex<HashMap<String, Arc<NavGraph>>>,
 }
 
+/// The suffix of a connectivity file's name after the scan id, as Matterport3DSimulator names
+/// them.
+pub const CONNECTIVITY_SUFFIX: &str = "_connectivity.json";
+
+/// The connectivity file of `scan` in the folder `dir`: `<dir>/<scan>_connectivity.json`.
+pub fn connectivity_file(dir: &Path, scan: &str) -> PathBuf {
+    dir.join(format!("{scan}{CONNECTIVITY_SUFFIX}"))
+}
+
 impl NavGraphSet {
     /// Graphs read from a folder of `<scan>_connectivity.json` files.
     pub fn new(connectivity_dir: impl Into<PathBuf>) -> Self {
@@ -561,7 +570,7 @@ impl NavGraphSet {
 
     /// The path of a scan's connectivity file.
     pub fn file_of(&self, scan: &str) -> PathBuf {
-        self.dir.join(format!("{scan}_connectivity.json"))
+        connectivity_file(&self.dir, scan)
     }
 
     /// The graph of a scan, read on first use.
@@ -602,7 +611,7 @@ impl NavGraphSet {
             .filter_map(|e| {
                 e.file_name()
                     .to_str()
-                    .and_then(|n| n.strip_suffix("_connectivity.json"))
+                    .and_then(|n| n.strip_suffix(CONNECTIVITY_SUFFIX))
                     .map(str::to_string)
             })
             .collect();

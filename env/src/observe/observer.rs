@@ -17,6 +17,7 @@ use spatialnav_scenes::{gltf, house, ply, GroundTruth, PointCloud, TriMesh};
 
 use crate::discrete::DiscreteSim;
 use crate::error::{EnvError, Result};
+use crate::house_dataset::SceneFiles;
 use crate::render::raster::Rasteriser;
 
 use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
@@ -439,21 +440,19 @@ impl Observer {
                 Ok((scene.ground_truth, scene.mesh, cloud, viewpoints))
             }
             SceneSource::Dataset(dir) => {
-                let folder = dir.join("scenes").join(scan);
-                if !folder.is_dir() {
+                let files = SceneFiles::of(dir, scan);
+                if !files.folder.is_dir() {
                     return Err(EnvError::Config(format!(
                         "scan {scan}: no scene folder {} (observations need the built-in houses or a dataset from spatialnav generate)",
-                        folder.display()
+                        files.folder.display()
                     )));
                 }
-                let truth = GroundTruth::read_json(&folder.join("ground_truth.json"))?;
-                let mesh = gltf::read_glb(&folder.join("mesh.glb"))?;
-                let cloud = ply::read_point_cloud(&folder.join("pointcloud.ply"))?;
-                let conn = dir
-                    .join("connectivity")
-                    .join(format!("{scan}_connectivity.json"));
+                let truth = GroundTruth::read_json(&files.ground_truth)?;
+                let mesh = gltf::read_glb(&files.mesh)?;
+                let cloud = ply::read_point_cloud(&files.point_cloud)?;
                 let viewpoints =
-                    spatialnav_scenes::NavGraph::from_connectivity_file(scan, &conn)?.positions();
+                    spatialnav_scenes::NavGraph::from_connectivity_file(scan, &files.connectivity)?
+                        .positions();
                 Ok((truth, mesh, cloud, viewpoints))
             }
         }
