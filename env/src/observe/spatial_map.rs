@@ -52,7 +52,7 @@ use tiny_skia::{
     StrokeDash, Transform,
 };
 
-use super::compass::pixmap_to_rgb;
+use super::compass::{pixmap_to_rgb, DIRECTIONS};
 use crate::error::{EnvError, Result};
 
 /// The side of an occupancy cell at full resolution (m).
@@ -1185,17 +1185,9 @@ fn clip_to_square(poly: &[[f64; 2]], size: f64) -> Vec<[f64; 2]> {
     out
 }
 
-/// The 8 direction sectors, clockwise from straight ahead, each 45° wide.
-pub const SECTORS: [&str; 8] = [
-    "front",
-    "front-right",
-    "right",
-    "rear-right",
-    "rear",
-    "rear-left",
-    "left",
-    "front-left",
-];
+/// The 8 direction sectors, clockwise from straight ahead, each 45° wide: the compass
+/// image's direction names, so that every observation speaks of directions in the same words.
+pub const SECTORS: [&str; 8] = DIRECTIONS;
 
 /// The sector ([`SECTORS`]) in which `p` lies as seen by an agent at `agent` facing `heading`
 /// (radians, 0 = +y, clockwise positive), by the angle of its x-y offset from the heading:
