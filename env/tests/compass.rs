@@ -1,5 +1,7 @@
 //! The compass image, the view sequence and the text panorama against hand-built scenes.
 
+mod common;
+
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 use spatialnav_env::observe::compass::{
@@ -10,7 +12,9 @@ use spatialnav_env::render::raster::Rasteriser;
 use spatialnav_env::EnvError;
 use spatialnav_scenes::geometry::Obb;
 use spatialnav_scenes::house::{generate, HouseConfig};
-use spatialnav_scenes::{Category, Surface, TriMesh};
+use spatialnav_scenes::TriMesh;
+
+use common::{push_cube, surface};
 use tiny_skia::Pixmap;
 
 /// Eight distinct colours, one per direction.
@@ -24,25 +28,6 @@ const COLOURS: [[u8; 3]; 8] = [
     [240, 140, 20], // orange
     [120, 40, 200], // purple
 ];
-
-fn surface(category: u8, instance: u32, colour: [u8; 3]) -> Surface {
-    Surface {
-        category: Category::from_index(category).unwrap(),
-        instance,
-        colour,
-    }
-}
-
-/// A cube of half-size `r` around `centre`.
-fn push_cube(mesh: &mut TriMesh, centre: [f64; 3], r: f64, s: Surface) {
-    mesh.push_box(
-        &Obb::from_corners(
-            [centre[0] - r, centre[1] - r, centre[2] - r],
-            [centre[0] + r, centre[1] + r, centre[2] + r],
-        ),
-        s,
-    );
-}
 
 /// A point `distance` m from the origin, `angle` radians right of +y, at height 0.
 fn around(angle: f64, distance: f64) -> [f64; 3] {

@@ -1,33 +1,17 @@
 //! The egocentric rasteriser against geometry with known answers.
 
+mod common;
+
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use spatialnav_env::render::raster::{Camera, Frame, Rasteriser, RenderOptions};
-use spatialnav_scenes::geometry::Obb;
 use spatialnav_scenes::house::{generate, HouseConfig};
-use spatialnav_scenes::{Category, Surface, TriMesh};
+use spatialnav_scenes::{Surface, TriMesh};
+
+use common::{push_cube, surface};
 
 const RED: [u8; 3] = [220, 20, 20];
 const BLUE: [u8; 3] = [20, 20, 220];
-
-fn surface(category: u8, instance: u32, colour: [u8; 3]) -> Surface {
-    Surface {
-        category: Category::from_index(category).unwrap(),
-        instance,
-        colour,
-    }
-}
-
-/// A box of half-size `r` around `centre`.
-fn push_cube(mesh: &mut TriMesh, centre: [f64; 3], r: f64, s: Surface) {
-    mesh.push_box(
-        &Obb::from_corners(
-            [centre[0] - r, centre[1] - r, centre[2] - r],
-            [centre[0] + r, centre[1] + r, centre[2] + r],
-        ),
-        s,
-    );
-}
 
 fn flat() -> RenderOptions {
     RenderOptions {
