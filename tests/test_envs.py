@@ -21,6 +21,10 @@ def test_check_env_passes(env_id, data_dir):
 
 def test_r2r_spaces_and_reset_options(r2r_world):
     env = DiscreteNavEnv(world=r2r_world)
+    # The default slots: 16 (Matterport3D viewpoints have at most 13 neighbours), or the
+    # split's largest degree when larger.
+    assert spatialnav._core.DEFAULT_MAX_CANDIDATES == 16
+    assert env.max_candidates == max(16, r2r_world.max_degree) == r2r_world.default_candidate_slots
     assert env.action_space == gym.spaces.Discrete(env.max_candidates + 1)
     obs, info = env.reset(options={"instr_id": "4332_0"})
     assert info["instr_id"] == "4332_0"

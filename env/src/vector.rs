@@ -309,6 +309,16 @@ impl DiscreteVecEnv {
     }
 }
 
+/// Candidate slots when the caller gives none, at the least: Matterport3D viewpoints have at
+/// most 13 neighbours.
+pub const DEFAULT_MAX_CANDIDATES: usize = 16;
+
+/// The candidate slots of a world when the caller gives none: [`DEFAULT_MAX_CANDIDATES`], or
+/// more when a viewpoint of the split has more neighbours.
+pub fn default_candidate_slots(world: &DiscreteWorld) -> usize {
+    world.max_degree().max(DEFAULT_MAX_CANDIDATES)
+}
+
 /// Fails when a world's graphs or object lists need more slots than given.
 pub fn check_capacity(
     world: &DiscreteWorld,
@@ -470,7 +480,7 @@ pub fn measure_steps_per_second(
     seconds: f64,
 ) -> Result<f64> {
     // The slots the Gymnasium envs use, so the arrays written are the same size.
-    let (mc, mo) = (world.max_degree().max(16), world.max_visible_objects());
+    let (mc, mo) = (default_candidate_slots(&world), world.max_visible_objects());
     let mut env = DiscreteVecEnv::new(world, num_envs, mc, mo, threads, true, 0)?;
     let mut state: u64 = 0x853c_49e6_748f_ea9b;
     let mut actions = vec![0i64; num_envs];

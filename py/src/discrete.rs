@@ -94,6 +94,13 @@ impl World {
         self.inner.max_degree()
     }
 
+    /// The candidate slots when the caller gives none: `DEFAULT_MAX_CANDIDATES`, or
+    /// `max_degree` when larger.
+    #[getter]
+    fn default_candidate_slots(&self) -> usize {
+        spatialnav_env::vector::default_candidate_slots(&self.inner)
+    }
+
     /// The largest number of objects visible from one viewpoint (0 for R2R).
     #[getter]
     fn max_visible_objects(&self) -> usize {

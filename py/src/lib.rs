@@ -38,6 +38,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<discrete::World>()?;
     m.add_class::<discrete::DiscreteEnv>()?;
     m.add_class::<vector::VecEnv>()?;
+    m.add(
+        "DEFAULT_MAX_CANDIDATES",
+        spatialnav_env::vector::DEFAULT_MAX_CANDIDATES,
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

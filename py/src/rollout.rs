@@ -88,7 +88,7 @@ pub fn policy_names() -> Vec<(String, String)> {
 /// writes `predictions.json` and `metrics.json` (plus `extra`). Returns `{"summary",
 /// "episodes", "decisions", "elapsed_s", "records"}` where `records` are JSON lines.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, threads=1, max_candidates=16, extra=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, threads=1, max_candidates=spatialnav_env::vector::DEFAULT_MAX_CANDIDATES, extra=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,

@@ -6,6 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+DEFAULT_MAX_CANDIDATES: int
 
 class SpatialNavError(ValueError):
     """Bad input or a failed operation; the message names the file, record and field."""
@@ -128,6 +129,8 @@ class World:
     def split(self) -> str: ...
     @property
     def max_degree(self) -> int: ...
+    @property
+    def default_candidate_slots(self) -> int: ...
     @property
     def max_visible_objects(self) -> int: ...
     @property

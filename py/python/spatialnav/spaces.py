@@ -30,13 +30,13 @@ def open_world(world, task: str, split: str, data_dir: str | None, max_steps: in
     return world
 
 
-#: Candidate slots when the caller gives none: Matterport3D viewpoints have at most 13 neighbours.
-DEFAULT_MAX_CANDIDATES = 16
+#: Candidate slots when the caller gives none, at the least (the Rust core's value).
+DEFAULT_MAX_CANDIDATES = _core.DEFAULT_MAX_CANDIDATES
 
 
 def capacity(world, max_candidates: int | None, max_objects: int | None) -> tuple[int, int]:
     """The candidate and object slots: the caller's, or enough for every viewpoint of the split."""
-    k = max_candidates if max_candidates is not None else max(DEFAULT_MAX_CANDIDATES, world.max_degree)
+    k = max_candidates if max_candidates is not None else world.default_candidate_slots
     if max_objects is None:
         max_objects = world.max_visible_objects if world.task == "reverie" else 0
     return k, max_objects
