@@ -650,3 +650,65 @@ fn a_wide_image_keeps_exact_corners_far_out_in_the_guard_band() {
     }
     assert_eq!(frame.rgb_at(1900, 60), background);
 }
+
+#[test]
+fn every_pixel_sees_what_a_ray_through_its_centre_hits() {
+    // An independent reference: parry's ray cast through each pixel centre. On a house cut
+    // into 36 times as many triangles (slivers, triangles cut by the image border, every
+    // path of the rasteriser), the object seen and its depth must agree but for pixels that
+    // the rounding of corners to 1/256 px moves across an edge.
+    let scene = generate(3, &HouseConfig::default()).unwrap();
+    let mesh = scene.mesh.subdivided(6);
+    let raster = Rasteriser::new(&mesh).unwrap();
+    let caster = spatialnav_scenes::exploration::SceneRaycaster::new(&mesh).unwrap();
+    let options = RenderOptions {
+        semantics: true,
+        depth: true,
+        ..flat()
+    };
+    let (mut other, mut far_off, mut total) = (0usize, 0usize, 0usize);
+    for (i, vp) in scene.graph.viewpoints().iter().enumerate().take(4) {
+        for (k, elevation) in [0.0, 0.5].into_iter().enumerate() {
+            let cam = Camera {
+                width: 96,
+                height: 80,
+                ..Camera::new(vp.position, i as f64 * 1.9 + k as f64, elevation)
+            };
+            let frame = raster.render(&cam, &options).unwrap();
+            let [right, up, forward] = cam.axes();
+            let focal = cam.focal();
+            let origin = cam.position.map(|v| v as f32);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let a = (x as f64 + 0.5 - cam.width as f64 / 2.0) / focal;
+                    let b = -(y as f64 + 0.5 - cam.height as f64 / 2.0) / focal;
+                    let dir: [f32; 3] =
+                        std::array::from_fn(|d| (a * right[d] + b * up[d] + forward[d]) as f32);
+                    let at = frame.index(x, y).unwrap();
+                    let seen = frame.instance.as_ref().unwrap()[at];
+                    let depth = frame.depth.as_ref().unwrap()[at];
+                    total += 1;
+                    match caster.cast(origin, dir, 100.0) {
+                        Some(hit) => {
+                            let ray_len = (1.0 + a * a + b * b).sqrt() as f32;
+                            if mesh.instances[hit.triangle] != seen {
+                                other += 1;
+                            } else if (hit.distance / ray_len - depth).abs() > 1e-3 * depth {
+                                far_off += 1;
+                            }
+                        }
+                        None => other += usize::from(depth.is_finite()),
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        other * 2000 < total,
+        "{other} of {total} pixels see another object than the ray"
+    );
+    assert_eq!(
+        far_off, 0,
+        "pixels seeing the ray's object at another depth"
+    );
+}
