@@ -26,9 +26,10 @@ use crate::error::{EnvError, Result};
 const SUBPIXEL_BITS: u32 = 8;
 /// One pixel in fixed-point units.
 const SUB: i64 = 1 << SUBPIXEL_BITS;
-/// The largest side, in pixels, of the bounding box of a triangle drawn as a
-/// [`SmallTriangle`].
+/// The largest width and height, in pixels, of the bounding box of a triangle drawn as a
+/// [`SmallTriangle`]: any narrow triangle is one, as its box costs no more than its rows.
 const SMALL: i64 = 32;
+const TALL: i64 = 256;
 /// Triangles per culling cluster.
 const CLUSTER: usize = 64;
 /// Side of the square screen tiles of the occlusion test, in pixels.
@@ -1406,11 +1407,13 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
     }
 }
 
-/// A triangle whose bounding box lies on screen and spans at most [`SMALL`] pixels each way,
-/// so that its edge values over the box and the up to 3 pixels beside it that groups of 4
-/// reach fit in `i32` (below 2·(36·256)² < 2³¹). Its pixels are tested four at a time over the
-/// whole box: no per-row span, no division, and every row's loop runs the same number of
-/// times, so its branches are predicted.
+/// A triangle whose bounding box (before it is cut to the screen) spans at most [`SMALL`]
+/// pixels across and [`TALL`] down. Its corners then lie within `W = SMALL + 1` pixels of each
+/// other across and `H = TALL + 1` down, and its edge values over the box, the up to 7 pixels
+/// beside it that groups of 4 reach and one row below stay under `256²·(H + 1)·(2W + 9)`
+/// < 2³¹ in magnitude, so they fit in `i32`. Its pixels are tested four at a time over the
+/// on-screen part of the box: no per-row span, no division, and every row's loop runs the
+/// same number of times, so its branches are predicted.
 struct SmallTriangle {
     /// The three edge values at the box's first pixel, biased by the top-left rule so that
     /// covered means ≥ 0.
@@ -1566,8 +1569,7 @@ fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
         + edge(v0, v1, px, py) as f64 * iz[2])
         * inv_area;
     let span = max_x - min_x + 1;
-    let on_screen = [min_x, max_x, min_y, max_y] == [box_x[0], box_x[1], box_y[0], box_y[1]];
-    if on_screen && span <= SMALL && max_y - min_y < SMALL {
+    if box_x[1] - box_x[0] < SMALL && box_y[1] - box_y[0] < TALL {
         let small = SmallTriangle {
             edges: row.map(|v| v as i32),
             step_x: step_x.map(|v| v as i32),
