@@ -302,8 +302,7 @@ pub struct Rasteriser {
     /// Per triangle, its corners as indices into its cluster's vertices.
     triangles: Vec<[u16; 3]>,
     normals: Vec<[f32; 3]>,
-    colours: Vec<[u8; 3]>,
-    /// `colours` packed as `r | g << 8 | b << 16`.
+    /// Colours packed as `r | g << 8 | b << 16`.
     packed_colours: Vec<u32>,
     categories: Vec<u16>,
     instances: Vec<u32>,
@@ -818,9 +817,12 @@ impl Rasteriser {
             .iter()
             .map(|&(_, i)| mesh.normal(i as usize))
             .collect();
-        let colours: Vec<[u8; 3]> = order
+        let packed_colours = order
             .iter()
-            .map(|&(_, i)| mesh.colours[i as usize])
+            .map(|&(_, i)| {
+                let [r, g, b] = mesh.colours[i as usize];
+                u32::from_le_bytes([r, g, b, 0])
+            })
             .collect();
         let categories = order
             .iter()
@@ -880,15 +882,10 @@ impl Rasteriser {
                 }
             })
             .collect();
-        let packed_colours = colours
-            .iter()
-            .map(|&[r, g, b]| u32::from_le_bytes([r, g, b, 0]))
-            .collect();
         Ok(Self {
             vertices,
             triangles,
             normals,
-            colours,
             packed_colours,
             categories,
             instances,
@@ -1253,6 +1250,10 @@ impl Rasteriser {
         for (x, a) in shade.slope.iter_mut().enumerate() {
             *a = (x as f32 + 0.5 - view.cx) * inv_focal;
         }
+        // The view's table, which the drawn clusters just filled: "no triangle" reads the last
+        // entry, the background.
+        let none = self.len();
+        let looks = &target.looks[..=none];
         for y in 0..view.height {
             let start = y * view.width;
             let row = start..start + view.width;
@@ -1261,8 +1262,8 @@ impl Rasteriser {
             if flat {
                 // No shading and no fog: the triangle's colour as it is.
                 for (&id, out) in ids.iter().zip(out_row.chunks_exact_mut(3)) {
-                    let c = self.colours.get(id as usize).unwrap_or(&options.background);
-                    out.copy_from_slice(c);
+                    let c = looks[(id as usize).min(none)].colour;
+                    out.copy_from_slice(&c.to_le_bytes()[..3]);
                 }
                 continue;
             }
@@ -1279,11 +1280,8 @@ impl Rasteriser {
             let inv = &target.inv_depth[row];
             // The cosine between a triangle's camera-frame normal `n` and the ray `(a, b, 1)` of
             // a pixel is `(a·n₀ + b·n₁ + n₂) / |ray|`. Gather, per pixel, the colour of its
-            // triangle (packed), `n₀` and `b·n₁ + n₂` from the view's table, which the drawn
-            // clusters just filled (so it is in cache), without a branch: "no triangle" reads
-            // the last entry ...
-            let none = self.len();
-            let looks = &target.looks[..=none];
+            // triangle (packed), `n₀` and `b·n₁ + n₂` from the view's table (in cache), without
+            // a branch ...
             for (((&id, colour), normal_x), normal_rest) in ids
                 .iter()
                 .zip(colour.iter_mut())
