@@ -26,9 +26,11 @@ use crate::error::{EnvError, Result};
 const SUBPIXEL_BITS: u32 = 8;
 /// One pixel in fixed-point units.
 const SUB: i64 = 1 << SUBPIXEL_BITS;
-/// The largest width and height, in pixels, of the bounding box of a triangle drawn as a
+/// The largest width, in pixels, of the bounding box of a triangle drawn as a
 /// [`SmallTriangle`]: any narrow triangle is one, as its box costs no more than its rows.
 const SMALL: i64 = 32;
+/// The largest height, in pixels, of a [`SmallTriangle`]'s box: its edge values must fit in
+/// `i32` (see there).
 const TALL: i64 = 256;
 /// Triangles per culling cluster.
 const CLUSTER: usize = 64;
