@@ -1381,18 +1381,10 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
     let mut z4 = [z, z + dz, z + 2.0 * dz, z + 3.0 * dz];
     let dz4 = 4.0 * dz;
     for (d, i) in (&mut d4).zip(&mut i4) {
-        let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
-        dv.copy_from_slice(d);
-        iv.copy_from_slice(i);
-        for l in 0..4 {
-            // All ones where nearer: a select on bits, which stays a vector operation.
-            let m = u32::from(z4[l] > dv[l]).wrapping_neg();
-            dv[l] = f32::from_bits((z4[l].to_bits() & m) | (dv[l].to_bits() & !m));
-            iv[l] = (id & m) | (iv[l] & !m);
-            z4[l] += dz4;
+        depth_test_group(d, i, z4, [u32::MAX; 4], id);
+        for z in &mut z4 {
+            *z += dz4;
         }
-        d.copy_from_slice(&dv);
-        i.copy_from_slice(&iv);
     }
     for ((d, i), &z) in d4
         .into_remainder()
@@ -1405,6 +1397,22 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
             *i = id;
         }
     }
+}
+
+/// Depth-tests a group of four pixels: writes `z` and `id` in the lanes where `covered` is all
+/// ones and `z` is nearer. A select on bits without branches, which stays a vector operation.
+#[inline(always)]
+fn depth_test_group(depths: &mut [f32], ids: &mut [u32], z: [f32; 4], covered: [u32; 4], id: u32) {
+    let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
+    dv.copy_from_slice(depths);
+    iv.copy_from_slice(ids);
+    for l in 0..4 {
+        let m = u32::from(z[l] > dv[l]).wrapping_neg() & covered[l];
+        dv[l] = f32::from_bits((z[l].to_bits() & m) | (dv[l].to_bits() & !m));
+        iv[l] = (id & m) | (iv[l] & !m);
+    }
+    depths.copy_from_slice(&dv);
+    ids.copy_from_slice(&iv);
 }
 
 /// A triangle whose bounding box (before it is cut to the screen) spans at most [`SMALL`]
@@ -1449,19 +1457,16 @@ impl SmallTriangle {
             let mut gx = g0;
             while gx <= x1 {
                 if gx + 4 <= width {
-                    let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
-                    dv.copy_from_slice(&depths[gx..gx + 4]);
-                    iv.copy_from_slice(&ids[gx..gx + 4]);
-                    for l in 0..4 {
-                        // Covered: no edge value negative, i.e. the sign bit of their or clear.
-                        let outside = ((e[0][l] | e[1][l] | e[2][l]) >> 31) as u32;
-                        let nearer = u32::from(z4[l] > dv[l]).wrapping_neg();
-                        let m = nearer & !outside;
-                        dv[l] = f32::from_bits((z4[l].to_bits() & m) | (dv[l].to_bits() & !m));
-                        iv[l] = (id & m) | (iv[l] & !m);
-                    }
-                    depths[gx..gx + 4].copy_from_slice(&dv);
-                    ids[gx..gx + 4].copy_from_slice(&iv);
+                    // Covered: no edge value negative, i.e. the sign bit of their or clear.
+                    let covered =
+                        std::array::from_fn(|l| !((e[0][l] | e[1][l] | e[2][l]) >> 31) as u32);
+                    depth_test_group(
+                        &mut depths[gx..gx + 4],
+                        &mut ids[gx..gx + 4],
+                        z4,
+                        covered,
+                        id,
+                    );
                 } else {
                     // The row's last group, cut short by a width that is not a multiple of 4.
                     for l in 0..width - gx {
