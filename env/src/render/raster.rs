@@ -303,7 +303,9 @@ pub struct Rasteriser {
     vertices: [Vec<f32>; 3],
     /// Per triangle, its corners as indices into its cluster's vertices.
     triangles: Vec<[u16; 3]>,
-    normals: Vec<[f32; 3]>,
+    /// Per triangle, its plane `n·p = d` as `[n₀, n₁, n₂, d]`, `n` the unit normal (zero for a
+    /// degenerate triangle).
+    planes: Vec<[f32; 4]>,
     /// Colours packed as `r | g << 8 | b << 16`.
     packed_colours: Vec<u32>,
     categories: Vec<u16>,
@@ -570,10 +572,8 @@ struct Target {
     /// Per triangle of the drawn clusters, what the colour pass needs (entries of other
     /// triangles are stale, and no pixel refers to them); a last entry for "no triangle".
     looks: Vec<ViewLook>,
-    /// The length of the viewing ray of each pixel at unit depth, for the view geometry in
+    /// `1 / |ray|` for the viewing ray of each pixel at unit depth, for the view geometry in
     /// `rays_for` (width, height, focal length bits): the same for every view of a ring.
-    ray_len: Vec<f32>,
-    /// `1 / ray_len`.
     inv_ray_len: Vec<f32>,
     rays_for: (usize, usize, u32),
 }
@@ -648,13 +648,14 @@ impl Target {
     }
 }
 
-/// A triangle as one view shades it: its normal in the camera frame and its colour.
+/// A triangle as one view shades it: the distance of its plane from the camera and its
+/// colour.
 #[derive(Debug, Clone, Copy, Default)]
 struct ViewLook {
-    /// The normal's components along the camera's right, up and forward axes.
-    right: f32,
-    up: f32,
-    forward: f32,
+    /// `|n·(p - c)|` for the plane's unit normal `n`, a point `p` of it and the camera `c`.
+    /// The point the pixel's ray `r` meets at distance `t` then has `|n·r̂|·t = offset`: the
+    /// cosine of the shading is `offset / t`, no normal needed per pixel.
+    offset: f32,
     /// `r | g << 8 | b << 16`.
     colour: u32,
 }
@@ -692,23 +693,17 @@ impl Corners {
 /// Per-row buffers of the colour pass.
 #[derive(Default)]
 struct ShadeRow {
-    /// Per column, the horizontal slope of the viewing ray.
-    slope: Vec<f32>,
     /// Per pixel, the colour of its triangle as `r | g << 8 | b << 16`.
     colour: Vec<u32>,
-    /// Per pixel, the camera-frame normal of its triangle: `x`, and `b·y + z` for the row's
-    /// vertical slope `b`.
-    normal_x: Vec<f32>,
-    normal_rest: Vec<f32>,
+    /// Per pixel, the [`ViewLook::offset`] of its triangle.
+    offset: Vec<f32>,
     /// Per pixel, the final colour, packed as `colour`.
     shaded: Vec<u32>,
 }
 
 impl ShadeRow {
     fn resize(&mut self, width: usize) {
-        for v in [&mut self.slope, &mut self.normal_x, &mut self.normal_rest] {
-            v.resize(width, 0.0);
-        }
+        self.offset.resize(width, 0.0);
         self.colour.resize(width, 0);
         self.shaded.resize(width, 0);
     }
@@ -721,9 +716,9 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Target> = std::cell::RefCell::new(Target::default());
 }
 
-/// The length of each pixel's viewing ray at unit depth, `√(a² + b² + 1)` for the ray
+/// The inverse length of each pixel's viewing ray at unit depth, `1 / √(a² + b² + 1)` for the ray
 /// `(a, b, 1)` through the pixel's centre in the camera frame, row by row.
-fn ray_lengths(view: &View, out: &mut Vec<f32>) {
+fn inverse_ray_lengths(view: &View, out: &mut Vec<f32>) {
     let inv_focal = 1.0 / view.focal;
     let a0 = (0.5 - view.cx) * inv_focal;
     out.clear();
@@ -732,7 +727,7 @@ fn ray_lengths(view: &View, out: &mut Vec<f32>) {
         let b2 = b * b + 1.0;
         out.extend((0..view.width).map(|x| {
             let a = a0 + x as f32 * inv_focal;
-            (a * a + b2).sqrt()
+            1.0 / (a * a + b2).sqrt()
         }));
     }
 }
@@ -815,9 +810,14 @@ impl Rasteriser {
             .collect();
         order.sort_unstable();
         let corners: Vec<[[f32; 3]; 3]> = order.iter().map(|&(_, i)| tris[i as usize]).collect();
-        let normals = order
+        let planes = order
             .iter()
-            .map(|&(_, i)| mesh.normal(i as usize))
+            .map(|&(_, i)| {
+                let n = mesh.normal(i as usize);
+                // Through the centroid: the point the triangle's corners round least around.
+                let d = dot3(n, centroid(&tris[i as usize]));
+                [n[0], n[1], n[2], d]
+            })
             .collect();
         let packed_colours = order
             .iter()
@@ -887,7 +887,7 @@ impl Rasteriser {
         Ok(Self {
             vertices,
             triangles,
-            normals,
+            planes,
             packed_colours,
             categories,
             instances,
@@ -973,12 +973,8 @@ impl Rasteriser {
         }
         target.visits = visits;
         let key = (view.width, view.height, view.focal.to_bits());
-        if target.rays_for != key || target.ray_len.len() != pixels {
-            ray_lengths(&view, &mut target.ray_len);
-            target.inv_ray_len.clear();
-            target
-                .inv_ray_len
-                .extend(target.ray_len.iter().map(|l| 1.0 / l));
+        if target.rays_for != key || target.inv_ray_len.len() != pixels {
+            inverse_ray_lengths(&view, &mut target.inv_ray_len);
             target.rays_for = key;
         }
         self.resolve(&view, &target, options, frame);
@@ -1106,15 +1102,13 @@ impl Rasteriser {
         // How the view shades the cluster's triangles, for the colour pass: a pixel can only
         // show a triangle of a drawn cluster.
         let span = cluster.start as usize..cluster.end as usize;
-        for ((look, &normal), &colour) in target.looks[span.clone()]
+        for ((look, &[n0, n1, n2, d]), &colour) in target.looks[span.clone()]
             .iter_mut()
-            .zip(&self.normals[span.clone()])
+            .zip(&self.planes[span.clone()])
             .zip(&self.packed_colours[span.clone()])
         {
             *look = ViewLook {
-                right: dot3(normal, view.right),
-                up: dot3(normal, view.up),
-                forward: dot3(normal, view.forward),
+                offset: (d - dot3([n0, n1, n2], view.origin)).abs(),
                 colour,
             };
         }
@@ -1244,14 +1238,9 @@ impl Rasteriser {
             f32::INFINITY
         };
         let fog_colour = options.fog_colour.map(f32::from);
-        let inv_focal = 1.0 / view.focal;
         let flat = !options.shading && fog_start == f32::INFINITY;
         let mut shade = SHADE.with(|s| std::mem::take(&mut *s.borrow_mut()));
         shade.resize(view.width);
-        // The horizontal slope of each column's viewing ray, `(x + ½ - cx) / focal`.
-        for (x, a) in shade.slope.iter_mut().enumerate() {
-            *a = (x as f32 + 0.5 - view.cx) * inv_focal;
-        }
         // The view's table, which the drawn clusters just filled: "no triangle" reads the last
         // entry, the background.
         let none = self.len();
@@ -1269,39 +1258,26 @@ impl Rasteriser {
                 }
                 continue;
             }
-            let b = -((y as f32 + 0.5) - view.cy) * inv_focal;
             let ShadeRow {
-                slope,
                 colour,
-                normal_x,
-                normal_rest,
+                offset,
                 shaded,
             } = &mut shade;
-            let rays = &target.ray_len[row.clone()];
             let inv_rays = &target.inv_ray_len[row.clone()];
             let inv = &target.inv_depth[row];
-            // The cosine between a triangle's camera-frame normal `n` and the ray `(a, b, 1)` of
-            // a pixel is `(a·n₀ + b·n₁ + n₂) / |ray|`. Gather, per pixel, the colour of its
-            // triangle (packed), `n₀` and `b·n₁ + n₂` from the view's table (in cache), without
-            // a branch ...
-            for (((&id, colour), normal_x), normal_rest) in ids
-                .iter()
-                .zip(colour.iter_mut())
-                .zip(normal_x.iter_mut())
-                .zip(normal_rest.iter_mut())
+            // Gather, per pixel, the colour of its triangle (packed) and its plane's offset from
+            // the view's table (in cache), without a branch ...
+            for ((&id, colour), offset) in ids.iter().zip(colour.iter_mut()).zip(offset.iter_mut())
             {
                 let look = looks[(id as usize).min(none)];
                 *colour = look.colour;
-                *normal_x = look.right;
-                *normal_rest = b * look.up + look.forward;
+                *offset = look.offset;
             }
             // ... and the arithmetic runs in one loop without branches, which vectorises: every
             // slice is cut to the row's width so the indexing needs no bounds checks. Pixels
             // that see nothing keep the background: factor 1, no fog.
             let n = view.width;
-            let (ids, slope, normal_x, normal_rest) =
-                (&ids[..n], &slope[..n], &normal_x[..n], &normal_rest[..n]);
-            let (rays, inv_rays, inv) = (&rays[..n], &inv_rays[..n], &inv[..n]);
+            let (ids, offset, inv_rays, inv) = (&ids[..n], &offset[..n], &inv_rays[..n], &inv[..n]);
             // `0.6 + 0.4·cos` shades, `1 + 0·cos` does not.
             let (base, gain) = if options.shading {
                 (0.6, 0.4)
@@ -1314,15 +1290,16 @@ impl Rasteriser {
                 // All ones where the pixel sees a triangle: a select by bit masks, which the
                 // compiler turns into vector ands where an `if` would stay a branch.
                 let seen = 0u32.wrapping_sub(u32::from(ids[k] != NONE));
-                let cos = ((slope[k] * normal_x[k] + normal_rest[k]) * inv_rays[k])
-                    .abs()
-                    .min(1.0);
+                // The ray meets the triangle at distance `z·|ray| = 1 / (iz / |ray|)`, with
+                // `z = 1 / iz` its depth and `|ray|` its length at unit depth.
+                let inv_distance = inv[k] * inv_rays[k];
+                let cos = (offset[k] * inv_distance).min(1.0);
                 let shade = base + gain * cos;
                 let shade = f32::from_bits((shade.to_bits() & seen) | (1.0f32.to_bits() & !seen));
                 // Nearer than `fog_start` gives a negative weight, clamped to none. Not `clamp`:
                 // at `fog_start` of an empty fog range the product is NaN, which must count
                 // as full fog, as `min` makes it.
-                let distance = rays[k] / inv[k];
+                let distance = 1.0 / inv_distance;
                 #[allow(clippy::manual_clamp)]
                 let weight = ((distance - fog_start) * fog_scale).min(1.0).max(0.0);
                 let weight = f32::from_bits(weight.to_bits() & seen);
