@@ -562,6 +562,8 @@ struct Target {
     tile_far: Vec<f32>,
     tile_stale: Vec<bool>,
     tiles_x: usize,
+    /// The view's height: the buffers' rows (kept, not divided out per tile test).
+    height: usize,
     /// The pixels `[x0, y0, x1, y1]` the triangles drawn since the last
     /// [`Target::mark_drawn`] may have changed.
     drawn: [i64; 4],
@@ -587,6 +589,7 @@ impl Target {
         self.ids.clear();
         self.ids.resize(pixels, NONE);
         self.tiles_x = view.width.div_ceil(TILE);
+        self.height = view.height;
         let tiles = self.tiles_x * view.height.div_ceil(TILE);
         self.tile_far.clear();
         self.tile_far.resize(tiles, 1.0 / view.far);
@@ -631,7 +634,7 @@ impl Target {
     /// Whether every pixel of the tiles is nearer than `1/z = iz`, so that nothing at depth
     /// `1/iz` or beyond can show in them.
     fn hidden(&mut self, [x0, y0, x1, y1]: [u16; 4], iz: f32, width: usize) -> bool {
-        let height = self.inv_depth.len() / width;
+        let height = self.height;
         for ty in y0 as usize..=y1 as usize {
             for tx in x0 as usize..=x1 as usize {
                 let t = ty * self.tiles_x + tx;
