@@ -1194,7 +1194,7 @@ impl Rasteriser {
         frame.width = view.width as u32;
         frame.height = view.height as u32;
         let mut rgb = std::mem::take(&mut frame.rgb);
-        rgb.clear();
+        // Every byte is written below: keep what is there rather than zero it first.
         rgb.resize(pixels * 3, 0);
         let ids = &target.ids;
         match (options.depth, &mut frame.depth) {
