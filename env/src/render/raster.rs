@@ -19,6 +19,7 @@
 
 use rayon::prelude::*;
 use spatialnav_scenes::TriMesh;
+use wide::{f32x4, i32x4, u32x4};
 
 use crate::error::{EnvError, Result};
 
@@ -1352,25 +1353,24 @@ fn transform_corners(
 }
 
 /// Depth-tests a run of pixels whose `1/z` starts at `z` and grows by `dz` a pixel, writing
-/// `id` where the run is nearer. Four pixels at a time without branches, so the compiler can
-/// use vector compares and selects.
+/// `id` where the run is nearer. Four pixels at a time without branches.
 #[inline(always)]
 fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32) {
     let mut d4 = depths.chunks_exact_mut(4);
     let mut i4 = ids.chunks_exact_mut(4);
-    let mut z4 = [z, z + dz, z + 2.0 * dz, z + 3.0 * dz];
-    let dz4 = 4.0 * dz;
+    let mut z4 = f32x4::splat(z) + f32x4::from([0.0, 1.0, 2.0, 3.0]) * f32x4::splat(dz);
+    let dz4 = f32x4::splat(4.0 * dz);
+    let all = u32x4::splat(u32::MAX);
+    let id4 = u32x4::splat(id);
     for (d, i) in (&mut d4).zip(&mut i4) {
-        depth_test_group(d, i, z4, [u32::MAX; 4], id);
-        for z in &mut z4 {
-            *z += dz4;
-        }
+        depth_test_group(d, i, z4, all, id4);
+        z4 += dz4;
     }
     for ((d, i), &z) in d4
         .into_remainder()
         .iter_mut()
         .zip(i4.into_remainder())
-        .zip(&z4)
+        .zip(z4.as_array())
     {
         if z > *d {
             *d = z;
@@ -1380,19 +1380,21 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
 }
 
 /// Depth-tests a group of four pixels: writes `z` and `id` in the lanes where `covered` is all
-/// ones and `z` is nearer. A select on bits without branches, which stays a vector operation.
+/// ones and `z` is nearer. Explicit vector compares and selects: the compiler's own
+/// vectorisation of this kernel came and went with unrelated edits.
 #[inline(always)]
-fn depth_test_group(depths: &mut [f32], ids: &mut [u32], z: [f32; 4], covered: [u32; 4], id: u32) {
-    let (mut dv, mut iv) = ([0.0f32; 4], [0u32; 4]);
-    dv.copy_from_slice(depths);
-    iv.copy_from_slice(ids);
-    for l in 0..4 {
-        let m = u32::from(z[l] > dv[l]).wrapping_neg() & covered[l];
-        dv[l] = f32::from_bits((z[l].to_bits() & m) | (dv[l].to_bits() & !m));
-        iv[l] = (id & m) | (iv[l] & !m);
-    }
-    depths.copy_from_slice(&dv);
-    ids.copy_from_slice(&iv);
+fn depth_test_group(depths: &mut [f32], ids: &mut [u32], z: f32x4, covered: u32x4, id: u32x4) {
+    let (depths, ids): (&mut [f32; 4], &mut [u32; 4]) = match (depths.try_into(), ids.try_into()) {
+        (Ok(d), Ok(i)) => (d, i),
+        _ => return,
+    };
+    let dv = f32x4::from(*depths);
+    let iv = u32x4::from(*ids);
+    let nearer: u32x4 = wide::bytemuck::cast(z.simd_gt(dv));
+    let m = nearer & covered;
+    let mf: f32x4 = wide::bytemuck::cast(m);
+    *depths = mf.select(z, dv).to_array();
+    *ids = m.select(id, iv).to_array();
 }
 
 /// A triangle whose bounding box (before it is cut to the screen) spans at most [`SMALL`]
@@ -1420,52 +1422,47 @@ impl SmallTriangle {
     #[inline(always)]
     fn draw(&self, [x0, y0, x1, y1]: [usize; 4], id: u32, width: usize, target: &mut Target) {
         let g0 = x0 & !3;
-        // The lanes of a group: pixel `g0 + 4j + l` for lane `l`.
-        let lane = |start: i32, step: i32| -> [i32; 4] {
-            std::array::from_fn(|l| start + (l as i32 - (x0 - g0) as i32) * step)
+        // Lane `l` of a group starting at column `g` is pixel `g + l`: the lanes' offsets from
+        // the box's first column.
+        let offsets = i32x4::from([0, 1, 2, 3]) - i32x4::splat((x0 - g0) as i32);
+        let lane_edges = self.step_x.map(|s| offsets * i32x4::splat(s));
+        let edge_steps = self.step_x.map(|s| i32x4::splat(4 * s));
+        let lane_z = f32x4::from([0.0, 1.0, 2.0, 3.0]) * f32x4::splat(self.dz_dx);
+        let dz4 = f32x4::splat(4.0 * self.dz_dx);
+        let id4 = u32x4::splat(id);
+        // Covered: no edge value negative, i.e. their or is not.
+        let covered = |e: &[i32x4; 3]| -> u32x4 {
+            wide::bytemuck::cast((e[0] | e[1] | e[2]).simd_gt(i32x4::splat(-1)))
         };
+        // The groups that lie wholly in the row run from `g0` to `full` (exclusive); the last
+        // one is cut short only when the width is not a multiple of 4.
+        let full = (width & !3).min((x1 + 4) & !3);
         let mut row_edges = self.edges;
         let mut z_row = self.z - (x0 - g0) as f64 * self.dz_dx as f64;
-        let dz4 = 4.0 * self.dz_dx;
         for y in y0..=y1 {
             let line = y * width..(y + 1) * width;
             let depths = &mut target.inv_depth[line.clone()];
             let ids = &mut target.ids[line];
-            let mut e: [[i32; 4]; 3] = std::array::from_fn(|k| lane(row_edges[k], self.step_x[k]));
-            let z0 = z_row as f32;
-            let mut z4: [f32; 4] = std::array::from_fn(|l| z0 + l as f32 * self.dz_dx);
-            let mut gx = g0;
-            while gx <= x1 {
-                if gx + 4 <= width {
-                    // Covered: no edge value negative, i.e. the sign bit of their or clear.
-                    let covered =
-                        std::array::from_fn(|l| !((e[0][l] | e[1][l] | e[2][l]) >> 31) as u32);
-                    depth_test_group(
-                        &mut depths[gx..gx + 4],
-                        &mut ids[gx..gx + 4],
-                        z4,
-                        covered,
-                        id,
-                    );
-                } else {
-                    // The row's last group, cut short by a width that is not a multiple of 4.
-                    for l in 0..width - gx {
-                        let covered = (e[0][l] | e[1][l] | e[2][l]) >= 0;
-                        if covered && z4[l] > depths[gx + l] {
-                            depths[gx + l] = z4[l];
-                            ids[gx + l] = id;
-                        }
-                    }
+            let mut e: [i32x4; 3] =
+                std::array::from_fn(|k| i32x4::splat(row_edges[k]) + lane_edges[k]);
+            let mut z4 = f32x4::splat(z_row as f32) + lane_z;
+            for (d, i) in depths[g0..full]
+                .chunks_exact_mut(4)
+                .zip(ids[g0..full].chunks_exact_mut(4))
+            {
+                depth_test_group(d, i, z4, covered(&e), id4);
+                for (lanes, step) in e.iter_mut().zip(&edge_steps) {
+                    *lanes += *step;
                 }
-                for (lanes, &step) in e.iter_mut().zip(&self.step_x) {
-                    for v in lanes {
-                        *v += 4 * step;
-                    }
+                z4 += dz4;
+            }
+            // The row's last group, cut short by a width that is not a multiple of 4.
+            let (tail, z4) = (covered(&e), z4.as_array());
+            for (l, x) in (full..=x1).enumerate() {
+                if tail.as_array()[l] != 0 && z4[l] > depths[x] {
+                    depths[x] = z4[l];
+                    ids[x] = id;
                 }
-                for z in &mut z4 {
-                    *z += dz4;
-                }
-                gx += 4;
             }
             for (edge, &step) in row_edges.iter_mut().zip(&self.step_y) {
                 *edge += step;
