@@ -14,8 +14,10 @@
 //! are culled, clipped against the near plane (and a guard band, so fixed-point coordinates
 //! stay small), and rasterised with integer edge functions (8 sub-pixel bits, top-left fill
 //! rule) into a buffer of `1/z` and triangle ids: small triangles (box ≤ 32 px) four pixels at
-//! a time over their box, larger ones by exact row spans. Colour, shading, fog and labels are
-//! resolved once per pixel afterwards, in branch-free row loops.
+//! a time over their box, larger ones by exact row spans; the depth tests are written with
+//! explicit 4-lane vectors (`wide`), since the compiler's own vectorisation of them came and
+//! went with unrelated edits. Colour, shading, fog and labels are resolved once per pixel
+//! afterwards, in branch-free row loops.
 
 use rayon::prelude::*;
 use spatialnav_scenes::TriMesh;
