@@ -1386,10 +1386,8 @@ fn depth_test_span(depths: &mut [f32], ids: &mut [u32], z: f32, dz: f32, id: u32
 /// vectorisation of this kernel came and went with unrelated edits.
 #[inline(always)]
 fn depth_test_group(depths: &mut [f32], ids: &mut [u32], z: f32x4, covered: u32x4, id: u32x4) {
-    let (depths, ids): (&mut [f32; 4], &mut [u32; 4]) = match (depths.try_into(), ids.try_into()) {
-        (Ok(d), Ok(i)) => (d, i),
-        _ => return,
-    };
+    let depths: &mut [f32; 4] = depths.try_into().expect("a group of four depths");
+    let ids: &mut [u32; 4] = ids.try_into().expect("a group of four ids");
     let dv = f32x4::from(*depths);
     let iv = u32x4::from(*ids);
     let nearer: u32x4 = wide::bytemuck::cast(z.simd_gt(dv));
