@@ -7,7 +7,7 @@
 //!
 //! The pipeline: triangles are sorted along a Morton curve once and grouped into clusters of
 //! 64 with bounding spheres and boxes, each cluster's distinct corners stored once. Per view,
-//! clusters outside the frustum are skipped and the rest are visited nearest box first; a
+//! clusters outside the frustum are skipped and the rest are visited nearest sphere first; a
 //! cluster, and then a triangle, is skipped when every 8×8 tile under its screen box already
 //! holds something nearer (occlusion culling against lazily refreshed tile minima of `1/z`).
 //! A drawn cluster's corners are transformed to the camera frame four at a time; triangles
@@ -290,6 +290,10 @@ struct Cluster {
 struct Visit {
     /// The smallest camera-frame depth of the cluster's bounding box.
     near: f32,
+    /// The distance from the camera to the cluster's bounding sphere: clusters are visited
+    /// nearest first by it. (By `near` instead, a large box with one corner close comes before
+    /// what it hides less of, and occlusion culls less: 1% more instructions per ring.)
+    order: f32,
     cluster: u32,
     partial: bool,
     /// The tiles `[x0, y0, x1, y1]` (inclusive) the box covers on screen, when the box lies
@@ -955,14 +959,16 @@ impl Rasteriser {
                 continue;
             }
             let (near, tiles) = view.box_extent(cluster.centre, cluster.half);
+            let d: [f32; 3] = std::array::from_fn(|k| cluster.centre[k] - view.origin[k]);
             visits.push(Visit {
                 near,
+                order: dot3(d, d).sqrt() - cluster.radius,
                 cluster: k as u32,
                 partial: side == Side::Partial,
                 tiles,
             });
         }
-        visits.sort_unstable_by(|a, b| a.near.total_cmp(&b.near).then(a.cluster.cmp(&b.cluster)));
+        visits.sort_unstable_by(|a, b| a.order.total_cmp(&b.order).then(a.cluster.cmp(&b.cluster)));
         for visit in &visits {
             if let Some(tiles) = visit.tiles {
                 if target.hidden(tiles, DEPTH_MARGIN / visit.near, view.width) {
