@@ -661,11 +661,26 @@ fn every_pixel_sees_what_a_ray_through_its_centre_hits() {
     let mesh = scene.mesh.subdivided(6);
     let raster = Rasteriser::new(&mesh).unwrap();
     let caster = spatialnav_scenes::exploration::SceneRaycaster::new(&mesh).unwrap();
-    let options = RenderOptions {
-        semantics: true,
-        depth: true,
-        ..flat()
-    };
+    // Drawn from both sides and with back faces culled: every surface of the house faces the
+    // free space, so culling must change nothing the ray sees.
+    for cull_back_faces in [false, true] {
+        let options = RenderOptions {
+            semantics: true,
+            depth: true,
+            cull_back_faces,
+            ..flat()
+        };
+        rays_agree_with_pixels(&scene, &mesh, &raster, &caster, &options);
+    }
+}
+
+fn rays_agree_with_pixels(
+    scene: &spatialnav_scenes::Scene,
+    mesh: &TriMesh,
+    raster: &Rasteriser,
+    caster: &spatialnav_scenes::exploration::SceneRaycaster,
+    options: &RenderOptions,
+) {
     let (mut other, mut far_off, mut total) = (0usize, 0usize, 0usize);
     for (i, vp) in scene.graph.viewpoints().iter().enumerate().take(4) {
         for (k, elevation) in [0.0, 0.5].into_iter().enumerate() {
@@ -674,7 +689,7 @@ fn every_pixel_sees_what_a_ray_through_its_centre_hits() {
                 height: 80,
                 ..Camera::new(vp.position, i as f64 * 1.9 + k as f64, elevation)
             };
-            let frame = raster.render(&cam, &options).unwrap();
+            let frame = raster.render(&cam, options).unwrap();
             let [right, up, forward] = cam.axes();
             let focal = cam.focal();
             let origin = cam.position.map(|v| v as f32);
@@ -703,12 +718,113 @@ fn every_pixel_sees_what_a_ray_through_its_centre_hits() {
             }
         }
     }
+    let cull = options.cull_back_faces;
     assert!(
         other * 2000 < total,
-        "{other} of {total} pixels see another object than the ray"
+        "{other} of {total} pixels see another object than the ray (culling {cull})"
     );
     assert_eq!(
         far_off, 0,
-        "pixels seeing the ray's object at another depth"
+        "pixels seeing the ray's object at another depth (culling {cull})"
+    );
+}
+
+/// A quad at `y = 3` before a camera at the origin looking along +y, counter-clockwise seen
+/// from the camera (facing it) or, `reversed`, from behind.
+fn facing_quad(reversed: bool) -> TriMesh {
+    let mut corners = [
+        [-1.0, 3.0, -1.0],
+        [1.0, 3.0, -1.0],
+        [1.0, 3.0, 1.0],
+        [-1.0, 3.0, 1.0],
+    ];
+    if reversed {
+        corners.reverse();
+    }
+    let mut mesh = TriMesh::new();
+    mesh.push_quad(corners, surface(1, 7, RED));
+    mesh
+}
+
+#[test]
+fn back_faces_are_skipped_only_when_culling_is_asked_for() {
+    let cam = Camera {
+        width: 64,
+        height: 64,
+        ..camera(0.0, 0.0)
+    };
+    let cull = RenderOptions {
+        cull_back_faces: true,
+        ..flat()
+    };
+    let seen = |mesh: &TriMesh, options: &RenderOptions| -> usize {
+        let frame = Rasteriser::new(mesh)
+            .unwrap()
+            .render(&cam, options)
+            .unwrap();
+        frame.instance.unwrap().iter().filter(|&&i| i == 7).count()
+    };
+    let (front, back) = (facing_quad(false), facing_quad(true));
+    // The quad spans a third of the view each way: about 21² pixels.
+    let full = seen(&front, &flat());
+    assert!((400..=560).contains(&full), "{full} pixels");
+    assert_eq!(seen(&front, &cull), full, "a face towards the camera stays");
+    assert_eq!(
+        seen(&back, &flat()),
+        full,
+        "both sides are drawn by default"
+    );
+    assert_eq!(
+        seen(&back, &cull),
+        0,
+        "a face away from the camera is culled"
+    );
+}
+
+#[test]
+fn culling_back_faces_leaves_the_houses_as_they_are() {
+    // Every surface of a procedural house faces the space the agent stands in: from every
+    // viewpoint, what is seen with back faces culled is what is seen with both sides drawn.
+    // Only ties may differ (a box face against the back of another at the same depth).
+    let both = RenderOptions::default();
+    let cull = RenderOptions {
+        cull_back_faces: true,
+        ..both
+    };
+    let (mut pixels, mut other, mut deeper) = (0usize, 0usize, 0usize);
+    for seed in 0..3 {
+        let scene = generate(seed, &HouseConfig::default()).unwrap();
+        let raster = Rasteriser::new(&scene.mesh).unwrap();
+        for (i, at) in scene.graph.positions().into_iter().enumerate() {
+            for elevation in [0.0, 0.5] {
+                let cam = Camera {
+                    width: 64,
+                    height: 64,
+                    ..Camera::new(at, i as f64 * 0.7, elevation)
+                };
+                let a = raster.render_ring(&cam, 8, &both).unwrap();
+                let b = raster.render_ring(&cam, 8, &cull).unwrap();
+                for (fa, fb) in a.iter().zip(&b) {
+                    let (ia, ib) = (fa.instance.as_ref().unwrap(), fb.instance.as_ref().unwrap());
+                    let (da, db) = (fa.depth.as_ref().unwrap(), fb.depth.as_ref().unwrap());
+                    pixels += ia.len();
+                    other += ia.iter().zip(ib).filter(|(x, y)| x != y).count();
+                    deeper += da
+                        .iter()
+                        .zip(db)
+                        .filter(|(x, y)| (*y - *x).abs() > 1e-4 * x.abs())
+                        .count();
+                }
+            }
+        }
+    }
+    assert!(pixels > 1_000_000, "{pixels} pixels compared");
+    assert!(
+        other * 100_000 <= pixels,
+        "{other} of {pixels} pixels see another object"
+    );
+    assert!(
+        deeper * 100_000 <= pixels,
+        "{deeper} of {pixels} pixels at another depth"
     );
 }

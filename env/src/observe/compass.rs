@@ -111,9 +111,14 @@ impl TryFrom<u32> for CompassSize {
 }
 
 /// The render options of the views: [`RenderOptions::default`] (shading, fog from 8 m to
-/// 20 m, depth and semantic channels on, so the same frames serve [`text_panorama`]).
+/// 20 m, depth and semantic channels on, so the same frames serve [`text_panorama`]), with back
+/// faces culled: observations render the procedural houses (built in, or written by
+/// `spatialnav generate`), whose every surface faces the space the agent stands in.
 pub fn view_options() -> RenderOptions {
-    RenderOptions::default()
+    RenderOptions {
+        cull_back_faces: true,
+        ..RenderOptions::default()
+    }
 }
 
 /// The eight views ("seq"), each `side`×`side` pixels: view `k` looks `k·45°` right of

@@ -11,13 +11,13 @@
 //! cluster, and then a triangle, is skipped when every 8×8 tile under its screen box already
 //! holds something nearer (occlusion culling against lazily refreshed tile minima of `1/z`).
 //! A drawn cluster's corners are transformed to the camera frame four at a time; triangles
-//! are culled, clipped against the near plane (and a guard band, so fixed-point coordinates
-//! stay small), and rasterised with integer edge functions (8 sub-pixel bits, top-left fill
-//! rule) into a buffer of `1/z` and triangle ids: small triangles (box ≤ 32 px) four pixels at
-//! a time over their box, larger ones by exact row spans; the depth tests are written with
-//! explicit 4-lane vectors (`wide`), since the compiler's own vectorisation of them came and
-//! went with unrelated edits. Colour, shading, fog and labels are resolved once per pixel
-//! afterwards, in branch-free row loops.
+//! are culled (outside the frustum, and seen from behind when asked for), clipped against the
+//! near plane (and a guard band, so fixed-point coordinates stay small), and rasterised with
+//! integer edge functions (8 sub-pixel bits, top-left fill rule) into a buffer of `1/z` and
+//! triangle ids: small triangles (box ≤ 32 px) four pixels at a time over their box, larger
+//! ones by exact row spans; the depth tests are written with explicit 4-lane vectors (`wide`),
+//! since the compiler's own vectorisation of them came and went with unrelated edits. Colour,
+//! shading, fog and labels are resolved once per pixel afterwards, in branch-free row loops.
 
 use rayon::prelude::*;
 use spatialnav_scenes::TriMesh;
@@ -198,6 +198,14 @@ pub struct RenderOptions {
     pub depth: bool,
     /// Whether to return the semantic and instance images.
     pub semantics: bool,
+    /// Skip triangles seen from behind: those that run clockwise as the camera sees them,
+    /// where [`TriMesh`] has every triangle counter-clockwise seen from the side it faces.
+    /// The picture is the same when every surface faces the space the camera is in, as in the
+    /// procedural houses (floors face up, ceilings down, stairwell sides inwards; walls, steps
+    /// and objects are closed boxes facing out), and about a third of the triangles are left
+    /// out before any work. Off by default: a mesh of unknown orientation (a scan, a file) is
+    /// drawn from both sides.
+    pub cull_back_faces: bool,
 }
 
 impl Default for RenderOptions {
@@ -212,6 +220,7 @@ impl Default for RenderOptions {
             background: [200, 200, 200],
             depth: true,
             semantics: true,
+            cull_back_faces: false,
         }
     }
 }
@@ -350,6 +359,8 @@ struct View {
     /// `(1 + GUARD)·max(cx, cy)` pixels from the origin) is in the range where [`round_i32`]
     /// is exact: images up to about 6,500 px.
     fast_rounding: bool,
+    /// [`RenderOptions::cull_back_faces`].
+    cull_back_faces: bool,
 }
 
 impl View {
@@ -383,6 +394,7 @@ impl View {
                 * SUB as f64
                 * 1.01
                 < ROUND_I32_EXACT,
+            cull_back_faces: false,
         }
     }
 
@@ -939,7 +951,10 @@ impl Rasteriser {
     ) -> Result<()> {
         camera.validate()?;
         options.validate()?;
-        let view = View::new(camera);
+        let view = View {
+            cull_back_faces: options.cull_back_faces,
+            ..View::new(camera)
+        };
         let pixels = view.width * view.height;
         // The z and id buffers are kept per thread between renders (no page faults per view).
         let mut target = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
@@ -1491,7 +1506,9 @@ fn edge(a: ScreenVertex, b: ScreenVertex, px: i64, py: i64) -> i64 {
 fn rasterise(s: [ScreenVertex; 3], id: u32, view: &View, target: &mut Target) {
     let [v0, mut v1, mut v2] = s;
     let mut area = edge(v0, v1, v2.x, v2.y);
-    if area == 0 {
+    // A triangle counter-clockwise as the camera sees it (facing the camera) is clockwise on
+    // the screen, whose y grows downwards: its area is negative here.
+    if area == 0 || (area > 0 && view.cull_back_faces) {
         return;
     }
     if area < 0 {
