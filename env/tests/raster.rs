@@ -401,7 +401,15 @@ fn time_mesh(scene: &spatialnav_scenes::Scene, mesh: &TriMesh) {
         viewpoints.len(),
         rayon::current_num_threads()
     );
-    for (name, options) in [("all channels", full), ("rgb only, flat", plain)] {
+    let culled = RenderOptions {
+        cull_back_faces: true,
+        ..full
+    };
+    for (name, options) in [
+        ("all channels", full),
+        ("all channels, back faces culled", culled),
+        ("rgb only, flat", plain),
+    ] {
         // Warm up, then time every viewpoint three times.
         r.render_views(viewpoints[0].position, 0.0, 0.0, 8, 256, &options)
             .unwrap();
