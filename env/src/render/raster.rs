@@ -294,7 +294,7 @@ struct Cluster {
     half: [f32; 3],
 }
 
-/// A cluster to draw in a view, in front-to-back order of `near`.
+/// A cluster to draw in a view; clusters are visited in the order of `order`, nearest first.
 #[derive(Debug, Clone, Copy)]
 struct Visit {
     /// The smallest camera-frame depth of the cluster's bounding box.
