@@ -164,33 +164,34 @@ fn run(
             source,
         })?;
     }
-    let reports = jobs
-        .par_iter()
-        .enumerate()
-        .map(|(i, job)| {
-            let cloud = match &job.cloud {
-                CloudSource::File(path) => ply::read_point_cloud(path)?,
-                CloudSource::Mesh(mesh) => {
-                    exploration::explore(mesh, &job.viewpoints, &config.exploration(i))?
+    let reports = spatialnav_scenes::worker_pool::install(|| {
+        jobs.par_iter()
+            .enumerate()
+            .map(|(i, job)| {
+                let cloud = match &job.cloud {
+                    CloudSource::File(path) => ply::read_point_cloud(path)?,
+                    CloudSource::Mesh(mesh) => {
+                        exploration::explore(mesh, &job.viewpoints, &config.exploration(i))?
+                    }
+                };
+                let predicted = builder.build(&job.truth.scene, &cloud, &job.viewpoints)?;
+                let truth = Ssg::from_ground_truth(&job.truth);
+                let report = evaluate(&predicted, &truth, &EvalConfig::default());
+                if let Some(d) = &config.report_dir {
+                    write_comparison_pngs(
+                        &predicted,
+                        &truth,
+                        &report.room_matches,
+                        d,
+                        &job.truth.scene,
+                        &SsgStyle::default(),
+                    )?;
                 }
-            };
-            let predicted = builder.build(&job.truth.scene, &cloud, &job.viewpoints)?;
-            let truth = Ssg::from_ground_truth(&job.truth);
-            let report = evaluate(&predicted, &truth, &EvalConfig::default());
-            if let Some(d) = &config.report_dir {
-                write_comparison_pngs(
-                    &predicted,
-                    &truth,
-                    &report.room_matches,
-                    d,
-                    &job.truth.scene,
-                    &SsgStyle::default(),
-                )?;
-            }
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok(report)
-        })
-        .collect::<Result<Vec<SsgReport>>>()?;
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                Ok(report)
+            })
+            .collect::<Result<Vec<SsgReport>>>()
+    })?;
     let mut summary = QualitySummary::default();
     for r in &reports {
         summary.add(r);

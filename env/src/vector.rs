@@ -15,6 +15,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use spatialnav_scenes::WorkerPool;
 
 use crate::discrete::{Action, DiscreteSim};
 use crate::error::{EnvError, Result};
@@ -114,7 +115,8 @@ pub struct DiscreteVecEnv {
     schedule: EpisodeSchedule,
     max_candidates: usize,
     max_objects: usize,
-    pool: Option<rayon::ThreadPool>,
+    /// Rebuilt in a forked child (the vector env of an async Gymnasium worker).
+    pool: Option<WorkerPool>,
     obs: VecObs,
 }
 
@@ -142,18 +144,7 @@ impl DiscreteVecEnv {
             return Err(EnvError::Config("num_envs must be at least 1".into()));
         }
         check_capacity(&world, max_candidates, max_objects)?;
-        let pool = if threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| {
-                        EnvError::Config(format!("cannot start {threads} threads: {e}"))
-                    })?,
-            )
-        } else {
-            None
-        };
+        let pool = (threads > 1).then(|| WorkerPool::new(threads));
         let mut schedule = EpisodeSchedule::new(world.len(), shuffle, seed);
         let mut episode = Vec::with_capacity(num_envs);
         let mut sims = Vec::with_capacity(num_envs);
@@ -273,7 +264,7 @@ impl DiscreteVecEnv {
             Some(pool) if n >= PARALLEL_MIN_ENVS => {
                 // One contiguous chunk per thread: waking a worker costs more than stepping a
                 // few sub-envs, so finer tasks only add hand-offs.
-                let chunk = n.div_ceil(pool.current_num_threads());
+                let chunk = n.div_ceil(pool.threads());
                 pool.install(|| {
                     self.sims
                         .par_iter_mut()

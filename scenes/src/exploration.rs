@@ -280,14 +280,16 @@ pub fn explore_with(
     check_caster(caster, mesh)?;
     let n = viewpoints.len();
     let (base, extra) = (config.points / n, config.points % n);
-    let clouds: Vec<PointCloud> = viewpoints
-        .par_iter()
-        .enumerate()
-        .map(|(i, vp)| {
-            let quota = base + usize::from(i < extra);
-            explore_viewpoint(caster, mesh, i, to_f32(*vp), quota, config)
-        })
-        .collect();
+    let clouds: Vec<PointCloud> = crate::worker_pool::install(|| {
+        viewpoints
+            .par_iter()
+            .enumerate()
+            .map(|(i, vp)| {
+                let quota = base + usize::from(i < extra);
+                explore_viewpoint(caster, mesh, i, to_f32(*vp), quota, config)
+            })
+            .collect()
+    });
     let mut cloud = PointCloud::with_capacity(clouds.iter().map(PointCloud::len).sum());
     for c in &clouds {
         cloud.append(c);
@@ -450,26 +452,28 @@ pub fn visible_objects_with(
     check_caster(caster, mesh)?;
     let dirs = fibonacci_sphere(rays_per_viewpoint);
     let min_hits = min_hits.max(1);
-    Ok(viewpoints
-        .par_iter()
-        .map(|vp| {
-            let origin = to_f32(*vp);
-            let mut seen: Vec<u32> = dirs
-                .iter()
-                .filter_map(|&d| caster.cast_unit(origin, d, max_range))
-                .map(|hit| mesh.instances[hit.triangle])
-                .filter(|&inst| inst != 0)
-                .collect();
-            seen.sort_unstable();
-            let mut counts = Vec::new();
-            for chunk in seen.chunk_by(|a, b| a == b) {
-                if chunk.len() >= min_hits {
-                    counts.push((chunk[0], chunk.len()));
+    Ok(crate::worker_pool::install(|| {
+        viewpoints
+            .par_iter()
+            .map(|vp| {
+                let origin = to_f32(*vp);
+                let mut seen: Vec<u32> = dirs
+                    .iter()
+                    .filter_map(|&d| caster.cast_unit(origin, d, max_range))
+                    .map(|hit| mesh.instances[hit.triangle])
+                    .filter(|&inst| inst != 0)
+                    .collect();
+                seen.sort_unstable();
+                let mut counts = Vec::new();
+                for chunk in seen.chunk_by(|a, b| a == b) {
+                    if chunk.len() >= min_hits {
+                        counts.push((chunk[0], chunk.len()));
+                    }
                 }
-            }
-            counts
-        })
-        .collect())
+                counts
+            })
+            .collect()
+    }))
 }
 
 fn check_visibility_config(rays_per_viewpoint: usize, max_range: f32) -> Result<()> {

@@ -22,6 +22,7 @@ pub mod pointcloud;
 pub mod scene;
 pub mod sources;
 pub mod ssg;
+pub mod worker_pool;
 
 pub use category::{Category, RoomType};
 pub use data_dir::{default_data_dir, DATA_DIR_VAR};
@@ -31,3 +32,4 @@ pub use mesh::{Surface, TriMesh};
 pub use navgraph::{direction, distance, Edge, NavGraph, NavGraphSet, Viewpoint};
 pub use pointcloud::PointCloud;
 pub use scene::{Door, DoorKind, Floor, GroundTruth, Room, Scene, SceneObject};
+pub use worker_pool::WorkerPool;

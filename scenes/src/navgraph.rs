@@ -359,10 +359,12 @@ impl NavGraph {
         let n = self.viewpoints.len();
         let mut dist = vec![f64::INFINITY; n * n];
         let mut prev = vec![u32::MAX; n * n];
-        dist.par_chunks_mut(n.max(1))
-            .zip(prev.par_chunks_mut(n.max(1)))
-            .enumerate()
-            .for_each(|(s, (d, p))| self.dijkstra(s, d, p));
+        crate::worker_pool::install(|| {
+            dist.par_chunks_mut(n.max(1))
+                .zip(prev.par_chunks_mut(n.max(1)))
+                .enumerate()
+                .for_each(|(s, (d, p))| self.dijkstra(s, d, p))
+        });
         ShortestPaths { n, dist, prev }
     }
 
@@ -621,14 +623,16 @@ impl NavGraphSet {
 
     /// Reads the given scans in parallel, with their shortest paths, and keeps them.
     pub fn load(&self, scans: &[String]) -> Result<Vec<Arc<NavGraph>>> {
-        scans
-            .par_iter()
-            .map(|s| {
-                let g = self.get(s)?;
-                g.precompute();
-                Ok(g)
-            })
-            .collect()
+        crate::worker_pool::install(|| {
+            scans
+                .par_iter()
+                .map(|s| {
+                    let g = self.get(s)?;
+                    g.precompute();
+                    Ok(g)
+                })
+                .collect()
+        })
     }
 
     /// Reads every scan of the folder, with its shortest paths.

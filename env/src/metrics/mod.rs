@@ -263,24 +263,26 @@ pub fn evaluate(
         .zip(graphs.load(&scans)?)
         .collect();
     let source = predictions.source().display().to_string();
-    let results: Vec<Result<EpisodeScore>> = matched
-        .pairs
-        .par_iter()
-        .map(|(episode, prediction)| {
-            let graph = &loaded[episode.scan.as_str()];
-            let viewpoints = prediction.viewpoints();
-            score_episode(
-                episode,
-                graph,
-                &viewpoints,
-                prediction.pred_obj_id.as_deref(),
-            )
-            .map_err(|e| match e {
-                EnvError::Predictions(m) => EnvError::Predictions(format!("{source}: {m}")),
-                other => other,
+    let results: Vec<Result<EpisodeScore>> = spatialnav_scenes::worker_pool::install(|| {
+        matched
+            .pairs
+            .par_iter()
+            .map(|(episode, prediction)| {
+                let graph = &loaded[episode.scan.as_str()];
+                let viewpoints = prediction.viewpoints();
+                score_episode(
+                    episode,
+                    graph,
+                    &viewpoints,
+                    prediction.pred_obj_id.as_deref(),
+                )
+                .map_err(|e| match e {
+                    EnvError::Predictions(m) => EnvError::Predictions(format!("{source}: {m}")),
+                    other => other,
+                })
             })
-        })
-        .collect();
+            .collect()
+    });
     let per_episode = results.into_iter().collect::<Result<Vec<_>>>()?;
     Ok(EvalReport {
         task: episodes.task.name().to_string(),

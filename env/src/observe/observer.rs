@@ -371,7 +371,9 @@ impl Observer {
     /// The observations of many simulators (a vector env's sub-envs), in parallel.
     pub fn observe_all(&self, sims: &[DiscreteSim]) -> Result<Vec<Observation>> {
         use rayon::prelude::*;
-        sims.par_iter().map(|s| self.observe(s)).collect()
+        spatialnav_scenes::worker_pool::install(|| {
+            sims.par_iter().map(|s| self.observe(s)).collect()
+        })
     }
 
     fn assets(&self, scan: &str) -> Result<Arc<SceneAssets>> {

@@ -1070,16 +1070,19 @@ impl Rasteriser {
             semantic: None,
             instance: None,
         });
-        frames
-            .par_iter_mut()
-            .enumerate()
-            .try_for_each(|(k, frame)| {
-                let view = Camera {
-                    heading: (camera.heading + step * k as f64).rem_euclid(std::f64::consts::TAU),
-                    ..*camera
-                };
-                self.render_into(&view, options, frame)
-            })
+        spatialnav_scenes::worker_pool::install(|| {
+            frames
+                .par_iter_mut()
+                .enumerate()
+                .try_for_each(|(k, frame)| {
+                    let view = Camera {
+                        heading: (camera.heading + step * k as f64)
+                            .rem_euclid(std::f64::consts::TAU),
+                        ..*camera
+                    };
+                    self.render_into(&view, options, frame)
+                })
+        })
     }
 
     /// Transforms a cluster's corners, then culls, clips and rasterises its triangles.
