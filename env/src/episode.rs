@@ -308,22 +308,10 @@ impl EpisodeSet {
     /// Reads the episodes of a task and split from a data directory (`r2r/R2R_<split>.json`,
     /// `reverie/REVERIE_<split>.json` with `reverie/BBox_<split>_scans.json` or `reverie/BBoxes_v2/`).
     pub fn open(data_dir: &Path, task: Task, split: &str) -> Result<Self> {
+        let path = Self::episode_file(data_dir, task, split)?;
         match task {
-            Task::R2r => {
-                let path = first_existing(
-                    data_dir,
-                    &[format!("r2r/R2R_{split}.json"), format!("R2R_{split}.json")],
-                );
-                Self::read_r2r(&path, split)
-            }
+            Task::R2r => Self::read_r2r(&path, split),
             Task::Reverie => {
-                let path = first_existing(
-                    data_dir,
-                    &[
-                        format!("reverie/REVERIE_{split}.json"),
-                        format!("REVERIE_{split}.json"),
-                    ],
-                );
                 let bbox = first_existing(
                     data_dir,
                     &[
@@ -343,6 +331,52 @@ impl EpisodeSet {
                 Self::read_reverie(&path, split, visible)
             }
         }
+    }
+
+    /// The splits whose episode files a data directory holds (`<PREFIX>_<split>.json` in the
+    /// task's folder or at the top), sorted.
+    pub fn splits(data_dir: &Path, task: Task) -> Vec<String> {
+        let (folder, prefix) = Self::episode_file_stem(task);
+        let mut splits: Vec<String> = [data_dir.join(folder), data_dir.to_path_buf()]
+            .iter()
+            .filter_map(|d| std::fs::read_dir(d).ok())
+            .flatten()
+            .filter_map(|entry| {
+                let name = entry.ok()?.file_name().into_string().ok()?;
+                let split = name.strip_prefix(prefix)?.strip_prefix('_')?;
+                Some(split.strip_suffix(".json")?.to_string())
+            })
+            .filter(|s| !s.is_empty())
+            .collect();
+        splits.sort();
+        splits.dedup();
+        splits
+    }
+
+    /// The folder and file prefix of a task's episode files (`r2r/R2R_<split>.json`).
+    fn episode_file_stem(task: Task) -> (&'static str, &'static str) {
+        match task {
+            Task::R2r => ("r2r", "R2R"),
+            Task::Reverie => ("reverie", "REVERIE"),
+        }
+    }
+
+    /// The episode file of a split (`r2r/R2R_<split>.json`, else `R2R_<split>.json`); fails
+    /// with the splits the directory has when there is neither.
+    fn episode_file(data_dir: &Path, task: Task, split: &str) -> Result<PathBuf> {
+        let (folder, prefix) = Self::episode_file_stem(task);
+        let file = format!("{prefix}_{split}.json");
+        let path = first_existing(data_dir, &[format!("{folder}/{file}"), file.clone()]);
+        if path.exists() {
+            return Ok(path);
+        }
+        Err(EnvError::UnknownSplit {
+            task: prefix.to_string(),
+            split: split.to_string(),
+            dir: data_dir.to_path_buf(),
+            expected: format!("{folder}/{file}"),
+            available: Self::splits(data_dir, task),
+        })
     }
 
     /// Reads an R2R file.
@@ -511,6 +545,29 @@ mod tests {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
         p
+    }
+
+    #[test]
+    fn a_missing_split_names_the_splits_the_directory_has() {
+        let dir = std::env::temp_dir().join(format!("spatialnav-splits-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("r2r")).unwrap();
+        write(&dir.join("r2r"), "R2R_train.json", "[]");
+        write(&dir.join("r2r"), "R2R_val_unseen.json", "[]");
+        write(&dir, "R2R_val_seen.json", "[]");
+        write(&dir.join("r2r"), "notes.txt", "");
+        let e = EpisodeSet::open(&dir, Task::R2r, "val_unsen").unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.contains("r2r/R2R_val_unsen.json")
+                && text.ends_with("the splits there are train, val_seen, val_unseen"),
+            "{text}"
+        );
+        let none = EpisodeSet::open(&dir, Task::Reverie, "val_unseen").unwrap_err();
+        assert!(
+            none.to_string().contains("no episode file at all"),
+            "{none}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

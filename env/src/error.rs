@@ -45,6 +45,28 @@ pub enum EnvError {
     /// A configuration value out of range.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// A split whose episode file the data directory does not have.
+    #[error("{task} split {split:?} is not in {dir}: there is no {expected}; the splits there are {}", available_list(.available))]
+    UnknownSplit {
+        /// The task's display name (`R2R`, `REVERIE`).
+        task: String,
+        /// The split asked for.
+        split: String,
+        /// The data directory.
+        dir: PathBuf,
+        /// The file that would hold it, relative to `dir`.
+        expected: String,
+        /// The splits the directory has.
+        available: Vec<String>,
+    },
+}
+
+fn available_list(splits: &[String]) -> String {
+    if splits.is_empty() {
+        "none (no episode file at all: is this the data directory?)".into()
+    } else {
+        splits.join(", ")
+    }
 }
 
 /// The result type of the env crate.
