@@ -24,6 +24,9 @@ pub enum PolicyError {
         /// What went wrong.
         message: String,
     },
+    /// The run was asked to stop (Ctrl-C) while the policy was deciding.
+    #[error("interrupted")]
+    Interrupted,
     /// Output could not be written.
     #[error("{path}: {message}")]
     Output {

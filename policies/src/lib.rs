@@ -12,5 +12,5 @@ pub use baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
 pub use error::{PolicyError, Result};
 pub use policy::{Policy, PolicyFactory, PolicyRegistry};
 pub use runner::{
-    rollout, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult, RolloutWriter,
+    rollout, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult, RolloutWriter, StopSignal,
 };

@@ -4,12 +4,18 @@
 //! rollout seed and the episode index, so that the trajectories and metrics do not depend on
 //! the number of threads. Each finished episode is handed to a callback (to stream it to disk
 //! and advance a progress bar); the result lists every episode in the split's order.
+//!
+//! A run can be stopped from outside (Ctrl-C) through a [`StopSignal`]: each episode checks it
+//! between decisions, episodes in flight are abandoned, and the result holds the finished ones,
+//! marked interrupted, so that a stopped run still leaves predictions and metrics to read. A
+//! failing policy stops the other workers the same way instead of letting the run go on.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rand::seq::SliceRandom;
@@ -44,6 +50,22 @@ impl Default for RolloutConfig {
     }
 }
 
+/// A request to stop a rollout early, shared between the caller and the workers.
+#[derive(Debug, Clone, Default)]
+pub struct StopSignal(Arc<AtomicBool>);
+
+impl StopSignal {
+    /// Asks every worker to stop after its current decision.
+    pub fn request(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether a stop was asked for.
+    pub fn is_requested(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
 /// One finished episode: what the agent did and how it scored.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EpisodeRecord {
@@ -67,8 +89,13 @@ pub struct EpisodeRecord {
 /// All episodes of a rollout and their mean metrics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RolloutResult {
-    /// The episodes, in the split's order.
+    /// The finished episodes, in the split's order.
     pub records: Vec<EpisodeRecord>,
+    /// The episodes the run was asked to run.
+    pub planned: usize,
+    /// Whether a [`StopSignal`] ended the run before every planned episode finished; the
+    /// summary then covers only `records`.
+    pub interrupted: bool,
     /// The mean of each metric.
     pub summary: BTreeMap<String, f64>,
     /// Decisions taken over all episodes.
@@ -96,17 +123,22 @@ pub fn episode_seed(seed: u64, index: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Runs one episode of `world` with `policy` to its end and scores it.
+/// Runs one episode of `world` with `policy` to its end and scores it; `None` when
+/// `should_stop` turned true between two decisions (the episode is abandoned).
 pub fn run_episode(
     world: &DiscreteWorld,
     index: usize,
     policy: &mut dyn Policy,
-) -> Result<(EpisodeRecord, usize)> {
+    should_stop: &dyn Fn() -> bool,
+) -> Result<Option<(EpisodeRecord, usize)>> {
     let mut sim = world.start(index)?;
     policy.reset(&sim);
     let mut stopped = false;
     let mut decisions = 0;
     while !sim.is_done() {
+        if should_stop() {
+            return Ok(None);
+        }
         let action = policy.act(&sim)?;
         let outcome = sim.step(&action).map_err(|e| PolicyError::Act {
             instr_id: sim.episode().instr_id.clone(),
@@ -123,7 +155,7 @@ pub fn run_episode(
         .map(|(id, s)| (id, s.heading, s.elevation))
         .collect();
     let e = sim.episode();
-    Ok((
+    Ok(Some((
         EpisodeRecord {
             instr_id: e.instr_id.clone(),
             scan: e.scan.clone(),
@@ -134,26 +166,48 @@ pub fn run_episode(
             score,
         },
         decisions,
-    ))
+    )))
 }
 
 /// Runs a policy over the episodes of a world. `make_policy(seed)` makes the policy of one
 /// episode; `on_record` is called as each episode finishes, from the worker that ran it.
+/// When `stop` is requested (or a policy reports [`PolicyError::Interrupted`]) the episodes in
+/// flight are abandoned and the result holds the finished ones, with `interrupted` set. The
+/// first failure stops the other workers and is returned.
 pub fn rollout(
     world: &DiscreteWorld,
     make_policy: &(dyn Fn(u64) -> Box<dyn Policy> + Sync),
     config: &RolloutConfig,
     on_record: &(dyn Fn(&EpisodeRecord) + Sync),
+    stop: &StopSignal,
 ) -> Result<RolloutResult> {
     let start = Instant::now();
     let indices = select_episodes(world, config.episodes, config.seed);
-    let run = |&index: &usize| -> Result<(EpisodeRecord, usize)> {
+    let failed = AtomicBool::new(false);
+    let should_stop = || stop.is_requested() || failed.load(Ordering::Relaxed);
+    let run = |&index: &usize| -> Result<Option<(EpisodeRecord, usize)>> {
+        if should_stop() {
+            return Ok(None);
+        }
         let mut policy = make_policy(episode_seed(config.seed, index));
-        let out = run_episode(world, index, policy.as_mut())?;
-        on_record(&out.0);
-        Ok(out)
+        match run_episode(world, index, policy.as_mut(), &should_stop) {
+            Ok(Some(out)) => {
+                on_record(&out.0);
+                Ok(Some(out))
+            }
+            Ok(None) => Ok(None),
+            Err(PolicyError::Interrupted) => {
+                stop.request();
+                Ok(None)
+            }
+            Err(e) => {
+                failed.store(true, Ordering::Relaxed);
+                Err(e)
+            }
+        }
     };
-    let results: Vec<Result<(EpisodeRecord, usize)>> = if config.threads > 1 {
+    type Outcome = Result<Option<(EpisodeRecord, usize)>>;
+    let results: Vec<Outcome> = if config.threads > 1 {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads)
             .build()
@@ -168,13 +222,16 @@ pub fn rollout(
     let mut records = Vec::with_capacity(results.len());
     let mut decisions = 0;
     for r in results {
-        let (record, n) = r?;
-        decisions += n;
-        records.push(record);
+        if let Some((record, n)) = r? {
+            decisions += n;
+            records.push(record);
+        }
     }
     let scores: Vec<EpisodeScore> = records.iter().map(|r| r.score.clone()).collect();
     Ok(RolloutResult {
         summary: summarize(world.task(), &scores),
+        planned: indices.len(),
+        interrupted: records.len() < indices.len(),
         records,
         decisions,
         elapsed_s: start.elapsed().as_secs_f64(),
@@ -245,6 +302,9 @@ impl RolloutWriter {
             .map(|(k, v)| (k.clone(), (*v).into()))
             .collect();
         metrics.insert("episodes".into(), result.records.len().into());
+        // A stopped run says so, so that nobody reads its metrics as the whole split's.
+        metrics.insert("partial".into(), result.interrupted.into());
+        metrics.insert("episodes_planned".into(), result.planned.into());
         metrics.insert("decisions".into(), result.decisions.into());
         metrics.insert("elapsed_s".into(), result.elapsed_s.into());
         metrics.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
@@ -267,13 +327,16 @@ impl RolloutWriter {
 }
 
 /// Runs a rollout, streaming it into `dir` with a progress bar on stderr (hidden when stderr is
-/// not a terminal), and writes the final files. `extra` goes into `metrics.json`.
+/// not a terminal), and writes the final files (also when `stop` ended it early: then they
+/// hold the finished episodes and `metrics.json` says `"partial": true`). `extra` goes into
+/// `metrics.json`.
 pub fn rollout_to_dir(
     world: &DiscreteWorld,
     make_policy: &(dyn Fn(u64) -> Box<dyn Policy> + Sync),
     config: &RolloutConfig,
     dir: &Path,
     extra: &BTreeMap<String, serde_json::Value>,
+    stop: &StopSignal,
 ) -> Result<RolloutResult> {
     let writer = RolloutWriter::create(dir)?;
     let total = select_episodes(world, config.episodes, config.seed).len();
@@ -298,7 +361,7 @@ pub fn rollout_to_dir(
         }
         bar.inc(1);
     };
-    let result = rollout(world, make_policy, config, &on_record);
+    let result = rollout(world, make_policy, config, &on_record, stop);
     bar.finish_and_clear();
     if let Some(e) = failure.into_inner().expect("failure slot poisoned") {
         return Err(e);

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
-use spatialnav_policies::{rollout, PolicyRegistry, RolloutConfig};
+use spatialnav_policies::{rollout, PolicyRegistry, RolloutConfig, StopSignal};
 use spatialnav_scenes::default_data_dir;
 
 fn world(task: Task) -> Option<Arc<DiscreteWorld>> {
@@ -29,7 +29,14 @@ fn run(
         seed: 11,
         threads,
     };
-    rollout(world, factory.as_ref(), &config, &|_| {}).unwrap()
+    rollout(
+        world,
+        factory.as_ref(),
+        &config,
+        &|_| {},
+        &StopSignal::default(),
+    )
+    .unwrap()
 }
 
 #[test]
