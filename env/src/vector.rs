@@ -97,6 +97,9 @@ pub struct VecObs {
     pub step: Vec<i64>,
     /// `(num_envs,)`: the oracle's action (0 = STOP, k = candidate k − 1).
     pub oracle_action: Vec<i64>,
+    /// `(num_envs,)`: the object the oracle names with it (0 = none, o = object slot o − 1;
+    /// REVERIE's target at STOP), so that the pair is a whole expert action.
+    pub oracle_object: Vec<i64>,
     /// `(num_envs,)`: the shortest-path distance to the nearest goal.
     pub goal_distance: Vec<f64>,
     /// `(num_envs,)`.
@@ -163,6 +166,7 @@ impl DiscreteVecEnv {
             episode,
             step: vec![0; n],
             oracle_action: vec![0; n],
+            oracle_object: vec![0; n],
             goal_distance: vec![0.0; n],
             reward: vec![0.0; n],
             terminated: vec![false; n],
@@ -228,9 +232,10 @@ impl DiscreteVecEnv {
         Ok(())
     }
 
-    /// Steps every sub-env. `actions[i]`: 0 = STOP, k = move to candidate k − 1, anything else
-    /// stays for one decision (see [`decode`]). `objects[i]`
-    /// (REVERIE, optional): 0 = none, o = the visible object in slot o − 1, read at STOP.
+    /// Steps every sub-env. `actions[i]`: 0 = STOP, k = move to candidate k − 1; a padded slot
+    /// (k beyond the candidates, up to `max_candidates`) stays for one decision (see
+    /// [`decode`]). `objects[i]` (REVERIE, optional): 0 = none, o = the visible object in slot
+    /// o − 1, read at STOP. An action outside those ranges is an error and steps nothing.
     pub fn step(&mut self, actions: &[i64], objects: Option<&[i64]>) -> Result<()> {
         let n = self.sims.len();
         if actions.len() != n || objects.is_some_and(|o| o.len() != n) {
@@ -238,6 +243,11 @@ impl DiscreteVecEnv {
                 "expected {n} actions (one per sub-env), got {}",
                 actions.len()
             )));
+        }
+        for i in 0..n {
+            let object = objects.map_or(0, |o| o[i]);
+            check_action(actions[i], object, self.max_candidates, self.max_objects)
+                .map_err(|e| EnvError::InvalidAction(format!("sub-env {i}: {e}")))?;
         }
         for i in 0..n {
             if self.pending_reset[i] {
@@ -331,6 +341,42 @@ pub fn check_capacity(
     Ok(())
 }
 
+/// Fails unless `action` is in the action space of an env with these slots: a move in
+/// `0..=max_candidates` (0 = STOP) and an object in `0..=max_objects` (0 = none). Padded slots
+/// are inside the space: learners sample the whole space, and a padded slot stays put.
+pub fn check_action(
+    action: i64,
+    object: i64,
+    max_candidates: usize,
+    max_objects: usize,
+) -> std::result::Result<(), String> {
+    if !(0..=max_candidates as i64).contains(&action) {
+        return Err(format!(
+            "action {action} is outside the action space: 0 = STOP, 1..={max_candidates} = candidate slots"
+        ));
+    }
+    if !(0..=max_objects as i64).contains(&object) {
+        return Err(format!(
+            "object {object} is outside the action space: 0 = none, 1..={max_objects} = visible-object slots"
+        ));
+    }
+    Ok(())
+}
+
+/// The object half of an encoded action: 0 = none, o = the visible object in slot o − 1 (0 when
+/// the object named is not among the first `max_objects` visible ones).
+pub fn encode_object(sim: &DiscreteSim, action: &Action, max_objects: usize) -> i64 {
+    match action {
+        Action::Stop { object: Some(id) } => sim
+            .visible_objects()
+            .iter()
+            .take(max_objects)
+            .position(|o| &o.obj_id == id)
+            .map_or(0, |slot| slot as i64 + 1),
+        _ => 0,
+    }
+}
+
 /// Turns an encoded action into a simulator action: 0 = STOP, k = candidate k − 1, anything
 /// else (a padded slot, a negative number) = stay for one decision.
 pub fn decode(sim: &DiscreteSim, action: i64, object: Option<i64>, max_objects: usize) -> Action {
@@ -365,6 +411,7 @@ struct ObsRows<'a> {
     objects: &'a mut [i64],
     step: &'a mut i64,
     oracle: &'a mut i64,
+    oracle_object: &'a mut i64,
     goal_distance: &'a mut f64,
     reward: &'a mut f64,
     terminated: &'a mut bool,
@@ -376,7 +423,9 @@ impl ObsRows<'_> {
         write_observation(sim, self.candidates, self.mask, self.pose, self.objects);
         *self.count = sim.candidates().len() as i64;
         *self.step = sim.steps() as i64;
-        *self.oracle = encode(&sim.oracle_action());
+        let oracle = sim.oracle_action();
+        *self.oracle = encode(&oracle);
+        *self.oracle_object = encode_object(sim, &oracle, self.objects.len());
         *self.goal_distance = sim.goal_distance();
         *self.reward = reward;
         *self.terminated = terminated;
@@ -440,6 +489,7 @@ fn split_rows(obs: &mut VecObs, n: usize, mc: usize, mo: usize) -> Vec<ObsRows<'
     let mut count = obs.candidate_count.iter_mut();
     let mut step = obs.step.iter_mut();
     let mut oracle = obs.oracle_action.iter_mut();
+    let mut oracle_object = obs.oracle_object.iter_mut();
     let mut goal_distance = obs.goal_distance.iter_mut();
     let mut reward = obs.reward.iter_mut();
     let mut terminated = obs.terminated.iter_mut();
@@ -453,6 +503,7 @@ fn split_rows(obs: &mut VecObs, n: usize, mc: usize, mo: usize) -> Vec<ObsRows<'
             objects: objects.next().expect("sized rows"),
             step: step.next().expect("sized rows"),
             oracle: oracle.next().expect("sized rows"),
+            oracle_object: oracle_object.next().expect("sized rows"),
             goal_distance: goal_distance.next().expect("sized rows"),
             reward: reward.next().expect("sized rows"),
             terminated: terminated.next().expect("sized rows"),
