@@ -7,11 +7,12 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spatialnav_env::vector::{
-    decode, encode, write_observation, CANDIDATE_FEATURES, POSE_FEATURES,
+    check_action, decode, encode, encode_object, write_observation, CANDIDATE_FEATURES,
+    POSE_FEATURES,
 };
 use spatialnav_env::{DiscreteConfig, DiscreteSim, DiscreteWorld, Task};
 
-use crate::errors::to_py;
+use crate::errors::{to_py, InvalidActionError};
 
 /// Resolves the data directory given from Python, or the default one.
 pub fn resolve_data_dir(data_dir: Option<PathBuf>) -> PyResult<PathBuf> {
@@ -24,6 +25,8 @@ pub fn resolve_data_dir(data_dir: Option<PathBuf>) -> PyResult<PathBuf> {
 #[pyclass(module = "spatialnav._core", frozen)]
 pub struct World {
     pub(crate) inner: Arc<DiscreteWorld>,
+    /// The data directory it was read from; `None` for the built-in houses.
+    pub(crate) data_dir: Option<PathBuf>,
 }
 
 #[pymethods]
@@ -50,6 +53,7 @@ impl World {
             .map_err(to_py)?;
         Ok(Self {
             inner: Arc::new(world),
+            data_dir: Some(std::path::absolute(&dir).unwrap_or(dir)),
         })
     }
 
@@ -68,6 +72,7 @@ impl World {
             .map_err(to_py)?;
         Ok(Self {
             inner: Arc::new(world),
+            data_dir: None,
         })
     }
 
@@ -86,6 +91,44 @@ impl World {
     #[getter]
     fn split(&self) -> String {
         self.inner.episode_set().split.clone()
+    }
+
+    /// Where the episodes come from: `"builtin"` (the procedural houses made in memory) or
+    /// the data directory they were read from.
+    #[getter]
+    pub(crate) fn data_source(&self) -> String {
+        match &self.data_dir {
+            Some(dir) => dir.to_string_lossy().into_owned(),
+            None => spatialnav_env::house_dataset::BUILTIN_SPLIT.to_string(),
+        }
+    }
+
+    /// The episode file read (`<builtin>` for the built-in houses).
+    #[getter]
+    pub(crate) fn episodes_file(&self) -> String {
+        self.inner
+            .episode_set()
+            .source
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    /// The scans of the split that have no scene files (mesh, ground truth) for observations
+    /// and rendering, each with the folder that would hold them: none for the built-in houses
+    /// and datasets from `spatialnav generate`, every scan for the Matterport3D releases.
+    fn scans_without_scenes(&self) -> Vec<(String, String)> {
+        let Some(dir) = &self.data_dir else {
+            return Vec::new();
+        };
+        self.inner
+            .episode_set()
+            .scans()
+            .into_iter()
+            .filter_map(|scan| {
+                let folder = spatialnav_env::house_dataset::SceneFiles::of(dir, &scan).folder;
+                (!folder.is_dir()).then(|| (scan, folder.to_string_lossy().into_owned()))
+            })
+            .collect()
     }
 
     /// The largest number of candidates at any viewpoint of the split's scans.
@@ -199,9 +242,11 @@ impl DiscreteEnv {
 
     /// Takes an action (0 = STOP, k = candidate k − 1, a padded slot = stay for one decision;
     /// `object` 0 = none, o = visible object slot o − 1). Returns `(reward, terminated,
-    /// truncated)`.
+    /// truncated)`. An action outside the slots raises `InvalidActionError`.
     #[pyo3(signature = (action, object=0))]
     fn step(&mut self, action: i64, object: i64) -> PyResult<(f64, bool, bool)> {
+        check_action(action, object, self.max_candidates, self.max_objects)
+            .map_err(InvalidActionError::new_err)?;
         let a = decode(&self.sim, action, Some(object), self.max_objects);
         let r = self.sim.step(&a).map_err(to_py)?;
         Ok((r.reward, r.terminated, r.truncated))
@@ -234,7 +279,7 @@ impl DiscreteEnv {
     /// What a researcher wants to know about the current state: ids, candidate viewpoints,
     /// goal distance, the oracle's action and, once the episode is over, the trajectory.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        sim_info(py, &self.sim, Some(self.index))
+        sim_info(py, &self.sim, Some(self.index), self.max_objects)
     }
 }
 
@@ -289,11 +334,13 @@ pub fn observation_dict<'py>(
     Ok(d)
 }
 
-/// The info dict of a simulator's state.
+/// The info dict of a simulator's state (`max_objects`: the env's object slots, which the
+/// expert's REVERIE action indexes).
 pub fn sim_info<'py>(
     py: Python<'py>,
     sim: &DiscreteSim,
     index: Option<usize>,
+    max_objects: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let e = sim.episode();
@@ -317,7 +364,14 @@ pub fn sim_info<'py>(
         .collect();
     d.set_item("visible_objects", objects)?;
     d.set_item("goal_distance", sim.goal_distance())?;
-    d.set_item("oracle_action", encode(&sim.oracle_action()))?;
+    // The whole expert action, as the action space takes it: REVERIE's is (move, object).
+    let oracle = sim.oracle_action();
+    if e.target.is_some() {
+        let pair = vec![encode(&oracle), encode_object(sim, &oracle, max_objects)];
+        d.set_item("oracle_action", PyArray1::from_vec(py, pair))?;
+    } else {
+        d.set_item("oracle_action", encode(&oracle))?;
+    }
     d.set_item("steps", sim.steps())?;
     if sim.is_done() {
         let traj: Vec<(String, f64, f64)> = sim

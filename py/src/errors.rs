@@ -11,6 +11,13 @@ create_exception!(
     "Bad input or a failed operation in spatialnav; the message names the file, record and field."
 );
 
+create_exception!(
+    spatialnav,
+    InvalidActionError,
+    SpatialNavError,
+    "An action outside the env's action space."
+);
+
 /// Converts any displayable Rust error into a `SpatialNavError`.
 pub fn to_py<E: std::fmt::Display>(e: E) -> PyErr {
     SpatialNavError::new_err(e.to_string())

@@ -13,12 +13,16 @@ mod rollout;
 mod ssg;
 mod vector;
 
-pub use errors::SpatialNavError;
+pub use errors::{InvalidActionError, SpatialNavError};
 
 /// The compiled core of the `spatialnav` package.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SpatialNavError", m.py().get_type::<SpatialNavError>())?;
+    m.add(
+        "InvalidActionError",
+        m.py().get_type::<InvalidActionError>(),
+    )?;
     m.add_function(wrap_pyfunction!(default_data_dir, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
@@ -41,6 +45,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "DEFAULT_MAX_CANDIDATES",
         spatialnav_env::vector::DEFAULT_MAX_CANDIDATES,
+    )?;
+    m.add(
+        "BUILTIN_SPLIT",
+        spatialnav_env::house_dataset::BUILTIN_SPLIT,
     )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

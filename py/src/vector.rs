@@ -5,10 +5,10 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyString, PyTuple};
 use spatialnav_env::vector::{CANDIDATE_FEATURES, POSE_FEATURES};
-use spatialnav_env::DiscreteVecEnv;
+use spatialnav_env::{DiscreteVecEnv, EnvError};
 
 use crate::discrete::{sim_info, World};
-use crate::errors::to_py;
+use crate::errors::{to_py, InvalidActionError};
 
 /// `num_envs` discrete simulators stepped together.
 #[pyclass(module = "spatialnav._core")]
@@ -78,12 +78,16 @@ impl VecEnv {
             None => None,
         };
         let inner = &mut self.inner;
-        py.detach(|| inner.step(actions, objects)).map_err(to_py)
+        py.detach(|| inner.step(actions, objects))
+            .map_err(|e| match e {
+                EnvError::InvalidAction(m) => InvalidActionError::new_err(m),
+                other => to_py(other),
+            })
     }
 
     /// The latest results as a tuple of arrays: `(candidates (N, K, 3) f32, candidate_mask
     /// (N, K) i8, candidate_count (N,), pose (N, 5) f32, objects (N, O) i64, episode (N,),
-    /// step (N,), oracle_action (N,), goal_distance (N,) f64, reward (N,) f64, terminated (N,)
+    /// step (N,), oracle_action (N,), oracle_object (N,), goal_distance (N,) f64, reward (N,) f64, terminated (N,)
     /// bool, truncated (N,) bool)`.
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let o = self.inner.obs();
@@ -107,6 +111,7 @@ impl VecEnv {
             PyArray1::from_slice(py, &o.episode).into_any(),
             PyArray1::from_slice(py, &o.step).into_any(),
             PyArray1::from_slice(py, &o.oracle_action).into_any(),
+            PyArray1::from_slice(py, &o.oracle_object).into_any(),
             PyArray1::from_slice(py, &o.goal_distance).into_any(),
             PyArray1::from_slice(py, &o.reward).into_any(),
             PyArray1::from_slice(py, &o.terminated).into_any(),
@@ -143,6 +148,11 @@ impl VecEnv {
                 self.inner.num_envs()
             ))
         })?;
-        sim_info(py, sim, Some(self.inner.obs().episode[i] as usize))
+        sim_info(
+            py,
+            sim,
+            Some(self.inner.obs().episode[i] as usize),
+            self.inner.max_objects(),
+        )
     }
 }

@@ -11,10 +11,15 @@ from spatialnav import _core
 from spatialnav.spaces import (
     action_space,
     capacity,
+    check_action,
+    check_render_mode,
+    check_scenes,
     component_spaces,
     observation_config,
     observation_space,
     open_world,
+    render_source,
+    scene_dir,
 )
 
 
@@ -41,32 +46,42 @@ class DiscreteNavEnv(gym.Env):
     over, its ``trajectory``.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(
         self,
         task: str = "r2r",
-        split: str = "val_unseen",
+        split: str | None = None,
         data_dir: str | None = None,
         max_steps: int = 15,
         max_candidates: int | None = None,
         max_objects: int | None = None,
         world: Any | None = None,
         observations: dict | str | None = None,
+        source: str | None = None,
+        render_mode: str | None = None,
     ):
-        self.world = open_world(world, task, split, data_dir, max_steps)
+        self.world = open_world(world, task, split, data_dir, max_steps, source)
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.observation_config = observation_config(observations)
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self._observer = None
         if self.observation_config is not None:
-            scenes = None if self.world.split == "builtin" else (data_dir or _core.default_data_dir())
-            self._observer = _core.Observer(self.observation_config, scenes)
+            check_scenes(self.world, "observations")
+            self._observer = _core.Observer(self.observation_config, scene_dir(self.world))
             extra = component_spaces(self.observation_config)
             self.observation_space = gym.spaces.Dict({**self.observation_space.spaces, **extra})
+        self._frame_key, self._render_observer = None, None
+        if self.render_mode is not None:
+            self._frame_key, render_config = render_source(self.observation_config)
+            if render_config is not None:
+                check_scenes(self.world, "render_mode='rgb_array'")
+                self._render_observer = _core.Observer(render_config, scene_dir(self.world))
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)
         self._sim = _core.DiscreteEnv(self.world, self.max_candidates, self.max_objects)
         self._reverie = self.world.task == "reverie"
+        self._last_obs: dict | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Starts an episode: ``options["instr_id"]`` or ``options["episode"]`` (an index) picks
@@ -83,12 +98,29 @@ class DiscreteNavEnv(gym.Env):
         return self._observation(), self._sim.info()
 
     def step(self, action):
+        """Takes an action of ``action_space``; anything outside it raises
+        ``spatialnav.InvalidActionError``."""
+        check_action(self.action_space, action)
         if self._reverie:
             move, obj = (int(a) for a in np.asarray(action).reshape(2))
         else:
             move, obj = int(action), 0
         reward, terminated, truncated = self._sim.step(move, obj)
         return self._observation(), reward, terminated, truncated, self._sim.info()
+
+    def render(self):
+        """The current frame as an ``(H, W, 3)`` uint8 array (``render_mode="rgb_array"``): the
+        spatial map, or the compass image when the observations have a compass and no map."""
+        if self.render_mode is None:
+            raise gym.error.Error(
+                "render() needs render_mode='rgb_array' at construction, e.g. "
+                "gym.make('SpatialNav/Synthetic-R2R-v0', render_mode='rgb_array')"
+            )
+        if self._last_obs is None:
+            raise gym.error.ResetNeeded("render() before reset(): call reset() first")
+        if self._render_observer is not None:
+            return self._render_observer.observe(self._sim)[self._frame_key]
+        return self._last_obs[self._frame_key]
 
     def _observation(self) -> dict:
         candidates, mask, pose, objects = self._sim.arrays()
@@ -106,4 +138,5 @@ class DiscreteNavEnv(gym.Env):
             if "views" in extra:
                 extra["views"] = np.stack(extra["views"])
             obs.update(extra)
+        self._last_obs = obs
         return obs

@@ -1,27 +1,58 @@
-"""The Gymnasium ids of spatialnav (Gymnasium 1.x: registered with ``gym.register`` on import)."""
+"""The Gymnasium ids of spatialnav (Gymnasium 1.x: registered with ``gym.register`` on import).
+
+Each id names a task and where its episodes come from, and the two must agree with what runs:
+``SpatialNav/Synthetic-*`` are the built-in procedural houses (split ``builtin`` only, no data
+directory); ``SpatialNav/R2R-v0`` and ``SpatialNav/REVERIE-v0`` read files from a data
+directory (the Matterport3D releases, or a dataset written by ``spatialnav generate``).
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
 
+from spatialnav import _core
+
+#: The source of the built-in procedural houses, made in memory (no download).
+BUILTIN = "builtin"
+#: The source of episode files in a data directory.
+DATA = "data"
+
+#: The split name of the built-in procedural houses (the Rust core's).
+BUILTIN_SPLIT = _core.BUILTIN_SPLIT
+
+#: The split a data-directory env runs when none is given.
+DEFAULT_DATA_SPLIT = "val_unseen"
+
 #: id → keyword arguments of the env classes.
 ENV_IDS = {
-    "SpatialNav/R2R-v0": {"task": "r2r"},
-    "SpatialNav/REVERIE-v0": {"task": "reverie"},
+    "SpatialNav/R2R-v0": {"task": "r2r", "source": DATA},
+    "SpatialNav/REVERIE-v0": {"task": "reverie", "source": DATA},
     # The embedded default: procedural houses generated in memory, no download.
-    "SpatialNav/Synthetic-R2R-v0": {"task": "r2r", "split": "builtin"},
-    "SpatialNav/Synthetic-REVERIE-v0": {"task": "reverie", "split": "builtin"},
+    "SpatialNav/Synthetic-R2R-v0": {"task": "r2r", "source": BUILTIN},
+    "SpatialNav/Synthetic-REVERIE-v0": {"task": "reverie", "source": BUILTIN},
 }
 
-#: The split name that selects the built-in procedural houses instead of files.
-BUILTIN_SPLIT = "builtin"
+
+def env_id(task: str, source: str) -> str:
+    """The id that runs ``task`` from ``source``."""
+    for name, kwargs in ENV_IDS.items():
+        if kwargs == {"task": task, "source": source}:
+            return name
+    raise _core.SpatialNavError(f"no env id runs task {task!r} from {source!r}")
+
+
+def env_kwargs(name: str) -> dict:
+    """The keyword arguments of an id; an unknown id is an error that lists the known ones."""
+    if name not in ENV_IDS:
+        raise _core.SpatialNavError(f"unknown env {name!r}: expected one of {', '.join(ENV_IDS)}")
+    return dict(ENV_IDS[name])
 
 
 def register_envs() -> None:
     """Registers every id (again, if already registered: re-importing must not fail)."""
-    for env_id, kwargs in ENV_IDS.items():
+    for name, kwargs in ENV_IDS.items():
         gym.register(
-            id=env_id,
+            id=name,
             entry_point="spatialnav.discrete_env:DiscreteNavEnv",
             vector_entry_point="spatialnav.vector_env:DiscreteNavVectorEnv",
             kwargs=dict(kwargs),

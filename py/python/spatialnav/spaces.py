@@ -8,26 +8,63 @@ import numpy as np
 from gymnasium import spaces
 
 from spatialnav import _core
+from spatialnav.registration import BUILTIN, BUILTIN_SPLIT, DATA, DEFAULT_DATA_SPLIT, env_id
 
 _BUILTIN_WORLDS: dict = {}
 
 
-def open_world(world, task: str, split: str, data_dir: str | None, max_steps: int):
-    """``world`` if given (a loaded ``spatialnav.World`` shared between envs), else a new one.
-
-    Split ``"builtin"`` without a data directory is the embedded set of procedural houses,
-    generated once per process.
+def open_world(
+    world,
+    task: str,
+    split: str | None,
+    data_dir: str | None,
+    max_steps: int,
+    source: str | None = None,
+):
+    """``world`` if given (a loaded ``spatialnav.World`` shared between envs), else a new one
+    from ``source``: ``"builtin"``, the embedded procedural houses (generated once per
+    process; their only split is ``"builtin"``), or ``"data"``, the episode files of ``split``
+    in ``data_dir`` (default ``val_unseen``). Without ``source``, split ``"builtin"`` and no
+    data directory mean the built-in houses. A split or directory that the source does not
+    have is an error that says which id runs it.
     """
-    if world is None:
-        if split == "builtin" and data_dir is None:
-            key = (task, max_steps)
-            if key not in _BUILTIN_WORLDS:
-                _BUILTIN_WORLDS[key] = _core.World.builtin(task, max_steps)
-            return _BUILTIN_WORLDS[key]
-        return _core.World(task, split, data_dir, max_steps)
-    if world.max_steps != max_steps:
-        raise ValueError(f"max_steps={max_steps} but the given world was loaded with {world.max_steps}")
-    return world
+    if world is not None:
+        if world.max_steps != max_steps:
+            raise ValueError(f"max_steps={max_steps} but the given world was loaded with {world.max_steps}")
+        return world
+    if source is None:
+        source = BUILTIN if split == BUILTIN_SPLIT and data_dir is None else DATA
+    if source == BUILTIN:
+        if data_dir is not None:
+            raise _core.SpatialNavError(
+                f"{env_id(task, BUILTIN)} runs the built-in houses and reads no data directory "
+                f"(got data_dir={data_dir!r}); the Matterport3D data or a dataset from "
+                f"`spatialnav generate` runs under {env_id(task, DATA)}"
+            )
+        if split not in (None, BUILTIN_SPLIT):
+            raise _core.SpatialNavError(
+                f"the built-in houses have no split {split!r}: their only split is "
+                f"{BUILTIN_SPLIT!r}. The Matterport3D splits, or those of a dataset from "
+                f"`spatialnav generate`, run under {env_id(task, DATA)} with a data directory"
+            )
+        key = (task, max_steps)
+        if key not in _BUILTIN_WORLDS:
+            _BUILTIN_WORLDS[key] = _core.World.builtin(task, max_steps)
+        return _BUILTIN_WORLDS[key]
+    if source != DATA:
+        raise _core.SpatialNavError(f"unknown source {source!r}: expected {BUILTIN!r} or {DATA!r}")
+    split = split or DEFAULT_DATA_SPLIT
+    if split == BUILTIN_SPLIT:
+        raise _core.SpatialNavError(
+            f"split {BUILTIN_SPLIT!r} is the built-in houses, which run under {env_id(task, BUILTIN)}"
+        )
+    return _core.World(task, split, data_dir, max_steps)
+
+
+def scene_dir(world) -> str | None:
+    """Where the observers find a world's scenes: ``None`` for the built-in houses, else the
+    data directory the episodes were read from."""
+    return None if world.data_source == BUILTIN else world.data_source
 
 
 #: Candidate slots when the caller gives none, at the least (the Rust core's value).
@@ -80,6 +117,21 @@ def observation_space(world, max_candidates: int, max_objects: int) -> spaces.Di
         )
         entries["object_mask"] = spaces.MultiBinary(max_objects)
     return spaces.Dict(entries)
+
+
+def check_action(space: spaces.Space, action) -> None:
+    """Raises ``InvalidActionError`` unless ``action`` is an integer action of ``space`` (a
+    float such as 3.7 is not, even where it would round into the space)."""
+    array = np.asarray(action)
+    if np.issubdtype(array.dtype, np.integer) and space.contains(action if array.ndim == 0 else array):
+        return
+    if isinstance(space, spaces.Discrete):
+        expected = f"an integer in [0, {space.n - 1}] (0 = STOP, k = candidate slot k - 1)"
+    else:
+        expected = f"integers of shape {space.shape} within {space}"
+    raise _core.InvalidActionError(
+        f"action {action!r} is outside the action space {space}: expected {expected}"
+    )
 
 
 def action_space(world, max_candidates: int, max_objects: int) -> spaces.Space:
@@ -148,3 +200,36 @@ def component_spaces(config: dict) -> dict:
     if config["remote_objects"] != "off":
         out["remote_objects"] = text
     return out
+
+
+def check_render_mode(render_mode: str | None, modes: list[str]) -> str | None:
+    """``render_mode`` when the env supports it (``None``: no rendering)."""
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode={render_mode!r} is not supported: expected None or one of {modes}")
+    return render_mode
+
+
+def render_source(config: dict | None) -> tuple[str, dict | None]:
+    """What ``render()`` shows for an observation config: the key of the frame, and the config
+    of an extra observer when the observations do not already hold it. The spatial map when the
+    observations have one, else their compass image, else a ground-truth map of its own."""
+    if config is not None and config["spatial_map"] != "off":
+        return "spatial_map", None
+    if config is not None and config["panorama"] == "compass":
+        return "compass", None
+    return "spatial_map", observation_config({"spatial_map": "gt"})
+
+
+def check_scenes(world, what: str) -> None:
+    """Fails with a clear message when ``what`` (observations, rendering) needs scene files that
+    the world's scans do not have, as the Matterport3D releases do not."""
+    missing = world.scans_without_scenes()
+    if not missing:
+        return
+    scan, folder = missing[0]
+    raise _core.SpatialNavError(
+        f"{what} need scene meshes and ground truth, and {len(missing)} scans of this split have "
+        f"none (no {folder}): the Matterport3D scans come without meshes here. Use the built-in "
+        "houses (SpatialNav/Synthetic-R2R-v0, SpatialNav/Synthetic-REVERIE-v0) or a dataset from "
+        "`spatialnav generate` (data_dir=...)"
+    )

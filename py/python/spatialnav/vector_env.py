@@ -14,10 +14,13 @@ from spatialnav import _core
 from spatialnav.spaces import (
     action_space,
     capacity,
+    check_action,
+    check_scenes,
     component_spaces,
     observation_config,
     observation_space,
     open_world,
+    scene_dir,
 )
 
 
@@ -29,8 +32,9 @@ class DiscreteNavVectorEnv(VectorEnv):
     number of threads. Autoreset is Gymnasium's ``NEXT_STEP`` mode. ``instruction`` is a tuple
     of strings (as Gymnasium batches ``Text``); everything else is an array with a leading
     ``num_envs`` axis; ``observations`` adds the SSG components as the single env does
-    (images stacked, texts as tuples). ``info`` holds arrays: ``episode_index``, ``steps``, ``oracle_action``
-    and ``goal_distance``.
+    (images stacked, texts as tuples). ``info`` holds arrays: ``episode_index``, ``steps``,
+    ``oracle_action`` (the expert's action, a valid batch of actions: ``(num_envs, 2)`` for
+    REVERIE) and ``goal_distance``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -39,7 +43,7 @@ class DiscreteNavVectorEnv(VectorEnv):
         self,
         num_envs: int = 8,
         task: str = "r2r",
-        split: str = "val_unseen",
+        split: str | None = None,
         data_dir: str | None = None,
         max_steps: int = 15,
         max_candidates: int | None = None,
@@ -49,16 +53,17 @@ class DiscreteNavVectorEnv(VectorEnv):
         seed: int = 0,
         world=None,
         observations: dict | str | None = None,
+        source: str | None = None,
     ):
-        self.world = open_world(world, task, split, data_dir, max_steps)
+        self.world = open_world(world, task, split, data_dir, max_steps, source)
         self.num_envs = num_envs
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
         self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.observation_config = observation_config(observations)
         self._observer = None
         if self.observation_config is not None:
-            scenes = None if self.world.split == "builtin" else (data_dir or _core.default_data_dir())
-            self._observer = _core.Observer(self.observation_config, scenes)
+            check_scenes(self.world, "observations")
+            self._observer = _core.Observer(self.observation_config, scene_dir(self.world))
             extra = component_spaces(self.observation_config)
             self.single_observation_space = gym_spaces.Dict({**self.single_observation_space.spaces, **extra})
         self.single_action_space = action_space(self.world, self.max_candidates, self.max_objects)
@@ -78,6 +83,9 @@ class DiscreteNavVectorEnv(VectorEnv):
         return obs, info
 
     def step(self, actions):
+        """Steps every sub-env with its action of ``single_action_space``; an array that is
+        not an action of ``action_space`` raises ``spatialnav.InvalidActionError``."""
+        check_action(self.action_space, actions)
         actions = np.asarray(actions, dtype=np.int64)
         if self._reverie:
             actions = actions.reshape(self.num_envs, 2)
@@ -96,6 +104,7 @@ class DiscreteNavVectorEnv(VectorEnv):
             episode,
             steps,
             oracle,
+            oracle_object,
             goal_distance,
             reward,
             terminated,
@@ -115,7 +124,8 @@ class DiscreteNavVectorEnv(VectorEnv):
         info = {
             "episode_index": episode,
             "steps": steps,
-            "oracle_action": oracle,
+            # The whole expert action, shaped as the actions: (N,) or, for REVERIE, (N, 2).
+            "oracle_action": np.stack([oracle, oracle_object], axis=1) if self._reverie else oracle,
             "goal_distance": goal_distance,
         }
         return obs, reward, terminated, truncated, info
