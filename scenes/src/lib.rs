@@ -25,7 +25,7 @@ pub mod ssg;
 pub mod worker_pool;
 
 pub use category::{Category, RoomType};
-pub use data_dir::{default_data_dir, DATA_DIR_VAR};
+pub use data_dir::{data_dir_for_test, default_data_dir, DATA_DIR_VAR, REQUIRE_DATA_VAR};
 pub use error::{Result, SceneError};
 pub use geometry::Obb;
 pub use mesh::{Surface, TriMesh};
