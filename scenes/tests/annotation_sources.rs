@@ -9,22 +9,13 @@ use std::path::{Path, PathBuf};
 use spatialnav_scenes::sources::habitat_regions::{room_type_of_label, HabitatRegions};
 use spatialnav_scenes::sources::mp3d_annotations::{Mp3dAnnotations, ANNOTATIONS_FILE};
 use spatialnav_scenes::sources::mp3d_house::House;
-use spatialnav_scenes::{default_data_dir, Category, DoorKind, RoomType, SceneError};
+use spatialnav_scenes::{data_dir_for_test, Category, DoorKind, RoomType, SceneError};
 
 const HABITAT_FILE: &str = "habitat/test_regions.semantic_config.json";
 
 /// A real file of the data directory, or `None` (with a note) when it is absent.
 fn data_file(relative: &str) -> Option<PathBuf> {
-    let Some(dir) = default_data_dir() else {
-        eprintln!("skipped: no data directory (set SPATIALNAV_DATA)");
-        return None;
-    };
-    let path = dir.join(relative);
-    if !path.is_file() {
-        eprintln!("skipped: {} is absent", path.display());
-        return None;
-    }
-    Some(path)
+    data_dir_for_test(relative, &[relative]).map(|dir| dir.join(relative))
 }
 
 fn close(a: f64, b: f64) -> bool {

@@ -9,20 +9,12 @@ use spatialnav_scenes::ply::{
     mesh_from_bytes, mesh_to_bytes, point_cloud_from_bytes, point_cloud_to_bytes, read_mesh,
     PlyEncoding,
 };
-use spatialnav_scenes::{default_data_dir, Category, PointCloud, TriMesh};
+use spatialnav_scenes::{data_dir_for_test, Category, PointCloud, TriMesh};
 
 /// A habitat test asset, or `None` (with a note) when the data directory lacks it.
 fn habitat_file(name: &str) -> Option<PathBuf> {
-    let Some(dir) = default_data_dir() else {
-        eprintln!("skipped: no data directory (set SPATIALNAV_DATA) for habitat/{name}");
-        return None;
-    };
-    let path = dir.join("habitat").join(name);
-    if !path.is_file() {
-        eprintln!("skipped: {} is absent", path.display());
-        return None;
-    }
-    Some(path)
+    let relative = format!("habitat/{name}");
+    data_dir_for_test(&relative, &[&relative]).map(|dir| dir.join(relative))
 }
 
 /// The count of `element NAME N` in a PLY header, read independently of the reader.

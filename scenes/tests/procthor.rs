@@ -10,7 +10,7 @@ use spatialnav_scenes::geometry::point_segment_distance;
 use spatialnav_scenes::sources::procthor::{
     house_to_scene, object_category, read_houses, ProcthorAssets, CAMERA_HEIGHT, OBJECT_CATEGORIES,
 };
-use spatialnav_scenes::{default_data_dir, Category, RoomType, Scene, SceneError};
+use spatialnav_scenes::{data_dir_for_test, Category, RoomType, Scene, SceneError};
 
 const FILES: [&str; 5] = [
     "procthor_train_1.json",
@@ -22,18 +22,13 @@ const FILES: [&str; 5] = [
 
 /// The ProcTHOR folder, or `None` (with a note) when it or a file is absent.
 fn data() -> Option<PathBuf> {
-    let Some(root) = default_data_dir() else {
-        eprintln!("skipping: no data directory (set SPATIALNAV_DATA)");
-        return None;
-    };
-    let dir = root.join("procthor");
-    for f in FILES.iter().chain(&["asset-database.json"]) {
-        if !dir.join(f).is_file() {
-            eprintln!("skipping: {} is absent", dir.join(f).display());
-            return None;
-        }
-    }
-    Some(dir)
+    let needs: Vec<String> = FILES
+        .iter()
+        .chain(&["asset-database.json"])
+        .map(|f| format!("procthor/{f}"))
+        .collect();
+    let needs: Vec<&str> = needs.iter().map(String::as_str).collect();
+    data_dir_for_test("ProcTHOR houses", &needs).map(|root| root.join("procthor"))
 }
 
 fn assets(dir: &Path) -> ProcthorAssets {
