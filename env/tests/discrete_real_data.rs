@@ -3,13 +3,10 @@
 use std::sync::Arc;
 
 use spatialnav_env::{Action, DiscreteConfig, DiscreteVecEnv, DiscreteWorld, Task};
-use spatialnav_scenes::default_data_dir;
+use spatialnav_scenes::data_dir_for_test;
 
 fn world() -> Option<Arc<DiscreteWorld>> {
-    let Some(dir) = default_data_dir() else {
-        eprintln!("skipping: no data directory (set SPATIALNAV_DATA)");
-        return None;
-    };
+    let dir = data_dir_for_test("R2R val_unseen discrete world", &[])?;
     Some(Arc::new(
         DiscreteWorld::open(&dir, Task::R2r, "val_unseen", DiscreteConfig::default())
             .expect("val_unseen loads"),

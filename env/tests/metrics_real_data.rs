@@ -1,29 +1,31 @@
 //! The official metrics on real R2R and REVERIE val_unseen episodes, and malformed predictions.
 //!
-//! Reads `SPATIALNAV_DATA` (or `../shared/data`); without it every test prints why it skips.
+//! Reads `SPATIALNAV_DATA` (or `../shared/data`); without it every test prints why it skips
+//! (or fails, with `SPATIALNAV_REQUIRE_DATA=1`).
 
 use std::path::{Path, PathBuf};
 
 use spatialnav_env::metrics::{evaluate, score_episode, EvalOptions, EvalReport};
 use spatialnav_env::{EpisodeSet, Prediction, PredictionSet, Task};
-use spatialnav_scenes::{default_data_dir, NavGraphSet};
+use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
 
 struct Data {
     dir: PathBuf,
     graphs: NavGraphSet,
 }
 
+/// The data directory, holding `r2r/` and every path of `needs`, or `None` after a note.
+fn data_with(what: &str, needs: &[&str]) -> Option<Data> {
+    let needs: Vec<&str> = ["r2r"].iter().chain(needs).copied().collect();
+    let dir = data_dir_for_test(what, &needs)?;
+    Some(Data {
+        graphs: NavGraphSet::in_data_dir(&dir),
+        dir,
+    })
+}
+
 fn data() -> Option<Data> {
-    match default_data_dir() {
-        Some(dir) if dir.join("r2r").is_dir() => Some(Data {
-            graphs: NavGraphSet::in_data_dir(&dir),
-            dir,
-        }),
-        _ => {
-            eprintln!("skipping: no data dir (set SPATIALNAV_DATA or provide ../shared/data)");
-            None
-        }
-    }
+    data_with("R2R val_unseen metrics", &[])
 }
 
 fn r2r(d: &Data) -> EpisodeSet {
@@ -146,14 +148,11 @@ fn r2r_reference_path_agent() {
 
 #[test]
 fn reverie_oracle_agent() {
-    let Some(d) = data() else { return };
-    let set = match EpisodeSet::open(&d.dir, Task::Reverie, "val_unseen") {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("skipping: REVERIE val_unseen unavailable: {e}");
-            return;
-        }
+    let Some(d) = data_with("REVERIE val_unseen metrics", &["reverie"]) else {
+        return;
     };
+    // With `reverie/` present the episodes must load: a broken release is a failure, not a skip.
+    let set = EpisodeSet::open(&d.dir, Task::Reverie, "val_unseen").expect("REVERIE val_unseen");
     let preds: Vec<Prediction> = set
         .episodes
         .iter()

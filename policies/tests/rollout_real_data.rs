@@ -4,13 +4,10 @@ use std::sync::Arc;
 
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_policies::{rollout, PolicyRegistry, RolloutConfig, StopSignal};
-use spatialnav_scenes::default_data_dir;
+use spatialnav_scenes::data_dir_for_test;
 
 fn world(task: Task) -> Option<Arc<DiscreteWorld>> {
-    let Some(dir) = default_data_dir() else {
-        eprintln!("skipping: no data directory (set SPATIALNAV_DATA)");
-        return None;
-    };
+    let dir = data_dir_for_test(&format!("{} val_unseen rollouts", task.name()), &[])?;
     Some(Arc::new(
         DiscreteWorld::open(&dir, task, "val_unseen", DiscreteConfig::default()).unwrap(),
     ))
