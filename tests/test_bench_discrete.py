@@ -6,11 +6,19 @@ import math
 
 import pytest
 import spatialnav
+from conftest import skip_without_data
 
 pytest.importorskip("networkx")
 
 DATA = spatialnav.default_data_dir()
-pytestmark = pytest.mark.skipif(DATA is None, reason="no data directory (set SPATIALNAV_DATA)")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _needs_data():
+    # A fixture rather than a skipif mark, so that SPATIALNAV_REQUIRE_DATA=1 can fail the module.
+    if DATA is None:
+        skip_without_data("no data directory (set SPATIALNAV_DATA)")
+
 
 KEYS = (
     "python_single_steps_per_s",

@@ -11,7 +11,7 @@ repeats, which is how spatialnav defines it. Sets the official evaluators reject
 rejected by spatialnav too.
 
 Skips when the data directory (SPATIALNAV_DATA or ../shared/data) or the spatialnav module is
-missing.
+missing; a missing data directory fails instead when SPATIALNAV_REQUIRE_DATA=1.
 """
 
 import json
@@ -19,6 +19,7 @@ import os
 import sys
 
 import pytest
+from conftest import skip_without_data
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "reference"))
@@ -32,9 +33,15 @@ DATA = oe.default_data_dir()
 HAVE_R2R = bool(DATA) and os.path.isfile(os.path.join(DATA, "r2r", "R2R_%s.json" % SPLIT))
 HAVE_REVERIE = bool(DATA) and os.path.isfile(os.path.join(DATA, "reverie", "BBox_%s_scans.json" % SPLIT))
 
-pytestmark = pytest.mark.skipif(
-    not HAVE_R2R, reason="skipping: no data dir (set SPATIALNAV_DATA or provide ../shared/data)"
-)
+
+@pytest.fixture(autouse=True, scope="module")
+def _needs_r2r():
+    # A fixture rather than a skipif mark, so that SPATIALNAV_REQUIRE_DATA=1 can fail the module.
+    if not HAVE_R2R:
+        skip_without_data(
+            "no R2R %s data in %s (set SPATIALNAV_DATA or provide ../shared/data)" % (SPLIT, DATA)
+        )
+
 
 KEYS = {
     "r2r": {"TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS"},
@@ -44,7 +51,7 @@ KEYS = {
 
 def _needs(name):
     if mps.task_of(name) == "reverie" and not HAVE_REVERIE:
-        pytest.skip("skipping: no REVERIE %s data in %s" % (SPLIT, DATA))
+        skip_without_data("no REVERIE %s data in %s" % (SPLIT, DATA))
 
 
 @pytest.fixture(scope="module")

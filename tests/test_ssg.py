@@ -6,6 +6,7 @@ import json
 
 import pytest
 import spatialnav
+from conftest import skip_without_data
 from spatialnav import _core
 from spatialnav.cli import main
 
@@ -148,7 +149,7 @@ def test_bad_inputs_fail_with_clear_errors(tmp_path):
 
 def test_procthor_houses_are_measured(capsys, data_dir):
     if not (data_dir / "procthor" / "asset-database.json").is_file():
-        pytest.skip("no ProcTHOR houses in the data directory")
+        skip_without_data(f"no ProcTHOR houses in {data_dir}")
     r = run_json(
         capsys, ["ssg", "eval", "--procthor", "--data-dir", str(data_dir), "--points", "60000", "--json"]
     )
