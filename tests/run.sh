@@ -1,13 +1,19 @@
 #!/usr/bin/env bash
 # Every check of the project: formatting, lints, the Rust tests and the Python suite.
 # Installs what it needs (the package with its test extras, ruff); real data is read from
-# $SPATIALNAV_DATA, else ../shared/data beside the checkout, and data tests skip without it.
+# $SPATIALNAV_DATA, else ../shared/data beside the checkout; data tests skip without it, and
+# once it is found, SPATIALNAV_REQUIRE_DATA=1 makes them fail instead of skipping.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 if [ -z "${SPATIALNAV_DATA:-}" ] && [ -d ../shared/data ]; then
   SPATIALNAV_DATA="$(cd ../shared/data && pwd)"
   export SPATIALNAV_DATA
+fi
+# Found data must be used: a data test that skips then is a failure, not a pass.
+if [ -n "${SPATIALNAV_DATA:-}" ] && [ -d "$SPATIALNAV_DATA" ] && [ -z "${SPATIALNAV_REQUIRE_DATA+set}" ]; then
+  export SPATIALNAV_REQUIRE_DATA=1
+  echo "== data: $SPATIALNAV_DATA (SPATIALNAV_REQUIRE_DATA=1: data tests fail instead of skipping)"
 fi
 
 echo "== install"
