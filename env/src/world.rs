@@ -113,6 +113,21 @@ impl DiscreteWorld {
         self.set.visible.max_per_viewpoint()
     }
 
+    /// Scores leaderboard predictions against this world's episodes with the official
+    /// metrics, as [`crate::evaluate`] does for files: this also serves the built-in houses,
+    /// which have no file.
+    pub fn evaluate(
+        &self,
+        predictions: &crate::PredictionSet,
+        options: &crate::EvalOptions,
+    ) -> Result<crate::EvalReport> {
+        let graphs = NavGraphSet::new(self.set.source.clone());
+        for graph in self.graphs.values() {
+            graphs.insert(graph.clone());
+        }
+        crate::evaluate(&self.set, &graphs, predictions, options)
+    }
+
     /// A simulator at the start of episode `index`.
     pub fn start(&self, index: usize) -> Result<DiscreteSim> {
         let episode = self.episodes.get(index).ok_or_else(|| {

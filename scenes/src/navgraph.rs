@@ -593,8 +593,8 @@ impl NavGraphSet {
     }
 
     /// Adds a graph built elsewhere (for example a procedural house) under its scan id.
-    pub fn insert(&self, graph: NavGraph) -> Arc<NavGraph> {
-        let graph = Arc::new(graph);
+    pub fn insert(&self, graph: impl Into<Arc<NavGraph>>) -> Arc<NavGraph> {
+        let graph = graph.into();
         self.graphs
             .lock()
             .expect("graph cache poisoned")

@@ -11,7 +11,7 @@ Importing the package registers the Gymnasium ids ``SpatialNav/R2R-v0`` and
 """
 
 from spatialnav import _core
-from spatialnav._core import SceneGraph, SpatialNavError, World, default_data_dir
+from spatialnav._core import InvalidActionError, SceneGraph, SpatialNavError, World, default_data_dir
 from spatialnav.discrete_env import DiscreteNavEnv
 from spatialnav.registration import register_envs
 from spatialnav.vector_env import DiscreteNavVectorEnv
@@ -22,6 +22,7 @@ __version__ = _core.__version__
 __all__ = [
     "DiscreteNavEnv",
     "DiscreteNavVectorEnv",
+    "InvalidActionError",
     "NumericObservation",
     "SceneGraph",
     "SpatialNavError",

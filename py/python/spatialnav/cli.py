@@ -3,14 +3,35 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
+import os
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from spatialnav import _core
-from spatialnav.registration import ENV_IDS
-from spatialnav.spaces import open_world
+from spatialnav.registration import BUILTIN, ENV_IDS, env_kwargs
+from spatialnav.spaces import check_scenes, open_world
+
+DESCRIPTION = (
+    "Fast, offline vision-and-language navigation: run policies on the built-in procedural "
+    "houses or the Matterport3D R2R/REVERIE data, score predictions with the official metrics, "
+    "generate datasets, build scene graphs, render observations and run benchmarks."
+)
+
+EPILOG = """examples:
+  spatialnav rollout --env SpatialNav/Synthetic-R2R-v0 --policy oracle --out runs/oracle
+  spatialnav evaluate --env SpatialNav/Synthetic-R2R-v0 --predictions runs/oracle/predictions.json
+  spatialnav generate --houses 20 --out houses
+  spatialnav <command> --help    (each command's options and an example)
+"""
+
+ENV_HELP = f"the env id: one of {', '.join(ENV_IDS)}"
+SPLIT_HELP = "the split (default: builtin for the Synthetic ids, else val_unseen)"
+SEED_HELP = "the seed of every random choice; the same seed gives the same results (default 0)"
+THREADS_HELP = "worker threads for Rust policies; Python policies run on the main thread (default 2)"
 
 DATA_HELP = (
     "the data directory (default: $SPATIALNAV_DATA, else a shared/data folder beside the current "
@@ -38,50 +59,152 @@ def format_table(title: str, summary: dict, task: str, episodes: int) -> str:
     return "\n".join(lines)
 
 
+def non_negative_int(text: str) -> int:
+    """An argparse type: an integer that is at least 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer that is at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
+    return value
+
+
+def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps: int):
+    """The world an env id runs, with the task it runs."""
+    kwargs = env_kwargs(env)
+    return open_world(None, kwargs["task"], split, data_dir, max_steps, kwargs["source"]), kwargs["task"]
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    report = _core.evaluate(
-        args.task, args.split, args.predictions, args.data_dir, args.subset, args.per_episode
-    )
+    if args.env is not None:
+        if args.task is not None and args.task != env_kwargs(args.env)["task"]:
+            raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
+        world, task = open_env_world(args.env, args.split, args.data_dir, 15)
+        split = world.split
+        report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
+    elif args.task is None or args.split is None:
+        raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
+    else:
+        task, split = args.task, args.split
+        report = _core.evaluate(task, split, args.predictions, args.data_dir, args.subset, args.per_episode)
     for warning in report["warnings"]:
         print(f"spatialnav: warning: {warning}", file=sys.stderr)
-    summary = {k: report["summary"][k] for k in METRIC_ORDER[args.task] if k in report["summary"]}
+    summary = {k: report["summary"][k] for k in METRIC_ORDER[task] if k in report["summary"]}
     if args.json:
         print(json.dumps({**summary, "episodes": report["episodes"]}))
     else:
-        title = f"{args.task} {args.split}: {args.predictions}"
-        print(format_table(title, summary, args.task, report["episodes"]))
+        title = f"{task} {split}: {args.predictions}"
+        print(format_table(title, summary, task, report["episodes"]))
     return 0
 
 
-def load_policy(spec: str):
-    """A registered Rust policy name, or ``module:Class`` for a Python policy (instantiated
-    without arguments; it needs ``reset(info)`` and ``act(obs)``)."""
+def parse_policy_config(items: Sequence[str] | None) -> dict:
+    """``--policy-config`` values: one JSON object, or ``key=value`` pairs whose values are read
+    as JSON where they parse (numbers, true/false, lists) and as strings otherwise."""
+    config: dict = {}
+    for item in items or []:
+        if item.lstrip().startswith("{"):
+            try:
+                parsed = json.loads(item)
+            except json.JSONDecodeError as e:
+                raise _core.SpatialNavError(f"--policy-config {item!r}: not a JSON object: {e}") from None
+            if not isinstance(parsed, dict):
+                raise _core.SpatialNavError(f"--policy-config {item!r}: expected a JSON object")
+            config.update(parsed)
+            continue
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise _core.SpatialNavError(
+                f"--policy-config {item!r}: expected key=value (key a Python identifier) or a JSON object"
+            )
+        try:
+            config[key] = json.loads(value)
+        except json.JSONDecodeError:
+            config[key] = value
+    return config
+
+
+def load_policy(spec: str, config: dict | None = None):
+    """A registered Rust policy name, or ``module:Class`` for a Python policy, constructed with
+    ``config`` as keyword arguments. Modules are imported as ``python -m`` does: the current
+    directory first, then ``sys.path``. A Python policy has ``reset(info)`` and ``act(obs)`` or
+    ``act(obs, info)``."""
+    config = config or {}
     if ":" not in spec:
         known = [name for name, _ in _core.policy_names()]
         if spec not in known:
             raise _core.SpatialNavError(
                 f"unknown policy {spec!r}: known policies are {', '.join(known)}, or module:Class"
             )
+        if config:
+            raise _core.SpatialNavError(f"--policy-config is for module:Class policies, not {spec!r}")
         return spec
-    module, _, attr = spec.partition(":")
-    return getattr(importlib.import_module(module), attr)()
+    module_name, _, attr = spec.partition(":")
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        if e.name != module_name.split(".")[0] and e.name != module_name:
+            raise  # the plugin itself imports something missing: show where
+        raise _core.SpatialNavError(
+            f"cannot import {module_name!r} for --policy {spec}: no such module in the current "
+            f"directory ({cwd}) or on sys.path"
+        ) from None
+    cls = getattr(module, attr, None)
+    if cls is None:
+        raise _core.SpatialNavError(f"--policy {spec}: module {module_name!r} has no {attr!r}")
+    try:
+        policy = cls(**config)
+    except TypeError as e:
+        raise _core.SpatialNavError(f"--policy {spec}: cannot construct it with {config}: {e}") from None
+    if not callable(getattr(policy, "act", None)):
+        raise _core.SpatialNavError(f"--policy {spec}: the object has no act(obs) method")
+    return policy
+
+
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(f"stopped by signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt while the block runs, even when the process
+    was started with SIGINT ignored (as background jobs of a shell are)."""
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, _interrupt)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def cmd_rollout(args: argparse.Namespace) -> int:
-    if args.env not in ENV_IDS:
-        raise _core.SpatialNavError(f"unknown env {args.env!r}: expected one of {', '.join(ENV_IDS)}")
-    task = ENV_IDS[args.env]["task"]
-    split = args.split or ENV_IDS[args.env].get("split", "val_unseen")
-    args.split = split
-    world = open_world(None, task, split, args.data_dir, args.max_steps)
-    policy = load_policy(args.policy)
-    threads = 1 if not isinstance(policy, str) else args.threads
-    result = _core.rollout(world, policy, args.out, args.episodes, args.seed, threads, 16, {"env": args.env})
+    world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
+    policy = load_policy(args.policy, parse_policy_config(args.policy_config))
+    extra = {"env": args.env}
+    with interruptible():
+        result = _core.rollout(world, policy, args.out, args.episodes, args.seed, args.threads, 16, extra)
     if args.json:
         print(json.dumps({**result["summary"], "episodes": result["episodes"]}))
     else:
         rate = result["decisions"] / max(result["elapsed_s"], 1e-9)
-        title = f"{args.env} {args.split}, policy {args.policy}, seed {args.seed} -> {args.out}"
+        title = f"{args.env} {world.split}, policy {args.policy}, seed {args.seed} -> {args.out}"
         print(format_table(title, result["summary"], task, result["episodes"]))
         print(f"{result['decisions']} decisions in {result['elapsed_s']:.2f} s ({rate:,.0f}/s)")
     return 0
@@ -178,18 +301,16 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from spatialnav.registration import BUILTIN_SPLIT
-    from spatialnav.spaces import SPATIALNAV_OBSERVATIONS, observation_config
+    from spatialnav.spaces import SPATIALNAV_OBSERVATIONS, observation_config, scene_dir
 
-    kwargs = ENV_IDS[args.env]
-    split = args.split or kwargs.get("split", "val_unseen")
-    world = open_world(None, kwargs["task"], split, args.data_dir, args.max_steps)
+    world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
+    check_scenes(world, f"spatialnav render ({args.env})")
     index = world.index_of(args.episode) if not args.episode.isdigit() else int(args.episode)
     config = observation_config({**SPATIALNAV_OBSERVATIONS, "radius": args.radius})
-    scenes = None if split == BUILTIN_SPLIT else (args.data_dir or _core.default_data_dir())
-    paths = _core.render_episode(world, index, args.out, config, scenes)
+    paths = _core.render_episode(world, index, args.out, config, scene_dir(world))
     steps = sum(p.endswith(".txt") for p in paths)
-    print(f"{args.env} {split} episode {args.episode}: {steps} steps -> {args.out}")
+    source = "the built-in houses" if world.data_source == BUILTIN else world.data_source
+    print(f"{args.env} {world.split} ({source}) episode {args.episode}: {steps} steps -> {args.out}")
     for p in paths:
         print(f"  {p}")
     return 0
@@ -206,13 +327,39 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return module.main(args.rest) or 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="spatialnav", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+def add_command(sub, name: str, help: str, description: str, example: str) -> argparse.ArgumentParser:
+    """A subcommand with its one-line help, a description and an example in ``--help``."""
+    return sub.add_parser(
+        name,
+        help=help,
+        description=description,
+        epilog=f"example:\n  {example}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
 
-    ev = sub.add_parser("evaluate", help="score a leaderboard prediction file with the official metrics")
-    ev.add_argument("--task", choices=sorted(METRIC_ORDER), required=True)
-    ev.add_argument("--split", required=True)
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="spatialnav",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"spatialnav {_core.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    ev = add_command(
+        sub,
+        "evaluate",
+        "score a leaderboard prediction file with the official metrics",
+        "Score predictions ([{instr_id, trajectory, predObjId?}], the leaderboard format that "
+        "rollout writes) with the official R2R or REVERIE metrics. Name the episodes with --env "
+        "(any id rollout runs, the built-in houses included) or with --task and --split.",
+        "spatialnav evaluate --env SpatialNav/Synthetic-R2R-v0 --predictions runs/oracle/predictions.json",
+    )
+    ev.add_argument("--env", help=ENV_HELP)
+    ev.add_argument("--task", choices=sorted(METRIC_ORDER), help="the task, when --env is not given")
+    ev.add_argument("--split", help=SPLIT_HELP)
     ev.add_argument("--predictions", required=True, help='[{"instr_id", "trajectory", "predObjId"?}]')
     ev.add_argument("--data-dir", help=DATA_HELP)
     ev.add_argument("--subset", action="store_true", help="score only the instr_ids the file gives")
@@ -220,80 +367,160 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
-    ro = sub.add_parser("rollout", help="run a policy over a split and score it")
-    ro.add_argument("--env", required=True, help=f"one of {', '.join(ENV_IDS)}")
-    ro.add_argument("--split", help="default: val_unseen, or builtin for the Synthetic ids")
+    ro = add_command(
+        sub,
+        "rollout",
+        "run a policy over a split and score it",
+        "Run a policy over the episodes of an env id and print the official metrics. --out gets "
+        "episodes.jsonl (written as episodes finish), predictions.json and metrics.json. Ctrl-C "
+        "stops the run: the finished episodes are written, marked partial, and the exit code is "
+        "130. A Python policy is module:Class, imported from the current directory first.",
+        "spatialnav rollout --env SpatialNav/Synthetic-R2R-v0 --policy mymod:MyAgent "
+        "--policy-config temperature=0 --out runs/mine",
+    )
+    ro.add_argument("--env", required=True, help=ENV_HELP)
+    ro.add_argument("--split", help=SPLIT_HELP)
     ro.add_argument("--policy", required=True, help="random, forward, oracle, stop, or module:Class")
-    ro.add_argument("--out", required=True, metavar="DIR")
-    ro.add_argument("--seed", type=int, default=0)
-    ro.add_argument("--episodes", type=int, help="run this many episodes, drawn with --seed")
-    ro.add_argument("--threads", type=int, default=2)
-    ro.add_argument("--max-steps", type=int, default=15)
+    ro.add_argument(
+        "--policy-config",
+        nargs="+",
+        action="extend",
+        metavar="JSON|KEY=VALUE",
+        help="keyword arguments of a module:Class policy's constructor: a JSON object or key=value pairs",
+    )
+    ro.add_argument(
+        "--out", required=True, metavar="DIR", help="the folder for episodes, predictions and metrics"
+    )
+    ro.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
+    ro.add_argument(
+        "--episodes", type=positive_int, help="run this many episodes, drawn with --seed (default: all)"
+    )
+    ro.add_argument("--threads", type=positive_int, default=2, help=THREADS_HELP)
+    ro.add_argument("--max-steps", type=positive_int, default=15, help="decisions per episode (default 15)")
     ro.add_argument("--data-dir", help=DATA_HELP)
     ro.add_argument("--json", action="store_true", help="print one JSON object")
     ro.set_defaults(run=cmd_rollout)
 
-    ge = sub.add_parser("generate", help="generate a dataset of procedural houses and episodes")
-    ge.add_argument("--houses", type=int, required=True, help="number of houses (at least 2)")
-    ge.add_argument("--seed", type=int, default=0)
-    ge.add_argument("--out", required=True, metavar="DIR")
-    ge.add_argument("--points", type=int, default=200_000, help="point-cloud points per house (0: none)")
+    ge = add_command(
+        sub,
+        "generate",
+        "generate a dataset of procedural houses and episodes",
+        "Write a dataset of procedural houses (meshes, ground truth, point clouds, floor plans) "
+        "with R2R, REVERIE and RxR episodes in their own formats, which SpatialNav/R2R-v0 and "
+        "SpatialNav/REVERIE-v0 read with --data-dir.",
+        "spatialnav generate --houses 20 --seed 0 --out houses",
+    )
+    ge.add_argument("--houses", type=positive_int, required=True, help="number of houses (at least 2)")
+    ge.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
+    ge.add_argument("--out", required=True, metavar="DIR", help="the dataset folder to write")
+    ge.add_argument(
+        "--points", type=non_negative_int, default=200_000, help="point-cloud points per house (0: none)"
+    )
     ge.add_argument("--no-scene-files", action="store_true", help="skip meshes and floor plans")
     ge.add_argument("--quiet", action="store_true", help="no progress bar")
     ge.add_argument("--json", action="store_true", help="print one JSON object")
     ge.set_defaults(run=cmd_generate)
 
-    ssg = sub.add_parser("ssg", help="build, draw and measure spatial scene graphs")
-    ssg_sub = ssg.add_subparsers(dest="ssg_command", required=True)
-    sb = ssg_sub.add_parser("build", help="build the scene graph of a point cloud")
+    ssg = add_command(
+        sub,
+        "ssg",
+        "build, draw and measure spatial scene graphs",
+        "Spatial scene graphs: build one from a point cloud, draw its floors, or measure built "
+        "graphs against ground truth.",
+        "spatialnav ssg build house00001 --out ssg.json",
+    )
+    ssg_sub = ssg.add_subparsers(dest="ssg_command", required=True, metavar="COMMAND")
+    sb = add_command(
+        ssg_sub,
+        "build",
+        "build the scene graph of a point cloud",
+        "Build floors, rooms, room types and objects from a .ply point cloud, a dataset scene "
+        "folder, or a procedural house id (explored by ray casting first).",
+        "spatialnav ssg build houses/scenes/house00003 --out ssg.json",
+    )
     sb.add_argument(
         "input", metavar="SCENE_OR_PLY", help="a .ply cloud, a dataset scene folder, or houseNNNNN"
     )
-    sb.add_argument("--out", required=True, metavar="SSG.json")
-    sb.add_argument("--points", type=int, default=200_000, help="points when exploring a procedural house")
+    sb.add_argument("--out", required=True, metavar="SSG.json", help="the scene-graph file to write")
+    sb.add_argument(
+        "--points", type=non_negative_int, default=200_000, help="points when exploring a procedural house"
+    )
     sb.add_argument("--noise", type=float, default=0.01, help="position noise (m) when exploring")
     sb.add_argument("--label-noise", type=float, default=0.0, help="wrong-label fraction when exploring")
-    sb.add_argument("--seed", type=int, default=0)
+    sb.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     sb.add_argument("--objects", metavar="LAYOUT.txt", help="take the objects from a SpatialLM layout file")
     sb.add_argument("--json", action="store_true", help="print one JSON object")
     sb.set_defaults(run=cmd_ssg_build)
-    sr = ssg_sub.add_parser("render", help="draw each floor of a scene graph as a PNG")
+    sr = add_command(
+        ssg_sub,
+        "render",
+        "draw each floor of a scene graph as a PNG",
+        "Draw each floor of a scene-graph file as a PNG, optionally against a ground truth.",
+        "spatialnav ssg render ssg.json --out pictures --truth houses/scenes/house00003/ground_truth.json",
+    )
     sr.add_argument("ssg", metavar="SSG.json")
-    sr.add_argument("--out", required=True, metavar="DIR")
+    sr.add_argument("--out", required=True, metavar="DIR", help="the folder for the PNGs")
     sr.add_argument("--truth", metavar="GT.json", help="draw against this ground truth (or scene graph)")
     sr.set_defaults(run=cmd_ssg_render)
-    se = ssg_sub.add_parser("eval", help="measure built scene graphs against ground truth")
+    se = add_command(
+        ssg_sub,
+        "eval",
+        "measure built scene graphs against ground truth",
+        "Build the scene graph of every house of a split and score floors, rooms, room types "
+        "and objects against the ground truth.",
+        "spatialnav ssg eval --data-dir houses --split val_unseen --report pictures",
+    )
     se.add_argument(
         "--data-dir", help="a dataset from spatialnav generate (or, with --procthor, the data directory)"
     )
-    se.add_argument("--split", default="val_unseen")
+    se.add_argument("--split", default="val_unseen", help="the split (default val_unseen)")
     se.add_argument(
         "--procthor", action="store_true", help="the ProcTHOR houses of the data directory instead"
     )
     se.add_argument("--noise", type=float, help="re-explore each house with this position noise (m)")
     se.add_argument("--label-noise", type=float, help="re-explore with this fraction of wrong labels")
-    se.add_argument("--points", type=int, help="points per re-explored house (default 200000)")
-    se.add_argument("--seed", type=int, default=0)
+    se.add_argument("--points", type=non_negative_int, help="points per re-explored house (default 200000)")
+    se.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     se.add_argument("--report", metavar="DIR", help="write a comparison PNG per floor here")
     se.add_argument("--per-house", action="store_true", help="with --json, include each house's report")
     se.add_argument("--quiet", action="store_true", help="no progress bar")
     se.add_argument("--json", action="store_true", help="print one JSON object")
     se.set_defaults(run=cmd_ssg_eval)
 
-    rd = sub.add_parser("render", help="write what the agent observes at every step of an episode")
-    rd.add_argument("--env", required=True, help=f"one of {', '.join(ENV_IDS)}")
+    rd = add_command(
+        sub,
+        "render",
+        "write what the agent observes at every step of an episode",
+        "Walk an episode with the shortest-path expert and write the spatial map, the compass "
+        "image and the text observations of every step. Needs scenes with meshes: the built-in "
+        "houses or a dataset from spatialnav generate.",
+        "spatialnav render --env SpatialNav/Synthetic-R2R-v0 --episode 0 --out frames",
+    )
+    rd.add_argument("--env", required=True, help=ENV_HELP)
     rd.add_argument("--episode", required=True, help="an episode index or instr_id")
-    rd.add_argument("--out", required=True, metavar="DIR")
-    rd.add_argument("--split", help="default: val_unseen, or builtin for the Synthetic ids")
+    rd.add_argument("--out", required=True, metavar="DIR", help="the folder for the frames")
+    rd.add_argument("--split", help=SPLIT_HELP)
     rd.add_argument("--data-dir", help="a dataset from spatialnav generate (scenes/ with meshes)")
     rd.add_argument("--radius", type=float, default=7.68, help="spatial map radius in metres")
-    rd.add_argument("--max-steps", type=int, default=15)
+    rd.add_argument("--max-steps", type=positive_int, default=15, help="decisions per episode (default 15)")
     rd.set_defaults(run=cmd_render)
 
-    po = sub.add_parser("policies", help="list the registered policies")
+    po = add_command(
+        sub,
+        "policies",
+        "list the registered policies",
+        "List the registered Rust policies.",
+        "spatialnav policies",
+    )
     po.set_defaults(run=cmd_policies)
 
-    be = sub.add_parser("bench", help="run a benchmark and print its table")
+    be = add_command(
+        sub,
+        "bench",
+        "run a benchmark and print its table",
+        "Run a benchmark; each prints a table with a reference measured in the same run.",
+        "spatialnav bench discrete --json",
+    )
     be.add_argument("what", choices=["discrete", "houses", "observations", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
@@ -304,10 +531,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except _core.SpatialNavError as e:
-        print(f"spatialnav: error: {e}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, ImportError, AttributeError) as e:
+    except KeyboardInterrupt as e:
+        print(f"spatialnav: {e or 'interrupted'}", file=sys.stderr)
+        return 130
+    except (_core.SpatialNavError, FileNotFoundError, PermissionError) as e:
         print(f"spatialnav: error: {e}", file=sys.stderr)
         return 2
 

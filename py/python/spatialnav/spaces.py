@@ -228,8 +228,8 @@ def check_scenes(world, what: str) -> None:
         return
     scan, folder = missing[0]
     raise _core.SpatialNavError(
-        f"{what} need scene meshes and ground truth, and {len(missing)} scans of this split have "
-        f"none (no {folder}): the Matterport3D scans come without meshes here. Use the built-in "
-        "houses (SpatialNav/Synthetic-R2R-v0, SpatialNav/Synthetic-REVERIE-v0) or a dataset from "
-        "`spatialnav generate` (data_dir=...)"
+        f"{what}: this needs scene meshes and ground truth, and {len(missing)} scans of this split "
+        f"have none (no {folder}): the Matterport3D scans come without meshes here. Use the "
+        "built-in houses (SpatialNav/Synthetic-R2R-v0, SpatialNav/Synthetic-REVERIE-v0) or a "
+        "dataset from `spatialnav generate` (data_dir=...)"
     )
