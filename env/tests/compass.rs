@@ -8,6 +8,7 @@ use spatialnav_env::observe::compass::{
     compass_image, compass_image_rgb, compose_compass, panorama_objects, text_panorama,
     view_sequence, CompassSize, DIRECTIONS, GRID,
 };
+use spatialnav_env::observe::object_names::{ObjectNamer, ObjectNames};
 use spatialnav_env::render::raster::Rasteriser;
 use spatialnav_env::EnvError;
 use spatialnav_scenes::geometry::Obb;
@@ -226,7 +227,7 @@ fn bad_inputs_are_errors() {
     assert!(view_sequence(&r, [0.0; 3], 0.0, 0).is_err());
     let mut no_depth = views.clone();
     no_depth[0].depth = None;
-    assert!(text_panorama(&no_depth, |_| None, 1).is_err());
+    assert!(text_panorama(&no_depth, &ObjectNamer::categories(), 1).is_err());
     // Small views are resampled into the tiles.
     let p = compose_compass(&views, 0.0, CompassSize::S512).unwrap();
     assert!(tile_is_red(&p, CompassSize::S512, 0));
@@ -323,13 +324,11 @@ fn the_text_panorama_lists_objects_where_they_are() {
     let r = Rasteriser::new(&mesh).unwrap();
     let views = view_sequence(&r, [0.0; 3], 0.0, 256).unwrap();
     let table = [(11u32, "sofa"), (12, "coffee table"), (13, "armchair")];
-    let names = |id: u32| {
-        table
-            .iter()
-            .find(|(i, _)| *i == id)
-            .map(|(_, n)| n.to_string())
-    };
-    let objects = panorama_objects(&views, names, 20).unwrap();
+    let names = ObjectNamer::new(
+        ObjectNames::Name,
+        table.map(|(id, name)| (id, name.to_string())),
+    );
+    let objects = panorama_objects(&views, &names, 20).unwrap();
     let front = &objects[0];
     assert_eq!(front.len(), 2, "{front:?}");
     assert_eq!(
@@ -356,7 +355,7 @@ fn the_text_panorama_lists_objects_where_they_are() {
     for k in [1, 3, 4, 6, 7] {
         assert!(objects[k].is_empty(), "{}: {:?}", DIRECTIONS[k], objects[k]);
     }
-    let text = text_panorama(&views, names, 20).unwrap();
+    let text = text_panorama(&views, &names, 20).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 8);
     assert!(
@@ -371,8 +370,19 @@ fn the_text_panorama_lists_objects_where_they_are() {
     assert_eq!(lines[4], "rear: nothing");
     assert!(lines[5].starts_with("rear-left: plant (2."), "{text}");
     // A high pixel threshold hides everything.
-    let none = text_panorama(&views, names, 1_000_000).unwrap();
+    let none = text_panorama(&views, &names, 1_000_000).unwrap();
     assert!(none.lines().all(|l| l.ends_with(": nothing")), "{none}");
+    // Named by category, the same objects are called what their pixels are.
+    let by_category = text_panorama(&views, &ObjectNamer::categories(), 20).unwrap();
+    let lines: Vec<&str> = by_category.lines().collect();
+    assert!(
+        lines[0].starts_with("front: sofa (2.0 m), chair (4."),
+        "{by_category}"
+    );
+    assert!(
+        lines[2].starts_with("right: table (3.0 m)"),
+        "{by_category}"
+    );
 }
 
 #[test]
@@ -389,13 +399,8 @@ fn a_real_house_to_png() {
         .save_png("/tmp/compass512.png")
         .unwrap();
     let views = view_sequence(&r, vp.position, heading, 256).unwrap();
-    let objects = &scene.ground_truth.objects;
-    let text = text_panorama(
-        &views,
-        |id| objects.iter().find(|o| o.id == id).map(|o| o.name.clone()),
-        30,
-    )
-    .unwrap();
+    let names = ObjectNamer::of_ground_truth(ObjectNames::Name, &scene.ground_truth);
+    let text = text_panorama(&views, &names, 30).unwrap();
     println!("{text}");
     assert_eq!(text.lines().count(), 8);
 }

@@ -2,9 +2,9 @@
 
 use std::collections::BTreeMap;
 
+use spatialnav_env::observe::object_names::{category_label, plural_name, ObjectNamer};
 use spatialnav_env::observe::remote_objects::{
-    category_label, format_line, plural_name, remote_objects, remote_objects_text,
-    CandidateObjects, RemoteObjectsConfig,
+    format_line, remote_objects, remote_objects_text, CandidateObjects, RemoteObjectsConfig,
 };
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::ssg::{Ssg, SsgObject, SsgRoom};
@@ -83,7 +83,7 @@ fn house_viewpoints_list_exactly_their_rooms_objects() {
         let scene = house(seed);
         let ssg = Ssg::from_ground_truth(&scene.ground_truth);
         let candidates = candidates_of(&scene);
-        let out = remote_objects(&ssg, &candidates, &unlimited());
+        let out = remote_objects(&ssg, &ObjectNamer::categories(), &candidates, &unlimited());
         assert_eq!(out.len(), candidates.len());
         for (c, &(i, p)) in out.iter().zip(&candidates) {
             assert_eq!(c.candidate, i);
@@ -144,7 +144,12 @@ fn house_viewpoints_list_exactly_their_rooms_objects() {
         }
 
         // With the default config, at most 3 distances per category, nearest kept.
-        let capped = remote_objects(&ssg, &candidates, &RemoteObjectsConfig::default());
+        let capped = remote_objects(
+            &ssg,
+            &ObjectNamer::categories(),
+            &candidates,
+            &RemoteObjectsConfig::default(),
+        );
         for (a, b) in capped.iter().zip(&out) {
             assert_eq!(a.groups.len(), b.groups.len());
             for ((na, da), (nb, db)) in a.groups.iter().zip(&b.groups) {
@@ -172,10 +177,15 @@ fn house_text_is_deterministic_and_one_line_per_candidate() {
         let ssg = Ssg::from_ground_truth(&scene.ground_truth);
         let candidates = candidates_of(&scene);
         let config = RemoteObjectsConfig::default();
-        let a = remote_objects_text(&ssg, &candidates, &config);
+        let a = remote_objects_text(&ssg, &ObjectNamer::categories(), &candidates, &config);
         let again = house(seed);
         let ssg2 = Ssg::from_ground_truth(&again.ground_truth);
-        let b = remote_objects_text(&ssg2, &candidates_of(&again), &config);
+        let b = remote_objects_text(
+            &ssg2,
+            &ObjectNamer::categories(),
+            &candidates_of(&again),
+            &config,
+        );
         assert_eq!(a, b);
         assert_eq!(a.lines().count(), candidates.len());
         for (line, (i, _)) in a.lines().zip(&candidates) {
@@ -247,7 +257,12 @@ fn hand_built() -> Ssg {
 fn hand_built_graph_merges_groups_and_formats() {
     let ssg = hand_built();
     let config = RemoteObjectsConfig::default();
-    let out = remote_objects(&ssg, &[(3, [1.0, 0.0, 1.5])], &config);
+    let out = remote_objects(
+        &ssg,
+        &ObjectNamer::categories(),
+        &[(3, [1.0, 0.0, 1.5])],
+        &config,
+    );
     assert_eq!(out.len(), 1);
     let c = &out[0];
     assert_eq!(c.candidate, 3);
@@ -282,7 +297,14 @@ fn hand_built_graph_merges_groups_and_formats() {
         max_per_category: 1,
         ..config
     };
-    let line = format_line(&remote_objects(&ssg, &[(3, [1.0, 0.0, 1.5])], &strict)[0]);
+    let line = format_line(
+        &remote_objects(
+            &ssg,
+            &ObjectNamer::categories(),
+            &[(3, [1.0, 0.0, 1.5])],
+            &strict,
+        )[0],
+    );
     assert_eq!(
         line,
         "3: bedroom — plant (0.7 m), chair (1.0 m), bed (1.2 m), shelving (2.5 m), \
@@ -294,7 +316,13 @@ fn hand_built_graph_merges_groups_and_formats() {
         merge_distance: 0.6,
         ..config
     };
-    let groups = &remote_objects(&ssg, &[(3, [1.0, 0.0, 1.5])], &wide)[0].groups;
+    let groups = &remote_objects(
+        &ssg,
+        &ObjectNamer::categories(),
+        &[(3, [1.0, 0.0, 1.5])],
+        &wide,
+    )[0]
+    .groups;
     assert!(groups
         .iter()
         .any(|(n, d)| n == "chest of drawers" && d.len() == 1));
@@ -306,6 +334,7 @@ fn hand_built_graph_no_room_and_empty_room() {
     let config = RemoteObjectsConfig::default();
     let out = remote_objects(
         &ssg,
+        &ObjectNamer::categories(),
         &[
             (0, [8.0, 2.0, 1.5]),
             (1, [5.0, 2.0, 1.5]),
@@ -326,11 +355,23 @@ fn hand_built_graph_no_room_and_empty_room() {
         ..config
     };
     assert_eq!(
-        format_line(&remote_objects(&ssg, &[(0, [8.0, 2.0, 1.5])], &wider)[0]),
+        format_line(
+            &remote_objects(
+                &ssg,
+                &ObjectNamer::categories(),
+                &[(0, [8.0, 2.0, 1.5])],
+                &wider
+            )[0]
+        ),
         "0: no room — chair (2.0 m), plant (3.5 m)"
     );
 
-    let text = remote_objects_text(&ssg, &[(0, [8.0, 2.0, 1.5]), (1, [5.0, 2.0, 1.5])], &config);
+    let text = remote_objects_text(
+        &ssg,
+        &ObjectNamer::categories(),
+        &[(0, [8.0, 2.0, 1.5]), (1, [5.0, 2.0, 1.5])],
+        &config,
+    );
     assert_eq!(
         text,
         "0: no room — chair (2.0 m)\n1: hallway — nothing nearby"
@@ -341,8 +382,11 @@ fn hand_built_graph_no_room_and_empty_room() {
 fn empty_candidates_give_empty_output() {
     let ssg = hand_built();
     let config = RemoteObjectsConfig::default();
-    assert!(remote_objects(&ssg, &[], &config).is_empty());
-    assert_eq!(remote_objects_text(&ssg, &[], &config), "");
+    assert!(remote_objects(&ssg, &ObjectNamer::categories(), &[], &config).is_empty());
+    assert_eq!(
+        remote_objects_text(&ssg, &ObjectNamer::categories(), &[], &config),
+        ""
+    );
 }
 
 #[test]

@@ -24,6 +24,8 @@ use tiny_skia::{FillRule, IntSize, Paint, PathBuilder, Pixmap, Rect, Stroke, Tra
 use crate::error::{EnvError, Result};
 use crate::render::raster::{Frame, Rasteriser, RenderOptions};
 
+use super::object_names::ObjectNamer;
+
 /// The number of views around the agent.
 pub const VIEW_COUNT: usize = 8;
 
@@ -794,14 +796,15 @@ impl Dial {
 pub const CENTRAL_BAND: f64 = 0.414_213_562_373_095_1;
 
 /// Per instance: the horizontal distances of its pixels and how many pixels each category has.
-type Tally = (Vec<f64>, Vec<(u16, usize)>);
+type Tally = (Vec<f64>, Vec<(Category, usize)>);
 
 /// One object seen in one direction by [`panorama_objects`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeenObject {
     /// The instance id.
     pub instance: u32,
-    /// Its name (from the caller's table, else its mpcat40 category).
+    /// Its display name ([`ObjectNamer::label`] of its instance and the most common category
+    /// of its pixels).
     pub name: String,
     /// The median horizontal distance (m) from the camera to its visible pixels.
     pub distance: f64,
@@ -816,13 +819,13 @@ pub struct SeenObject {
 /// axis count (the central [`CENTRAL_BAND`] of the columns, about 41 %): the eight wedges
 /// partition the circle and an object is listed in the direction(s) its pixels fall in. An
 /// object is an instance (≠ 0) with at least `min_pixels` pixels in the band whose semantic
-/// category is not structural ([`Category::is_structural`]); its name is `names(instance)`,
-/// or the most common category of its pixels when that is `None`; its distance is the median
+/// category is not structural ([`Category::is_structural`]); its name is what `names` calls
+/// the instance, given the most common category of its pixels; its distance is the median
 /// over those pixels of the horizontal distance from the camera (the depth along the level view
 /// axis times `√(1 + u²)`, `u` the pixel's horizontal offset over the focal length).
 pub fn panorama_objects(
     views: &[Frame],
-    names: impl Fn(u32) -> Option<String>,
+    names: &ObjectNamer,
     min_pixels: usize,
 ) -> Result<Vec<Vec<SeenObject>>> {
     check_views(views)?;
@@ -857,14 +860,13 @@ pub fn panorama_objects(
                 if id == 0 || !d.is_finite() {
                     continue;
                 }
-                let cat = semantic[i];
-                let structural = u8::try_from(cat)
+                let Some(cat) = u8::try_from(semantic[i])
                     .ok()
                     .and_then(Category::from_index)
-                    .is_none_or(Category::is_structural);
-                if structural {
+                    .filter(|c| !c.is_structural())
+                else {
                     continue;
-                }
+                };
                 let entry = seen.entry(id).or_default();
                 entry.0.push(d as f64 * stretch);
                 match entry.1.iter_mut().find(|(c, _)| *c == cat) {
@@ -876,7 +878,7 @@ pub fn panorama_objects(
         let mut objects: Vec<SeenObject> = seen
             .into_iter()
             .filter(|(_, (d, _))| d.len() >= min_pixels.max(1))
-            .map(|(id, (mut d, cats))| {
+            .filter_map(|(id, (mut d, cats))| {
                 d.sort_unstable_by(f64::total_cmp);
                 let n = d.len();
                 let median = if n % 2 == 1 {
@@ -884,19 +886,16 @@ pub fn panorama_objects(
                 } else {
                     (d[n / 2 - 1] + d[n / 2]) / 2.0
                 };
-                let name = names(id).unwrap_or_else(|| {
-                    cats.iter()
-                        .max_by_key(|(c, n)| (*n, std::cmp::Reverse(*c)))
-                        .and_then(|(c, _)| u8::try_from(*c).ok())
-                        .and_then(Category::from_index)
-                        .map_or_else(|| "object".to_string(), |c| c.name().to_string())
-                });
-                SeenObject {
+                // Every counted pixel has a category, so an instance always has one.
+                let (category, _) = cats
+                    .iter()
+                    .max_by_key(|(c, n)| (*n, std::cmp::Reverse(*c)))?;
+                Some(SeenObject {
                     instance: id,
-                    name,
+                    name: names.label(id, *category, 1),
                     distance: median,
                     pixels: n,
-                }
+                })
             })
             .collect();
         objects.sort_by(|a, b| {
@@ -912,11 +911,7 @@ pub fn panorama_objects(
 /// The text panorama: one line per direction in [`DIRECTIONS`] order, e.g.
 /// `front: sofa (2.1 m), table (3.0 m)` or `front-right: nothing`, listing
 /// [`panorama_objects`] with distances to one decimal; lines joined by `\n`.
-pub fn text_panorama(
-    views: &[Frame],
-    names: impl Fn(u32) -> Option<String>,
-    min_pixels: usize,
-) -> Result<String> {
+pub fn text_panorama(views: &[Frame], names: &ObjectNamer, min_pixels: usize) -> Result<String> {
     let objects = panorama_objects(views, names, min_pixels)?;
     let lines: Vec<String> = objects
         .iter()

@@ -3,7 +3,8 @@
 //!
 //! These are the axes the SpatialNav paper's ablations vary: the spatial map {off, ground
 //! truth, predicted}, the panorama {off, text, compass image, eight separate views}, remote
-//! objects {off, ground truth, predicted}, the map radius and the image sizes. Each scene's
+//! objects {off, ground truth, predicted}, the map radius and the image sizes; and, across all
+//! the texts, one vocabulary for objects ([`ObjectNames`]). Each scene's
 //! assets (ground-truth graph, graph built from the point cloud, rasteriser, maps) are built
 //! once on first use; each viewpoint's eight views are rendered once (see [`super::panorama`]).
 
@@ -21,6 +22,7 @@ use crate::house_dataset::SceneFiles;
 use crate::render::raster::Rasteriser;
 
 use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
+use super::object_names::{ObjectNamer, ObjectNames};
 use super::panorama::{turn_ring_channels, PanoramaCache};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
@@ -95,6 +97,9 @@ pub struct ObservationConfig {
     pub compass_size: CompassSize,
     /// Remote-object parameters.
     pub remote: RemoteObjectsConfig,
+    /// How every text (panorama, remote objects) names objects: by mpcat40 category (the
+    /// default, the only vocabulary a predicted graph has) or by the scene's own names.
+    pub object_names: ObjectNames,
     /// The memory the cached viewpoint panoramas may take (default 512 MiB).
     pub cache_bytes: usize,
 }
@@ -109,6 +114,7 @@ impl Default for ObservationConfig {
             map: SpatialMapConfig::default(),
             compass_size: CompassSize::default(),
             remote: RemoteObjectsConfig::default(),
+            object_names: ObjectNames::default(),
             cache_bytes: 512 << 20,
         }
     }
@@ -250,7 +256,8 @@ struct SceneAssets {
     truth: SpatialMap,
     predicted: Option<SpatialMap>,
     rasteriser: Rasteriser,
-    names: HashMap<u32, String>,
+    /// The names of the ground truth's objects (the mesh's instances) under the setting.
+    names: ObjectNamer,
 }
 
 /// Builds observations for agents in discrete simulators over one [`SceneSource`].
@@ -355,15 +362,22 @@ impl Observer {
                     );
                 }
                 PanoramaKind::Text => {
-                    let names = |i: u32| assets.names.get(&i).cloned();
-                    out.panorama_text = Some(text_panorama(&views, names, PANORAMA_MIN_PIXELS)?);
+                    out.panorama_text =
+                        Some(text_panorama(&views, &assets.names, PANORAMA_MIN_PIXELS)?);
                 }
                 PanoramaKind::Off => {}
             }
         }
         if c.remote_objects != Annotation::Off {
             let ssg = map_of(c.remote_objects)?.ssg();
-            out.remote_objects = Some(remote_objects_text(ssg, &candidates, &c.remote));
+            // A predicted graph's objects are detections, not the annotated objects, so
+            // only their category can name them.
+            let categories = ObjectNamer::categories();
+            let names = match c.remote_objects {
+                Annotation::Predicted => &categories,
+                _ => &assets.names,
+            };
+            out.remote_objects = Some(remote_objects_text(ssg, names, &candidates, &c.remote));
         }
         Ok(out)
     }
@@ -404,11 +418,7 @@ impl Observer {
             truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
             predicted,
             rasteriser: Rasteriser::new(&mesh)?,
-            names: truth
-                .objects
-                .iter()
-                .map(|o| (o.id, o.name.clone()))
-                .collect(),
+            names: ObjectNamer::of_ground_truth(self.config.object_names, &truth),
         });
         let mut scenes = self
             .scenes

@@ -11,11 +11,13 @@
 //! 2. structural categories ([`Category::is_structural`]: walls, doors, windows, stairs, …)
 //!    and objects less confident than [`RemoteObjectsConfig::min_confidence`] are dropped;
 //! 3. objects are taken nearest first, and one is dropped when an object of the same category
-//!    already kept lies closer to it than [`RemoteObjectsConfig::merge_distance`] (3-D, centre
-//!    to centre): the nearer of two duplicates is the one kept;
-//! 4. the rest are grouped by category; each group keeps its
-//!    [`RemoteObjectsConfig::max_per_category`] nearest distances, and the groups are ordered
-//!    by their nearest distance (ties by category index).
+//!    and display name already kept lies closer to it than
+//!    [`RemoteObjectsConfig::merge_distance`] (3-D, centre to centre): the nearer of two
+//!    duplicates is the one kept;
+//! 4. the rest are grouped by display name ([`ObjectNamer::label`]: the category, or under
+//!    [`ObjectNames::Name`](super::object_names::ObjectNames::Name) the scene's name); each
+//!    group keeps its [`RemoteObjectsConfig::max_per_category`] nearest distances, and the
+//!    groups are ordered by their nearest distance (ties by category index, then name).
 //!
 //! Distances are horizontal (x-y), from the candidate's position to the object's box centre,
 //! kept exact in [`CandidateObjects`] and rounded to 0.1 m only in the text:
@@ -31,15 +33,18 @@ use std::collections::BTreeMap;
 use spatialnav_scenes::ssg::Ssg;
 use spatialnav_scenes::{Category, RoomType};
 
+use super::object_names::ObjectNamer;
+
 /// The parameters of remote object localization.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RemoteObjectsConfig {
     /// How far (m, horizontally) objects are gathered around a candidate that stands in no
     /// room.
     pub no_room_radius: f64,
-    /// Same-category objects whose centres are closer than this (m) count as one object.
+    /// Objects of the same category and display name whose centres are closer than this (m)
+    /// count as one object.
     pub merge_distance: f64,
-    /// How many distances each category lists at most (its nearest ones).
+    /// How many distances each group (one display name) lists at most (its nearest ones).
     pub max_per_category: usize,
     /// Objects whose confidence is below this are left out.
     pub min_confidence: f64,
@@ -65,73 +70,10 @@ pub struct CandidateObjects {
     pub candidate: usize,
     /// The room it stands in (index into [`Ssg::rooms`] and its type), if any.
     pub room: Option<(usize, RoomType)>,
-    /// One entry per category, nearest group first: the category's display name (plural when
-    /// more than one object of it remains after merging, see [`category_label`]) and the
-    /// horizontal distances (m) to its nearest objects, ascending.
+    /// One entry per display name, nearest group first: the name ([`ObjectNamer::label`],
+    /// plural when more than one object of it remains after merging) and the horizontal
+    /// distances (m) to its nearest objects, ascending.
     pub groups: Vec<(String, Vec<f64>)>,
-}
-
-/// Categories whose name does not change in the plural: mass nouns and names that already
-/// are plural.
-const INVARIANT: [&str; 9] = [
-    "appliances",
-    "blinds",
-    "clothes",
-    "equipment",
-    "furniture",
-    "misc",
-    "objects",
-    "stairs",
-    "seating",
-];
-
-/// The plural of one English word, by a small rule set:
-///
-/// - mass nouns and words already plural ([`INVARIANT`]) and words ending in `-ing`
-///   (`shelving`, `lighting`, `seating`) stay as they are;
-/// - words ending in `s`, `x`, `z`, `ch` or `sh` take `-es` (`bench` → `benches`);
-/// - a consonant followed by `y` becomes `-ies` (`library` → `libraries`);
-/// - every other word takes `-s` (`lamp` → `lamps`, `sofa` → `sofas`).
-fn plural_word(word: &str) -> String {
-    if INVARIANT.contains(&word) || word.ends_with("ing") {
-        return word.to_string();
-    }
-    if ["s", "x", "z", "ch", "sh"]
-        .iter()
-        .any(|e| word.ends_with(e))
-    {
-        return format!("{word}es");
-    }
-    let mut chars = word.chars().rev();
-    if let (Some('y'), Some(before)) = (chars.next(), chars.next()) {
-        if !"aeiou".contains(before) {
-            return format!("{}ies", &word[..word.len() - 1]);
-        }
-    }
-    format!("{word}s")
-}
-
-/// The display form of a category name: underscores become spaces (`tv_monitor` →
-/// `tv monitor`), and, when `count` is more than one, the name is made plural — the head noun
-/// before ` of ` in a compound (`chest_of_drawers` → `chests of drawers`), else the last word
-/// (`tv_monitor` → `tv monitors`, `gym_equipment` stays), by the rules of `plural_word`.
-pub fn plural_name(name: &str, count: usize) -> String {
-    let spaced = name.replace('_', " ");
-    if count <= 1 {
-        return spaced;
-    }
-    if let Some((head, tail)) = spaced.split_once(" of ") {
-        return format!("{} of {tail}", plural_name(head, count));
-    }
-    match spaced.rsplit_once(' ') {
-        Some((first, last)) => format!("{first} {}", plural_word(last)),
-        None => plural_word(&spaced),
-    }
-}
-
-/// The display name of `count` objects of a category ([`plural_name`] of its mpcat40 name).
-pub fn category_label(category: Category, count: usize) -> String {
-    plural_name(category.name(), count)
 }
 
 /// The horizontal distance between two points.
@@ -156,6 +98,7 @@ fn object_floor(ssg: &Ssg, object: usize) -> Option<usize> {
 /// The objects around one candidate (see the module documentation for the steps).
 fn candidate_objects(
     ssg: &Ssg,
+    names: &ObjectNamer,
     candidate: usize,
     position: [f64; 3],
     config: &RemoteObjectsConfig,
@@ -186,11 +129,14 @@ fn candidate_objects(
         .collect();
     near.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
 
-    // Merge duplicates, nearest first, and group by category.
-    let mut kept: BTreeMap<Category, Vec<(usize, f64)>> = BTreeMap::new();
+    // Merge duplicates, nearest first, and group by display name. Under category naming the
+    // name follows from the category, so the groups order as the category indices do.
+    let mut kept: BTreeMap<(Category, String), Vec<(usize, f64)>> = BTreeMap::new();
     for (i, d) in near {
         let o = &ssg.objects[i];
-        let same = kept.entry(o.category).or_default();
+        let same = kept
+            .entry((o.category, names.label(o.id, o.category, 1)))
+            .or_default();
         let duplicate = same.iter().any(|&(j, _)| {
             spatial(ssg.objects[j].obb.center, o.obb.center) < config.merge_distance
         });
@@ -198,41 +144,43 @@ fn candidate_objects(
             same.push((i, d));
         }
     }
-    let mut groups: Vec<(Category, Vec<f64>, usize)> = kept
+    // A group with no distance to list is no group.
+    let mut groups: Vec<_> = kept
         .into_iter()
-        .map(|(c, objects)| {
-            let count = objects.len();
-            let distances = objects
-                .into_iter()
-                .take(config.max_per_category)
-                .map(|(_, d)| d)
-                .collect();
-            (c, distances, count)
-        })
-        .filter(|(_, distances, _): &(Category, Vec<f64>, usize)| !distances.is_empty())
+        .filter(|_| config.max_per_category > 0)
         .collect();
-    groups.sort_by(|a, b| a.1[0].total_cmp(&b.1[0]).then(a.0.cmp(&b.0)));
+    groups.sort_by(|a, b| a.1[0].1.total_cmp(&b.1[0].1).then(a.0.cmp(&b.0)));
     CandidateObjects {
         candidate,
         room,
         groups: groups
             .into_iter()
-            .map(|(c, distances, count)| (category_label(c, count), distances))
+            .map(|(_, objects)| {
+                let o = &ssg.objects[objects[0].0];
+                let label = names.label(o.id, o.category, objects.len());
+                let distances = objects
+                    .into_iter()
+                    .take(config.max_per_category)
+                    .map(|(_, d)| d)
+                    .collect();
+                (label, distances)
+            })
             .collect(),
     }
 }
 
 /// Remote object localization for a list of candidates, each given as its number in the
 /// action space and its position (z up, metres): one [`CandidateObjects`] per candidate, in
-/// the order given.
+/// the order given, its objects named by `names`.
 pub fn remote_objects(
     ssg: &Ssg,
+    names: &ObjectNamer,
     candidates: &[(usize, [f64; 3])],
     config: &RemoteObjectsConfig,
 ) -> Vec<CandidateObjects> {
     candidates
         .iter()
-        .map(|&(candidate, position)| candidate_objects(ssg, candidate, position, config))
+        .map(|&(candidate, position)| candidate_objects(ssg, names, candidate, position, config))
         .collect()
 }
 
@@ -259,10 +207,11 @@ pub fn format_line(c: &CandidateObjects) -> String {
 /// for no candidate).
 pub fn remote_objects_text(
     ssg: &Ssg,
+    names: &ObjectNamer,
     candidates: &[(usize, [f64; 3])],
     config: &RemoteObjectsConfig,
 ) -> String {
-    remote_objects(ssg, candidates, config)
+    remote_objects(ssg, names, candidates, config)
         .iter()
         .map(format_line)
         .collect::<Vec<_>>()

@@ -1,0 +1,210 @@
+//! How the text observations name objects: one setting ([`ObjectNames`]) and one function
+//! ([`ObjectNamer::label`]) that every text goes through.
+//!
+//! Design note: an agent that reads the text panorama and the remote objects at the same step
+//! must meet one vocabulary, or it cannot tell that "dresser" and "chests of drawers" are the
+//! same thing. A scene graph built from a point cloud only knows mpcat40 categories, so the
+//! category is the default vocabulary; a scene's own names ("dresser", "pillow") are the
+//! other, used only for objects whose source has one. Names are shown with underscores as
+//! spaces and made plural by one rule set ([`plural_name`]), for every vocabulary.
+
+use std::collections::HashMap;
+
+use spatialnav_scenes::{Category, GroundTruth};
+
+use crate::error::{EnvError, Result};
+
+/// Which words the text observations use for objects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ObjectNames {
+    /// The mpcat40 category (`chest of drawers`, `cushion`): the scene graph's vocabulary,
+    /// the only one a predicted graph has.
+    #[default]
+    Category,
+    /// The scene's own name of the object (`dresser`, `pillow`) where its ground truth has
+    /// one; the category for objects without a name and for every object of a predicted
+    /// graph, whose objects are not the annotated ones.
+    Name,
+}
+
+impl ObjectNames {
+    /// `"category"` or `"name"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "category" => Ok(Self::Category),
+            "name" => Ok(Self::Name),
+            other => Err(EnvError::Config(format!(
+                "object_names {other:?}: expected category or name"
+            ))),
+        }
+    }
+
+    /// The setting as [`ObjectNames::parse`] reads it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Category => "category",
+            Self::Name => "name",
+        }
+    }
+}
+
+/// The display names of one scene's objects under one [`ObjectNames`] setting.
+///
+/// Objects are known by their id, which for ground truth is the instance id of the mesh and
+/// of the ground-truth graph; an object it holds no name for is named by its category.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ObjectNamer {
+    /// The scene's names by object id; empty under [`ObjectNames::Category`].
+    names: HashMap<u32, String>,
+}
+
+impl ObjectNamer {
+    /// Every object named by its category (the namer of a predicted graph).
+    pub fn categories() -> Self {
+        Self::default()
+    }
+
+    /// The namer of `setting` over `(id, name)` pairs: the names are kept under
+    /// [`ObjectNames::Name`] (blank ones dropped, so those objects fall back to their
+    /// category) and ignored under [`ObjectNames::Category`].
+    pub fn new(setting: ObjectNames, names: impl IntoIterator<Item = (u32, String)>) -> Self {
+        match setting {
+            ObjectNames::Category => Self::categories(),
+            ObjectNames::Name => Self {
+                names: names
+                    .into_iter()
+                    .filter(|(_, n)| !n.trim().is_empty())
+                    .map(|(id, n)| (id, n.trim().to_string()))
+                    .collect(),
+            },
+        }
+    }
+
+    /// The namer of `setting` for the objects of a scene's ground truth.
+    pub fn of_ground_truth(setting: ObjectNames, truth: &GroundTruth) -> Self {
+        Self::new(
+            setting,
+            truth.objects.iter().map(|o| (o.id, o.name.clone())),
+        )
+    }
+
+    /// The display name of `count` objects like object `id` of `category`: the scene's name
+    /// of `id` when this namer has one, else the category's mpcat40 name, by
+    /// [`plural_name`] (`chest_of_drawers`, 2 → `chests of drawers`).
+    pub fn label(&self, id: u32, category: Category, count: usize) -> String {
+        let name = self.names.get(&id).map_or(category.name(), String::as_str);
+        plural_name(name, count)
+    }
+}
+
+/// Mass nouns: words whose form does not change in the plural (words already plural, such as
+/// `stairs` and `clothes`, are caught by a rule of `plural_word`).
+const INVARIANT: [&str; 3] = ["equipment", "furniture", "misc"];
+
+/// The plural of one English word, by a small rule set:
+///
+/// - mass nouns ([`INVARIANT`]), words ending in `-ing` (`shelving`, `lighting`, `seating`)
+///   and words ending in an `s` that is not `-ss`, `-us` or `-is` (`stairs`, `clothes`,
+///   `shelves`: already plural) stay as they are;
+/// - words ending in `s`, `x`, `z`, `ch` or `sh` take `-es` (`bench` → `benches`,
+///   `glass` → `glasses`);
+/// - words ending in `-lf` take `-lves` (`shelf` → `shelves`);
+/// - a consonant followed by `y` becomes `-ies` (`library` → `libraries`);
+/// - every other word takes `-s` (`lamp` → `lamps`, `sofa` → `sofas`).
+fn plural_word(word: &str) -> String {
+    let already_plural =
+        word.ends_with('s') && !["ss", "us", "is"].iter().any(|e| word.ends_with(e));
+    if INVARIANT.contains(&word) || word.ends_with("ing") || already_plural {
+        return word.to_string();
+    }
+    if ["s", "x", "z", "ch", "sh"]
+        .iter()
+        .any(|e| word.ends_with(e))
+    {
+        return format!("{word}es");
+    }
+    if let Some(stem) = word.strip_suffix("lf") {
+        return format!("{stem}lves");
+    }
+    let mut chars = word.chars().rev();
+    if let (Some('y'), Some(before)) = (chars.next(), chars.next()) {
+        if !"aeiou".contains(before) {
+            return format!("{}ies", &word[..word.len() - 1]);
+        }
+    }
+    format!("{word}s")
+}
+
+/// The display form of an object name (an mpcat40 category or a scene's name): underscores
+/// become spaces (`tv_monitor` → `tv monitor`), and, when `count` is more than one, the name
+/// is made plural — the head noun before ` of ` in a compound (`chest_of_drawers` →
+/// `chests of drawers`), else the last word (`tv_monitor` → `tv monitors`, `gym_equipment`
+/// stays), by the rules of `plural_word`.
+pub fn plural_name(name: &str, count: usize) -> String {
+    let spaced = name.replace('_', " ");
+    if count <= 1 {
+        return spaced;
+    }
+    if let Some((head, tail)) = spaced.split_once(" of ") {
+        return format!("{} of {tail}", plural_name(head, count));
+    }
+    match spaced.rsplit_once(' ') {
+        Some((first, last)) => format!("{first} {}", plural_word(last)),
+        None => plural_word(&spaced),
+    }
+}
+
+/// The display name of `count` objects of a category: [`ObjectNamer::label`] under
+/// [`ObjectNames::Category`].
+pub fn category_label(category: Category, count: usize) -> String {
+    ObjectNamer::categories().label(0, category, count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_setting_parses_and_names_its_values() {
+        for s in [ObjectNames::Category, ObjectNames::Name] {
+            assert_eq!(ObjectNames::parse(s.as_str()).unwrap(), s);
+        }
+        assert_eq!(ObjectNames::default(), ObjectNames::Category);
+        let e = ObjectNames::parse("names").unwrap_err().to_string();
+        assert!(
+            e.contains("object_names") && e.contains("category or name"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn names_fall_back_to_the_category() {
+        let drawers = Category::from_name("chest_of_drawers").unwrap();
+        let names = [(7, "dresser".to_string()), (8, " ".to_string())];
+        let by_name = ObjectNamer::new(ObjectNames::Name, names.clone());
+        assert_eq!(by_name.label(7, drawers, 1), "dresser");
+        assert_eq!(by_name.label(7, drawers, 2), "dressers");
+        // A blank name and an unknown id are named by the category.
+        assert_eq!(by_name.label(8, drawers, 1), "chest of drawers");
+        assert_eq!(by_name.label(9, drawers, 2), "chests of drawers");
+        let by_category = ObjectNamer::new(ObjectNames::Category, names);
+        assert_eq!(by_category.label(7, drawers, 1), "chest of drawers");
+        assert_eq!(by_category, ObjectNamer::categories());
+    }
+
+    #[test]
+    fn scene_names_pluralise() {
+        for (one, many) in [
+            ("bookshelf", "bookshelves"),
+            ("storage shelf", "storage shelves"),
+            ("shelves", "shelves"),
+            ("window blinds", "window blinds"),
+            ("glass", "glasses"),
+            ("bus", "buses"),
+            ("tv stand", "tv stands"),
+            ("clothes rack", "clothes racks"),
+        ] {
+            assert_eq!(plural_name(one, 2), many);
+        }
+    }
+}
