@@ -7,6 +7,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spatialnav_env::observe::compass::CompassSize;
+use spatialnav_env::observe::object_names::ObjectNames;
 use spatialnav_env::observe::observer::{
     Annotation, Image, ObservationConfig, Observer as RustObserver, PanoramaKind, SceneSource,
 };
@@ -25,6 +26,7 @@ fn parse_config(entries: &Bound<'_, PyDict>) -> PyResult<ObservationConfig> {
             "spatial_map" => c.spatial_map = Annotation::parse(&text()?).map_err(to_py)?,
             "panorama" => c.panorama = PanoramaKind::parse(&text()?).map_err(to_py)?,
             "remote_objects" => c.remote_objects = Annotation::parse(&text()?).map_err(to_py)?,
+            "object_names" => c.object_names = ObjectNames::parse(&text()?).map_err(to_py)?,
             "radius" => c.map.radius = v.extract()?,
             "map_size" => c.map.size_px = v.extract()?,
             "heading_up" => c.map.heading_up = v.extract()?,
@@ -34,7 +36,7 @@ fn parse_config(entries: &Bound<'_, PyDict>) -> PyResult<ObservationConfig> {
             "cache_mb" => c.cache_bytes = v.extract::<usize>()? << 20,
             other => {
                 return Err(to_py(format!(
-                    "observation config: unknown key {other:?} (expected spatial_map, panorama, remote_objects, radius, map_size, heading_up, compass_size, cache_mb)"
+                    "observation config: unknown key {other:?} (expected spatial_map, panorama, remote_objects, object_names, radius, map_size, heading_up, compass_size, cache_mb)"
                 )))
             }
         }
@@ -57,9 +59,9 @@ pub struct Observer {
 #[pymethods]
 impl Observer {
     /// An observer with `config` (a dict: spatial_map / remote_objects in {"off", "gt",
-    /// "predicted"}, panorama in {"off", "text", "compass", "seq"}, radius, map_size,
-    /// heading_up, compass_size, cache_mb) over the built-in houses (`data_dir=None`) or the
-    /// dataset in `data_dir`.
+    /// "predicted"}, panorama in {"off", "text", "compass", "seq"}, object_names in
+    /// {"category", "name"}, radius, map_size, heading_up, compass_size, cache_mb) over the
+    /// built-in houses (`data_dir=None`) or the dataset in `data_dir`.
     #[new]
     #[pyo3(signature = (config, data_dir=None))]
     fn new(config: &Bound<'_, PyDict>, data_dir: Option<PathBuf>) -> PyResult<Self> {

@@ -37,8 +37,10 @@ class DiscreteNavEnv(gym.Env):
 
     ``observations`` adds the SpatialNav paper's SSG-derived components (built-in houses or a
     dataset from ``spatialnav generate``): a dict with ``spatial_map`` and ``remote_objects`` in
-    {"off", "gt", "predicted"}, ``panorama`` in {"off", "text", "compass", "seq"}, ``radius``,
-    ``map_size``, ``heading_up``, ``compass_size``; or ``"spatialnav"`` for the full agent
+    {"off", "gt", "predicted"}, ``panorama`` in {"off", "text", "compass", "seq"},
+    ``object_names`` in {"category", "name"} (how every text names objects: by mpcat40 category,
+    the default, or by the scene's own names), ``radius``, ``map_size``, ``heading_up``,
+    ``compass_size``; or ``"spatialnav"`` for the full agent
     (ground-truth map, compass image, ground-truth remote objects). See ``component_spaces``.
 
     ``info`` carries the ids (``instr_id``, ``scan``, ``viewpoint``, ``candidate_viewpoints``),

@@ -153,6 +153,7 @@ OBSERVATION_DEFAULTS = {
     "spatial_map": "off",
     "panorama": "off",
     "remote_objects": "off",
+    "object_names": "category",
     "radius": 7.68,
     "map_size": 1024,
     "heading_up": True,
