@@ -79,12 +79,15 @@ def test_reverie_grounding_at_stop(reverie_world):
     obs, info = env.reset(options={"episode": 0})
     target = reverie_world.episode(0)["obj_id"]
     for _ in range(20):
-        if info["oracle_action"] == 0:
+        move, obj = info["oracle_action"]
+        if move == 0:
+            # At STOP the expert names the target by its slot among the visible objects.
             ids = [str(o) for o in obs["objects"][obs["object_mask"] == 1]]
-            slot = ids.index(target) + 1
-            obs, _, terminated, _, info = env.step(np.array([0, slot]))
+            assert obj == ids.index(target) + 1
+            obs, _, terminated, _, info = env.step(info["oracle_action"])
             break
-        obs, _, terminated, _, info = env.step(np.array([info["oracle_action"], 0]))
+        assert obj == 0
+        obs, _, terminated, _, info = env.step(info["oracle_action"])
     assert terminated
     assert info["predicted_object"] == target
 

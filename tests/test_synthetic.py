@@ -26,12 +26,9 @@ def test_synthetic_ids_need_no_data_and_pass_the_gymnasium_checker(env_id, monke
     obs, info = env.reset(seed=3)
     assert isinstance(obs["instruction"], str) and obs["instruction"]
     # The shortest-path expert reaches the goal.
-    reverie = "REVERIE" in env_id
     done = False
     while not done:
-        move = int(info["oracle_action"])
-        action = np.array([move, 0]) if reverie else move
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(info["oracle_action"])
         done = terminated or truncated
     assert terminated and reward > 0
     env.close()

@@ -87,8 +87,9 @@ impl VecEnv {
 
     /// The latest results as a tuple of arrays: `(candidates (N, K, 3) f32, candidate_mask
     /// (N, K) i8, candidate_count (N,), pose (N, 5) f32, objects (N, O) i64, episode (N,),
-    /// step (N,), oracle_action (N,), oracle_object (N,), goal_distance (N,) f64, reward (N,) f64, terminated (N,)
-    /// bool, truncated (N,) bool)`.
+    /// step (N,), oracle_action (N,), goal_distance (N,) f64, reward (N,) f64, terminated (N,)
+    /// bool, truncated (N,) bool, oracle_object (N,))`; the last is the object half of the
+    /// expert's REVERIE action (0 = none, o = object slot o − 1).
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let o = self.inner.obs();
         let n = self.inner.num_envs();
@@ -111,11 +112,11 @@ impl VecEnv {
             PyArray1::from_slice(py, &o.episode).into_any(),
             PyArray1::from_slice(py, &o.step).into_any(),
             PyArray1::from_slice(py, &o.oracle_action).into_any(),
-            PyArray1::from_slice(py, &o.oracle_object).into_any(),
             PyArray1::from_slice(py, &o.goal_distance).into_any(),
             PyArray1::from_slice(py, &o.reward).into_any(),
             PyArray1::from_slice(py, &o.terminated).into_any(),
             PyArray1::from_slice(py, &o.truncated).into_any(),
+            PyArray1::from_slice(py, &o.oracle_object).into_any(),
         ];
         PyTuple::new(py, items)
     }

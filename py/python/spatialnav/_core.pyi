@@ -7,9 +7,13 @@ import numpy.typing as npt
 
 __version__: str
 DEFAULT_MAX_CANDIDATES: int
+BUILTIN_SPLIT: str
 
 class SpatialNavError(ValueError):
     """Bad input or a failed operation; the message names the file, record and field."""
+
+class InvalidActionError(SpatialNavError):
+    """An action outside the env's action space."""
 
 def default_data_dir() -> str | None: ...
 def evaluate(
@@ -20,6 +24,11 @@ def evaluate(
     subset: bool = False,
     per_episode: str | None = None,
 ) -> dict[str, Any]: ...
+def evaluate_world(
+    world: World, predictions: str, subset: bool = False, per_episode: str | None = None
+) -> dict[str, Any]:
+    """Score a prediction file against a loaded world's episodes (the built-in houses too)."""
+
 def rollout(
     world: World,
     policy: str | Any,
@@ -29,7 +38,10 @@ def rollout(
     threads: int = 1,
     max_candidates: int = 16,
     extra: dict[str, str] | None = None,
-) -> dict[str, Any]: ...
+) -> dict[str, Any]:
+    """Run a policy over a world; Ctrl-C writes the finished episodes (partial) and raises
+    KeyboardInterrupt. A Python policy has ``reset(info)`` and ``act(obs)`` or ``act(obs, info)``."""
+
 def policy_names() -> list[tuple[str, str]]: ...
 def bench_vec_steps(world: World, num_envs: int, threads: int, seconds: float = 1.0) -> float: ...
 def load_all_graphs(data_dir: str | None = None) -> int: ...
@@ -127,6 +139,15 @@ class World:
     def task(self) -> str: ...
     @property
     def split(self) -> str: ...
+    @property
+    def data_source(self) -> str:
+        """``"builtin"`` or the data directory the episodes were read from."""
+
+    @property
+    def episodes_file(self) -> str: ...
+    def scans_without_scenes(self) -> list[tuple[str, str]]:
+        """The scans with no scene files for observations, each with the folder looked for."""
+
     @property
     def max_degree(self) -> int: ...
     @property

@@ -104,11 +104,11 @@ class DiscreteNavVectorEnv(VectorEnv):
             episode,
             steps,
             oracle,
-            oracle_object,
             goal_distance,
             reward,
             terminated,
             truncated,
+            oracle_object,
         ) = self._core.arrays()
         obs = {
             "instruction": self._core.instructions(),
