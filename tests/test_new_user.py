@@ -69,6 +69,10 @@ def test_evaluate_scores_a_builtin_rollout(capsys, tmp_path):
     assert scored["episodes"] == rolled["episodes"] == 180
     assert scored["SR"] == scored["RGS"] == 1.0
     assert scored["TL"] == pytest.approx(rolled["TL"], abs=1e-9)
+    # The split name alone, as the issue tried it, finds the built-in houses too.
+    argv = ["evaluate", "--task", "reverie", "--split", "builtin", "--json"]
+    assert main([*argv, "--predictions", str(out / "predictions.json")]) == 0
+    assert json.loads(capsys.readouterr().out) == scored
 
 
 # -- the expert action ------------------------------------------------------------------------

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from spatialnav import _core
-from spatialnav.registration import BUILTIN, ENV_IDS, env_kwargs
+from spatialnav.registration import BUILTIN, BUILTIN_SPLIT, ENV_IDS, env_kwargs
 from spatialnav.spaces import check_scenes, open_world
 
 DESCRIPTION = (
@@ -59,26 +59,24 @@ def format_table(title: str, summary: dict, task: str, episodes: int) -> str:
     return "\n".join(lines)
 
 
-def non_negative_int(text: str) -> int:
-    """An argparse type: an integer that is at least 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
-    return value
+def int_at_least(minimum: int):
+    """An argparse type: a whole number that is at least ``minimum`` (a negative count must be
+    a usage error, not an overflow deep in the core)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a number >= {minimum}, got {value}")
+        return value
+
+    return parse
 
 
-def positive_int(text: str) -> int:
-    """An argparse type: an integer that is at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
-    return value
+non_negative_int = int_at_least(0)
+positive_int = int_at_least(1)
 
 
 def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps: int):
@@ -96,6 +94,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     elif args.task is None or args.split is None:
         raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
+    elif args.split == BUILTIN_SPLIT and args.data_dir is None:
+        task, split = args.task, args.split
+        world = open_world(None, task, split, None, 15, BUILTIN)
+        report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     else:
         task, split = args.task, args.split
         report = _core.evaluate(task, split, args.predictions, args.data_dir, args.subset, args.per_episode)

@@ -44,8 +44,14 @@ class DiscreteNavEnv(gym.Env):
     (ground-truth map, compass image, ground-truth remote objects). See ``component_spaces``.
 
     ``info`` carries the ids (``instr_id``, ``scan``, ``viewpoint``, ``candidate_viewpoints``),
-    ``goal_distance``, the shortest-path expert's ``oracle_action`` and, when the episode is
-    over, its ``trajectory``.
+    ``goal_distance``, the shortest-path expert's ``oracle_action`` (a whole action of
+    ``action_space``: for REVERIE ``[move, object]``) and, when the episode is over, its
+    ``trajectory``. An action outside ``action_space`` raises ``InvalidActionError``.
+
+    ``source`` says where the episodes come from: ``"builtin"`` (the built-in houses, split
+    ``builtin`` only) or ``"data"`` (the files of ``split`` in ``data_dir``); the registered ids
+    set it. ``render_mode="rgb_array"`` makes ``render()`` return the spatial map (or the
+    compass image when only that is observed).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
