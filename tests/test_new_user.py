@@ -366,3 +366,39 @@ def test_render_and_observations_on_the_real_scans_say_there_are_no_meshes(data_
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations="spatialnav")
     with pytest.raises(spatialnav.SpatialNavError, match="come without meshes"):
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), render_mode="rgb_array")
+
+
+class ReverieExpert:
+    """Returns the expert's REVERIE action as the env gives it (a numpy pair)."""
+
+    def reset(self, info):
+        pass
+
+    def act(self, obs, info):
+        return info["oracle_action"]
+
+
+class GreedyByDefault:
+    """An ``act`` whose second parameter has a default: it is not the info."""
+
+    def reset(self, info):
+        pass
+
+    def act(self, obs, greedy=True):
+        assert greedy is True, f"got {type(greedy).__name__}"
+        return 0
+
+
+def test_python_policies_get_info_only_when_they_ask_and_may_return_arrays():
+    world = spatialnav.World.builtin("reverie")
+    result = spatialnav._core.rollout(world, ReverieExpert(), episodes=12)
+    assert result["summary"]["SR"] == result["summary"]["RGS"] == 1.0
+    r2r = spatialnav.World.builtin("r2r")
+    assert spatialnav._core.rollout(r2r, GreedyByDefault(), episodes=3)["episodes"] == 3
+
+
+def test_too_few_slots_get_the_cores_message():
+    with pytest.raises(spatialnav.SpatialNavError, match="max_objects is 0 but a viewpoint"):
+        gym.make("SpatialNav/Synthetic-REVERIE-v0", max_objects=0)
+    with pytest.raises(spatialnav.SpatialNavError, match="max_candidates is 1 but a viewpoint"):
+        spatialnav.DiscreteNavVectorEnv(num_envs=2, source="builtin", max_candidates=1)

@@ -148,6 +148,10 @@ impl DiscreteVecEnv {
         }
         check_capacity(&world, max_candidates, max_objects)?;
         let pool = (threads > 1).then(|| WorkerPool::new(threads));
+        if let Some(pool) = &pool {
+            pool.start()
+                .map_err(|e| EnvError::Config(format!("cannot start {threads} threads: {e}")))?;
+        }
         let mut schedule = EpisodeSchedule::new(world.len(), shuffle, seed);
         let mut episode = Vec::with_capacity(num_envs);
         let mut sims = Vec::with_capacity(num_envs);

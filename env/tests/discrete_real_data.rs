@@ -108,8 +108,12 @@ fn vector_env_treats_padded_slots_as_staying_and_checks_shapes() {
     let Some(world) = world() else { return };
     let mut env = DiscreteVecEnv::new(world.clone(), 2, 16, 0, 1, false, 0).unwrap();
     let before = env.obs().pose.clone();
-    env.step(&[99, -3], None).unwrap();
-    assert_eq!(env.obs().pose, before, "invalid actions do not move");
+    // Outside the action space: an error, and nothing moves.
+    assert!(env.step(&[99, -3], None).is_err());
+    assert_eq!(env.obs().step, vec![0, 0]);
+    // The last slot is padded at these viewpoints: inside the space, it stays put.
+    env.step(&[16, 16], None).unwrap();
+    assert_eq!(env.obs().pose, before, "padded slots do not move");
     assert_eq!(env.obs().step, vec![1, 1], "but they use a decision");
     assert!(env.step(&[1], None).is_err(), "one action per sub-env");
     assert!(

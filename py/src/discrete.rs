@@ -103,6 +103,12 @@ impl World {
         }
     }
 
+    /// Whether the episodes are the built-in houses (no data directory).
+    #[getter]
+    fn is_builtin(&self) -> bool {
+        self.data_dir.is_none()
+    }
+
     /// The episode file read (`<builtin>` for the built-in houses).
     #[getter]
     pub(crate) fn episodes_file(&self) -> String {

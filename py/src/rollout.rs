@@ -51,25 +51,45 @@ impl PyPolicy {
     }
 }
 
-/// Whether a policy's `act` accepts a second positional argument (the step's info).
+/// Whether a policy's `act` wants the step's info: a second positional parameter without a
+/// default (`act(self, obs, info)`), or one named `info`. `act(self, obs, greedy=True)` does
+/// not, and neither does an `act` whose signature Python cannot read.
 fn act_takes_info(py: Python<'_>, object: &Bound<'_, PyAny>) -> PyResult<bool> {
-    let signature = py
-        .import("inspect")?
-        .call_method1("signature", (object.getattr("act")?,))?;
+    let inspect = py.import("inspect")?;
+    let Ok(signature) = inspect.call_method1("signature", (object.getattr("act")?,)) else {
+        return Ok(false);
+    };
+    let empty = inspect.getattr("Parameter")?.getattr("empty")?;
     let positional = ["POSITIONAL_ONLY", "POSITIONAL_OR_KEYWORD"];
-    let mut count = 0;
+    let mut required = 0;
     for p in signature
         .getattr("parameters")?
         .call_method0("values")?
         .try_iter()?
     {
-        let kind: String = p?.getattr("kind")?.getattr("name")?.extract()?;
-        if kind == "VAR_POSITIONAL" {
+        let p = p?;
+        let kind: String = p.getattr("kind")?.getattr("name")?.extract()?;
+        let name: String = p.getattr("name")?.extract()?;
+        if name == "info" && kind != "KEYWORD_ONLY" {
             return Ok(true);
         }
-        count += usize::from(positional.contains(&kind.as_str()));
+        let has_default = !p.getattr("default")?.is(&empty);
+        required += usize::from(positional.contains(&kind.as_str()) && !has_default);
     }
-    Ok(count >= 2)
+    Ok(required >= 2)
+}
+
+/// An action as `act()` returns it: an int, or a (move, object) pair as a tuple, a list or a
+/// numpy array (what `info["oracle_action"]` is for REVERIE).
+fn extract_action(out: &Bound<'_, PyAny>) -> Option<(i64, i64)> {
+    if let Ok(a) = out.extract::<i64>() {
+        return Some((a, 0));
+    }
+    match out.extract::<Vec<i64>>().ok()?.as_slice() {
+        [a] => Some((*a, 0)),
+        [a, o] => Some((*a, *o)),
+        _ => None,
+    }
 }
 
 impl Policy for PyPolicy {
@@ -102,13 +122,10 @@ impl Policy for PyPolicy {
             }
             .map_err(|e| Self::fail(sim, py, e))?;
             let out = out.bind(py);
-            let (action, object): (i64, i64) = match out.extract::<i64>() {
-                Ok(a) => (a, 0),
-                Err(_) => out.extract::<(i64, i64)>().map_err(|_| PolicyError::Act {
-                    instr_id: sim.episode().instr_id.clone(),
-                    message: format!("act() must return an int or (move, object) ints, not {out}"),
-                })?,
-            };
+            let (action, object) = extract_action(out).ok_or_else(|| PolicyError::Act {
+                instr_id: sim.episode().instr_id.clone(),
+                message: format!("act() must return an int or (move, object) ints, not {out}"),
+            })?;
             spatialnav_env::vector::check_action(
                 action,
                 object,
@@ -227,12 +244,18 @@ pub fn rollout<'py>(
         ),
         None => spatialnav_policies::rollout(&world, factory.as_ref(), &config, &|_| {}, &stop),
     };
-    let result: RolloutResult = if is_python {
-        py.detach(run)
+    let (result, signal_error) = if is_python {
+        (py.detach(run), None)
     } else {
         run_polling_signals(py, &stop, run)
+    };
+    let result: RolloutResult = result.map_err(to_py)?;
+    if let Some(e) = signal_error {
+        // A handler's own exception (SystemExit, a test timeout) goes on as it was raised.
+        if !e.is_instance_of::<PyKeyboardInterrupt>(py) {
+            return Err(e);
+        }
     }
-    .map_err(to_py)?;
     if result.interrupted {
         let place = match &out_dir {
             Some(dir) => format!(
@@ -262,25 +285,47 @@ pub fn rollout<'py>(
     Ok(d)
 }
 
-/// Runs `work` on a worker thread while this (main) thread looks for Ctrl-C, which asks
-/// `stop` to end the work early.
+/// Runs `work` on a worker thread while this (main) thread looks for signals. A signal
+/// handler's exception (KeyboardInterrupt for Ctrl-C) asks `stop` to end the work early and is
+/// returned beside the work's result, so that the caller raises it after writing what
+/// finished.
 fn run_polling_signals<T: Send>(
     py: Python<'_>,
     stop: &StopSignal,
     work: impl FnOnce() -> T + Send,
-) -> T {
+) -> (T, Option<PyErr>) {
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    // Only this thread receives; the lock makes the receiver shareable with `detach`.
+    let done_rx = std::sync::Mutex::new(done_rx);
     std::thread::scope(|scope| {
-        let handle = scope.spawn(work);
-        while !handle.is_finished() {
-            // The handler's exception (KeyboardInterrupt) is the request; the caller raises
-            // its own once the run has written what finished.
-            if py.check_signals().is_err() {
-                stop.request();
+        let handle = scope.spawn(move || {
+            let out = work();
+            // Wakes the poll at once instead of at its next tick.
+            let _ = done_tx.send(());
+            out
+        });
+        let mut raised = None;
+        loop {
+            let finished = py.detach(|| {
+                match done_rx
+                    .lock()
+                    .expect("one receiver")
+                    .recv_timeout(SIGNAL_POLL)
+                {
+                    Ok(()) | Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => true,
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => false,
+                }
+            });
+            if finished {
+                break;
             }
-            py.detach(|| std::thread::sleep(SIGNAL_POLL));
+            if let Err(e) = py.check_signals() {
+                stop.request();
+                raised.get_or_insert(e);
+            }
         }
         match handle.join() {
-            Ok(out) => out,
+            Ok(out) => (out, raised),
             Err(panic) => std::panic::resume_unwind(panic),
         }
     })

@@ -36,13 +36,24 @@ impl WorkerPool {
     }
 
     /// The pool's rayon pool in this process, started (again) if this process has none.
+    ///
+    /// # Panics
+    /// When the OS refuses to start the threads, as rayon's own global pool does; call
+    /// [`WorkerPool::start`] first to get that as an error instead.
     pub fn pool(&self) -> Arc<rayon::ThreadPool> {
+        self.start()
+            .expect("the OS refused to start worker threads")
+    }
+
+    /// Starts the pool's threads in this process now (if not yet started here), or says why
+    /// the OS refused them.
+    pub fn start(&self) -> Result<Arc<rayon::ThreadPool>, rayon::ThreadPoolBuildError> {
         let pid = std::process::id();
         // A poisoned lock only means a panic while building; the slot is still consistent.
         let mut built = self.built.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((owner, pool)) = built.as_ref() {
             if *owner == pid {
-                return pool.clone();
+                return Ok(pool.clone());
             }
         }
         if let Some(stale) = built.take() {
@@ -54,13 +65,10 @@ impl WorkerPool {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(self.threads)
                 .thread_name(|i| format!("spatialnav-worker-{i}"))
-                .build()
-                // Only fails when the OS refuses to start threads, as rayon's own global pool
-                // would.
-                .expect("the OS refused to start worker threads"),
+                .build()?,
         );
         *built = Some((pid, pool.clone()));
-        pool
+        Ok(pool)
     }
 
     /// Runs `op` on this pool: its parallel iterators use these workers.

@@ -144,6 +144,8 @@ class World:
         """``"builtin"`` or the data directory the episodes were read from."""
 
     @property
+    def is_builtin(self) -> bool: ...
+    @property
     def episodes_file(self) -> str: ...
     def scans_without_scenes(self) -> list[tuple[str, str]]:
         """The scans with no scene files for observations, each with the folder looked for."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import inspect
 import json
 import os
 import signal
@@ -170,9 +171,12 @@ def load_policy(spec: str, config: dict | None = None):
     if cls is None:
         raise _core.SpatialNavError(f"--policy {spec}: module {module_name!r} has no {attr!r}")
     try:
-        policy = cls(**config)
+        inspect.signature(cls).bind(**config)
     except TypeError as e:
         raise _core.SpatialNavError(f"--policy {spec}: cannot construct it with {config}: {e}") from None
+    except ValueError:
+        pass  # no readable signature: let the call itself say what is wrong
+    policy = cls(**config)
     if not callable(getattr(policy, "act", None)):
         raise _core.SpatialNavError(f"--policy {spec}: the object has no act(obs) method")
     return policy
@@ -311,7 +315,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     config = observation_config({**SPATIALNAV_OBSERVATIONS, "radius": args.radius})
     paths = _core.render_episode(world, index, args.out, config, scene_dir(world))
     steps = sum(p.endswith(".txt") for p in paths)
-    source = "the built-in houses" if world.data_source == BUILTIN else world.data_source
+    source = "the built-in houses" if world.is_builtin else world.data_source
     print(f"{args.env} {world.split} ({source}) episode {args.episode}: {steps} steps -> {args.out}")
     for p in paths:
         print(f"  {p}")
@@ -534,7 +538,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.run(args)
     except KeyboardInterrupt as e:
-        print(f"spatialnav: {e or 'interrupted'}", file=sys.stderr)
+        print(f"spatialnav: {str(e) or 'interrupted'}", file=sys.stderr)
         return 130
     except (_core.SpatialNavError, FileNotFoundError, PermissionError) as e:
         print(f"spatialnav: error: {e}", file=sys.stderr)

@@ -71,6 +71,8 @@ class DiscreteNavEnv(gym.Env):
     ):
         self.world = open_world(world, task, split, data_dir, max_steps, source)
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
+        # First, so that too few slots get the core's message before a space is built.
+        self._sim = _core.DiscreteEnv(self.world, self.max_candidates, self.max_objects)
         self.observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.observation_config = observation_config(observations)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
@@ -87,7 +89,6 @@ class DiscreteNavEnv(gym.Env):
                 check_scenes(self.world, "render_mode='rgb_array'")
                 self._render_observer = _core.Observer(render_config, scene_dir(self.world))
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)
-        self._sim = _core.DiscreteEnv(self.world, self.max_candidates, self.max_objects)
         self._reverie = self.world.task == "reverie"
         self._last_obs: dict | None = None
 

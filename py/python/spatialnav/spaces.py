@@ -64,7 +64,7 @@ def open_world(
 def scene_dir(world) -> str | None:
     """Where the observers find a world's scenes: ``None`` for the built-in houses, else the
     data directory the episodes were read from."""
-    return None if world.data_source == BUILTIN else world.data_source
+    return None if world.is_builtin else world.data_source
 
 
 #: Candidate slots when the caller gives none, at the least (the Rust core's value).
@@ -123,7 +123,11 @@ def check_action(space: spaces.Space, action) -> None:
     """Raises ``InvalidActionError`` unless ``action`` is an integer action of ``space`` (a
     float such as 3.7 is not, even where it would round into the space)."""
     array = np.asarray(action)
-    if np.issubdtype(array.dtype, np.integer) and space.contains(action if array.ndim == 0 else array):
+    if not np.issubdtype(array.dtype, np.integer):
+        raise _core.InvalidActionError(
+            f"action {action!r} is outside the action space {space}: actions are integers, not {array.dtype}"
+        )
+    if space.contains(action if array.ndim == 0 else array):
         return
     if isinstance(space, spaces.Discrete):
         expected = f"an integer in [0, {space.n - 1}] (0 = STOP, k = candidate slot k - 1)"
@@ -230,7 +234,8 @@ def check_scenes(world, what: str) -> None:
     scan, folder = missing[0]
     raise _core.SpatialNavError(
         f"{what}: this needs scene meshes and ground truth, and {len(missing)} scans of this split "
-        f"have none (no {folder}): the Matterport3D scans come without meshes here. Use the "
+        f"have none (no {folder}): the Matterport3D scans come without meshes here, and a dataset "
+        "written with --no-scene-files has none either. Use the "
         "built-in houses (SpatialNav/Synthetic-R2R-v0, SpatialNav/Synthetic-REVERIE-v0) or a "
         "dataset from `spatialnav generate` (data_dir=...)"
     )

@@ -58,6 +58,11 @@ class DiscreteNavVectorEnv(VectorEnv):
         self.world = open_world(world, task, split, data_dir, max_steps, source)
         self.num_envs = num_envs
         self.max_candidates, self.max_objects = capacity(self.world, max_candidates, max_objects)
+        # First, so that too few slots get the core's message before a space is built.
+        threads = threads if threads is not None else min(os.cpu_count() or 1, 2)
+        self._core = _core.VecEnv(
+            self.world, num_envs, self.max_candidates, self.max_objects, threads, shuffle, seed
+        )
         self.single_observation_space = observation_space(self.world, self.max_candidates, self.max_objects)
         self.observation_config = observation_config(observations)
         self._observer = None
@@ -69,10 +74,6 @@ class DiscreteNavVectorEnv(VectorEnv):
         self.single_action_space = action_space(self.world, self.max_candidates, self.max_objects)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        threads = threads if threads is not None else min(os.cpu_count() or 1, 2)
-        self._core = _core.VecEnv(
-            self.world, num_envs, self.max_candidates, self.max_objects, threads, shuffle, seed
-        )
         self._reverie = self.world.task == "reverie"
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
