@@ -395,6 +395,8 @@ fn pluralisation_rules() {
     assert_eq!(plural_name("lamp", 1), "lamp");
     assert_eq!(plural_name("shelving", 3), "shelving");
     assert_eq!(plural_name("lighting", 2), "lighting");
+    assert_eq!(plural_name("railing", 2), "railings");
+    assert_eq!(plural_name("painting", 3), "paintings");
     assert_eq!(plural_name("chest_of_drawers", 2), "chests of drawers");
     assert_eq!(plural_name("chest_of_drawers", 1), "chest of drawers");
     assert_eq!(plural_name("tv_monitor", 1), "tv monitor");

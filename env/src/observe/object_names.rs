@@ -99,13 +99,21 @@ impl ObjectNamer {
 
 /// Mass nouns: words whose form does not change in the plural (words already plural, such as
 /// `stairs` and `clothes`, are caught by a rule of `plural_word`).
-const INVARIANT: [&str; 3] = ["equipment", "furniture", "misc"];
+const INVARIANT: [&str; 7] = [
+    "equipment",
+    "furniture",
+    "misc",
+    "lighting",
+    "shelving",
+    "seating",
+    "clothing",
+];
 
 /// The plural of one English word, by a small rule set:
 ///
-/// - mass nouns ([`INVARIANT`]), words ending in `-ing` (`shelving`, `lighting`, `seating`)
-///   and words ending in an `s` that is not `-ss`, `-us` or `-is` (`stairs`, `clothes`,
-///   `shelves`: already plural) stay as they are;
+/// - mass nouns ([`INVARIANT`]: `furniture`, `lighting`, `shelving`, …; other `-ing` words
+///   count: `railings`, `paintings`) and words ending in an `s` that is not `-ss`, `-us` or
+///   `-is` (`stairs`, `clothes`, `shelves`: already plural) stay as they are;
 /// - words ending in `s`, `x`, `z`, `ch` or `sh` take `-es` (`bench` → `benches`,
 ///   `glass` → `glasses`);
 /// - words ending in `-lf` take `-lves` (`shelf` → `shelves`);
@@ -114,7 +122,7 @@ const INVARIANT: [&str; 3] = ["equipment", "furniture", "misc"];
 fn plural_word(word: &str) -> String {
     let already_plural =
         word.ends_with('s') && !["ss", "us", "is"].iter().any(|e| word.ends_with(e));
-    if INVARIANT.contains(&word) || word.ends_with("ing") || already_plural {
+    if INVARIANT.contains(&word) || already_plural {
         return word.to_string();
     }
     if ["s", "x", "z", "ch", "sh"]
