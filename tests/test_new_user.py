@@ -155,6 +155,12 @@ def test_rgb_array_rendering_shows_the_map_or_the_compass():
         spatialnav.DiscreteNavEnv(source="builtin", render_mode="ansi")
 
 
+def test_rendering_passes_the_gymnasium_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make("SpatialNav/Synthetic-R2R-v0", render_mode="rgb_array").unwrapped)
+
+
 def test_record_video_writes_an_episode(tmp_path):
     pytest.importorskip("moviepy", reason="RecordVideo needs moviepy (pip install spatialnav[video])")
     from gymnasium.wrappers import RecordVideo
