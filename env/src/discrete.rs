@@ -28,10 +28,13 @@ pub struct DiscreteConfig {
     pub failure_penalty: f64,
 }
 
+/// The decisions an episode may take before it truncates, unless configured: R2R's usual 15.
+pub const DEFAULT_MAX_STEPS: usize = 15;
+
 impl Default for DiscreteConfig {
     fn default() -> Self {
         Self {
-            max_steps: 15,
+            max_steps: DEFAULT_MAX_STEPS,
             success_reward: 3.0,
             failure_penalty: 3.0,
         }

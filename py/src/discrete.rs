@@ -33,7 +33,7 @@ pub struct World {
 impl World {
     /// Loads `task` (`"r2r"` or `"reverie"`) split `split` from `data_dir`.
     #[new]
-    #[pyo3(signature = (task, split, data_dir=None, max_steps=15))]
+    #[pyo3(signature = (task, split, data_dir=None, max_steps=spatialnav_env::discrete::DEFAULT_MAX_STEPS))]
     fn new(
         py: Python<'_>,
         task: &str,
@@ -60,7 +60,7 @@ impl World {
     /// The built-in synthetic split: a few procedural houses generated in memory, with
     /// R2R- or REVERIE-style episodes (no file needed).
     #[staticmethod]
-    #[pyo3(signature = (task, max_steps=15))]
+    #[pyo3(signature = (task, max_steps=spatialnav_env::discrete::DEFAULT_MAX_STEPS))]
     fn builtin(py: Python<'_>, task: &str, max_steps: usize) -> PyResult<Self> {
         let task = Task::parse(task).map_err(to_py)?;
         let config = DiscreteConfig {

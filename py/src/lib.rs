@@ -51,6 +51,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "BUILTIN_SPLIT",
         spatialnav_env::house_dataset::BUILTIN_SPLIT,
     )?;
+    m.add(
+        "DEFAULT_MAX_STEPS",
+        spatialnav_env::discrete::DEFAULT_MAX_STEPS,
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -32,6 +32,7 @@ EPILOG = """examples:
 ENV_HELP = f"the env id: one of {', '.join(ENV_IDS)}"
 SPLIT_HELP = "the split (default: builtin for the Synthetic ids, else val_unseen)"
 SEED_HELP = "the seed of every random choice; the same seed gives the same results (default 0)"
+MAX_STEPS_HELP = f"decisions per episode before it truncates (default {_core.DEFAULT_MAX_STEPS})"
 THREADS_HELP = "worker threads for Rust policies; Python policies run on the main thread (default 2)"
 
 DATA_HELP = (
@@ -90,14 +91,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.env is not None:
         if args.task is not None and args.task != env_kwargs(args.env)["task"]:
             raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
-        world, task = open_env_world(args.env, args.split, args.data_dir, 15)
+        world, task = open_env_world(args.env, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
         split = world.split
         report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     elif args.task is None or args.split is None:
         raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
     elif args.split == BUILTIN_SPLIT and args.data_dir is None:
         task, split = args.task, args.split
-        world = open_world(None, task, split, None, 15, BUILTIN)
+        world = open_world(None, task, split, None, _core.DEFAULT_MAX_STEPS, BUILTIN)
         report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     else:
         task, split = args.task, args.split
@@ -402,7 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes", type=positive_int, help="run this many episodes, drawn with --seed (default: all)"
     )
     ro.add_argument("--threads", type=positive_int, default=2, help=THREADS_HELP)
-    ro.add_argument("--max-steps", type=positive_int, default=15, help="decisions per episode (default 15)")
+    ro.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     ro.add_argument("--data-dir", help=DATA_HELP)
     ro.add_argument("--json", action="store_true", help="print one JSON object")
     ro.set_defaults(run=cmd_rollout)
@@ -508,7 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--split", help=SPLIT_HELP)
     rd.add_argument("--data-dir", help="a dataset from spatialnav generate (scenes/ with meshes)")
     rd.add_argument("--radius", type=float, default=7.68, help="spatial map radius in metres")
-    rd.add_argument("--max-steps", type=positive_int, default=15, help="decisions per episode (default 15)")
+    rd.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     rd.set_defaults(run=cmd_render)
 
     po = add_command(

@@ -61,7 +61,7 @@ class DiscreteNavEnv(gym.Env):
         task: str = "r2r",
         split: str | None = None,
         data_dir: str | None = None,
-        max_steps: int = 15,
+        max_steps: int = _core.DEFAULT_MAX_STEPS,
         max_candidates: int | None = None,
         max_objects: int | None = None,
         world: Any | None = None,

@@ -45,7 +45,7 @@ class DiscreteNavVectorEnv(VectorEnv):
         task: str = "r2r",
         split: str | None = None,
         data_dir: str | None = None,
-        max_steps: int = 15,
+        max_steps: int = _core.DEFAULT_MAX_STEPS,
         max_candidates: int | None = None,
         max_objects: int | None = None,
         threads: int | None = None,
