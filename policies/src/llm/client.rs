@@ -1,0 +1,624 @@
+//! The chat-completions client: retries with backoff, a bound on requests in flight, the cache,
+//! and accounting. See the [module note](super) for the design.
+
+use std::fmt;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use rand::Rng as _;
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+
+use super::cache::{CacheMode, ResponseCache};
+use super::error::{LlmError, LlmResult};
+use super::message::{canonical_json, ChatRequest};
+use super::usage::Usage;
+
+/// The settings of an [`LlmClient`]. It holds the *name* of the variable with the API key, never
+/// the key itself, so it can be printed and logged freely.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LlmConfig {
+    /// The API root, for example `https://api.openai.com/v1` or `http://127.0.0.1:8000/v1`;
+    /// requests go to `{base_url}/chat/completions`.
+    pub base_url: String,
+    /// The model name sent with every request.
+    pub model: String,
+    /// The environment variable that holds the API key (read at each call; when it is unset or
+    /// empty no `Authorization` header is sent, as local servers expect).
+    pub api_key_env: String,
+    /// Sampling temperature (0 by default, for reproducible runs).
+    pub temperature: f64,
+    /// A sampling seed, for servers that take one.
+    pub seed: Option<u64>,
+    /// An upper bound on the reply's tokens (reasoning tokens included).
+    pub max_completion_tokens: Option<u32>,
+    /// `reasoning_effort` for reasoning models (`"low"`, `"medium"`, `"high"`).
+    pub reasoning_effort: Option<String>,
+    /// The time one attempt may take, from connecting to the end of the reply's body.
+    pub timeout: Duration,
+    /// Retries of one call after its first attempt.
+    pub max_retries: u32,
+    /// Retries allowed over the client's whole life, shared by all its calls.
+    pub retry_budget: u64,
+    /// The first backoff's upper bound; it doubles with each retry of a call.
+    pub backoff_base: Duration,
+    /// The largest backoff bound.
+    pub backoff_cap: Duration,
+    /// Requests on the wire at once, at most.
+    pub max_in_flight: usize,
+}
+
+impl Default for LlmConfig {
+    fn default() -> Self {
+        Self {
+            base_url: "https://api.openai.com/v1".to_string(),
+            model: String::new(),
+            api_key_env: "OPENAI_API_KEY".to_string(),
+            temperature: 0.0,
+            seed: None,
+            max_completion_tokens: None,
+            reasoning_effort: None,
+            timeout: Duration::from_secs(120),
+            max_retries: 6,
+            retry_budget: 1000,
+            backoff_base: Duration::from_secs(1),
+            backoff_cap: Duration::from_secs(60),
+            max_in_flight: 16,
+        }
+    }
+}
+
+impl LlmConfig {
+    /// Checks every setting, naming the first that is out of range.
+    pub fn validate(&self) -> LlmResult<()> {
+        let bad = |field, expected, found: String| {
+            Err(LlmError::Config {
+                field,
+                expected,
+                found,
+            })
+        };
+        if !(self.base_url.starts_with("http://") || self.base_url.starts_with("https://")) {
+            return bad(
+                "base_url",
+                "an http:// or https:// URL",
+                format!("{:?}", self.base_url),
+            );
+        }
+        if self.model.trim().is_empty() {
+            return bad("model", "a model name", format!("{:?}", self.model));
+        }
+        if self.api_key_env.is_empty() || self.api_key_env.contains(['=', '\0']) {
+            return bad(
+                "api_key_env",
+                "the name of an environment variable",
+                format!("{:?}", self.api_key_env),
+            );
+        }
+        if !(0.0..=2.0).contains(&self.temperature) {
+            return bad(
+                "temperature",
+                "a number in [0, 2]",
+                self.temperature.to_string(),
+            );
+        }
+        if self.timeout.is_zero() {
+            return bad("timeout", "more than 0 s", "0 s".to_string());
+        }
+        if self.max_in_flight == 0 {
+            return bad("max_in_flight", "at least 1", "0".to_string());
+        }
+        if self.backoff_cap < self.backoff_base {
+            return bad(
+                "backoff_cap",
+                "at least backoff_base",
+                format!("{:?} < {:?}", self.backoff_cap, self.backoff_base),
+            );
+        }
+        Ok(())
+    }
+
+    /// `{base_url}/chat/completions`.
+    pub fn endpoint(&self) -> String {
+        format!("{}/chat/completions", self.base_url.trim_end_matches('/'))
+    }
+}
+
+/// One answer of the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChatReply {
+    /// The reply's text (`choices[0].message.content`).
+    pub content: String,
+    /// The tokens it used: the server's report, or for a cached reply the original report.
+    pub usage: Usage,
+    /// Whether it came from the cache (no request was made).
+    pub from_cache: bool,
+    /// Retries this call needed.
+    pub retries: u32,
+    /// Seconds from the call to the reply, backoff included.
+    pub latency_s: f64,
+}
+
+/// What a client has done so far.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LlmStats {
+    /// HTTP requests sent (every attempt counts).
+    pub requests: u64,
+    /// Calls answered from the cache.
+    pub cache_hits: u64,
+    /// Retries made, over all calls.
+    pub retries: u64,
+    /// Calls that ended in an error.
+    pub failures: u64,
+    /// The usage of every reply, cached ones included (they stand for the tokens they cost).
+    pub usage: Usage,
+}
+
+/// A client for an OpenAI-compatible chat-completions endpoint, shared by reference between the
+/// threads of a run (it is `Sync`).
+pub struct LlmClient {
+    config: LlmConfig,
+    agent: ureq::Agent,
+    cache: Option<ResponseCache>,
+    in_flight: InFlight,
+    retries_left: AtomicU64,
+    requests: AtomicU64,
+    cache_hits: AtomicU64,
+    retries: AtomicU64,
+    failures: AtomicU64,
+    prompt_tokens: AtomicU64,
+    completion_tokens: AtomicU64,
+}
+
+impl fmt::Debug for LlmClient {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("LlmClient")
+            .field("config", &self.config)
+            .field("cache", &self.cache)
+            .field("stats", &self.stats())
+            .finish_non_exhaustive()
+    }
+}
+
+/// A transient fault: worth another attempt.
+struct Fault {
+    /// What happened, for the error message.
+    what: String,
+    /// The server's `Retry-After`, when it sent one with a 429 or 503.
+    retry_after: Option<Duration>,
+}
+
+/// How one attempt ended.
+enum Attempt {
+    Done(String, Usage),
+    Retry(Fault),
+    Fail(LlmError),
+}
+
+impl LlmClient {
+    /// A client with these settings and no cache.
+    pub fn new(config: LlmConfig) -> LlmResult<Self> {
+        config.validate()?;
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .timeout_global(Some(config.timeout))
+            .http_status_as_error(false)
+            .build()
+            .into();
+        Ok(Self {
+            in_flight: InFlight::new(config.max_in_flight),
+            retries_left: AtomicU64::new(config.retry_budget),
+            agent,
+            cache: None,
+            config,
+            requests: AtomicU64::new(0),
+            cache_hits: AtomicU64::new(0),
+            retries: AtomicU64::new(0),
+            failures: AtomicU64::new(0),
+            prompt_tokens: AtomicU64::new(0),
+            completion_tokens: AtomicU64::new(0),
+        })
+    }
+
+    /// The same client answering from (and, in [`CacheMode::ReadWrite`], filling) `cache`.
+    pub fn with_cache(mut self, cache: ResponseCache) -> Self {
+        self.cache = Some(cache);
+        self
+    }
+
+    /// The client's settings.
+    pub fn config(&self) -> &LlmConfig {
+        &self.config
+    }
+
+    /// What the client has done so far.
+    pub fn stats(&self) -> LlmStats {
+        LlmStats {
+            requests: self.requests.load(Ordering::Relaxed),
+            cache_hits: self.cache_hits.load(Ordering::Relaxed),
+            retries: self.retries.load(Ordering::Relaxed),
+            failures: self.failures.load(Ordering::Relaxed),
+            usage: Usage {
+                prompt_tokens: self.prompt_tokens.load(Ordering::Relaxed),
+                completion_tokens: self.completion_tokens.load(Ordering::Relaxed),
+            },
+        }
+    }
+
+    /// The JSON body that `request` is sent as: model, messages, temperature, and the optional
+    /// seed, `max_completion_tokens`, `reasoning_effort` and `response_format`.
+    pub fn request_body(&self, request: &ChatRequest) -> Value {
+        let c = &self.config;
+        let mut body = json!({
+            "model": c.model,
+            "messages": request.messages.iter().map(|m| m.to_wire()).collect::<Vec<_>>(),
+            "temperature": c.temperature,
+        });
+        let fields = body.as_object_mut().expect("built as an object");
+        if let Some(seed) = c.seed {
+            fields.insert("seed".into(), json!(seed));
+        }
+        if let Some(n) = c.max_completion_tokens {
+            fields.insert("max_completion_tokens".into(), json!(n));
+        }
+        if let Some(effort) = &c.reasoning_effort {
+            fields.insert("reasoning_effort".into(), json!(effort));
+        }
+        if let Some(format) = &request.response_format {
+            fields.insert("response_format".into(), format.clone());
+        }
+        body
+    }
+
+    /// The cache key of `request`: the SHA-256 hex of its canonical body, which holds neither the
+    /// base URL nor the key.
+    pub fn request_key(&self, request: &ChatRequest) -> String {
+        sha256_hex(canonical_json(&self.request_body(request)).as_bytes())
+    }
+
+    /// Asks the model: from the cache when it has the reply, otherwise from the endpoint, with
+    /// retries; stores a fresh reply in the cache.
+    pub fn chat(&self, request: &ChatRequest) -> LlmResult<ChatReply> {
+        let start = Instant::now();
+        let result = self.chat_inner(request, start);
+        match &result {
+            Ok(reply) => {
+                if reply.from_cache {
+                    self.cache_hits.fetch_add(1, Ordering::Relaxed);
+                }
+                self.prompt_tokens
+                    .fetch_add(reply.usage.prompt_tokens, Ordering::Relaxed);
+                self.completion_tokens
+                    .fetch_add(reply.usage.completion_tokens, Ordering::Relaxed);
+            }
+            Err(_) => {
+                self.failures.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        result
+    }
+
+    fn chat_inner(&self, request: &ChatRequest, start: Instant) -> LlmResult<ChatReply> {
+        let body = self.request_body(request);
+        let canonical = canonical_json(&body);
+        let key = sha256_hex(canonical.as_bytes());
+        if let Some(cache) = &self.cache {
+            if let Some(entry) = cache.get(&key)? {
+                return Ok(ChatReply {
+                    content: entry.content,
+                    usage: entry.usage,
+                    from_cache: true,
+                    retries: 0,
+                    latency_s: start.elapsed().as_secs_f64(),
+                });
+            }
+            if cache.mode() == CacheMode::Replay {
+                return Err(LlmError::ReplayMiss { key });
+            }
+        }
+        let url = self.config.endpoint();
+        let mut retries = 0u32;
+        loop {
+            let attempt = {
+                let _slot = self.in_flight.acquire();
+                self.requests.fetch_add(1, Ordering::Relaxed);
+                self.attempt(&url, &canonical)
+            };
+            let fault = match attempt {
+                Attempt::Done(content, usage) => {
+                    if let Some(cache) = &self.cache {
+                        cache.put(&key, &self.config.model, &content, usage)?;
+                    }
+                    return Ok(ChatReply {
+                        content,
+                        usage,
+                        from_cache: false,
+                        retries,
+                        latency_s: start.elapsed().as_secs_f64(),
+                    });
+                }
+                Attempt::Fail(e) => return Err(e),
+                Attempt::Retry(fault) => fault,
+            };
+            if retries >= self.config.max_retries {
+                return Err(LlmError::RetriesExhausted {
+                    url,
+                    attempts: retries + 1,
+                    last: fault.what,
+                });
+            }
+            let took = self
+                .retries_left
+                .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1));
+            if took.is_err() {
+                return Err(LlmError::RetryBudgetSpent {
+                    url,
+                    budget: self.config.retry_budget,
+                    last: fault.what,
+                });
+            }
+            retries += 1;
+            self.retries.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(self.backoff(retries, fault.retry_after));
+        }
+    }
+
+    /// Full jitter: uniform in `[0, min(cap, base·2^(retry-1))]`, but never shorter than the
+    /// server's `Retry-After`.
+    fn backoff(&self, retry: u32, retry_after: Option<Duration>) -> Duration {
+        let c = &self.config;
+        let bound = c
+            .backoff_base
+            .saturating_mul(1u32 << (retry - 1).min(20))
+            .min(c.backoff_cap);
+        let jitter = bound.mul_f64(rand::rng().random_range(0.0..=1.0));
+        jitter.max(retry_after.unwrap_or_default())
+    }
+
+    /// One HTTP exchange.
+    fn attempt(&self, url: &str, body: &str) -> Attempt {
+        let key = std::env::var(&self.config.api_key_env)
+            .ok()
+            .filter(|k| !k.is_empty());
+        let mut req = self
+            .agent
+            .post(url)
+            .header("Content-Type", "application/json")
+            .header("Accept", "application/json");
+        if let Some(k) = &key {
+            req = req.header("Authorization", format!("Bearer {k}"));
+        }
+        let redact = |s: String| match &key {
+            Some(k) => s.replace(k.as_str(), "[redacted]"),
+            None => s,
+        };
+        let mut response = match req.send(body) {
+            Ok(r) => r,
+            Err(e) => return transport_fault(url, e, redact),
+        };
+        let status = response.status().as_u16();
+        let retry_after = response
+            .headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .and_then(parse_retry_after);
+        let text = match response.body_mut().read_to_string() {
+            Ok(t) => t,
+            Err(e) => {
+                return Attempt::Retry(Fault {
+                    what: redact(format!("HTTP {status}: reply body could not be read: {e}")),
+                    retry_after: None,
+                })
+            }
+        };
+        if status == 429 || status >= 500 {
+            return Attempt::Retry(Fault {
+                what: redact(format!("HTTP {status}: {}", server_message(&text))),
+                retry_after: if status == 429 || status == 503 {
+                    retry_after
+                } else {
+                    None
+                },
+            });
+        }
+        if !(200..300).contains(&status) {
+            return Attempt::Fail(LlmError::Status {
+                url: url.to_string(),
+                status,
+                message: redact(server_message(&text)),
+            });
+        }
+        match parse_reply(&text) {
+            Ok((content, usage)) => Attempt::Done(content, usage),
+            Err(what) => Attempt::Retry(Fault {
+                what: redact(format!("HTTP {status}: malformed reply: {what}")),
+                retry_after: None,
+            }),
+        }
+    }
+}
+
+fn transport_fault(url: &str, e: ureq::Error, redact: impl Fn(String) -> String) -> Attempt {
+    use ureq::Error as E;
+    let what = redact(e.to_string());
+    match e {
+        E::Timeout(_) => Attempt::Retry(Fault {
+            what: format!("timed out ({what})"),
+            retry_after: None,
+        }),
+        E::Io(_) | E::ConnectionFailed | E::HostNotFound | E::Protocol(_) => {
+            Attempt::Retry(Fault {
+                what: format!("connection failed ({what})"),
+                retry_after: None,
+            })
+        }
+        _ => Attempt::Fail(LlmError::Transport {
+            url: url.to_string(),
+            message: what,
+        }),
+    }
+}
+
+/// `Retry-After` in seconds (an integer or a decimal; the HTTP-date form is not used by the
+/// chat-completions servers we know and is ignored).
+fn parse_retry_after(value: &str) -> Option<Duration> {
+    let secs: f64 = value.trim().parse().ok()?;
+    (secs.is_finite() && secs >= 0.0).then(|| Duration::from_secs_f64(secs.min(3600.0)))
+}
+
+/// The server's error message: `error.message` of an OpenAI error body, else the body itself
+/// (shortened).
+fn server_message(text: &str) -> String {
+    let from_json = serde_json::from_str::<Value>(text).ok().and_then(|v| {
+        let e = v.get("error")?;
+        Some(match e.get("message").and_then(Value::as_str) {
+            Some(m) => m.to_string(),
+            None => e.as_str().map_or_else(|| e.to_string(), str::to_string),
+        })
+    });
+    from_json.unwrap_or_else(|| {
+        let t = text.trim();
+        if t.is_empty() {
+            "(empty body)".to_string()
+        } else {
+            t.chars().take(500).collect()
+        }
+    })
+}
+
+/// `choices[0].message.content` (or, for a refusal, `choices[0].message.refusal`) and `usage`.
+fn parse_reply(text: &str) -> Result<(String, Usage), String> {
+    let v: Value = serde_json::from_str(text).map_err(|e| format!("not JSON ({e})"))?;
+    let message = v
+        .get("choices")
+        .and_then(|c| c.get(0))
+        .and_then(|c| c.get("message"))
+        .ok_or_else(|| match v.get("error") {
+            Some(_) => format!("an error instead of choices: {}", server_message(text)),
+            None => "expected choices[0].message".to_string(),
+        })?;
+    let content = message
+        .get("content")
+        .and_then(Value::as_str)
+        .or_else(|| message.get("refusal").and_then(Value::as_str))
+        .ok_or("expected a string at choices[0].message.content")?
+        .to_string();
+    let count = |field: &str| {
+        v.get("usage")
+            .and_then(|u| u.get(field))
+            .and_then(Value::as_u64)
+            .unwrap_or(0)
+    };
+    let usage = Usage {
+        prompt_tokens: count("prompt_tokens"),
+        completion_tokens: count("completion_tokens"),
+    };
+    Ok((content, usage))
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A counting semaphore: at most `limit` holders of a [`Slot`] at once.
+struct InFlight {
+    limit: usize,
+    used: Mutex<usize>,
+    freed: Condvar,
+}
+
+/// A place in flight, given back when dropped.
+struct Slot<'a>(&'a InFlight);
+
+impl InFlight {
+    fn new(limit: usize) -> Self {
+        Self {
+            limit,
+            used: Mutex::new(0),
+            freed: Condvar::new(),
+        }
+    }
+
+    fn acquire(&self) -> Slot<'_> {
+        let mut used = self.used.lock().unwrap_or_else(|p| p.into_inner());
+        while *used >= self.limit {
+            used = self.freed.wait(used).unwrap_or_else(|p| p.into_inner());
+        }
+        *used += 1;
+        Slot(self)
+    }
+}
+
+impl Drop for Slot<'_> {
+    fn drop(&mut self) {
+        let mut used = self.0.used.lock().unwrap_or_else(|p| p.into_inner());
+        *used -= 1;
+        self.0.freed.notify_one();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retry_after_parses_seconds_only() {
+        assert_eq!(parse_retry_after("1"), Some(Duration::from_secs(1)));
+        assert_eq!(parse_retry_after(" 0.5 "), Some(Duration::from_millis(500)));
+        assert_eq!(parse_retry_after("Wed, 21 Oct 2026 07:28:00 GMT"), None);
+        assert_eq!(parse_retry_after("-1"), None);
+    }
+
+    #[test]
+    fn backoff_grows_is_capped_and_respects_retry_after() {
+        let c = LlmClient::new(LlmConfig {
+            model: "m".into(),
+            backoff_base: Duration::from_millis(10),
+            backoff_cap: Duration::from_millis(40),
+            ..LlmConfig::default()
+        })
+        .unwrap();
+        for retry in 1..10 {
+            assert!(c.backoff(retry, None) <= Duration::from_millis(40));
+        }
+        let ra = Duration::from_millis(700);
+        assert!(c.backoff(3, Some(ra)) >= ra);
+    }
+
+    #[test]
+    fn replies_parse_content_usage_and_refusals() {
+        let ok = r#"{"choices":[{"message":{"content":"hi"}}],"usage":{"prompt_tokens":5,"completion_tokens":2}}"#;
+        let (c, u) = parse_reply(ok).unwrap();
+        assert_eq!(
+            (c.as_str(), u.prompt_tokens, u.completion_tokens),
+            ("hi", 5, 2)
+        );
+        let refusal = r#"{"choices":[{"message":{"content":null,"refusal":"no"}}]}"#;
+        assert_eq!(parse_reply(refusal).unwrap().0, "no");
+        assert!(parse_reply(r#"{"choices":[{"mess"#).is_err());
+        assert!(parse_reply(r#"{"error":{"message":"boom"}}"#)
+            .unwrap_err()
+            .contains("boom"));
+    }
+
+    #[test]
+    fn bad_settings_name_the_field() {
+        let e = LlmClient::new(LlmConfig {
+            model: "m".into(),
+            max_in_flight: 0,
+            ..LlmConfig::default()
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("max_in_flight"), "{e}");
+        let e = LlmClient::new(LlmConfig {
+            base_url: "localhost:8000".into(),
+            model: "m".into(),
+            ..LlmConfig::default()
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("base_url"), "{e}");
+    }
+}

@@ -1,0 +1,73 @@
+//! Errors of the LLM client and its cache.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while asking an LLM endpoint. No variant ever holds the API key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LlmError {
+    /// A setting of [`crate::llm::LlmConfig`] is out of range.
+    #[error("LLM setting `{field}`: expected {expected}, found {found}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// What it must be.
+        expected: &'static str,
+        /// What it was.
+        found: String,
+    },
+    /// The endpoint answered with a status that is not worth retrying (a 4xx other than 429).
+    #[error("{url}: HTTP {status}: {message}")]
+    Status {
+        /// The URL that was called.
+        url: String,
+        /// The HTTP status.
+        status: u16,
+        /// The server's error message (with the key redacted, should it echo it).
+        message: String,
+    },
+    /// A request that cannot succeed however often it is sent (a bad URL, a TLS failure).
+    #[error("{url}: {message}")]
+    Transport {
+        /// The URL that was called.
+        url: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Every allowed attempt of one call failed with a transient fault.
+    #[error("{url}: gave up after {attempts} attempts; last fault: {last}")]
+    RetriesExhausted {
+        /// The URL that was called.
+        url: String,
+        /// Attempts made (the first one plus the retries).
+        attempts: u32,
+        /// The last fault (a timeout, a connection error, an HTTP 5xx, a malformed reply).
+        last: String,
+    },
+    /// The client's retry budget, shared by all its calls, is spent.
+    #[error("{url}: retry budget of {budget} retries spent; last fault: {last}")]
+    RetryBudgetSpent {
+        /// The URL that was called.
+        url: String,
+        /// The budget the client was given.
+        budget: u64,
+        /// The fault that would have needed another retry.
+        last: String,
+    },
+    /// In replay mode the cache has no reply for this request.
+    #[error("replay: no cached reply for request {key}")]
+    ReplayMiss {
+        /// The request's cache key (SHA-256 hex).
+        key: String,
+    },
+    /// A cache entry could not be read or written.
+    #[error("LLM cache {path}: {message}")]
+    Cache {
+        /// The file or folder.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// The result type of the LLM client.
+pub type LlmResult<T, E = LlmError> = std::result::Result<T, E>;

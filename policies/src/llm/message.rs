@@ -1,0 +1,217 @@
+//! Chat requests: messages made of text and image parts, and their OpenAI wire form.
+
+use base64::Engine as _;
+use serde_json::{json, Value};
+
+/// Who speaks a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// Instructions to the model.
+    System,
+    /// The agent's side: the observation.
+    User,
+    /// The model's earlier replies.
+    Assistant,
+}
+
+impl Role {
+    /// The role as the chat-completions API spells it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Role::System => "system",
+            Role::User => "user",
+            Role::Assistant => "assistant",
+        }
+    }
+}
+
+/// How closely the model should look at an image (OpenAI's `detail`: `low` costs a fixed, small
+/// number of tokens, `high` tiles the image).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ImageDetail {
+    /// A fixed low-resolution view (the paper's default).
+    #[default]
+    Low,
+    /// Tiled high-resolution views.
+    High,
+    /// Let the server choose.
+    Auto,
+}
+
+impl ImageDetail {
+    /// The setting as the API spells it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ImageDetail::Low => "low",
+            ImageDetail::High => "high",
+            ImageDetail::Auto => "auto",
+        }
+    }
+}
+
+/// One part of a message's content.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum ContentPart {
+    /// Text.
+    Text(String),
+    /// A PNG image, sent as a base64 `data:image/png` URL.
+    Image {
+        /// The PNG file's bytes.
+        png: Vec<u8>,
+        /// How closely the model should look.
+        detail: ImageDetail,
+    },
+}
+
+/// One chat message: a role and its content parts.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Message {
+    /// Who speaks.
+    pub role: Role,
+    /// What is said, in order.
+    pub content: Vec<ContentPart>,
+}
+
+impl Message {
+    /// A message of one text part.
+    pub fn text(role: Role, text: impl Into<String>) -> Self {
+        Self {
+            role,
+            content: vec![ContentPart::Text(text.into())],
+        }
+    }
+
+    /// A system message of one text part.
+    pub fn system(text: impl Into<String>) -> Self {
+        Self::text(Role::System, text)
+    }
+
+    /// A user message of one text part.
+    pub fn user(text: impl Into<String>) -> Self {
+        Self::text(Role::User, text)
+    }
+
+    /// The message in the chat-completions wire form. A message of a single text part is sent
+    /// with a plain string as its content, which text-only servers (llama.cpp's chat formats)
+    /// accept more readily than a list of parts.
+    pub fn to_wire(&self) -> Value {
+        let content = match self.content.as_slice() {
+            [ContentPart::Text(t)] => Value::String(t.clone()),
+            parts => Value::Array(parts.iter().map(part_to_wire).collect()),
+        };
+        json!({ "role": self.role.as_str(), "content": content })
+    }
+}
+
+fn part_to_wire(part: &ContentPart) -> Value {
+    match part {
+        ContentPart::Text(t) => json!({ "type": "text", "text": t }),
+        ContentPart::Image { png, detail } => {
+            let b64 = base64::engine::general_purpose::STANDARD.encode(png);
+            json!({
+                "type": "image_url",
+                "image_url": { "url": format!("data:image/png;base64,{b64}"), "detail": detail.as_str() },
+            })
+        }
+    }
+}
+
+/// What a policy asks: the messages and, for structured output, a `response_format`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChatRequest {
+    /// The conversation, oldest first.
+    pub messages: Vec<Message>,
+    /// The `response_format` value sent as is (for example `{"type": "json_schema", …}`).
+    pub response_format: Option<Value>,
+}
+
+impl ChatRequest {
+    /// A request of these messages with no `response_format`.
+    pub fn new(messages: Vec<Message>) -> Self {
+        Self {
+            messages,
+            response_format: None,
+        }
+    }
+
+    /// The same request with a `response_format`.
+    pub fn with_response_format(mut self, format: Value) -> Self {
+        self.response_format = Some(format);
+        self
+    }
+}
+
+/// Writes `value` as JSON with every object's keys sorted, whatever order the map type keeps, so
+/// equal values always give equal bytes (and equal cache keys).
+pub(crate) fn canonical_json(value: &Value) -> String {
+    let mut out = String::new();
+    write_canonical(value, &mut out);
+    out
+}
+
+fn write_canonical(value: &Value, out: &mut String) {
+    match value {
+        Value::Object(map) => {
+            let mut keys: Vec<&String> = map.keys().collect();
+            keys.sort();
+            out.push('{');
+            for (i, k) in keys.into_iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                out.push_str(&Value::String(k.clone()).to_string());
+                out.push(':');
+                write_canonical(&map[k], out);
+            }
+            out.push('}');
+        }
+        Value::Array(items) => {
+            out.push('[');
+            for (i, v) in items.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                write_canonical(v, out);
+            }
+            out.push(']');
+        }
+        scalar => out.push_str(&scalar.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_json_sorts_keys_at_every_depth() {
+        let a = json!({"b": 1, "a": {"d": [1, {"z": 0, "y": 1}], "c": "x"}});
+        assert_eq!(
+            canonical_json(&a),
+            r#"{"a":{"c":"x","d":[1,{"y":1,"z":0}]},"b":1}"#
+        );
+    }
+
+    #[test]
+    fn images_become_png_data_urls_with_their_detail() {
+        let m = Message {
+            role: Role::User,
+            content: vec![
+                ContentPart::Text("look".into()),
+                ContentPart::Image {
+                    png: vec![1, 2, 3],
+                    detail: ImageDetail::High,
+                },
+            ],
+        };
+        let w = m.to_wire();
+        assert_eq!(w["role"], "user");
+        assert_eq!(w["content"][0]["text"], "look");
+        assert_eq!(
+            w["content"][1]["image_url"]["url"],
+            "data:image/png;base64,AQID"
+        );
+        assert_eq!(w["content"][1]["image_url"]["detail"], "high");
+        assert_eq!(Message::system("hi").to_wire()["content"], "hi");
+    }
+}
