@@ -33,6 +33,8 @@ enum Reply {
     CutOff,
     /// 400 with this error message.
     BadRequest(&'static str),
+    /// 404 with a plain-text body, as a server that is not OpenAI-compatible answers.
+    NotFound,
     /// 401 whose message echoes the request's `Authorization` header back.
     EchoAuth,
 }
@@ -151,6 +153,7 @@ fn serve(stream: TcpStream, state: &State) {
         }
         Reply::CutOff => (200, "cut", good, None),
         Reply::BadRequest(m) => (400, "", error(m), None),
+        Reply::NotFound => (404, "", "Not Found".to_string(), None),
         Reply::EchoAuth => {
             let m = format!("invalid key in {authorization:?}");
             (401, "", error(&m), None)
@@ -400,6 +403,44 @@ fn a_400_fails_at_once_with_the_servers_message() {
     );
     assert_eq!(server.requests().len(), 1, "a 400 is not retried");
     assert_eq!(client.stats().retries, 0);
+}
+
+#[test]
+fn an_endpoint_that_is_not_openai_compatible_fails_at_once_naming_the_url() {
+    let server = Server::start(vec![Reply::NotFound]);
+    let client = LlmClient::new(config(&server.url)).unwrap();
+    let err = client.chat(&request("hi")).unwrap_err().to_string();
+    let url = format!("{}/chat/completions", server.url);
+    assert!(
+        err.contains(&url) && err.contains("HTTP 404") && err.contains("Not Found"),
+        "{err}"
+    );
+    assert_eq!(server.requests().len(), 1);
+}
+
+#[test]
+fn an_unreachable_endpoint_is_retried_then_named() {
+    let port = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let url = format!("http://127.0.0.1:{port}/v1");
+    let client = LlmClient::new(LlmConfig {
+        max_retries: 2,
+        ..config(&url)
+    })
+    .unwrap();
+    let err = client.chat(&request("hi")).unwrap_err();
+    assert!(
+        matches!(err, LlmError::RetriesExhausted { attempts: 3, .. }),
+        "{err:?}"
+    );
+    let text = err.to_string();
+    assert!(
+        text.contains(&url) && text.contains("connection failed"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -605,6 +605,69 @@ mod tests {
     }
 
     #[test]
+    fn the_key_covers_model_messages_images_and_parameters_but_not_url_or_key_name() {
+        use crate::llm::{ContentPart, ImageDetail, Message, Role};
+        let base = LlmConfig {
+            model: "m".into(),
+            ..LlmConfig::default()
+        };
+        let image = |png: Vec<u8>| {
+            ChatRequest::new(vec![Message {
+                role: Role::User,
+                content: vec![
+                    ContentPart::Text("x".into()),
+                    ContentPart::Image {
+                        png,
+                        detail: ImageDetail::Low,
+                    },
+                ],
+            }])
+        };
+        let key =
+            |c: &LlmConfig, r: &ChatRequest| LlmClient::new(c.clone()).unwrap().request_key(r);
+        let r = image(vec![1, 2, 3]);
+        let k = key(&base, &r);
+        assert_eq!(k.len(), 64);
+        let same = LlmConfig {
+            base_url: "http://127.0.0.1:9/v1".into(),
+            api_key_env: "OTHER_KEY".into(),
+            timeout: Duration::from_secs(5),
+            ..base.clone()
+        };
+        assert_eq!(key(&same, &r), k);
+        assert_ne!(key(&base, &image(vec![1, 2, 4])), k, "image bytes");
+        let changed = [
+            LlmConfig {
+                model: "n".into(),
+                ..base.clone()
+            },
+            LlmConfig {
+                temperature: 0.5,
+                ..base.clone()
+            },
+            LlmConfig {
+                seed: Some(1),
+                ..base.clone()
+            },
+            LlmConfig {
+                max_completion_tokens: Some(9),
+                ..base.clone()
+            },
+            LlmConfig {
+                reasoning_effort: Some("low".into()),
+                ..base.clone()
+            },
+        ];
+        for c in &changed {
+            assert_ne!(key(c, &r), k, "{c:?}");
+        }
+        let formatted = r
+            .clone()
+            .with_response_format(json!({"type": "json_object"}));
+        assert_ne!(key(&base, &formatted), k, "response_format");
+    }
+
+    #[test]
     fn bad_settings_name_the_field() {
         let e = LlmClient::new(LlmConfig {
             model: "m".into(),
