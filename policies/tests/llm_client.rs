@@ -419,6 +419,17 @@ fn an_endpoint_that_is_not_openai_compatible_fails_at_once_naming_the_url() {
 }
 
 #[test]
+fn a_401_without_a_key_says_which_variable_is_unset() {
+    let server = Server::start(vec![Reply::EchoAuth]);
+    let client = LlmClient::new(config(&server.url)).unwrap();
+    let err = client.chat(&request("hi")).unwrap_err().to_string();
+    assert!(
+        err.contains("HTTP 401") && err.contains("SPATIALNAV_TEST_UNSET_KEY is not set"),
+        "{err}"
+    );
+}
+
+#[test]
 fn an_unreachable_endpoint_is_retried_then_named() {
     let port = TcpListener::bind("127.0.0.1:0")
         .unwrap()

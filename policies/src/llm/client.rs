@@ -70,6 +70,18 @@ impl Default for LlmConfig {
 }
 
 impl LlmConfig {
+    /// The defaults, with the base URL from `OPENAI_BASE_URL` and the model from
+    /// `SPATIALNAV_LLM_MODEL` where those are set (the command line's defaults).
+    pub fn from_env() -> Self {
+        let var = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
+        let default = Self::default();
+        Self {
+            base_url: var("OPENAI_BASE_URL").unwrap_or(default.base_url.clone()),
+            model: var("SPATIALNAV_LLM_MODEL").unwrap_or_default(),
+            ..default
+        }
+    }
+
     /// Checks every setting, naming the first that is out of range.
     pub fn validate(&self) -> LlmResult<()> {
         let bad = |field, expected, found: String| {
@@ -422,10 +434,17 @@ impl LlmClient {
             });
         }
         if !(200..300).contains(&status) {
+            let mut message = redact(server_message(&text));
+            if key.is_none() && (status == 401 || status == 403) {
+                message.push_str(&format!(
+                    " (no API key was sent: the environment variable {} is not set)",
+                    self.config.api_key_env
+                ));
+            }
             return Attempt::Fail(LlmError::Status {
                 url: url.to_string(),
                 status,
-                message: redact(server_message(&text)),
+                message,
             });
         }
         match parse_reply(&text) {
@@ -665,6 +684,19 @@ mod tests {
             .clone()
             .with_response_format(json!({"type": "json_object"}));
         assert_ne!(key(&base, &formatted), k, "response_format");
+    }
+
+    #[test]
+    fn from_env_takes_the_base_url_and_model_variables() {
+        std::env::set_var("OPENAI_BASE_URL", "http://127.0.0.1:8000/v1/");
+        std::env::set_var("SPATIALNAV_LLM_MODEL", "gemma3-270m");
+        let c = LlmConfig::from_env();
+        assert_eq!(c.endpoint(), "http://127.0.0.1:8000/v1/chat/completions");
+        assert_eq!(
+            (c.model.as_str(), c.api_key_env.as_str()),
+            ("gemma3-270m", "OPENAI_API_KEY")
+        );
+        assert_eq!(c.temperature, 0.0);
     }
 
     #[test]
