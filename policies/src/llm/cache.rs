@@ -18,7 +18,7 @@ use super::error::{LlmError, LlmResult};
 use super::usage::Usage;
 
 /// The `schema` field of a cache entry.
-const ENTRY_SCHEMA: &str = "spatialnav.llm_cache/1";
+pub const CACHE_SCHEMA: &str = "spatialnav.llm_cache/1";
 
 /// How the client uses its cache.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -97,11 +97,11 @@ impl ResponseCache {
             path: path.clone(),
             message: format!("not a cache entry ({e}); delete the file to ask again"),
         })?;
-        if entry.schema != ENTRY_SCHEMA || entry.key != key {
+        if entry.schema != CACHE_SCHEMA || entry.key != key {
             return Err(LlmError::Cache {
                 path,
                 message: format!(
-                    "expected schema {ENTRY_SCHEMA:?} and key {key}, found {:?} and {}",
+                    "expected schema {CACHE_SCHEMA:?} and key {key}, found {:?} and {}",
                     entry.schema, entry.key
                 ),
             });
@@ -119,7 +119,7 @@ impl ResponseCache {
         let folder = path.parent().unwrap_or(&self.dir);
         fs::create_dir_all(folder).map_err(|e| cache_error(folder, e))?;
         let entry = CacheEntry {
-            schema: ENTRY_SCHEMA.to_string(),
+            schema: CACHE_SCHEMA.to_string(),
             key: key.to_string(),
             model: model.to_string(),
             content: content.to_string(),

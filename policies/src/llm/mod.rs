@@ -34,7 +34,7 @@ mod error;
 mod message;
 mod usage;
 
-pub use cache::{CacheEntry, CacheMode, ResponseCache};
+pub use cache::{CacheEntry, CacheMode, ResponseCache, CACHE_SCHEMA};
 pub use client::{ChatReply, LlmClient, LlmConfig, LlmStats};
 pub use error::{LlmError, LlmResult};
 pub use message::{ChatRequest, ContentPart, ImageDetail, Message, Role};
