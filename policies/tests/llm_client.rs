@@ -131,7 +131,8 @@ fn serve(stream: TcpStream, state: &State) {
         authorization: authorization.clone(),
         body: body.clone(),
     });
-    thread::sleep(*state.delay.lock().unwrap());
+    let delay = *state.delay.lock().unwrap(); // not held while sleeping: replies overlap
+    thread::sleep(delay);
     let good = good_reply(&body).to_string();
     let error = |m: &str| json!({"error": {"message": m, "type": "test"}}).to_string();
     let (status, extra, text, cut) = match reply {
@@ -501,6 +502,32 @@ fn requests_in_flight_never_exceed_the_bound() {
     assert!(
         max >= 2,
         "the bound should still let requests overlap (saw {max})"
+    );
+}
+
+#[test]
+fn the_bound_is_the_only_limit_on_parallel_requests() {
+    // An LLM-bound run is latency-bound: 16 calls at bound 16 take about one latency, not 16.
+    let latency = Duration::from_millis(400);
+    let server = Server::start(vec![]).with_delay(latency);
+    let client = LlmClient::new(LlmConfig {
+        max_in_flight: 16,
+        ..config(&server.url)
+    })
+    .unwrap();
+    let start = Instant::now();
+    thread::scope(|s| {
+        for i in 0..16 {
+            let client = &client;
+            s.spawn(move || client.chat(&request(&format!("p{i}"))).unwrap());
+        }
+    });
+    let wall = start.elapsed();
+    assert!(wall < latency * 2, "16 parallel calls took {wall:?}");
+    assert!(
+        server.max_active() >= 12,
+        "only {} at once",
+        server.max_active()
     );
 }
 
