@@ -23,6 +23,8 @@ enum Reply {
     Ok,
     /// 429 with `Retry-After: <secs>`.
     TooMany(u64),
+    /// 503 with `Retry-After: <secs>` (a decimal here).
+    Unavailable(&'static str),
     /// 500 with an error body.
     ServerError,
     /// A good reply, but only after this long.
@@ -141,6 +143,12 @@ fn serve(stream: TcpStream, state: &State) {
             429,
             "",
             error("slow down"),
+            Some(format!("Retry-After: {s}\r\n")),
+        ),
+        Reply::Unavailable(s) => (
+            503,
+            "",
+            error("loading"),
             Some(format!("Retry-After: {s}\r\n")),
         ),
         Reply::ServerError => (500, "", error("internal"), None),
@@ -311,6 +319,16 @@ fn a_429_is_retried_no_sooner_than_its_retry_after() {
     let gap = seen[1].at - seen[0].at;
     assert!(gap >= Duration::from_secs(1), "retried after {gap:?}");
     assert_eq!(client.stats().retries, 1);
+}
+
+#[test]
+fn a_503_is_retried_no_sooner_than_its_retry_after() {
+    let server = Server::start(vec![Reply::Unavailable("0.3"), Reply::Ok]);
+    let client = LlmClient::new(config(&server.url)).unwrap();
+    assert_eq!(client.chat(&request("hi")).unwrap().retries, 1);
+    let seen = server.requests();
+    let gap = seen[1].at - seen[0].at;
+    assert!(gap >= Duration::from_millis(300), "retried after {gap:?}");
 }
 
 #[test]

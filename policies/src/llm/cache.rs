@@ -194,6 +194,20 @@ mod tests {
     }
 
     #[test]
+    fn a_temporary_file_left_by_a_killed_writer_is_no_entry() {
+        let dir = temp_dir("killed");
+        let c = ResponseCache::new(&dir, CacheMode::ReadWrite);
+        let key = "ef".repeat(32);
+        let shard = c.entry_path(&key).parent().unwrap().to_path_buf();
+        fs::create_dir_all(&shard).unwrap();
+        fs::write(shard.join(format!(".{key}.1.0.tmp")), "{\"schema\":\"spa").unwrap();
+        assert_eq!(c.get(&key).unwrap(), None);
+        c.put(&key, "m", "ok", Usage::default()).unwrap();
+        assert_eq!(c.get(&key).unwrap().unwrap().content, "ok");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn replay_and_off_never_write() {
         let dir = temp_dir("nowrite");
         for mode in [CacheMode::Replay, CacheMode::Off] {
