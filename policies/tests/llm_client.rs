@@ -474,6 +474,28 @@ fn an_unreachable_endpoint_is_retried_then_named() {
 }
 
 #[test]
+fn https_endpoints_speak_tls_through_rings_provider() {
+    // A TCP peer that records what the client sends first, then hangs up: a TLS client opens
+    // with a handshake record (0x16), which needs the crypto provider the client is built with.
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("https://{}/v1", listener.local_addr().unwrap());
+    let first = thread::spawn(move || {
+        let (mut stream, _) = listener.accept().unwrap();
+        let mut byte = [0u8; 1];
+        std::io::Read::read_exact(&mut stream, &mut byte).unwrap();
+        byte[0]
+    });
+    let client = LlmClient::new(LlmConfig {
+        max_retries: 0,
+        ..config(&url)
+    })
+    .unwrap();
+    let err = client.chat(&request("hi")).unwrap_err();
+    assert_eq!(first.join().unwrap(), 0x16, "not a TLS handshake");
+    assert!(err.to_string().contains(&url), "{err}");
+}
+
+#[test]
 fn the_retry_budget_is_shared_by_all_calls() {
     let server = Server::start(vec![Reply::ServerError; 20]);
     let client = LlmClient::new(LlmConfig {

@@ -208,11 +208,24 @@ enum Attempt {
     Fail(LlmError),
 }
 
+/// TLS through *ring*. rustls 0.23.48 deprecates it for lacking post-quantum key exchange,
+/// which the other provider (aws-lc-rs) has; but aws-lc-sys is a C build of minutes on 2 cores,
+/// paid by every `pip install`, and classical TLS is what the API endpoints need.
+#[allow(deprecated)]
+fn tls_crypto() -> rustls::crypto::CryptoProvider {
+    rustls::crypto::ring::default_provider()
+}
+
 impl LlmClient {
     /// A client with these settings and no cache.
     pub fn new(config: LlmConfig) -> LlmResult<Self> {
         config.validate()?;
+        let tls = ureq::tls::TlsConfig::builder()
+            .provider(ureq::tls::TlsProvider::Rustls)
+            .unversioned_rustls_crypto_provider(std::sync::Arc::new(tls_crypto()))
+            .build();
         let agent: ureq::Agent = ureq::Agent::config_builder()
+            .tls_config(tls)
             .timeout_global(Some(config.timeout))
             .http_status_as_error(false)
             .build()
