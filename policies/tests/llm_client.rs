@@ -294,7 +294,7 @@ fn a_chat_parses_content_and_usage_and_sends_the_settings() {
 
 #[test]
 fn the_key_is_sent_as_a_bearer_token_when_its_variable_is_set() {
-    std::env::set_var("SPATIALNAV_TEST_BEARER_KEY", "sk-bearer-123");
+    std::env::set_var("SPATIALNAV_TEST_BEARER_KEY", "FAKE-TEST-KEY-bearer");
     let server = Server::start(vec![]);
     let client = LlmClient::new(LlmConfig {
         api_key_env: "SPATIALNAV_TEST_BEARER_KEY".into(),
@@ -304,7 +304,7 @@ fn the_key_is_sent_as_a_bearer_token_when_its_variable_is_set() {
     client.chat(&request("hi")).unwrap();
     assert_eq!(
         server.requests()[0].authorization.as_deref(),
-        Some("Bearer sk-bearer-123")
+        Some("Bearer FAKE-TEST-KEY-bearer")
     );
 }
 
@@ -652,7 +652,7 @@ fn replay_with_an_empty_cache_fails_and_makes_no_request() {
 
 #[test]
 fn the_key_appears_in_no_error_debug_output_or_cache_file() {
-    const KEY: &str = "sk-test-NEVER-WRITE-ME-0123456789";
+    const KEY: &str = "FAKE-TEST-KEY-NEVER-WRITE-ME-not-a-real-key";
     std::env::set_var("SPATIALNAV_TEST_SECRET_KEY", KEY);
     let dir = temp_dir("key");
     let server = Server::start(vec![
