@@ -13,7 +13,7 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from spatialnav import _core
-from spatialnav.registration import BUILTIN, BUILTIN_SPLIT, ENV_IDS, env_kwargs
+from spatialnav.registration import ENV_IDS, env_kwargs
 from spatialnav.spaces import check_scenes, open_world
 
 DESCRIPTION = (
@@ -92,17 +92,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if args.task is not None and args.task != env_kwargs(args.env)["task"]:
             raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
         world, task = open_env_world(args.env, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
-        split = world.split
-        report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     elif args.task is None or args.split is None:
         raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
-    elif args.split == BUILTIN_SPLIT and args.data_dir is None:
-        task, split = args.task, args.split
-        world = open_world(None, task, split, None, _core.DEFAULT_MAX_STEPS, BUILTIN)
-        report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     else:
-        task, split = args.task, args.split
-        report = _core.evaluate(task, split, args.predictions, args.data_dir, args.subset, args.per_episode)
+        # open_world's own rule: split builtin without a data directory is the built-in houses.
+        task = args.task
+        world = open_world(None, task, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
+    split = world.split
+    report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     for warning in report["warnings"]:
         print(f"spatialnav: warning: {warning}", file=sys.stderr)
     summary = {k: report["summary"][k] for k in METRIC_ORDER[task] if k in report["summary"]}
