@@ -298,7 +298,14 @@ impl LlmClient {
     /// The cache key of `request`: the SHA-256 hex of its canonical body, which holds neither the
     /// base URL nor the key.
     pub fn request_key(&self, request: &ChatRequest) -> String {
-        sha256_hex(canonical_json(&self.request_body(request)).as_bytes())
+        self.wire_body_and_key(request).1
+    }
+
+    /// The body as sent (canonical JSON) and its cache key, its SHA-256 hex.
+    fn wire_body_and_key(&self, request: &ChatRequest) -> (String, String) {
+        let canonical = canonical_json(&self.request_body(request));
+        let key = sha256_hex(canonical.as_bytes());
+        (canonical, key)
     }
 
     /// Asks the model: from the cache when it has the reply, otherwise from the endpoint, with
@@ -324,9 +331,7 @@ impl LlmClient {
     }
 
     fn chat_inner(&self, request: &ChatRequest, start: Instant) -> LlmResult<ChatReply> {
-        let body = self.request_body(request);
-        let canonical = canonical_json(&body);
-        let key = sha256_hex(canonical.as_bytes());
+        let (canonical, key) = self.wire_body_and_key(request);
         if let Some(cache) = &self.cache {
             if let Some(entry) = cache.get(&key)? {
                 return Ok(ChatReply {
