@@ -144,11 +144,12 @@ fn candidate_objects(
             same.push((i, d));
         }
     }
-    // A group with no distance to list is no group.
-    let mut groups: Vec<_> = kept
-        .into_iter()
-        .filter(|_| config.max_per_category > 0)
-        .collect();
+    // A group with no distance to list is no group: with max_per_category 0 there is none.
+    let mut groups: Vec<_> = if config.max_per_category == 0 {
+        Vec::new()
+    } else {
+        kept.into_iter().collect()
+    };
     groups.sort_by(|a, b| a.1[0].1.total_cmp(&b.1[0].1).then(a.0.cmp(&b.0)));
     CandidateObjects {
         candidate,
