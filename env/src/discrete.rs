@@ -16,6 +16,10 @@ use spatialnav_scenes::NavGraph;
 
 use crate::episode::{Episode, VisibleObject, VisibleObjects};
 use crate::error::{EnvError, Result};
+use crate::observe::observation::{
+    AgentPlace, CandidateView, HistoryStep, ObjectView, Observation, Privileged,
+};
+use crate::observe::observer::Components;
 
 /// How a discrete episode runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -355,6 +359,80 @@ impl DiscreteSim {
             .iter()
             .map(|&g| self.graph.shortest_distance(self.state.viewpoint, g))
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Where the agent is, as the [`Observer`](crate::observe::observer::Observer) reads it.
+    pub fn place(&self) -> AgentPlace {
+        let graph = &self.graph;
+        AgentPlace {
+            scan: graph.scan().to_string(),
+            place: Some(self.state.viewpoint),
+            position: self.position(),
+            heading: self.state.heading,
+            candidates: self
+                .candidates
+                .iter()
+                .map(|c| graph.viewpoint(c.viewpoint).position)
+                .collect(),
+            trail: self
+                .trajectory
+                .iter()
+                .map(|s| graph.viewpoint(s.viewpoint).position)
+                .collect(),
+        }
+    }
+
+    /// What a policy sees now, with the scene-graph `components` built for [`Self::place`];
+    /// the goal goes in only when `privileged` (the oracle's channel).
+    pub fn observation(&self, components: Components, privileged: bool) -> Observation {
+        let graph = &self.graph;
+        let id = |v: usize| graph.viewpoint(v).id.clone();
+        Observation {
+            task: self.episode.task,
+            instr_id: self.episode.instr_id.clone(),
+            scan: self.episode.scan.clone(),
+            instruction: self.episode.instruction.clone(),
+            step: self.steps,
+            max_steps: self.config.max_steps,
+            place: id(self.state.viewpoint),
+            position: self.position(),
+            heading: self.state.heading,
+            elevation: self.state.elevation,
+            history: self
+                .trajectory
+                .windows(2)
+                .map(|w| HistoryStep {
+                    place: id(w[0].viewpoint),
+                    chosen: id(w[1].viewpoint),
+                })
+                .collect(),
+            candidates: self
+                .candidates
+                .iter()
+                .enumerate()
+                .map(|(k, c)| CandidateView {
+                    slot: k + 1,
+                    id: id(c.viewpoint),
+                    rel_heading: c.rel_heading,
+                    rel_elevation: c.rel_elevation,
+                    distance: c.distance,
+                    position: graph.viewpoint(c.viewpoint).position,
+                })
+                .collect(),
+            visible_objects: self
+                .visible_objects()
+                .iter()
+                .map(|o| ObjectView {
+                    id: o.obj_id.clone(),
+                    name: o.name.clone(),
+                })
+                .collect(),
+            components,
+            privileged: privileged.then(|| Privileged {
+                oracle_action: self.oracle_action(),
+                goal_distance: self.goal_distance(),
+            }),
+        }
     }
 
     /// The action a shortest-path expert takes here: STOP at a goal (naming the target object,

@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use spatialnav_env::house_dataset::builtin_world;
 use spatialnav_env::observe::object_names::{plural_name, ObjectNames};
 use spatialnav_env::observe::observer::{
-    Annotation, Observation, ObservationConfig, Observer, PanoramaKind, SceneSource,
+    Annotation, Components, ObservationConfig, Observer, PanoramaKind, SceneSource,
 };
 use spatialnav_env::{DiscreteConfig, Task};
 use spatialnav_scenes::house::{generate, HouseConfig};
@@ -75,7 +75,7 @@ fn vocabulary(truth: &GroundTruth, by_name: bool) -> BTreeMap<String, String> {
 
 /// Every step of `WALKS` expert walks in different houses, observed with `config`: the scan
 /// and the observation.
-fn walk(config: ObservationConfig) -> Vec<(String, Observation)> {
+fn walk(config: ObservationConfig) -> Vec<(String, Components)> {
     let world = builtin_world(Task::R2r, DiscreteConfig::default()).unwrap();
     let observer = Observer::new(config, SceneSource::Builtin).unwrap();
     let mut scans = BTreeSet::new();
@@ -87,7 +87,7 @@ fn walk(config: ObservationConfig) -> Vec<(String, Observation)> {
             continue;
         }
         loop {
-            out.push((scan.clone(), observer.observe(&sim).unwrap()));
+            out.push((scan.clone(), observer.observe(&sim.place()).unwrap()));
             if sim.is_done() {
                 break;
             }
@@ -119,7 +119,7 @@ fn texts(names: Option<ObjectNames>) -> ObservationConfig {
 /// scene's names, else the categories), and returns the words the panorama used and those
 /// (singular) that the panorama and the remote objects used at the same step.
 fn one_vocabulary(
-    steps: &[(String, Observation)],
+    steps: &[(String, Components)],
     by_name: bool,
 ) -> (BTreeSet<String>, BTreeSet<String>) {
     let (mut used, mut shared) = (BTreeSet::new(), BTreeSet::new());
@@ -216,7 +216,7 @@ fn a_predicted_graph_names_its_detections_by_category_under_either_setting() {
     };
     let obs = Observer::new(config, SceneSource::Builtin)
         .unwrap()
-        .observe(&sim)
+        .observe(&sim.place())
         .unwrap();
     let remote = obs.remote_objects.unwrap();
     let names = remote_names(&remote);

@@ -15,7 +15,7 @@ fn every_component_for_a_walk_and_the_cache_renders_each_viewpoint_once() {
     let mut sim = world.start(0).unwrap();
     let mut seen = Vec::new();
     for _ in 0..4 {
-        let obs = observer.observe(&sim).unwrap();
+        let obs = observer.observe(&sim.place()).unwrap();
         let map = obs.spatial_map.as_ref().unwrap();
         assert_eq!(
             (map.width, map.height, map.rgb.len()),
@@ -34,7 +34,7 @@ fn every_component_for_a_walk_and_the_cache_renders_each_viewpoint_once() {
             obs.map_text
         );
         // The same state observes the same bytes.
-        assert_eq!(observer.observe(&sim).unwrap(), obs);
+        assert_eq!(observer.observe(&sim.place()).unwrap(), obs);
         seen.push(sim.state().viewpoint);
         if sim.candidates().is_empty() {
             break;
@@ -60,7 +60,7 @@ fn text_and_seq_panoramas_and_the_predicted_graph() {
         SceneSource::Builtin,
     )
     .unwrap();
-    let obs = text.observe(&sim).unwrap();
+    let obs = text.observe(&sim.place()).unwrap();
     let panorama = obs.panorama_text.unwrap();
     assert_eq!(panorama.lines().count(), 8, "{panorama}");
     assert!(panorama.starts_with("front: "), "{panorama}");
@@ -77,12 +77,12 @@ fn text_and_seq_panoramas_and_the_predicted_graph() {
         SceneSource::Builtin,
     )
     .unwrap();
-    let views = seq.observe(&sim).unwrap().views.unwrap();
+    let views = seq.observe(&sim.place()).unwrap().views.unwrap();
     assert_eq!(views.len(), 8);
     assert!(views.iter().all(|v| v.width == 256 && v.height == 256));
     // Everything off: nothing is built.
     let off = Observer::new(ObservationConfig::default(), SceneSource::Builtin).unwrap();
-    assert_eq!(off.observe(&sim).unwrap(), Default::default());
+    assert_eq!(off.observe(&sim.place()).unwrap(), Default::default());
 }
 
 #[test]
@@ -99,6 +99,6 @@ fn bad_configurations_and_missing_scenes_are_errors() {
         SceneSource::Dataset("/nonexistent".into()),
     )
     .unwrap();
-    let e = missing.observe(&sim).unwrap_err().to_string();
+    let e = missing.observe(&sim.place()).unwrap_err().to_string();
     assert!(e.contains("no scene folder"), "{e}");
 }

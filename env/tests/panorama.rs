@@ -13,7 +13,7 @@ fn turned_views_match_direct_renders() {
     let cache = PanoramaCache::new(128, 64 << 20);
     for (vp, heading) in [(0usize, 0.0f64), (1, 0.3), (2, -2.0), (3, 1.234), (4, 3.1)] {
         let p = scene.graph.viewpoints()[vp].position;
-        let ring = cache.ring(scene.id(), vp, p, &raster).unwrap();
+        let ring = cache.ring(scene.id(), Some(vp), p, &raster).unwrap();
         let turned = turn_ring(&ring, heading).unwrap();
         let direct = raster
             .render_views(p, heading, 0.0, VIEW_COUNT, 128, &view_options())
@@ -51,7 +51,7 @@ fn turned_views_match_direct_renders() {
     // At heading 0 the columns within 22.5° of each view's axis come from that view itself,
     // pixel for pixel (the rest from its neighbours).
     let p = scene.graph.viewpoints()[0].position;
-    let ring = cache.ring(scene.id(), 0, p, &raster).unwrap();
+    let ring = cache.ring(scene.id(), Some(0), p, &raster).unwrap();
     assert_eq!(cache.renders(), 5, "a cached ring is not rendered again");
     let turned = turn_ring(&ring, 0.0).unwrap();
     let (w, band) = (
@@ -74,16 +74,16 @@ fn the_cache_keeps_to_its_budget_and_rejects_bad_input() {
     let cache = PanoramaCache::new(32, 2 * ring_bytes(32));
     for vp in 0..4 {
         let p = scene.graph.viewpoints()[vp].position;
-        cache.ring(scene.id(), vp, p, &raster).unwrap();
+        cache.ring(scene.id(), Some(vp), p, &raster).unwrap();
     }
     assert_eq!(cache.renders(), 4);
     // Viewpoint 0 was evicted (oldest first), viewpoint 3 was not.
     let p = |vp: usize| scene.graph.viewpoints()[vp].position;
-    cache.ring(scene.id(), 3, p(3), &raster).unwrap();
+    cache.ring(scene.id(), Some(3), p(3), &raster).unwrap();
     assert_eq!(cache.renders(), 4);
-    cache.ring(scene.id(), 0, p(0), &raster).unwrap();
+    cache.ring(scene.id(), Some(0), p(0), &raster).unwrap();
     assert_eq!(cache.renders(), 5);
-    let ring = cache.ring(scene.id(), 0, p(0), &raster).unwrap();
+    let ring = cache.ring(scene.id(), Some(0), p(0), &raster).unwrap();
     assert!(turn_ring(&ring[..7], 0.0).is_err());
     assert!(turn_ring(&ring, f64::NAN).is_err());
 }

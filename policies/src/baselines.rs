@@ -4,10 +4,11 @@ use std::f64::consts::FRAC_PI_2;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use spatialnav_env::{Action, DiscreteSim};
+use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::Action;
 
-use crate::error::Result;
-use crate::policy::Policy;
+use crate::error::{PolicyError, Result};
+use crate::policy::{Decision, Policy};
 
 /// Picks a candidate uniformly at random at every step and never stops on its own, so its
 /// episodes end at the step limit (the usual random-walk baseline of VLN papers).
@@ -26,13 +27,14 @@ impl RandomPolicy {
 }
 
 impl Policy for RandomPolicy {
-    fn act(&mut self, sim: &DiscreteSim) -> Result<Action> {
-        let n = sim.candidates().len();
+    fn act(&mut self, obs: &Observation) -> Result<Decision> {
+        let n = obs.candidates.len();
         Ok(if n == 0 {
             Action::Stop { object: None }
         } else {
             Action::Move(self.rng.random_range(0..n))
-        })
+        }
+        .into())
     }
 }
 
@@ -42,27 +44,28 @@ impl Policy for RandomPolicy {
 pub struct ForwardPolicy;
 
 impl Policy for ForwardPolicy {
-    fn act(&mut self, sim: &DiscreteSim) -> Result<Action> {
-        let best = sim
-            .candidates()
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.rel_heading.abs().total_cmp(&b.1.rel_heading.abs()));
-        Ok(match best {
-            Some((k, c)) if c.rel_heading.abs() <= FRAC_PI_2 => Action::Move(k),
+    fn act(&mut self, obs: &Observation) -> Result<Decision> {
+        Ok(match obs.nearest_heading() {
+            Some(k) if obs.candidates[k].rel_heading.abs() <= FRAC_PI_2 => Action::Move(k),
             _ => Action::Stop { object: None },
-        })
+        }
+        .into())
     }
 }
 
 /// The shortest-path expert: walks a shortest path to the nearest goal viewpoint and stops
-/// there, naming the target object (REVERIE).
+/// there, naming the target object (REVERIE). It reads the goal through the privileged
+/// channel, so it is a baseline, not an agent.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OraclePolicy;
 
 impl Policy for OraclePolicy {
-    fn act(&mut self, sim: &DiscreteSim) -> Result<Action> {
-        Ok(sim.oracle_action())
+    fn act(&mut self, obs: &Observation) -> Result<Decision> {
+        let privileged = obs.privileged.as_ref().ok_or_else(|| PolicyError::Act {
+            instr_id: obs.instr_id.clone(),
+            message: "the oracle reads the goal, but the observation has no privileged channel (declare Needs::privileged)".into(),
+        })?;
+        Ok(privileged.oracle_action.clone().into())
     }
 }
 
@@ -71,7 +74,7 @@ impl Policy for OraclePolicy {
 pub struct StopPolicy;
 
 impl Policy for StopPolicy {
-    fn act(&mut self, _sim: &DiscreteSim) -> Result<Action> {
-        Ok(Action::Stop { object: None })
+    fn act(&mut self, _obs: &Observation) -> Result<Decision> {
+        Ok(Action::Stop { object: None }.into())
     }
 }

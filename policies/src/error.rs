@@ -24,6 +24,44 @@ pub enum PolicyError {
         /// What went wrong.
         message: String,
     },
+    /// A setting is out of range (names the setting and what it takes).
+    #[error("{0}")]
+    Setting(String),
+    /// A prompt template could not be read or parsed.
+    #[error("prompt template {origin}: {message}")]
+    Template {
+        /// The file or folder.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// An LLM policy was asked for without an LLM endpoint.
+    #[error("policy {policy:?} asks an LLM: give an endpoint (--llm-base-url or OPENAI_BASE_URL) and a model (--llm-model or SPATIALNAV_LLM_MODEL)")]
+    NeedsLlm {
+        /// The policy.
+        policy: String,
+    },
+    /// The LLM endpoint failed in a way no retry mends (unreachable, not OpenAI-compatible,
+    /// the key refused, the cache unwritable).
+    #[error("episode {instr_id} step {step}: {source}")]
+    Llm {
+        /// The episode.
+        instr_id: String,
+        /// The step (0 = the first decision).
+        step: usize,
+        /// The client's error.
+        source: crate::llm::LlmError,
+    },
+    /// `--replay` found no cached reply for a request.
+    #[error("replay: the cache has no reply for episode {instr_id} step {step} (request {key}); run without --replay to fill it")]
+    ReplayMiss {
+        /// The episode.
+        instr_id: String,
+        /// The step (0 = the first decision).
+        step: usize,
+        /// The request's cache key.
+        key: String,
+    },
     /// The run was asked to stop (Ctrl-C) while the policy was deciding.
     #[error("interrupted")]
     Interrupted,

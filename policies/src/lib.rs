@@ -1,11 +1,13 @@
 //! Policies for spatialnav: the `Policy` trait and its registry, the baselines, the LLM client
-//! with its response cache, and the rollout runner that evaluates a policy over many episodes.
+//! with its response cache, the LLM policies driven by prompt templates, and the rollout
+//! runner that evaluates a policy over many episodes at once.
 
 #![warn(missing_docs)]
 
 pub mod baselines;
 pub mod error;
 pub mod llm;
+pub mod llm_policy;
 pub mod policy;
 pub mod runner;
 
@@ -15,7 +17,11 @@ pub use llm::{
     CacheMode, ChatReply, ChatRequest, LlmClient, LlmConfig, LlmError, Message, PriceTable,
     ResponseCache, Usage,
 };
-pub use policy::{Policy, PolicyFactory, PolicyRegistry};
+pub use llm_policy::{Fallback, LlmPolicy, PromptTemplate};
+pub use policy::{
+    Agent, Decision, Needs, Policy, PolicyFactory, PolicyRegistry, PolicySetup, Telemetry,
+};
 pub use runner::{
-    rollout, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult, RolloutWriter, StopSignal,
+    rollout, rollout_resuming, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult,
+    RolloutWriter, StepRecord, StopSignal,
 };

@@ -1,106 +1,304 @@
-//! The `Policy` trait and the registry of policies by name.
+//! The `Policy` trait, the decision it returns, and the registry of policies by name.
+//!
+//! Design: a policy sees an [`Observation`], never the simulator, and says what it needs
+//! ([`Needs`]): which scene-graph components the runner's observer builds for it, and whether
+//! it reads the goal (only the oracle does). The registry maps a name to a builder that turns
+//! a [`PolicySetup`] (the shared LLM client, the fallback rule) into an [`Agent`]: the needs
+//! plus a factory that makes one policy instance per episode, so that concurrent episodes
+//! never share one.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
-use spatialnav_env::{Action, DiscreteSim};
+use serde::{Deserialize, Serialize};
+use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::observe::observer::ObservationConfig;
+use spatialnav_env::Action;
 
 use crate::baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
 use crate::error::{PolicyError, Result};
+use crate::llm::{LlmClient, PriceTable};
+use crate::llm_policy::{Fallback, LlmPolicy, PromptTemplate};
 
-/// A navigation agent: told when an episode starts, then asked for one action per step.
-///
-/// A policy reads the simulator's observable state (instruction, pose, candidates, visible
-/// objects). Only the oracle reads privileged state (the goal); it is a baseline, not an agent.
-pub trait Policy: Send {
-    /// A new episode starts in `sim`.
-    fn reset(&mut self, sim: &DiscreteSim) {
-        let _ = sim;
-    }
-
-    /// The action to take in `sim`'s current state.
-    fn act(&mut self, sim: &DiscreteSim) -> Result<Action>;
+/// What one decision cost and what went wrong on the way (all zero for a policy that asks no
+/// model).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Requests sent to the endpoint (cache hits not counted).
+    #[serde(default)]
+    pub requests: u32,
+    /// Replies read from the response cache.
+    #[serde(default)]
+    pub cache_hits: u32,
+    /// Retries after timeouts, 429 and 5xx.
+    #[serde(default)]
+    pub retries: u32,
+    /// Prompt tokens, as the endpoint counted them (a cached reply keeps its original count).
+    #[serde(default)]
+    pub prompt_tokens: u64,
+    /// Completion tokens.
+    #[serde(default)]
+    pub completion_tokens: u64,
+    /// The cost in US dollars by the price table (0 for a model the table does not know).
+    #[serde(default)]
+    pub cost_usd: f64,
+    /// Seconds spent waiting for replies.
+    #[serde(default)]
+    pub latency_s: f64,
+    /// What went wrong and how it was handled (`"parse"`, `"invalid_id"`, `"refusal"`,
+    /// `"request_failed"`, `"fallback:stop"`, …).
+    #[serde(default)]
+    pub faults: Vec<String>,
+    /// The SHA-256 of every prompt rendered for this decision (a corrected reply adds one).
+    #[serde(default)]
+    pub prompt_sha256: Vec<String>,
+    /// The prompt template, `<policy>/<version>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub template: Option<String>,
+    /// PNG bytes of the images sent.
+    #[serde(default)]
+    pub image_bytes: u64,
+    /// An estimate of the visual tokens those images cost.
+    #[serde(default)]
+    pub visual_tokens: u64,
 }
 
-/// Makes a policy for one episode from a seed (derived from the rollout seed and the episode,
-/// so that results do not depend on which thread runs which episode).
-pub type PolicyFactory = Box<dyn Fn(u64) -> Box<dyn Policy> + Send + Sync>;
+impl Telemetry {
+    /// Adds another decision's telemetry to this one (the template is kept).
+    pub fn add(&mut self, other: &Telemetry) {
+        self.requests += other.requests;
+        self.cache_hits += other.cache_hits;
+        self.retries += other.retries;
+        self.prompt_tokens += other.prompt_tokens;
+        self.completion_tokens += other.completion_tokens;
+        self.cost_usd += other.cost_usd;
+        self.latency_s += other.latency_s;
+        self.faults.extend(other.faults.iter().cloned());
+        self.prompt_sha256
+            .extend(other.prompt_sha256.iter().cloned());
+        self.image_bytes += other.image_bytes;
+        self.visual_tokens += other.visual_tokens;
+        if self.template.is_none() {
+            self.template.clone_from(&other.template);
+        }
+    }
+}
+
+/// What a policy decided at one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// The action (for REVERIE, STOP names the object).
+    pub action: Action,
+    /// The policy's reasoning, when it gave one.
+    pub thought: Option<String>,
+    /// Tokens, latency and faults.
+    pub telemetry: Telemetry,
+}
+
+impl From<Action> for Decision {
+    fn from(action: Action) -> Self {
+        Self {
+            action,
+            thought: None,
+            telemetry: Telemetry::default(),
+        }
+    }
+}
+
+/// A navigation agent: told when an episode starts, then asked for one decision per step.
+pub trait Policy: Send {
+    /// A new episode starts; `observation` is its first step.
+    fn reset(&mut self, observation: &Observation) -> Result<()> {
+        let _ = observation;
+        Ok(())
+    }
+
+    /// The decision at this step.
+    fn act(&mut self, observation: &Observation) -> Result<Decision>;
+}
+
+/// What a policy needs the runner to put in its observations.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Needs {
+    /// The scene-graph components to build (all off: none are built).
+    pub observation: ObservationConfig,
+    /// Whether the policy reads the goal ([`Observation::privileged`]); only the oracle does.
+    pub privileged: bool,
+}
+
+/// Makes the policy of one episode from a seed (derived from the rollout seed and the
+/// episode, so that results do not depend on which worker runs which episode).
+pub type PolicyFactory = Arc<dyn Fn(u64) -> Result<Box<dyn Policy>> + Send + Sync>;
+
+/// A policy ready to run: its name, its needs and its per-episode factory.
+#[derive(Clone)]
+pub struct Agent {
+    /// The policy's name.
+    pub name: String,
+    /// What its observations must hold.
+    pub needs: Needs,
+    /// Makes one instance per episode.
+    pub factory: PolicyFactory,
+}
+
+impl std::fmt::Debug for Agent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Agent")
+            .field("name", &self.name)
+            .field("needs", &self.needs)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Agent {
+    /// An agent from a name, its needs and a factory.
+    pub fn new(
+        name: impl Into<String>,
+        needs: Needs,
+        factory: impl Fn(u64) -> Result<Box<dyn Policy>> + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            needs,
+            factory: Arc::new(factory),
+        }
+    }
+
+    /// Makes the policy of one episode.
+    pub fn make(&self, seed: u64) -> Result<Box<dyn Policy>> {
+        (self.factory)(seed)
+    }
+}
+
+/// What the builders share: the LLM client (one per run, so that its bound on requests in
+/// flight, its cache and its counters cover every episode) and what an LLM policy does when a
+/// reply stays unusable.
+#[derive(Debug, Clone, Default)]
+pub struct PolicySetup {
+    /// The client of the LLM policies; they refuse to build without one.
+    pub llm: Option<Arc<LlmClient>>,
+    /// The action taken when a reply stays unusable after its correction.
+    pub fallback: Fallback,
+    /// What the models' tokens cost.
+    pub prices: PriceTable,
+}
+
+type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
+
+/// One registered policy.
+struct Entry {
+    description: String,
+    needs_llm: bool,
+    build: Builder,
+}
 
 /// Policies by name.
 pub struct PolicyRegistry {
-    factories: BTreeMap<String, (String, PolicyFactory)>,
+    entries: BTreeMap<String, Entry>,
 }
 
 impl Default for PolicyRegistry {
+    /// The baselines and the LLM policies of the prompt catalogue.
     fn default() -> Self {
         let mut r = Self {
-            factories: BTreeMap::new(),
+            entries: BTreeMap::new(),
         };
-        r.register(
+        let plain = Needs::default();
+        r.register_simple(
             "random",
             "a uniformly random candidate, never STOP before the step limit",
+            plain,
             |seed| Box::new(RandomPolicy::new(seed)),
         );
-        r.register(
+        r.register_simple(
             "forward",
             "the candidate closest to the current heading; STOP when none is within 90°",
+            plain,
             |_| Box::new(ForwardPolicy),
         );
-        r.register(
+        r.register_simple(
             "oracle",
-            "the shortest path to the nearest goal, grounding the target object",
+            "the shortest path to the nearest goal, grounding the target object (reads the goal)",
+            Needs {
+                privileged: true,
+                ..plain
+            },
             |_| Box::new(OraclePolicy),
         );
-        r.register("stop", "STOP at the start", |_| Box::new(StopPolicy));
+        r.register_simple("stop", "STOP at the start", plain, |_| Box::new(StopPolicy));
+        for template in PromptTemplate::catalogue() {
+            let template = Arc::new(template);
+            let name = template.policy.clone();
+            let description = template.description.clone();
+            r.entries.insert(
+                name.clone(),
+                Entry {
+                    description,
+                    needs_llm: true,
+                    build: Box::new(move |setup: &PolicySetup| {
+                        LlmPolicy::agent(template.clone(), setup)
+                    }),
+                },
+            );
+        }
         r
     }
 }
 
 impl std::fmt::Debug for PolicyRegistry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_list().entries(self.factories.keys()).finish()
+        f.debug_list().entries(self.entries.keys()).finish()
     }
 }
 
 impl PolicyRegistry {
-    /// Adds (or replaces) a policy under a name.
-    pub fn register(
+    /// Adds (or replaces) a policy that needs nothing but a seed.
+    pub fn register_simple(
         &mut self,
         name: &str,
         description: &str,
-        factory: impl Fn(u64) -> Box<dyn Policy> + Send + Sync + 'static,
+        needs: Needs,
+        make: impl Fn(u64) -> Box<dyn Policy> + Send + Sync + 'static,
     ) {
-        self.factories.insert(
+        let make = Arc::new(make);
+        let owned = name.to_string();
+        self.entries.insert(
             name.to_string(),
-            (description.to_string(), Box::new(factory)),
+            Entry {
+                description: description.to_string(),
+                needs_llm: false,
+                build: Box::new(move |_| {
+                    let make = make.clone();
+                    Ok(Agent::new(owned.clone(), needs, move |seed| Ok(make(seed))))
+                }),
+            },
         );
     }
 
     /// The registered names with their descriptions, sorted by name.
     pub fn names(&self) -> Vec<(&str, &str)> {
-        self.factories
+        self.entries
             .iter()
-            .map(|(k, (d, _))| (k.as_str(), d.as_str()))
+            .map(|(k, e)| (k.as_str(), e.description.as_str()))
             .collect()
     }
 
-    /// The factory of a policy.
-    pub fn factory(&self, name: &str) -> Result<&PolicyFactory> {
-        self.factories
+    /// Whether a policy talks to an LLM endpoint.
+    pub fn needs_llm(&self, name: &str) -> Result<bool> {
+        Ok(self.entry(name)?.needs_llm)
+    }
+
+    fn entry(&self, name: &str) -> Result<&Entry> {
+        self.entries
             .get(name)
-            .map(|(_, f)| f)
             .ok_or_else(|| PolicyError::UnknownPolicy {
                 name: name.to_string(),
-                known: self
-                    .factories
-                    .keys()
-                    .cloned()
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                known: self.entries.keys().cloned().collect::<Vec<_>>().join(", "),
             })
     }
 
-    /// Makes a policy by name.
-    pub fn make(&self, name: &str, seed: u64) -> Result<Box<dyn Policy>> {
-        Ok(self.factory(name)?(seed))
+    /// The agent of a policy, built with `setup`.
+    pub fn build(&self, name: &str, setup: &PolicySetup) -> Result<Agent> {
+        (self.entry(name)?.build)(setup)
     }
 }

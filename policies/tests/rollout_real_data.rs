@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
-use spatialnav_policies::{rollout, PolicyRegistry, RolloutConfig, StopSignal};
+use spatialnav_policies::{rollout, PolicyRegistry, PolicySetup, RolloutConfig, StopSignal};
 use spatialnav_scenes::data_dir_for_test;
 
 fn world(task: Task) -> Option<Arc<DiscreteWorld>> {
@@ -19,21 +19,16 @@ fn run(
     threads: usize,
     episodes: Option<usize>,
 ) -> spatialnav_policies::RolloutResult {
-    let registry = PolicyRegistry::default();
-    let factory = registry.factory(policy).unwrap();
+    let agent = PolicyRegistry::default()
+        .build(policy, &PolicySetup::default())
+        .unwrap();
     let config = RolloutConfig {
         episodes,
         seed: 11,
-        threads,
+        concurrency: threads,
+        scenes: None,
     };
-    rollout(
-        world,
-        factory.as_ref(),
-        &config,
-        &|_| {},
-        &StopSignal::default(),
-    )
-    .unwrap()
+    rollout(world, &agent, &config, &|_| {}, &StopSignal::default()).unwrap()
 }
 
 #[test]
@@ -98,9 +93,17 @@ fn reverie_oracle_finds_and_grounds_every_object() {
 #[test]
 fn unknown_policy_names_the_known_ones() {
     let e = PolicyRegistry::default()
-        .make("nope", 0)
-        .err()
-        .unwrap()
+        .build("nope", &PolicySetup::default())
+        .unwrap_err()
         .to_string();
     assert!(e.contains("oracle") && e.contains("random"), "{e}");
+    // An LLM policy without an endpoint says what to give it.
+    let e = PolicyRegistry::default()
+        .build("spatialnav", &PolicySetup::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("--llm-base-url") && e.contains("--llm-model"),
+        "{e}"
+    );
 }

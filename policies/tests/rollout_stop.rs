@@ -5,10 +5,27 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use spatialnav_env::house_dataset::builtin_world;
-use spatialnav_env::{Action, DiscreteConfig, DiscreteSim, DiscreteWorld, Task};
+use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_policies::{
-    rollout, rollout_to_dir, OraclePolicy, Policy, PolicyError, RolloutConfig, StopSignal,
+    rollout, rollout_to_dir, Agent, Decision, Needs, OraclePolicy, Policy, PolicyError,
+    RolloutConfig, StopSignal,
 };
+
+/// What the oracle needs: the goal.
+fn oracle_needs() -> Needs {
+    Needs {
+        privileged: true,
+        ..Needs::default()
+    }
+}
+
+fn config(concurrency: usize) -> RolloutConfig {
+    RolloutConfig {
+        concurrency,
+        ..RolloutConfig::default()
+    }
+}
 
 /// The oracle, which asks the run to stop once `after` decisions were taken over all episodes.
 struct StopsTheRun {
@@ -18,11 +35,11 @@ struct StopsTheRun {
 }
 
 impl Policy for StopsTheRun {
-    fn act(&mut self, sim: &DiscreteSim) -> spatialnav_policies::Result<Action> {
+    fn act(&mut self, obs: &Observation) -> spatialnav_policies::Result<Decision> {
         if self.decisions.fetch_add(1, Ordering::SeqCst) + 1 >= self.after {
             self.stop.request();
         }
-        OraclePolicy.act(sim)
+        OraclePolicy.act(obs)
     }
 }
 
@@ -33,14 +50,14 @@ struct FailsOnce {
 }
 
 impl Policy for FailsOnce {
-    fn act(&mut self, sim: &DiscreteSim) -> spatialnav_policies::Result<Action> {
+    fn act(&mut self, obs: &Observation) -> spatialnav_policies::Result<Decision> {
         if self.index == self.target {
             return Err(PolicyError::Act {
-                instr_id: sim.episode().instr_id.clone(),
+                instr_id: obs.instr_id.clone(),
                 message: "boom".into(),
             });
         }
-        OraclePolicy.act(sim)
+        OraclePolicy.act(obs)
     }
 }
 
@@ -53,21 +70,27 @@ fn a_stop_request_ends_the_run_with_the_finished_episodes_written_as_partial() {
     let world = world();
     let dir = std::env::temp_dir().join(format!("spatialnav-stop-{}", std::process::id()));
     for threads in [1, 2] {
+        let _ = std::fs::remove_dir_all(&dir);
         let stop = StopSignal::default();
         let decisions = Arc::new(AtomicUsize::new(0));
-        let make = |_seed: u64| -> Box<dyn Policy> {
-            Box::new(StopsTheRun {
-                decisions: decisions.clone(),
+        let (d, s) = (decisions.clone(), stop.clone());
+        let agent = Agent::new("stops-the-run", oracle_needs(), move |_seed| {
+            Ok(Box::new(StopsTheRun {
+                decisions: d.clone(),
                 after: 40,
-                stop: stop.clone(),
-            })
-        };
-        let config = RolloutConfig {
-            episodes: None,
-            seed: 0,
-            threads,
-        };
-        let r = rollout_to_dir(&world, &make, &config, &dir, &BTreeMap::new(), &stop).unwrap();
+                stop: s.clone(),
+            }))
+        });
+        let r = rollout_to_dir(
+            &world,
+            &agent,
+            &config(threads),
+            &dir,
+            &BTreeMap::new(),
+            &BTreeMap::new(),
+            &stop,
+        )
+        .unwrap();
         assert!(r.interrupted, "threads {threads}");
         assert_eq!(r.planned, world.len());
         assert!(
@@ -98,10 +121,10 @@ fn a_stop_request_ends_the_run_with_the_finished_episodes_written_as_partial() {
 #[test]
 fn a_complete_run_is_not_partial() {
     let world = world();
-    let make = |_seed: u64| -> Box<dyn Policy> { Box::new(OraclePolicy) };
+    let agent = Agent::new("oracle", oracle_needs(), |_| Ok(Box::new(OraclePolicy)));
     let r = rollout(
         &world,
-        &make,
+        &agent,
         &RolloutConfig::default(),
         &|_| {},
         &StopSignal::default(),
@@ -114,16 +137,17 @@ fn a_complete_run_is_not_partial() {
 #[test]
 fn a_failing_policy_stops_the_run_and_reports_its_episode() {
     let world = world();
-    let started = AtomicUsize::new(0);
-    let make = |_seed: u64| -> Box<dyn Policy> {
-        Box::new(FailsOnce {
+    let started = Arc::new(AtomicUsize::new(0));
+    let counter = started.clone();
+    let agent = Agent::new("fails-once", oracle_needs(), move |_| {
+        Ok(Box::new(FailsOnce {
             target: 3,
-            index: started.fetch_add(1, Ordering::SeqCst),
-        })
-    };
+            index: counter.fetch_add(1, Ordering::SeqCst),
+        }))
+    });
     let e = rollout(
         &world,
-        &make,
+        &agent,
         &RolloutConfig::default(),
         &|_| {},
         &StopSignal::default(),
@@ -132,4 +156,75 @@ fn a_failing_policy_stops_the_run_and_reports_its_episode() {
     assert!(e.to_string().contains("boom"), "{e}");
     // One worker: the episodes after the failing one never start.
     assert_eq!(started.load(Ordering::SeqCst), 4);
+}
+
+#[test]
+fn a_killed_run_resumes_with_every_episode_once() {
+    let world = world();
+    let dir = std::env::temp_dir().join(format!("spatialnav-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let agent = Agent::new("oracle", oracle_needs(), |_| Ok(Box::new(OraclePolicy)));
+    let identity: BTreeMap<String, serde_json::Value> =
+        [("policy".to_string(), "oracle".into())].into();
+    let run = |stop: &StopSignal| {
+        rollout_to_dir(
+            &world,
+            &agent,
+            &config(2),
+            &dir,
+            &identity,
+            &BTreeMap::new(),
+            stop,
+        )
+    };
+    let full = run(&StopSignal::default()).unwrap();
+    // A kill mid-way: keep the first 25 lines and half of the 26th.
+    let text = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let torn = format!(
+        "{}\n{}",
+        lines[..25].join("\n"),
+        &lines[25][..lines[25].len() / 2]
+    );
+    std::fs::write(dir.join("episodes.jsonl"), torn).unwrap();
+    let resumed = run(&StopSignal::default()).unwrap();
+    assert_eq!(resumed.resumed, 25);
+    assert!(!resumed.interrupted);
+    assert_eq!(resumed.records, full.records);
+    let text = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();
+    let mut ids: Vec<String> = text
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["instr_id"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(ids.len(), world.len());
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), world.len(), "no episode twice");
+    // Another setup in the same folder is refused, naming what differs.
+    let other: BTreeMap<String, serde_json::Value> =
+        [("policy".to_string(), "random".into())].into();
+    let e = rollout_to_dir(
+        &world,
+        &agent,
+        &config(1),
+        &dir,
+        &other,
+        &BTreeMap::new(),
+        &StopSignal::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("another setup") && e.contains("policy"), "{e}");
+    // A damaged line that is not the last is an error naming the line.
+    let mut broken: Vec<String> = text.lines().map(str::to_string).collect();
+    broken[3] = "{not json".into();
+    std::fs::write(dir.join("episodes.jsonl"), broken.join("\n") + "\n").unwrap();
+    let e = run(&StopSignal::default()).unwrap_err().to_string();
+    assert!(e.contains("line 4"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -317,29 +317,6 @@ pub fn observation_arrays<'py>(
     ))
 }
 
-/// The Gymnasium-style observation dict of a simulator's state (what a Python policy sees).
-pub fn observation_dict<'py>(
-    py: Python<'py>,
-    sim: &DiscreteSim,
-    k: usize,
-    m: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let (candidates, mask, pose, objects) = observation_arrays(py, sim, k, m)?;
-    let d = PyDict::new(py);
-    d.set_item("instruction", &sim.episode().instruction)?;
-    d.set_item("candidates", candidates)?;
-    d.set_item("candidate_mask", mask)?;
-    d.set_item("pose", pose)?;
-    if sim.episode().target.is_some() {
-        let object_mask: Vec<i8> = (0..m)
-            .map(|i| (i < sim.visible_objects().len()) as i8)
-            .collect();
-        d.set_item("objects", objects)?;
-        d.set_item("object_mask", PyArray1::from_vec(py, object_mask))?;
-    }
-    Ok(d)
-}
-
 /// The info dict of a simulator's state (`max_objects`: the env's object slots, which the
 /// expert's REVERIE action indexes).
 pub fn sim_info<'py>(

@@ -6,42 +6,65 @@ use std::path::PathBuf;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use spatialnav_env::observe::compass::CompassSize;
-use spatialnav_env::observe::object_names::ObjectNames;
 use spatialnav_env::observe::observer::{
-    Annotation, Image, ObservationConfig, Observer as RustObserver, PanoramaKind, SceneSource,
+    Components, Image, ObservationConfig, Observer as RustObserver, SceneSource,
 };
 use spatialnav_env::observe::timing::time_observations;
 
 use crate::discrete::DiscreteEnv;
 use crate::errors::to_py;
 
-/// An observation config from keyword-style entries (see `ObservationConfig` in the stubs).
-fn parse_config(entries: &Bound<'_, PyDict>) -> PyResult<ObservationConfig> {
-    let mut c = ObservationConfig::default();
-    for (k, v) in entries.iter() {
-        let key: String = k.extract()?;
-        let text = || v.extract::<String>();
-        match key.as_str() {
-            "spatial_map" => c.spatial_map = Annotation::parse(&text()?).map_err(to_py)?,
-            "panorama" => c.panorama = PanoramaKind::parse(&text()?).map_err(to_py)?,
-            "remote_objects" => c.remote_objects = Annotation::parse(&text()?).map_err(to_py)?,
-            "object_names" => c.object_names = ObjectNames::parse(&text()?).map_err(to_py)?,
-            "radius" => c.map.radius = v.extract()?,
-            "map_size" => c.map.size_px = v.extract()?,
-            "heading_up" => c.map.heading_up = v.extract()?,
-            "compass_size" => {
-                c.compass_size = CompassSize::from_pixels(v.extract()?).map_err(to_py)?
-            }
-            "cache_mb" => c.cache_bytes = v.extract::<usize>()? << 20,
-            other => {
-                return Err(to_py(format!(
-                    "observation config: unknown key {other:?} (expected spatial_map, panorama, remote_objects, object_names, radius, map_size, heading_up, compass_size, cache_mb)"
-                )))
-            }
-        }
+/// An observation config from keyword-style entries: a preset name or a dict of settings
+/// (see `ObservationConfig::from_settings`).
+fn parse_config(py: Python<'_>, entries: &Bound<'_, PyAny>) -> PyResult<ObservationConfig> {
+    ObservationConfig::from_settings(&crate::llm::json_from_py(py, entries)?).map_err(to_py)
+}
+
+/// A configuration's settings as a dict (every key, defaults filled in).
+pub fn settings_dict<'py>(py: Python<'py>, c: &ObservationConfig) -> PyResult<Bound<'py, PyDict>> {
+    let text = serde_json::Value::Object(c.settings()).to_string();
+    py.import("json")?
+        .call_method1("loads", (text,))?
+        .cast_into::<PyDict>()
+        .map_err(Into::into)
+}
+
+/// The settings of an observation config, with the defaults filled in: `observations` is a
+/// preset name (`"spatialnav"`, …) or a dict of settings, optionally with `"preset"`.
+/// Unknown keys and bad values raise, naming them.
+#[pyfunction]
+pub fn observation_settings<'py>(
+    py: Python<'py>,
+    observations: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    settings_dict(py, &parse_config(py, observations)?)
+}
+
+/// The components of an observation config and their spaces' shapes:
+/// `{"images": {name: shape}, "texts": [name]}`.
+#[pyfunction]
+pub fn observation_shapes<'py>(
+    py: Python<'py>,
+    observations: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let c = parse_config(py, observations)?;
+    let images = PyDict::new(py);
+    for (name, shape) in c.image_shapes() {
+        images.set_item(name, shape)?;
     }
-    Ok(c)
+    let d = PyDict::new(py);
+    d.set_item("images", images)?;
+    d.set_item("texts", c.text_components())?;
+    Ok(d)
+}
+
+/// The observation presets: `[(name, description)]`.
+#[pyfunction]
+pub fn observation_presets() -> Vec<(String, String)> {
+    spatialnav_env::observe::settings::PRESETS
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect()
 }
 
 fn image<'py>(py: Python<'py>, im: Image) -> PyResult<Bound<'py, PyAny>> {
@@ -58,15 +81,16 @@ pub struct Observer {
 
 #[pymethods]
 impl Observer {
-    /// An observer with `config` (a dict: spatial_map / remote_objects in {"off", "gt",
-    /// "predicted"}, panorama in {"off", "text", "compass", "seq"}, object_names in
-    /// {"category", "name"}, radius, map_size, heading_up, compass_size, cache_mb) over the
-    /// built-in houses (`data_dir=None`) or the dataset in `data_dir`.
+    /// An observer with `config` (a preset name, or a dict: spatial_map / remote_objects in
+    /// {"off", "gt", "predicted"}, panorama in {"off", "text", "compass", "seq"},
+    /// object_names in {"category", "name"}, radius, map_size, heading_up, compass_size,
+    /// cache_mb, preset) over the built-in houses (`data_dir=None`) or the dataset in
+    /// `data_dir`.
     #[new]
     #[pyo3(signature = (config, data_dir=None))]
-    fn new(config: &Bound<'_, PyDict>, data_dir: Option<PathBuf>) -> PyResult<Self> {
+    fn new(py: Python<'_>, config: &Bound<'_, PyAny>, data_dir: Option<PathBuf>) -> PyResult<Self> {
         let source = data_dir.map_or(SceneSource::Builtin, SceneSource::Dataset);
-        let inner = RustObserver::new(parse_config(config)?, source).map_err(to_py)?;
+        let inner = RustObserver::new(parse_config(py, config)?, source).map_err(to_py)?;
         Ok(Self { inner })
     }
 
@@ -78,32 +102,9 @@ impl Observer {
         py: Python<'py>,
         env: PyRef<'_, DiscreteEnv>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let sim = &env.sim;
-        let obs = py.detach(|| self.inner.observe(sim)).map_err(to_py)?;
-        let d = PyDict::new(py);
-        if let Some(m) = obs.spatial_map {
-            d.set_item("spatial_map", image(py, m)?)?;
-        }
-        if let Some(t) = obs.map_text {
-            d.set_item("map_text", t)?;
-        }
-        if let Some(c) = obs.compass {
-            d.set_item("compass", image(py, c)?)?;
-        }
-        if let Some(views) = obs.views {
-            let list = PyList::empty(py);
-            for v in views {
-                list.append(image(py, v)?)?;
-            }
-            d.set_item("views", list)?;
-        }
-        if let Some(t) = obs.panorama_text {
-            d.set_item("panorama_text", t)?;
-        }
-        if let Some(t) = obs.remote_objects {
-            d.set_item("remote_objects", t)?;
-        }
-        Ok(d)
+        let place = env.sim.place();
+        let obs = py.detach(|| self.inner.observe(&place)).map_err(to_py)?;
+        components_dict(py, obs)
     }
 
     /// The observations of every sub-env of a vector env, batched: images stacked into
@@ -113,8 +114,10 @@ impl Observer {
         py: Python<'py>,
         env: PyRef<'_, crate::vector::VecEnv>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let sims = env.inner.sims();
-        let all = py.detach(|| self.inner.observe_all(sims)).map_err(to_py)?;
+        let places: Vec<_> = env.inner.sims().iter().map(|s| s.place()).collect();
+        let all = py
+            .detach(|| self.inner.observe_all(&places))
+            .map_err(to_py)?;
         let d = PyDict::new(py);
         let n = all.len();
         let stack = |images: Vec<&Image>| -> PyResult<Bound<'py, PyAny>> {
@@ -153,7 +156,7 @@ impl Observer {
         for (key, get) in [
             (
                 "map_text",
-                (|o: &spatialnav_env::observe::observer::Observation| o.map_text.clone())
+                (|o: &spatialnav_env::observe::observer::Components| o.map_text.clone())
                     as fn(&_) -> Option<String>,
             ),
             ("panorama_text", |o| o.panorama_text.clone()),
@@ -222,10 +225,10 @@ pub fn render_episode(
     world: PyRef<'_, crate::discrete::World>,
     index: usize,
     out: PathBuf,
-    config: &Bound<'_, PyDict>,
+    config: &Bound<'_, PyAny>,
     data_dir: Option<PathBuf>,
 ) -> PyResult<Vec<String>> {
-    let config = parse_config(config)?;
+    let config = parse_config(py, config)?;
     let source = data_dir.map_or(SceneSource::Builtin, SceneSource::Dataset);
     let world = world.inner.clone();
     let paths = py
@@ -237,4 +240,33 @@ pub fn render_episode(
         .iter()
         .map(|p| p.to_string_lossy().into_owned())
         .collect())
+}
+
+/// The components that are on, as a dict: `spatial_map` and `compass` as (H, W, 3) uint8
+/// arrays, `views` a list of them, `map_text`, `panorama_text`, `remote_objects` strings.
+pub fn components_dict(py: Python<'_>, obs: Components) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    if let Some(m) = obs.spatial_map {
+        d.set_item("spatial_map", image(py, m)?)?;
+    }
+    if let Some(t) = obs.map_text {
+        d.set_item("map_text", t)?;
+    }
+    if let Some(c) = obs.compass {
+        d.set_item("compass", image(py, c)?)?;
+    }
+    if let Some(views) = obs.views {
+        let list = PyList::empty(py);
+        for v in views {
+            list.append(image(py, v)?)?;
+        }
+        d.set_item("views", list)?;
+    }
+    if let Some(t) = obs.panorama_text {
+        d.set_item("panorama_text", t)?;
+    }
+    if let Some(t) = obs.remote_objects {
+        d.set_item("remote_objects", t)?;
+    }
+    Ok(d)
 }

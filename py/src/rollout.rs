@@ -1,10 +1,10 @@
-//! Rollouts of registered Rust policies or Python policy objects through the Rust runner.
+//! Rollouts of registered Rust policies or Python policy classes through the Rust runner.
 //!
-//! Ctrl-C: Python runs signal handlers on the main thread only, between bytecodes. A Python
-//! policy runs on the main thread, so a KeyboardInterrupt raised inside its `act` (even in a
-//! blocking request) stops the run at once. A Rust policy runs on worker threads while the main
-//! thread polls for signals; either way the runner abandons the episodes in flight, writes what
-//! finished (marked partial) and the call raises KeyboardInterrupt.
+//! Every policy runs on the runner's worker threads, `concurrency` episodes at once, while the
+//! main thread polls for signals: Ctrl-C asks the runner to stop, the episodes in flight are
+//! abandoned, what finished is written (marked partial) and the call raises
+//! KeyboardInterrupt. A Python policy takes the GIL only while its own `act` runs; our LLM
+//! client releases it while it waits on the network, so Python LLM policies overlap too.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -12,158 +12,376 @@ use std::time::Duration;
 
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
-use spatialnav_env::{Action, DiscreteSim};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::observe::observer::{ObservationConfig, SceneSource};
+use spatialnav_env::Action;
 use spatialnav_policies::{
-    Policy, PolicyError, PolicyRegistry, RolloutConfig, RolloutResult, StopSignal,
+    Agent, Decision, Fallback, Needs, Policy, PolicyError, PolicyRegistry, PolicySetup, PriceTable,
+    RolloutConfig, RolloutResult, StopSignal, Telemetry,
 };
 
-use crate::discrete::{observation_dict, sim_info, World};
+use crate::discrete::World;
 use crate::errors::to_py;
+use crate::llm::{json_from_py, LlmClient};
+use crate::observe::components_dict;
 
-/// How often the main thread looks for Ctrl-C while Rust workers run.
+/// How often the main thread looks for Ctrl-C while the workers run.
 const SIGNAL_POLL: Duration = Duration::from_millis(20);
 
-/// A Python object with `reset(info)` and `act(obs)` or `act(obs, info)` (returning an action
-/// as the Gymnasium env takes it: an int, or `(move, object)` for REVERIE), seen as a Rust
-/// policy.
+/// The observation a Python policy gets: a dict of the observation's fields, the candidates
+/// and history as lists of dicts, the scene-graph components as in `Observer.observe`, and
+/// `privileged` only for a policy that declared it.
+pub fn observation_dict<'py>(py: Python<'py>, obs: &Observation) -> PyResult<Bound<'py, PyDict>> {
+    let d = components_dict(py, obs.components.clone())?;
+    d.set_item("task", obs.task.name())?;
+    d.set_item("instr_id", &obs.instr_id)?;
+    d.set_item("scan", &obs.scan)?;
+    d.set_item("instruction", &obs.instruction)?;
+    d.set_item("step", obs.step)?;
+    d.set_item("max_steps", obs.max_steps)?;
+    d.set_item("place", &obs.place)?;
+    d.set_item("position", obs.position.to_vec())?;
+    d.set_item("heading", obs.heading)?;
+    d.set_item("elevation", obs.elevation)?;
+    let history = PyList::empty(py);
+    for h in &obs.history {
+        let e = PyDict::new(py);
+        e.set_item("place", &h.place)?;
+        e.set_item("chosen", &h.chosen)?;
+        history.append(e)?;
+    }
+    d.set_item("history", history)?;
+    let candidates = PyList::empty(py);
+    for c in &obs.candidates {
+        let e = PyDict::new(py);
+        e.set_item("slot", c.slot)?;
+        e.set_item("id", &c.id)?;
+        e.set_item("rel_heading", c.rel_heading)?;
+        e.set_item("rel_elevation", c.rel_elevation)?;
+        e.set_item("distance", c.distance)?;
+        e.set_item("position", c.position.to_vec())?;
+        candidates.append(e)?;
+    }
+    d.set_item("candidates", candidates)?;
+    let objects = PyList::empty(py);
+    for o in &obs.visible_objects {
+        let e = PyDict::new(py);
+        e.set_item("id", &o.id)?;
+        e.set_item("name", &o.name)?;
+        objects.append(e)?;
+    }
+    d.set_item("visible_objects", objects)?;
+    if let Some(p) = &obs.privileged {
+        let e = PyDict::new(py);
+        e.set_item("oracle_action", action_dict(py, obs, &p.oracle_action)?)?;
+        e.set_item("goal_distance", p.goal_distance)?;
+        d.set_item("privileged", e)?;
+    }
+    Ok(d)
+}
+
+/// An action as `{"action": "STOP" | candidate id, "slot": 0 | k, "object": id | None}`:
+/// a form `act` may return as it is.
+fn action_dict<'py>(
+    py: Python<'py>,
+    obs: &Observation,
+    a: &Action,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    match a {
+        Action::Move(k) => {
+            d.set_item("action", &obs.candidates[*k].id)?;
+            d.set_item("slot", k + 1)?;
+            d.set_item("object", py.None())?;
+        }
+        Action::Stop { object } => {
+            d.set_item("action", "STOP")?;
+            d.set_item("slot", 0)?;
+            d.set_item("object", object.clone())?;
+        }
+        Action::Stay => {
+            d.set_item("action", "STAY")?;
+            d.set_item("slot", -1)?;
+            d.set_item("object", py.None())?;
+        }
+    }
+    Ok(d)
+}
+
+/// A Python policy instance, seen as a Rust policy.
 struct PyPolicy {
     object: Py<PyAny>,
-    /// Whether `act` takes the step's info as a second argument.
-    takes_info: bool,
-    max_candidates: usize,
-    max_objects: usize,
+    has_reset: bool,
 }
 
-impl PyPolicy {
-    fn fail(sim: &DiscreteSim, py: Python<'_>, e: PyErr) -> PolicyError {
-        if e.is_instance_of::<PyKeyboardInterrupt>(py) {
-            return PolicyError::Interrupted;
-        }
-        let message = match e.traceback(py).and_then(|t| t.format().ok()) {
-            Some(tb) => format!("{e}\n{tb}"),
-            None => e.to_string(),
-        };
-        PolicyError::Act {
-            instr_id: sim.episode().instr_id.clone(),
-            message,
-        }
+fn fail(obs: &Observation, py: Python<'_>, e: PyErr) -> PolicyError {
+    if e.is_instance_of::<PyKeyboardInterrupt>(py) {
+        return PolicyError::Interrupted;
     }
-}
-
-/// Whether a policy's `act` wants the step's info: a second positional parameter without a
-/// default (`act(self, obs, info)`), or one named `info`. `act(self, obs, greedy=True)` does
-/// not, and neither does an `act` whose signature Python cannot read.
-fn act_takes_info(py: Python<'_>, object: &Bound<'_, PyAny>) -> PyResult<bool> {
-    let inspect = py.import("inspect")?;
-    let Ok(signature) = inspect.call_method1("signature", (object.getattr("act")?,)) else {
-        return Ok(false);
+    let message = match e.traceback(py).and_then(|t| t.format().ok()) {
+        Some(tb) => format!("{e}\n{tb}"),
+        None => e.to_string(),
     };
-    let empty = inspect.getattr("Parameter")?.getattr("empty")?;
-    let positional = ["POSITIONAL_ONLY", "POSITIONAL_OR_KEYWORD"];
-    let mut required = 0;
-    for p in signature
-        .getattr("parameters")?
-        .call_method0("values")?
-        .try_iter()?
-    {
-        let p = p?;
-        let kind: String = p.getattr("kind")?.getattr("name")?.extract()?;
-        let name: String = p.getattr("name")?.extract()?;
-        if name == "info" && kind != "KEYWORD_ONLY" {
-            return Ok(true);
-        }
-        let has_default = !p.getattr("default")?.is(&empty);
-        required += usize::from(positional.contains(&kind.as_str()) && !has_default);
+    PolicyError::Act {
+        instr_id: obs.instr_id.clone(),
+        message,
     }
-    Ok(required >= 2)
 }
 
-/// An action as `act()` returns it: an int, or a (move, object) pair as a tuple, a list or a
-/// numpy array (what `info["oracle_action"]` is for REVERIE).
-fn extract_action(out: &Bound<'_, PyAny>) -> Option<(i64, i64)> {
-    if let Ok(a) = out.extract::<i64>() {
-        return Some((a, 0));
-    }
-    match out.extract::<Vec<i64>>().ok()?.as_slice() {
-        [a] => Some((*a, 0)),
-        [a, o] => Some((*a, *o)),
-        _ => None,
+/// An action from what `act` returned: an action number (0 = STOP, k = candidate k, as in
+/// the Gymnasium env), a candidate id or `"STOP"`, a `(action, object)` pair (the object an
+/// id, or its 1-based number in `visible_objects`), or a dict `{"action", "object",
+/// "thought", "telemetry"}`.
+fn decision_from_py(
+    py: Python<'_>,
+    obs: &Observation,
+    out: &Bound<'_, PyAny>,
+) -> Result<Decision, String> {
+    let mut thought = None;
+    let mut telemetry = Telemetry::default();
+    let (action, object) = if let Ok(d) = out.cast::<PyDict>() {
+        let action = d
+            .get_item("action")
+            .map_err(|e| e.to_string())?
+            .ok_or("the returned dict has no \"action\"")?;
+        let object = d.get_item("object").map_err(|e| e.to_string())?;
+        thought = d
+            .get_item("thought")
+            .ok()
+            .flatten()
+            .and_then(|t| t.extract::<Option<String>>().ok().flatten());
+        if let Some(t) = d.get_item("telemetry").ok().flatten() {
+            let value = json_from_py(py, &t).map_err(|e| format!("telemetry: {e}"))?;
+            telemetry = serde_json::from_value(value).map_err(|e| format!("telemetry: {e}"))?;
+        }
+        (action, object.filter(|o| !o.is_none()))
+    } else if let Ok(t) = out
+        .cast::<PyTuple>()
+        .map(|t| t.as_any().clone())
+        .or_else(|_| out.cast::<PyList>().map(|l| l.as_any().clone()))
+    {
+        let items: Vec<Bound<'_, PyAny>> = t
+            .try_iter()
+            .map_err(|e| e.to_string())?
+            .collect::<PyResult<_>>()
+            .map_err(|e| e.to_string())?;
+        match items.as_slice() {
+            [a] => (a.clone(), None),
+            [a, o] => (a.clone(), Some(o.clone())),
+            _ => {
+                return Err(format!(
+                    "a pair (action, object), not {} items",
+                    items.len()
+                ))
+            }
+        }
+    } else if out.hasattr("tolist").unwrap_or(false) && !out.is_instance_of::<pyo3::types::PyInt>()
+    {
+        // A numpy pair, as the env's info["oracle_action"] is for REVERIE.
+        let list = out.call_method0("tolist").map_err(|e| e.to_string())?;
+        return decision_from_py(py, obs, &list);
+    } else {
+        (out.clone(), None)
+    };
+    let action = if let Ok(id) = action.cast::<PyString>() {
+        let id = id.to_string();
+        if id == "STOP" {
+            Action::Stop { object: None }
+        } else {
+            obs.move_to(&id).ok_or_else(|| {
+                format!("{id:?} is not a candidate here (candidates: {})", ids(obs))
+            })?
+        }
+    } else {
+        let k: i64 = action.extract().map_err(|_| {
+            format!("expected an action number, a candidate id or a dict, not {action}")
+        })?;
+        match k {
+            0 => Action::Stop { object: None },
+            k if k >= 1 && (k as usize) <= obs.candidates.len() => Action::Move(k as usize - 1),
+            k => {
+                return Err(format!(
+                    "action {k} is out of range: 0 = STOP, 1..={} = the candidates",
+                    obs.candidates.len()
+                ))
+            }
+        }
+    };
+    let action = match (action, object) {
+        (Action::Stop { .. }, Some(o)) => {
+            let object = if let Ok(n) = o.extract::<i64>() {
+                match n {
+                    0 => None,
+                    n if n >= 1 && (n as usize) <= obs.visible_objects.len() => {
+                        Some(obs.visible_objects[n as usize - 1].id.clone())
+                    }
+                    n => {
+                        return Err(format!(
+                            "object {n} is out of range: 0 = none, 1..={} = visible_objects",
+                            obs.visible_objects.len()
+                        ))
+                    }
+                }
+            } else {
+                Some(
+                    o.extract::<String>()
+                        .map_err(|_| format!("object {o}: expected an id or a number"))?,
+                )
+            };
+            Action::Stop { object }
+        }
+        (a, _) => a,
+    };
+    Ok(Decision {
+        action,
+        thought,
+        telemetry,
+    })
+}
+
+fn ids(obs: &Observation) -> String {
+    let ids: Vec<&str> = obs.candidates.iter().map(|c| c.id.as_str()).collect();
+    if ids.is_empty() {
+        "none".into()
+    } else {
+        ids.join(", ")
     }
 }
 
 impl Policy for PyPolicy {
-    fn reset(&mut self, sim: &DiscreteSim) {
-        // `reset` cannot fail in the trait; a failing Python reset surfaces at the next `act`.
+    fn reset(&mut self, obs: &Observation) -> spatialnav_policies::Result<()> {
+        if !self.has_reset {
+            return Ok(());
+        }
         Python::attach(|py| {
-            if let Ok(info) = sim_info(py, sim, None, self.max_objects) {
-                if let Err(e) = self.object.call_method1(py, "reset", (info,)) {
-                    e.restore(py);
-                }
-            }
-        });
+            let d = observation_dict(py, obs).map_err(|e| fail(obs, py, e))?;
+            self.object
+                .call_method1(py, "reset", (d,))
+                .map_err(|e| fail(obs, py, e))?;
+            Ok(())
+        })
     }
 
-    fn act(&mut self, sim: &DiscreteSim) -> spatialnav_policies::Result<Action> {
+    fn act(&mut self, obs: &Observation) -> spatialnav_policies::Result<Decision> {
         Python::attach(|py| {
-            if let Some(e) = PyErr::take(py) {
-                return Err(Self::fail(sim, py, e));
-            }
-            // A Ctrl-C that came while Rust code ran between two calls.
-            py.check_signals().map_err(|e| Self::fail(sim, py, e))?;
-            let obs = observation_dict(py, sim, self.max_candidates, self.max_objects)
-                .map_err(|e| Self::fail(sim, py, e))?;
-            let out = if self.takes_info {
-                let info = sim_info(py, sim, None, self.max_objects)
-                    .map_err(|e| Self::fail(sim, py, e))?;
-                self.object.call_method1(py, "act", (obs, info))
-            } else {
-                self.object.call_method1(py, "act", (obs,))
-            }
-            .map_err(|e| Self::fail(sim, py, e))?;
-            let out = out.bind(py);
-            let (action, object) = extract_action(out).ok_or_else(|| PolicyError::Act {
-                instr_id: sim.episode().instr_id.clone(),
-                message: format!("act() must return an int or (move, object) ints, not {out}"),
-            })?;
-            spatialnav_env::vector::check_action(
-                action,
-                object,
-                self.max_candidates,
-                self.max_objects,
-            )
-            .map_err(|message| PolicyError::Act {
-                instr_id: sim.episode().instr_id.clone(),
-                message: format!("act() returned {out}: {message}"),
-            })?;
-            Ok(spatialnav_env::vector::decode(
-                sim,
-                action,
-                Some(object),
-                self.max_objects,
-            ))
+            let d = observation_dict(py, obs).map_err(|e| fail(obs, py, e))?;
+            let out = self
+                .object
+                .call_method1(py, "act", (d,))
+                .map_err(|e| fail(obs, py, e))?;
+            decision_from_py(py, obs, out.bind(py)).map_err(|message| PolicyError::Act {
+                instr_id: obs.instr_id.clone(),
+                message: format!("act() returned {}: {message}", out.bind(py)),
+            })
         })
     }
 }
 
-/// The registered Rust policies: `[(name, description)]`.
+/// What a Python policy declares: `observation` (a preset name or a dict of observation
+/// settings; none when absent) and `privileged` (whether it reads the goal).
+fn python_needs(py: Python<'_>, object: &Bound<'_, PyAny>) -> PyResult<Needs> {
+    let observation = match object.getattr("observation") {
+        Ok(v) if !v.is_none() => ObservationConfig::from_settings(&json_from_py(py, &v)?)
+            .map_err(|e| to_py(format!("the policy's `observation`: {e}")))?,
+        _ => ObservationConfig::default(),
+    };
+    let privileged = match object.getattr("privileged") {
+        Ok(v) => v.is_truthy()?,
+        Err(_) => false,
+    };
+    Ok(Needs {
+        observation,
+        privileged,
+    })
+}
+
+/// The agent of a Python policy: a class (or any callable making a policy), called once per
+/// episode; an instance only when episodes run one at a time (it is reused, reset each time).
+fn python_agent(py: Python<'_>, policy: &Bound<'_, PyAny>, concurrency: usize) -> PyResult<Agent> {
+    let is_class = policy.is_instance_of::<pyo3::types::PyType>();
+    let name = if is_class {
+        policy.getattr("__name__")?.extract::<String>()?
+    } else {
+        policy.get_type().name()?.to_string()
+    };
+    let needs = python_needs(py, policy)?;
+    if is_class || (!policy.hasattr("act")? && policy.is_callable()) {
+        let make = policy.clone().unbind();
+        Ok(Agent::new(name.clone(), needs, move |_seed| {
+            Python::attach(|py| {
+                let object = make.call0(py).map_err(|e| PolicyError::Act {
+                    instr_id: "-".into(),
+                    message: format!("making a {name}: {e}"),
+                })?;
+                let has_reset = object.bind(py).hasattr("reset").unwrap_or(false);
+                Ok(Box::new(PyPolicy { object, has_reset }) as Box<dyn Policy>)
+            })
+        }))
+    } else if policy.hasattr("act")? {
+        if concurrency > 1 {
+            return Err(to_py(format!(
+                "concurrency {concurrency} needs one policy per episode in flight: pass the class {name} (or a function that makes one), not an instance"
+            )));
+        }
+        let object = std::sync::Arc::new(policy.clone().unbind());
+        let has_reset = policy.hasattr("reset")?;
+        Ok(Agent::new(name, needs, move |_seed| {
+            let object = Python::attach(|py| object.clone_ref(py));
+            Ok(Box::new(PyPolicy { object, has_reset }) as Box<dyn Policy>)
+        }))
+    } else {
+        Err(to_py(
+            "policy must be a registered name, or a class (or instance) with act(obs)",
+        ))
+    }
+}
+
+/// The registered Rust policies: `[(name, description, needs_llm)]`.
 #[pyfunction]
-pub fn policy_names() -> Vec<(String, String)> {
-    PolicyRegistry::default()
-        .names()
+pub fn policy_names() -> Vec<(String, String, bool)> {
+    let r = PolicyRegistry::default();
+    r.names()
         .into_iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .map(|(a, b)| {
+            (
+                a.to_string(),
+                b.to_string(),
+                r.needs_llm(a).unwrap_or(false),
+            )
+        })
         .collect()
 }
 
-/// Runs `policy` (a registered name, or an object with `reset(info)` and `act(obs)` or
-/// `act(obs, info)`) over the episodes of `world`. With `out_dir`, streams `episodes.jsonl`
-/// there with a progress bar and writes `predictions.json` and `metrics.json` (plus `extra`,
-/// and where the episodes came from). Returns `{"summary", "episodes", "planned", "decisions",
-/// "elapsed_s", "records"}` where `records` are JSON lines. Ctrl-C stops the run: the finished
+/// The observation settings a policy declares, as `{key: value}` (for a registered name or
+/// a Python policy class).
+#[pyfunction]
+pub fn policy_observation<'py>(
+    py: Python<'py>,
+    policy: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let config = match policy.extract::<String>() {
+        Ok(name) => match spatialnav_policies::PromptTemplate::embedded(&name) {
+            Some(t) => t.observation,
+            None => {
+                PolicyRegistry::default().needs_llm(&name).map_err(to_py)?;
+                ObservationConfig::default()
+            }
+        },
+        Err(_) => python_needs(py, policy)?.observation,
+    };
+    crate::observe::settings_dict(py, &config)
+}
+
+/// Runs `policy` (a registered name, or a Python policy class with `act(obs)` and optionally
+/// `reset(obs)`) over the episodes of `world`, `concurrency` at once. LLM policies ask
+/// through `llm` (an `LlmClient`). With `out_dir`, streams `episodes.jsonl` there with a
+/// progress bar, resumes a run that stopped there before (`identity` must match), and writes
+/// `predictions.json` and `metrics.json` (plus `extra`). Returns `{"summary", "episodes",
+/// "planned", "resumed", "decisions", "elapsed_s", "llm"}`. Ctrl-C stops the run: the finished
 /// episodes are written, marked partial, and KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, threads=1, max_candidates=spatialnav_env::vector::DEFAULT_MAX_CANDIDATES, extra=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
@@ -172,83 +390,78 @@ pub fn rollout<'py>(
     out_dir: Option<PathBuf>,
     episodes: Option<usize>,
     seed: u64,
-    threads: usize,
-    max_candidates: usize,
-    extra: Option<BTreeMap<String, String>>,
+    concurrency: usize,
+    llm: Option<&LlmClient>,
+    fallback: &str,
+    identity: Option<&Bound<'py, PyDict>>,
+    extra: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    if concurrency == 0 {
+        return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
+    }
     let source = world.data_source();
     let episodes_file = world.episodes_file();
+    let scenes = match &world.data_dir {
+        None => SceneSource::Builtin,
+        Some(dir) => SceneSource::Dataset(dir.clone()),
+    };
     let world = world.inner.clone();
-    let registry = PolicyRegistry::default();
-    let python_policy: Option<Py<PyAny>> = if policy.extract::<String>().is_ok() {
-        None
-    } else if policy.hasattr("act")? {
-        Some(policy.clone().unbind())
-    } else {
-        return Err(to_py(
-            "policy must be a registered name or an object with reset(info) and act(obs)",
-        ));
-    };
-    let name: String = match &python_policy {
-        None => policy.extract()?,
-        Some(_) => policy.get_type().name()?.to_string(),
-    };
-    let max_candidates = max_candidates.max(world.max_degree());
-    let max_objects = world.max_visible_objects();
-    let is_python = python_policy.is_some();
-    let factory: Box<dyn Fn(u64) -> Box<dyn Policy> + Sync> = match python_policy {
-        None => {
-            let f = registry.factory(&name).map_err(to_py)?;
-            Box::new(move |seed| f(seed))
+    let agent = match policy.extract::<String>() {
+        Ok(name) => {
+            let setup = PolicySetup {
+                llm: llm.map(|c| c.inner.clone()),
+                fallback: Fallback::parse(fallback).map_err(to_py)?,
+                prices: PriceTable::default(),
+            };
+            PolicyRegistry::default()
+                .build(&name, &setup)
+                .map_err(to_py)?
         }
-        Some(object) => {
-            let takes_info = act_takes_info(py, object.bind(py))?;
-            let object = std::sync::Mutex::new(object);
-            Box::new(move |_| {
-                let object = Python::attach(|py| object.lock().expect("policy lock").clone_ref(py));
-                Box::new(PyPolicy {
-                    object,
-                    takes_info,
-                    max_candidates,
-                    max_objects,
-                })
-            })
-        }
+        Err(_) => python_agent(py, policy, concurrency)?,
     };
+    let to_json =
+        |d: Option<&Bound<'py, PyDict>>| -> PyResult<BTreeMap<String, serde_json::Value>> {
+            let mut out = BTreeMap::new();
+            for (k, v) in d.map(|d| d.iter()).into_iter().flatten() {
+                out.insert(k.extract::<String>()?, json_from_py(py, &v)?);
+            }
+            Ok(out)
+        };
+    let mut identity = to_json(identity)?;
+    identity
+        .entry("policy".into())
+        .or_insert(agent.name.clone().into());
+    identity.insert("task".into(), world.task().name().into());
+    identity.insert("split".into(), world.episode_set().split.clone().into());
+    identity.insert("data_source".into(), source.into());
+    identity.insert("episodes_file".into(), episodes_file.into());
+    identity.insert("seed".into(), seed.into());
+    identity.insert(
+        "episodes_requested".into(),
+        episodes.map_or(serde_json::Value::Null, Into::into),
+    );
+    let mut extra_json = to_json(extra)?;
+    extra_json.insert("concurrency".into(), concurrency.into());
     let config = RolloutConfig {
         episodes,
         seed,
-        // A Python policy runs on the calling (main) thread, where Ctrl-C reaches it.
-        threads: if is_python { 1 } else { threads.max(1) },
+        concurrency,
+        scenes: Some(scenes),
     };
-    let mut extra_json: BTreeMap<String, serde_json::Value> = extra
-        .unwrap_or_default()
-        .into_iter()
-        .map(|(k, v)| (k, v.into()))
-        .collect();
-    extra_json.insert("policy".into(), name.into());
-    extra_json.insert("task".into(), world.task().name().into());
-    extra_json.insert("split".into(), world.episode_set().split.clone().into());
-    extra_json.insert("data_source".into(), source.into());
-    extra_json.insert("episodes_file".into(), episodes_file.into());
-    extra_json.insert("seed".into(), seed.into());
     let stop = StopSignal::default();
     let run = || match &out_dir {
         Some(dir) => spatialnav_policies::rollout_to_dir(
             &world,
-            factory.as_ref(),
+            &agent,
             &config,
             dir,
+            &identity,
             &extra_json,
             &stop,
         ),
-        None => spatialnav_policies::rollout(&world, factory.as_ref(), &config, &|_| {}, &stop),
+        None => spatialnav_policies::rollout(&world, &agent, &config, &|_| {}, &stop),
     };
-    let (result, signal_error) = if is_python {
-        (py.detach(run), None)
-    } else {
-        run_polling_signals(py, &stop, run)
-    };
+    let (result, signal_error) = run_polling_signals(py, &stop, run);
     let result: RolloutResult = result.map_err(to_py)?;
     if let Some(e) = signal_error {
         // A handler's own exception (SystemExit, a test timeout) goes on as it was raised.
@@ -259,7 +472,7 @@ pub fn rollout<'py>(
     if result.interrupted {
         let place = match &out_dir {
             Some(dir) => format!(
-                "; partial predictions.json and metrics.json in {}",
+                "; partial predictions.json and metrics.json in {} (run the same command again to resume)",
                 dir.display()
             ),
             None => String::new(),
@@ -274,14 +487,14 @@ pub fn rollout<'py>(
     d.set_item("summary", &result.summary)?;
     d.set_item("episodes", result.records.len())?;
     d.set_item("planned", result.planned)?;
+    d.set_item("resumed", result.resumed)?;
     d.set_item("decisions", result.decisions)?;
     d.set_item("elapsed_s", result.elapsed_s)?;
-    let records: Vec<String> = result
-        .records
-        .iter()
-        .map(|r| serde_json::to_string(r).expect("records serialise"))
-        .collect();
-    d.set_item("records", records)?;
+    let llm_totals = result.llm_totals().to_string();
+    d.set_item(
+        "llm",
+        py.import("json")?.call_method1("loads", (llm_totals,))?,
+    )?;
     Ok(d)
 }
 
@@ -329,4 +542,65 @@ fn run_polling_signals<T: Send>(
             Err(panic) => std::panic::resume_unwind(panic),
         }
     })
+}
+
+/// Writes into `out` the exact request LLM policy `policy` sends at decision `step` of
+/// episode `index` (see `spatialnav prompt`), calling no endpoint; `llm` gives the model and
+/// parameters. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
+#[pyfunction]
+#[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn write_prompt<'py>(
+    py: Python<'py>,
+    world: &World,
+    policy: &str,
+    index: usize,
+    step: usize,
+    out: PathBuf,
+    llm: &LlmClient,
+    template_dir: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let template = match template_dir {
+        Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
+        None => spatialnav_policies::PromptTemplate::embedded(policy).ok_or_else(|| {
+            let names: Vec<String> = spatialnav_policies::PromptTemplate::catalogue()
+                .into_iter()
+                .map(|t| t.policy)
+                .collect();
+            to_py(format!(
+                "policy {policy:?} has no prompt: the LLM policies are {}",
+                names.join(", ")
+            ))
+        })?,
+    };
+    let scenes = match &world.data_dir {
+        None => SceneSource::Builtin,
+        Some(dir) => SceneSource::Dataset(dir.clone()),
+    };
+    let inner = world.inner.clone();
+    let client = llm.inner.clone();
+    let preview = py
+        .detach(|| {
+            spatialnav_policies::llm_policy::preview::write_prompt(
+                &inner,
+                std::sync::Arc::new(template),
+                scenes,
+                index,
+                step,
+                client,
+                &out,
+            )
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    let files: Vec<String> = preview
+        .files
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    d.set_item("files", files)?;
+    d.set_item("prompt_sha256", preview.prompt_sha256)?;
+    d.set_item("legal_actions", preview.legal_actions)?;
+    d.set_item("template", preview.template)?;
+    Ok(d)
 }

@@ -2,8 +2,10 @@
 
 pub mod compass;
 pub mod object_names;
+pub mod observation;
 pub mod observer;
 pub mod panorama;
 pub mod remote_objects;
+pub mod settings;
 pub mod spatial_map;
 pub mod timing;

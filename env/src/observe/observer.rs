@@ -1,5 +1,5 @@
 //! The observation builder: which SSG-derived components an agent sees, from which annotation
-//! source, for the agent's current state in the discrete simulator.
+//! source, for an agent's place (see [`AgentPlace`]) in any simulator.
 //!
 //! These are the axes the SpatialNav paper's ablations vary: the spatial map {off, ground
 //! truth, predicted}, the panorama {off, text, compass image, eight separate views}, remote
@@ -16,13 +16,13 @@ use spatialnav_scenes::exploration::{self, ExplorationConfig};
 use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
 use spatialnav_scenes::{gltf, house, ply, GroundTruth, PointCloud, TriMesh};
 
-use crate::discrete::DiscreteSim;
 use crate::error::{EnvError, Result};
 use crate::house_dataset::SceneFiles;
 use crate::render::raster::Rasteriser;
 
 use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
 use super::object_names::{ObjectNamer, ObjectNames};
+use super::observation::AgentPlace;
 use super::panorama::{turn_ring_channels, PanoramaCache};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
@@ -155,9 +155,9 @@ pub struct Image {
     pub rgb: Vec<u8>,
 }
 
-/// One observation; a component that is off is `None`.
+/// The scene-graph components of one observation; a component that is off is `None`.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Observation {
+pub struct Components {
     /// The agent-centric map.
     pub spatial_map: Option<Image>,
     /// The map in words.
@@ -173,32 +173,36 @@ pub struct Observation {
 }
 
 impl Image {
-    /// The picture as PNG bytes.
+    /// The picture as PNG bytes, RGB, compressed with the `png` crate's fast mode (fdeflate):
+    /// an LLM step sends a map and a compass image, and the default compression spent two
+    /// thirds of a step's CPU time for files about a fifth smaller.
     pub fn png(&self) -> Result<Vec<u8>> {
-        let bad = || {
+        let bad = |why: String| {
             EnvError::Config(format!(
-                "image {}×{}: not a valid picture",
+                "image {}×{}: not a valid picture ({why})",
                 self.width, self.height
             ))
         };
-        let mut pixmap = tiny_skia::Pixmap::new(self.width, self.height).ok_or_else(bad)?;
-        if self.rgb.len() != (self.width * self.height * 3) as usize {
-            return Err(bad());
-        }
-        for (px, rgb) in pixmap
-            .data_mut()
-            .chunks_exact_mut(4)
-            .zip(self.rgb.chunks_exact(3))
+        if self.width == 0
+            || self.height == 0
+            || self.rgb.len() != (self.width as usize) * (self.height as usize) * 3
         {
-            px.copy_from_slice(&[rgb[0], rgb[1], rgb[2], 255]);
+            return Err(bad(format!("{} bytes", self.rgb.len())));
         }
-        pixmap
-            .encode_png()
-            .map_err(|e| EnvError::Config(format!("PNG encoding failed: {e}")))
+        let mut out = Vec::with_capacity(self.rgb.len() / 4);
+        let mut encoder = png::Encoder::new(&mut out, self.width, self.height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::Fast);
+        encoder
+            .write_header()
+            .and_then(|mut w| w.write_image_data(&self.rgb))
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(out)
     }
 }
 
-impl Observation {
+impl Components {
     /// Writes the components into `dir` (created when missing): `<stem>_map.png`,
     /// `<stem>_compass.png`, `<stem>_view<k>.png` and one `<stem>.txt` with the texts, each
     /// under its name; returns the paths written.
@@ -241,7 +245,7 @@ impl Observation {
     }
 
     /// Adds the components another observation has and this one lacks.
-    pub fn merge(&mut self, other: Observation) {
+    pub fn merge(&mut self, other: Components) {
         self.spatial_map = self.spatial_map.take().or(other.spatial_map);
         self.map_text = self.map_text.take().or(other.map_text);
         self.compass = self.compass.take().or(other.compass);
@@ -290,33 +294,28 @@ impl Observer {
         self.cache.renders()
     }
 
-    /// The observation of the simulator's current state.
-    pub fn observe(&self, sim: &DiscreteSim) -> Result<Observation> {
+    /// The components of what an agent at `at` sees.
+    pub fn observe(&self, at: &AgentPlace) -> Result<Components> {
         let c = &self.config;
-        let scan = sim.graph().scan().to_string();
-        let state = sim.state();
-        let agent = sim.position();
-        let graph = sim.graph();
+        let scan = at.scan.as_str();
+        let agent = at.position;
+        let heading = at.heading;
         // Candidates carry the number of the action that moves there (0 is STOP).
-        let candidates: Vec<(usize, [f64; 3])> = sim
-            .candidates()
+        let candidates: Vec<(usize, [f64; 3])> = at
+            .candidates
             .iter()
             .enumerate()
-            .map(|(i, cand)| (i + 1, graph.viewpoint(cand.viewpoint).position))
+            .map(|(i, &p)| (i + 1, p))
             .collect();
-        let trail: Vec<[f64; 3]> = sim
-            .trajectory()
-            .iter()
-            .map(|s| graph.viewpoint(s.viewpoint).position)
-            .collect();
-        let mut out = Observation::default();
+        let trail = &at.trail;
+        let mut out = Components::default();
         let needs_scene = c.spatial_map != Annotation::Off
             || c.panorama != PanoramaKind::Off
             || c.remote_objects != Annotation::Off;
         if !needs_scene {
             return Ok(out);
         }
-        let assets = self.assets(&scan)?;
+        let assets = self.assets(scan)?;
         let map_of = |a: Annotation| -> Result<&SpatialMap> {
             match a {
                 Annotation::Predicted => assets.predicted.as_ref().ok_or_else(|| {
@@ -328,25 +327,17 @@ impl Observer {
         if c.spatial_map != Annotation::Off {
             let map = map_of(c.spatial_map)?;
             let (width, height, rgb) =
-                map.render_rgb(agent, state.heading, &candidates, &trail, &c.map)?;
+                map.render_rgb(agent, heading, &candidates, trail, &c.map)?;
             out.spatial_map = Some(Image { width, height, rgb });
-            out.map_text = Some(map_text(
-                map.ssg(),
-                agent,
-                state.heading,
-                &candidates,
-                &c.map,
-            ));
+            out.map_text = Some(map_text(map.ssg(), agent, heading, &candidates, &c.map));
         }
         if c.panorama != PanoramaKind::Off {
-            let ring = self
-                .cache
-                .ring(&scan, state.viewpoint, agent, &assets.rasteriser)?;
-            let views = turn_ring_channels(&ring, state.heading, c.panorama == PanoramaKind::Text)?;
+            let ring = self.cache.ring(scan, at.place, agent, &assets.rasteriser)?;
+            let views = turn_ring_channels(&ring, heading, c.panorama == PanoramaKind::Text)?;
             match c.panorama {
                 PanoramaKind::Compass => {
                     let (width, height, rgb) =
-                        pixmap_to_rgb(&compose_compass(&views, state.heading, c.compass_size)?);
+                        pixmap_to_rgb(&compose_compass(&views, heading, c.compass_size)?);
                     out.compass = Some(Image { width, height, rgb });
                 }
                 PanoramaKind::Seq => {
@@ -382,11 +373,11 @@ impl Observer {
         Ok(out)
     }
 
-    /// The observations of many simulators (a vector env's sub-envs), in parallel.
-    pub fn observe_all(&self, sims: &[DiscreteSim]) -> Result<Vec<Observation>> {
+    /// The components of many agents (a vector env's sub-envs), in parallel.
+    pub fn observe_all(&self, places: &[AgentPlace]) -> Result<Vec<Components>> {
         use rayon::prelude::*;
         spatialnav_scenes::worker_pool::install(|| {
-            sims.par_iter().map(|s| self.observe(s)).collect()
+            places.par_iter().map(|p| self.observe(p)).collect()
         })
     }
 
@@ -507,9 +498,10 @@ pub fn render_episode(
     let episode = sim.episode().clone();
     let mut written = Vec::new();
     for step in 0.. {
-        let mut obs = main.observe(&sim)?;
+        let place = sim.place();
+        let mut obs = main.observe(&place)?;
         if let Some(t) = &text {
-            obs.merge(t.observe(&sim)?);
+            obs.merge(t.observe(&place)?);
         }
         let header = format!(
             "# {} step {step}: viewpoint {} of {}, heading {:.1}°\n\n{}\n",

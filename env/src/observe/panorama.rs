@@ -62,27 +62,34 @@ impl PanoramaCache {
         self.state.lock().map_or(0, |s| s.renders)
     }
 
-    /// The ring of a viewpoint, rendered on first use.
+    /// The ring at `position`: of a fixed place (a viewpoint), rendered on first use and
+    /// cached; of any other position (`place` is `None`), rendered every time.
     pub fn ring(
         &self,
         scene: &str,
-        viewpoint: usize,
+        place: Option<usize>,
         position: [f64; 3],
         rasteriser: &Rasteriser,
     ) -> Result<Ring> {
+        let render = || -> Result<Ring> {
+            Ok(Arc::new(rasteriser.render_views(
+                position,
+                0.0,
+                0.0,
+                VIEW_COUNT,
+                self.side,
+                &view_options(),
+            )?))
+        };
+        let Some(viewpoint) = place else {
+            return render();
+        };
         let key = (scene.to_string(), viewpoint);
         if let Some(r) = self.lock()?.rings.get(&key) {
             return Ok(r.clone());
         }
         // Rendered outside the lock, so other viewpoints are not held up.
-        let ring: Ring = Arc::new(rasteriser.render_views(
-            position,
-            0.0,
-            0.0,
-            VIEW_COUNT,
-            self.side,
-            &view_options(),
-        )?);
+        let ring = render()?;
         let mut s = self.lock()?;
         if let Some(r) = s.rings.get(&key) {
             return Ok(r.clone());

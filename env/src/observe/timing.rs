@@ -115,7 +115,7 @@ pub fn time_observations(
         scans.entry(world.episodes()[i].scan.clone()).or_insert(i);
     }
     for &i in scans.values() {
-        observer.observe(&world.start(i)?)?;
+        observer.observe(&world.start(i)?.place())?;
     }
     let workers = rayon::current_num_threads().max(1);
     let per = steps.div_ceil(workers);
@@ -128,7 +128,7 @@ pub fn time_observations(
             while n < per {
                 let mut sim = world.start(rng.random_range(0..world.len()))?;
                 while !sim.is_done() && n < per {
-                    observer.observe(&sim)?;
+                    observer.observe(&sim.place())?;
                     let k = sim.candidates().len();
                     let action = if k == 0 {
                         Action::Stop { object: None }

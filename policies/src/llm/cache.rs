@@ -45,6 +45,9 @@ pub struct CacheEntry {
     pub content: String,
     /// The usage the server reported when it first answered.
     pub usage: Usage,
+    /// Whether the model refused (then `content` is its refusal message).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub refused: bool,
 }
 
 /// A folder of cached replies, keyed by request.
@@ -111,7 +114,14 @@ impl ResponseCache {
 
     /// Stores a reply under `key` atomically (temporary file in the same folder, then rename).
     /// Does nothing unless the mode is [`CacheMode::ReadWrite`].
-    pub fn put(&self, key: &str, model: &str, content: &str, usage: Usage) -> LlmResult<()> {
+    pub fn put(
+        &self,
+        key: &str,
+        model: &str,
+        content: &str,
+        usage: Usage,
+        refused: bool,
+    ) -> LlmResult<()> {
         if self.mode != CacheMode::ReadWrite {
             return Ok(());
         }
@@ -124,6 +134,7 @@ impl ResponseCache {
             model: model.to_string(),
             content: content.to_string(),
             usage,
+            refused,
         };
         let text = serde_json::to_string(&entry).map_err(|e| LlmError::Cache {
             path: path.clone(),
@@ -171,7 +182,7 @@ mod tests {
             prompt_tokens: 3,
             completion_tokens: 4,
         };
-        c.put(&key, "m", "hello", u).unwrap();
+        c.put(&key, "m", "hello", u, false).unwrap();
         let e = c.get(&key).unwrap().unwrap();
         assert_eq!((e.content.as_str(), e.usage), ("hello", u));
         assert!(c.entry_path(&key).starts_with(dir.join("ab")));
@@ -202,7 +213,7 @@ mod tests {
         fs::create_dir_all(&shard).unwrap();
         fs::write(shard.join(format!(".{key}.1.0.tmp")), "{\"schema\":\"spa").unwrap();
         assert_eq!(c.get(&key).unwrap(), None);
-        c.put(&key, "m", "ok", Usage::default()).unwrap();
+        c.put(&key, "m", "ok", Usage::default(), false).unwrap();
         assert_eq!(c.get(&key).unwrap().unwrap().content, "ok");
         let _ = fs::remove_dir_all(&dir);
     }
@@ -212,7 +223,7 @@ mod tests {
         let dir = temp_dir("nowrite");
         for mode in [CacheMode::Replay, CacheMode::Off] {
             let c = ResponseCache::new(&dir, mode);
-            c.put("ef", "m", "x", Usage::default()).unwrap();
+            c.put("ef", "m", "x", Usage::default(), false).unwrap();
         }
         assert!(!dir.exists());
     }

@@ -144,6 +144,8 @@ pub struct ChatReply {
     pub content: String,
     /// The tokens it used: the server's report, or for a cached reply the original report.
     pub usage: Usage,
+    /// Whether the model refused (`content` is then its refusal message).
+    pub refused: bool,
     /// Whether it came from the cache (no request was made).
     pub from_cache: bool,
     /// Retries this call needed.
@@ -203,7 +205,7 @@ struct Fault {
 
 /// How one attempt ended.
 enum Attempt {
-    Done(String, Usage),
+    Done(String, Usage, bool),
     Retry(Fault),
     Fail(LlmError),
 }
@@ -330,6 +332,93 @@ impl LlmClient {
         result
     }
 
+    /// The cached reply to `request`, if the cache has one; never calls the endpoint (and
+    /// counts nothing: [`Self::chat`] counts the hit when the caller then asks).
+    pub fn lookup(&self, request: &ChatRequest) -> LlmResult<Option<ChatReply>> {
+        let Some(cache) = &self.cache else {
+            return Ok(None);
+        };
+        let key = self.request_key(request);
+        Ok(cache.get(&key)?.map(|entry| ChatReply {
+            content: entry.content,
+            usage: entry.usage,
+            refused: entry.refused,
+            from_cache: true,
+            retries: 0,
+            latency_s: 0.0,
+        }))
+    }
+
+    /// Checks, with one `GET <base>/models`, that an OpenAI-compatible server answers at the
+    /// base URL and takes the key: unreachable, not compatible (a 404, or a reply without
+    /// `data`) and a refused or missing key are errors that name the URL. Spends no tokens.
+    pub fn check_endpoint(&self) -> LlmResult<()> {
+        let url = format!("{}/models", self.config.base_url.trim_end_matches('/'));
+        let key = std::env::var(&self.config.api_key_env)
+            .ok()
+            .filter(|k| !k.is_empty());
+        let mut req = self.agent.get(&url).header("Accept", "application/json");
+        if let Some(k) = &key {
+            req = req.header("Authorization", format!("Bearer {k}"));
+        }
+        let redact = |s: String| match &key {
+            Some(k) => s.replace(k.as_str(), "[redacted]"),
+            None => s,
+        };
+        let mut response = req.call().map_err(|e| LlmError::Unreachable {
+            url: url.clone(),
+            message: redact(e.to_string()),
+        })?;
+        let status = response.status().as_u16();
+        let text = response.body_mut().read_to_string().unwrap_or_default();
+        match status {
+            200..=299 => {
+                let ok = serde_json::from_str::<Value>(&text)
+                    .ok()
+                    .is_some_and(|v| v.get("data").is_some_and(Value::is_array));
+                if ok {
+                    Ok(())
+                } else {
+                    Err(LlmError::NotCompatible {
+                        url,
+                        message: "the reply has no \"data\" list of models".into(),
+                    })
+                }
+            }
+            401 | 403 => {
+                let mut message = redact(server_message(&text));
+                message.push_str(&match key {
+                    None => format!(
+                        " (no API key was sent: set the environment variable {})",
+                        self.config.api_key_env
+                    ),
+                    Some(_) => format!(" (the key in {} was refused)", self.config.api_key_env),
+                });
+                Err(LlmError::Status {
+                    url,
+                    status,
+                    message,
+                })
+            }
+            404 | 405 => Err(LlmError::NotCompatible {
+                url,
+                message: format!("HTTP {status}: {}", redact(server_message(&text))),
+            }),
+            _ => Err(LlmError::Status {
+                url,
+                status,
+                message: redact(server_message(&text)),
+            }),
+        }
+    }
+
+    /// Whether this client only replays its cache.
+    pub fn is_replay(&self) -> bool {
+        self.cache
+            .as_ref()
+            .is_some_and(|c| c.mode() == CacheMode::Replay)
+    }
+
     fn chat_inner(&self, request: &ChatRequest, start: Instant) -> LlmResult<ChatReply> {
         let (canonical, key) = self.wire_body_and_key(request);
         if let Some(cache) = &self.cache {
@@ -337,6 +426,7 @@ impl LlmClient {
                 return Ok(ChatReply {
                     content: entry.content,
                     usage: entry.usage,
+                    refused: entry.refused,
                     from_cache: true,
                     retries: 0,
                     latency_s: start.elapsed().as_secs_f64(),
@@ -352,16 +442,17 @@ impl LlmClient {
             let attempt = {
                 let _slot = self.in_flight.acquire();
                 self.requests.fetch_add(1, Ordering::Relaxed);
-                self.attempt(&url, &canonical)
+                self.attempt(&url, &canonical, request.response_format.is_some())
             };
             let fault = match attempt {
-                Attempt::Done(content, usage) => {
+                Attempt::Done(content, usage, refused) => {
                     if let Some(cache) = &self.cache {
-                        cache.put(&key, &self.config.model, &content, usage)?;
+                        cache.put(&key, &self.config.model, &content, usage, refused)?;
                     }
                     return Ok(ChatReply {
                         content,
                         usage,
+                        refused,
                         from_cache: false,
                         retries,
                         latency_s: start.elapsed().as_secs_f64(),
@@ -405,8 +496,8 @@ impl LlmClient {
         jitter.max(retry_after.unwrap_or_default())
     }
 
-    /// One HTTP exchange.
-    fn attempt(&self, url: &str, body: &str) -> Attempt {
+    /// One HTTP exchange; `formatted` says whether the body has a `response_format`.
+    fn attempt(&self, url: &str, body: &str, formatted: bool) -> Attempt {
         let key = std::env::var(&self.config.api_key_env)
             .ok()
             .filter(|k| !k.is_empty());
@@ -441,6 +532,13 @@ impl LlmClient {
                 })
             }
         };
+        if formatted && refuses_format(status, &text) {
+            return Attempt::Fail(LlmError::FormatRefused {
+                url: url.to_string(),
+                status,
+                message: redact(server_message(&text)),
+            });
+        }
         if status == 429 || status >= 500 {
             return Attempt::Retry(Fault {
                 what: redact(format!("HTTP {status}: {}", server_message(&text))),
@@ -449,6 +547,12 @@ impl LlmClient {
                 } else {
                     None
                 },
+            });
+        }
+        if status == 404 || status == 405 {
+            return Attempt::Fail(LlmError::NotCompatible {
+                url: url.to_string(),
+                message: format!("HTTP {status}: {}", redact(server_message(&text))),
             });
         }
         if !(200..300).contains(&status) {
@@ -466,7 +570,7 @@ impl LlmClient {
             });
         }
         match parse_reply(&text) {
-            Ok((content, usage)) => Attempt::Done(content, usage),
+            Ok((content, usage, refused)) => Attempt::Done(content, usage, refused),
             Err(what) => Attempt::Retry(Fault {
                 what: redact(format!("HTTP {status}: malformed reply: {what}")),
                 retry_after: None,
@@ -494,6 +598,19 @@ fn transport_fault(url: &str, e: ureq::Error, redact: impl Fn(String) -> String)
             message: what,
         }),
     }
+}
+
+/// Whether an error reply says the server cannot produce the requested `response_format`:
+/// a 400, 422 or 5xx whose body names it (llama.cpp, vLLM and Ollama all do), so that a
+/// transient 500 is still retried.
+fn refuses_format(status: u16, text: &str) -> bool {
+    if !(status == 400 || status == 422 || status >= 500) || status == 503 {
+        return false;
+    }
+    let t = text.to_ascii_lowercase();
+    ["response_format", "json_schema", "response format"]
+        .iter()
+        .any(|w| t.contains(w))
 }
 
 /// `Retry-After` in seconds (an integer or a decimal; the HTTP-date form is not used by the
@@ -524,7 +641,7 @@ fn server_message(text: &str) -> String {
 }
 
 /// `choices[0].message.content` (or, for a refusal, `choices[0].message.refusal`) and `usage`.
-fn parse_reply(text: &str) -> Result<(String, Usage), String> {
+fn parse_reply(text: &str) -> Result<(String, Usage, bool), String> {
     let v: Value = serde_json::from_str(text).map_err(|e| format!("not JSON ({e})"))?;
     let message = v
         .get("choices")
@@ -534,10 +651,11 @@ fn parse_reply(text: &str) -> Result<(String, Usage), String> {
             Some(_) => format!("an error instead of choices: {}", server_message(text)),
             None => "expected choices[0].message".to_string(),
         })?;
-    let content = message
-        .get("content")
-        .and_then(Value::as_str)
-        .or_else(|| message.get("refusal").and_then(Value::as_str))
+    let refusal = message.get("refusal").and_then(Value::as_str);
+    let content = message.get("content").and_then(Value::as_str);
+    let refused = content.is_none() && refusal.is_some();
+    let content = content
+        .or(refusal)
         .ok_or("expected a string at choices[0].message.content")?
         .to_string();
     let count = |field: &str| {
@@ -550,7 +668,7 @@ fn parse_reply(text: &str) -> Result<(String, Usage), String> {
         prompt_tokens: count("prompt_tokens"),
         completion_tokens: count("completion_tokens"),
     };
-    Ok((content, usage))
+    Ok((content, usage, refused))
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
@@ -628,13 +746,14 @@ mod tests {
     #[test]
     fn replies_parse_content_usage_and_refusals() {
         let ok = r#"{"choices":[{"message":{"content":"hi"}}],"usage":{"prompt_tokens":5,"completion_tokens":2}}"#;
-        let (c, u) = parse_reply(ok).unwrap();
+        let (c, u, refused) = parse_reply(ok).unwrap();
         assert_eq!(
-            (c.as_str(), u.prompt_tokens, u.completion_tokens),
-            ("hi", 5, 2)
+            (c.as_str(), u.prompt_tokens, u.completion_tokens, refused),
+            ("hi", 5, 2, false)
         );
         let refusal = r#"{"choices":[{"message":{"content":null,"refusal":"no"}}]}"#;
-        assert_eq!(parse_reply(refusal).unwrap().0, "no");
+        let (c, _, refused) = parse_reply(refusal).unwrap();
+        assert_eq!((c.as_str(), refused), ("no", true));
         assert!(parse_reply(r#"{"choices":[{"mess"#).is_err());
         assert!(parse_reply(r#"{"error":{"message":"boom"}}"#)
             .unwrap_err()

@@ -53,6 +53,35 @@ pub enum LlmError {
         /// The fault that would have needed another retry.
         last: String,
     },
+    /// Nothing answers at the endpoint (connection refused, no such host, a timeout).
+    #[error("the LLM endpoint {url} cannot be reached: {message}")]
+    Unreachable {
+        /// The URL that was called.
+        url: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// The endpoint answers, but not as an OpenAI-compatible server does.
+    #[error(
+        "{url} is not an OpenAI-compatible endpoint: {message} (the base URL usually ends in /v1)"
+    )]
+    NotCompatible {
+        /// The URL that was called.
+        url: String,
+        /// What it answered.
+        message: String,
+    },
+    /// The endpoint refused the request's `response_format` (llama.cpp's Python server answers
+    /// `json_schema` with HTTP 500): the caller may ask again in a simpler format.
+    #[error("{url}: HTTP {status}: the endpoint refused the response_format: {message}")]
+    FormatRefused {
+        /// The URL that was called.
+        url: String,
+        /// The HTTP status.
+        status: u16,
+        /// The server's error message.
+        message: String,
+    },
     /// In replay mode the cache has no reply for this request.
     #[error("replay: no cached reply for request {key}")]
     ReplayMiss {

@@ -37,5 +37,6 @@ mod usage;
 pub use cache::{CacheEntry, CacheMode, ResponseCache, CACHE_SCHEMA};
 pub use client::{ChatReply, LlmClient, LlmConfig, LlmStats};
 pub use error::{LlmError, LlmResult};
+pub(crate) use message::canonical_json;
 pub use message::{ChatRequest, ContentPart, ImageDetail, Message, Role};
 pub use usage::{ModelPrice, PriceTable, Usage};

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import importlib
 import inspect
 import json
@@ -33,7 +34,19 @@ ENV_HELP = f"the env id: one of {', '.join(ENV_IDS)}"
 SPLIT_HELP = "the split (default: builtin for the Synthetic ids, else val_unseen)"
 SEED_HELP = "the seed of every random choice; the same seed gives the same results (default 0)"
 MAX_STEPS_HELP = f"decisions per episode before it truncates (default {_core.DEFAULT_MAX_STEPS})"
-THREADS_HELP = "worker threads for Rust policies; Python policies run on the main thread (default 2)"
+CONCURRENCY_HELP = (
+    "episodes in flight at once (default 2, the cores); an LLM-bound run is latency-bound: set "
+    "it to what the endpoint serves at once, e.g. 16"
+)
+LLM_HELP = {
+    "base_url": "the OpenAI-compatible endpoint, e.g. http://127.0.0.1:8000/v1 (default $OPENAI_BASE_URL)",
+    "model": "the model name (default $SPATIALNAV_LLM_MODEL)",
+    "api_key_env": "the environment variable that holds the API key (default OPENAI_API_KEY); the key "
+    "is never written anywhere",
+    "timeout": "seconds a request may take before it is retried (default 120)",
+    "cache": "a folder of cached replies: a rerun of the same evaluation makes no request",
+    "replay": "answer only from --cache, never call the endpoint; a missing reply is an error",
+}
 
 DATA_HELP = (
     "the data directory (default: $SPATIALNAV_DATA, else a shared/data folder beside the current "
@@ -79,6 +92,17 @@ def int_at_least(minimum: int):
 
 non_negative_int = int_at_least(0)
 positive_int = int_at_least(1)
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number above 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return value
 
 
 def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps: int):
@@ -137,14 +161,19 @@ def parse_policy_config(items: Sequence[str] | None) -> dict:
     return config
 
 
+def llm_policy_names() -> list[str]:
+    """The registered policies that ask an LLM."""
+    return [name for name, _, needs_llm in _core.policy_names() if needs_llm]
+
+
 def load_policy(spec: str, config: dict | None = None):
-    """A registered Rust policy name, or ``module:Class`` for a Python policy, constructed with
-    ``config`` as keyword arguments. Modules are imported as ``python -m`` does: the current
-    directory first, then ``sys.path``. A Python policy has ``reset(info)`` and ``act(obs)`` or
-    ``act(obs, info)``."""
+    """A registered policy name, or for ``module:Class`` the Python class (with ``config`` bound
+    as its keyword arguments), which the runner calls once per episode. Modules are imported as
+    ``python -m`` does: the current directory first, then ``sys.path``. A Python policy has
+    ``act(obs)`` and optionally ``reset(obs)``, ``observation`` and ``privileged``."""
     config = config or {}
     if ":" not in spec:
-        known = [name for name, _ in _core.policy_names()]
+        known = [name for name, _, _ in _core.policy_names()]
         if spec not in known:
             raise _core.SpatialNavError(
                 f"unknown policy {spec!r}: known policies are {', '.join(known)}, or module:Class"
@@ -168,16 +197,64 @@ def load_policy(spec: str, config: dict | None = None):
     cls = getattr(module, attr, None)
     if cls is None:
         raise _core.SpatialNavError(f"--policy {spec}: module {module_name!r} has no {attr!r}")
+    if not callable(getattr(cls, "act", None)):
+        raise _core.SpatialNavError(f"--policy {spec}: {attr} has no act(obs) method")
     try:
         inspect.signature(cls).bind(**config)
     except TypeError as e:
         raise _core.SpatialNavError(f"--policy {spec}: cannot construct it with {config}: {e}") from None
     except ValueError:
         pass  # no readable signature: let the call itself say what is wrong
-    policy = cls(**config)
-    if not callable(getattr(policy, "act", None)):
-        raise _core.SpatialNavError(f"--policy {spec}: the object has no act(obs) method")
-    return policy
+    if not isinstance(cls, type):
+        raise _core.SpatialNavError(f"--policy {spec}: expected a class, not {type(cls).__name__}")
+    if not config:
+        return cls
+    factory = functools.partial(cls, **config)
+    # The runner reads what the class declares from the factory it calls.
+    for name in ("observation", "privileged", "__name__"):
+        if hasattr(cls, name):
+            setattr(factory, name, getattr(cls, name))
+    return factory
+
+
+def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
+    """The LLM client of a run from the --llm-* options and the environment, checked before
+    any episode starts: the endpoint answers (unless every reply may come from the cache) and
+    takes the key. ``None`` when the policy asks no LLM and no option was given."""
+    given = any(getattr(args, k, None) for k in ("llm_base_url", "llm_model", "cache", "llm_api_key_env"))
+    if not required and not given:
+        return None
+    model = args.llm_model or os.environ.get("SPATIALNAV_LLM_MODEL")
+    if not model:
+        if not preview:
+            raise _core.SpatialNavError(
+                f"--policy {args.policy} asks an LLM: name the model with --llm-model or SPATIALNAV_LLM_MODEL"
+            )
+        model = "unset"
+    key_env = args.llm_api_key_env
+    if key_env and not preview and not os.environ.get(key_env):
+        raise _core.SpatialNavError(
+            f"--llm-api-key-env {key_env}: the environment variable {key_env} is not set"
+        )
+    replay = getattr(args, "replay", False)
+    cache = getattr(args, "cache", None)
+    if replay and not cache:
+        raise _core.SpatialNavError("--replay answers from the cache: give --cache DIR too")
+    client = _core.LlmClient(
+        model=model,
+        base_url=args.llm_base_url,
+        api_key_env=key_env,
+        timeout=getattr(args, "llm_timeout", None),
+        max_in_flight=max(getattr(args, "concurrency", 1), 1),
+        cache=cache,
+        replay=replay,
+    )
+    filled = cache is not None and os.path.isdir(cache) and any(os.scandir(cache))
+    if not preview and not replay and not filled:
+        # A run whose replies may all be cached starts without touching the endpoint; a
+        # missing reply then reaches the endpoint, and its errors name it the same way.
+        client.check()
+    return client
 
 
 def _interrupt(signum, _frame):
@@ -198,20 +275,97 @@ def interruptible() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
+def observation_is_needed(policy) -> bool:
+    settings = _core.policy_observation(policy)
+    return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects"))
+
+
+def format_llm_line(llm: dict) -> str:
+    faults = ", ".join(f"{k} {v}" for k, v in llm["faults_by_kind"].items()) or "none"
+    return (
+        f"LLM: {llm['requests']} requests, {llm['cache_hits']} cache hits, {llm['retries']} retries, "
+        f"{llm['prompt_tokens']:,} prompt + {llm['completion_tokens']:,} completion tokens, "
+        f"${llm['cost_usd']:.4f}; faults: {faults}"
+    )
+
+
 def cmd_rollout(args: argparse.Namespace) -> int:
     world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
-    policy = load_policy(args.policy, parse_policy_config(args.policy_config))
-    extra = {"env": args.env}
+    config = parse_policy_config(args.policy_config)
+    policy = load_policy(args.policy, config)
+    if observation_is_needed(policy):
+        check_scenes(world, f"--policy {args.policy}")
+    llm = llm_client(args, required=isinstance(policy, str) and policy in llm_policy_names())
+    identity = {
+        "env": args.env,
+        "policy": args.policy,
+        "policy_config": config,
+        "max_steps": args.max_steps,
+        "llm_model": llm.model if llm else None,
+        "fallback": args.fallback,
+    }
     with interruptible():
-        result = _core.rollout(world, policy, args.out, args.episodes, args.seed, args.threads, 16, extra)
+        result = _core.rollout(
+            world,
+            policy,
+            args.out,
+            args.episodes,
+            args.seed,
+            args.concurrency,
+            llm,
+            args.fallback,
+            identity,
+        )
     if args.json:
-        print(json.dumps({**result["summary"], "episodes": result["episodes"]}))
+        print(json.dumps({**result["summary"], "episodes": result["episodes"], "llm": result["llm"]}))
     else:
         rate = result["decisions"] / max(result["elapsed_s"], 1e-9)
         title = f"{args.env} {world.split}, policy {args.policy}, seed {args.seed} -> {args.out}"
         print(format_table(title, result["summary"], task, result["episodes"]))
-        print(f"{result['decisions']} decisions in {result['elapsed_s']:.2f} s ({rate:,.0f}/s)")
+        resumed = f"; {result['resumed']} kept from the earlier run" if result["resumed"] else ""
+        print(f"{result['decisions']} decisions in {result['elapsed_s']:.2f} s ({rate:,.0f}/s){resumed}")
+        if llm is not None:
+            print(format_llm_line(result["llm"]))
     return 0
+
+
+def cmd_prompt(args: argparse.Namespace) -> int:
+    if args.policy not in llm_policy_names():
+        raise _core.SpatialNavError(
+            f"--policy {args.policy}: prompts exist for the LLM policies: {', '.join(llm_policy_names())}"
+        )
+    world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
+    check_scenes(world, f"spatialnav prompt --policy {args.policy}")
+    index = int(args.episode) if args.episode.isdigit() else world.index_of(args.episode)
+    if index is None:
+        raise _core.SpatialNavError(f"--episode {args.episode}: no such episode index or instr_id")
+    client = llm_client(args, required=True, preview=True)
+    out = _core.write_prompt(world, args.policy, index, args.step, args.out, client, args.template_dir)
+    print(f"{out['template']} at decision {args.step} of episode {args.episode} -> {args.out}")
+    print(f"  prompt sha256 {out['prompt_sha256']}")
+    print(f"  legal actions: {', '.join(out['legal_actions'])}")
+    for f in out["files"]:
+        print(f"  {f}")
+    return 0
+
+
+def add_llm_options(parser: argparse.ArgumentParser, run: bool) -> None:
+    """The --llm-* options (and for a run, --cache, --replay and --fallback)."""
+    parser.add_argument("--llm-base-url", metavar="URL", help=LLM_HELP["base_url"])
+    parser.add_argument("--llm-model", metavar="NAME", help=LLM_HELP["model"])
+    parser.add_argument("--llm-api-key-env", metavar="VAR", help=LLM_HELP["api_key_env"])
+    if not run:
+        return
+    parser.add_argument("--llm-timeout", type=positive_float, metavar="SECONDS", help=LLM_HELP["timeout"])
+    parser.add_argument("--cache", metavar="DIR", help=LLM_HELP["cache"])
+    parser.add_argument("--replay", action="store_true", help=LLM_HELP["replay"])
+    parser.add_argument(
+        "--fallback",
+        choices=["nearest-heading", "stop"],
+        default="nearest-heading",
+        help="what an LLM policy does when a reply stays unusable after one correction (default "
+        "nearest-heading); recorded as a fault",
+    )
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -321,8 +475,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_policies(_args: argparse.Namespace) -> int:
-    for name, description in _core.policy_names():
-        print(f"{name:<10} {description}")
+    for name, description, needs_llm in _core.policy_names():
+        print(f"{name:<12} {'LLM ' if needs_llm else '    '}{description}")
     return 0
 
 
@@ -378,13 +532,17 @@ def build_parser() -> argparse.ArgumentParser:
         "Run a policy over the episodes of an env id and print the official metrics. --out gets "
         "episodes.jsonl (written as episodes finish), predictions.json and metrics.json. Ctrl-C "
         "stops the run: the finished episodes are written, marked partial, and the exit code is "
-        "130. A Python policy is module:Class, imported from the current directory first.",
+        "130; the same command again resumes it. LLM policies ask an OpenAI-compatible endpoint "
+        "(--llm-*), with --concurrency episodes in flight; --cache makes a rerun free. A Python "
+        "policy is module:Class, imported from the current directory first.",
         "spatialnav rollout --env SpatialNav/Synthetic-R2R-v0 --policy mymod:MyAgent "
         "--policy-config temperature=0 --out runs/mine",
     )
     ro.add_argument("--env", required=True, help=ENV_HELP)
     ro.add_argument("--split", help=SPLIT_HELP)
-    ro.add_argument("--policy", required=True, help="random, forward, oracle, stop, or module:Class")
+    ro.add_argument(
+        "--policy", required=True, help="a name that `spatialnav policies` lists, or module:Class"
+    )
     ro.add_argument(
         "--policy-config",
         nargs="+",
@@ -399,7 +557,8 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument(
         "--episodes", type=positive_int, help="run this many episodes, drawn with --seed (default: all)"
     )
-    ro.add_argument("--threads", type=positive_int, default=2, help=THREADS_HELP)
+    ro.add_argument("--concurrency", type=positive_int, default=2, help=CONCURRENCY_HELP)
+    add_llm_options(ro, run=True)
     ro.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     ro.add_argument("--data-dir", help=DATA_HELP)
     ro.add_argument("--json", action="store_true", help="print one JSON object")
@@ -513,10 +672,31 @@ def build_parser() -> argparse.ArgumentParser:
         sub,
         "policies",
         "list the registered policies",
-        "List the registered Rust policies.",
+        "List the registered policies with what each sees; LLM marks those that ask a model.",
         "spatialnav policies",
     )
     po.set_defaults(run=cmd_policies)
+
+    pr = add_command(
+        sub,
+        "prompt",
+        "write the exact request an LLM policy sends at one step, calling no endpoint",
+        "Walk an episode with the shortest-path expert to decision --step and write the request "
+        "the LLM policy would send there: request.json (the body as sent), response_format.json, "
+        "prompt.md (readable, images linked) and the images as PNG files. Spends nothing.",
+        "spatialnav prompt --env SpatialNav/Synthetic-R2R-v0 --episode 0 --step 2 --policy spatialnav --out prompt",
+    )
+    pr.add_argument("--env", required=True, help=ENV_HELP)
+    pr.add_argument("--episode", required=True, help="an episode index or instr_id")
+    pr.add_argument("--step", type=non_negative_int, default=0, help="the decision, 0 = the first (default 0)")
+    pr.add_argument("--policy", required=True, help="an LLM policy (spatialnav policies marks them)")
+    pr.add_argument("--out", required=True, metavar="DIR", help="the folder for the request")
+    pr.add_argument("--split", help=SPLIT_HELP)
+    pr.add_argument("--data-dir", help=DATA_HELP)
+    pr.add_argument("--template-dir", metavar="DIR", help="a prompt template folder to use instead")
+    pr.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
+    add_llm_options(pr, run=False)
+    pr.set_defaults(run=cmd_prompt)
 
     be = add_command(
         sub,
@@ -525,7 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Run a benchmark; each prints a table with a reference measured in the same run.",
         "spatialnav bench discrete --json",
     )
-    be.add_argument("what", choices=["discrete", "houses", "observations", "ssg"])
+    be.add_argument("what", choices=["discrete", "houses", "llm", "observations", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
     return parser

@@ -1,0 +1,241 @@
+//! The prompt templates: the files under `policies/prompts/<policy>/<version>/`, compiled in,
+//! or a folder of the same layout read at run time.
+//!
+//! Design: a policy is a template plus an observation setting. `template.json` names the
+//! policy, its version, its description and the observation setting; the three prompt files
+//! hold the text. Adding a baseline is adding a folder to [`EMBEDDED`], not writing code.
+
+use std::path::Path;
+
+use serde::Deserialize;
+use spatialnav_env::observe::observer::ObservationConfig;
+
+use crate::error::{PolicyError, Result};
+use crate::llm::ImageDetail;
+
+use super::template::Template;
+
+/// The schema of `template.json`.
+pub const PROMPT_SCHEMA: &str = "spatialnav.prompt/1";
+
+/// One embedded template folder: its path under `policies/prompts/` and its four files.
+struct EmbeddedFolder {
+    path: &'static str,
+    manifest: &'static str,
+    system: &'static str,
+    user: &'static str,
+    correction: &'static str,
+}
+
+macro_rules! folder {
+    ($path:literal) => {
+        EmbeddedFolder {
+            path: $path,
+            manifest: include_str!(concat!("../../prompts/", $path, "/template.json")),
+            system: include_str!(concat!("../../prompts/", $path, "/system.txt")),
+            user: include_str!(concat!("../../prompts/", $path, "/user.txt")),
+            correction: include_str!(concat!("../../prompts/", $path, "/correction.txt")),
+        }
+    };
+}
+
+/// The templates compiled into the package: the newest version of each LLM policy.
+const EMBEDDED: [EmbeddedFolder; 5] = [
+    folder!("spatialnav/v1"),
+    folder!("navgpt/v1"),
+    folder!("mapgpt/v1"),
+    folder!("smap-only/v1"),
+    folder!("navgpt-smap/v1"),
+];
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Manifest {
+    schema: String,
+    policy: String,
+    version: String,
+    description: String,
+    observation: serde_json::Value,
+    #[serde(default)]
+    detail: Option<String>,
+    system: String,
+    user: String,
+    correction: String,
+}
+
+/// A loaded prompt template: what an LLM policy renders and how its env observes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PromptTemplate {
+    /// The policy's name (`spatialnav`, `navgpt`, …).
+    pub policy: String,
+    /// The template's version (`v1`).
+    pub version: String,
+    /// One line on what the policy sees.
+    pub description: String,
+    /// The components the env builds for it.
+    pub observation: ObservationConfig,
+    /// How closely the model looks at the images.
+    pub detail: ImageDetail,
+    /// The system message.
+    pub system: Template,
+    /// The message of each step.
+    pub user: Template,
+    /// The answer to an unusable reply.
+    pub correction: Template,
+}
+
+impl PromptTemplate {
+    /// The embedded templates, one per LLM policy.
+    pub fn catalogue() -> Vec<PromptTemplate> {
+        EMBEDDED
+            .iter()
+            .map(|f| {
+                Self::from_texts(f.path, f.manifest, f.system, f.user, f.correction)
+                    .expect("the embedded prompt templates are checked by the tests")
+            })
+            .collect()
+    }
+
+    /// The embedded template of a policy.
+    pub fn embedded(policy: &str) -> Option<PromptTemplate> {
+        Self::catalogue().into_iter().find(|t| t.policy == policy)
+    }
+
+    /// `<policy>/<version>`, as recorded with every step.
+    pub fn id(&self) -> String {
+        format!("{}/{}", self.policy, self.version)
+    }
+
+    /// Reads a template folder (`template.json` and the prompt files it names).
+    pub fn load(dir: &Path) -> Result<Self> {
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read_to_string(&path).map_err(|e| PolicyError::Template {
+                origin: path.display().to_string(),
+                message: e.to_string(),
+            })
+        };
+        let manifest_text = read("template.json")?;
+        let manifest: Manifest = parse_manifest(
+            &dir.join("template.json").display().to_string(),
+            &manifest_text,
+        )?;
+        let origin = dir.display().to_string();
+        Self::from_texts(
+            &origin,
+            &manifest_text,
+            &read(&manifest.system)?,
+            &read(&manifest.user)?,
+            &read(&manifest.correction)?,
+        )
+    }
+
+    fn from_texts(
+        origin: &str,
+        manifest: &str,
+        system: &str,
+        user: &str,
+        correction: &str,
+    ) -> Result<Self> {
+        let m = parse_manifest(&format!("{origin}/template.json"), manifest)?;
+        let err = |message: String| PolicyError::Template {
+            origin: format!("{origin}/template.json"),
+            message,
+        };
+        if m.schema != PROMPT_SCHEMA {
+            return Err(err(format!(
+                "schema {:?}: expected {PROMPT_SCHEMA:?}",
+                m.schema
+            )));
+        }
+        let observation = ObservationConfig::from_settings(&m.observation)
+            .map_err(|e| err(format!("observation: {e}")))?;
+        let detail = match m.detail.as_deref() {
+            None | Some("low") => ImageDetail::Low,
+            Some("high") => ImageDetail::High,
+            Some("auto") => ImageDetail::Auto,
+            Some(other) => {
+                return Err(err(format!("detail {other:?}: expected low, high or auto")))
+            }
+        };
+        Ok(Self {
+            system: Template::parse(system, &format!("{origin}/{}", m.system))?,
+            user: Template::parse(user, &format!("{origin}/{}", m.user))?,
+            correction: Template::parse(correction, &format!("{origin}/{}", m.correction))?,
+            policy: m.policy,
+            version: m.version,
+            description: m.description,
+            observation,
+            detail,
+        })
+    }
+}
+
+fn parse_manifest(origin: &str, text: &str) -> Result<Manifest> {
+    serde_json::from_str(text).map_err(|e| PolicyError::Template {
+        origin: origin.to_string(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_catalogue_loads_and_its_folders_match_their_manifests() {
+        let all = PromptTemplate::catalogue();
+        let names: Vec<&str> = all.iter().map(|t| t.policy.as_str()).collect();
+        assert_eq!(
+            names,
+            ["spatialnav", "navgpt", "mapgpt", "smap-only", "navgpt-smap"]
+        );
+        for (t, f) in all.iter().zip(EMBEDDED.iter()) {
+            assert_eq!(f.path, t.id(), "the folder is <policy>/<version>");
+            assert!(
+                t.user.names().contains(&"legal_actions".to_string()),
+                "{}",
+                t.id()
+            );
+        }
+        let full = PromptTemplate::embedded("spatialnav").unwrap();
+        assert_eq!(full.observation, ObservationConfig::spatialnav());
+    }
+
+    #[test]
+    fn a_folder_on_disk_and_its_errors() {
+        let dir = std::env::temp_dir().join(format!("spatialnav-prompt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = &EMBEDDED[0];
+        std::fs::write(
+            dir.join("template.json"),
+            f.manifest.replace("\"v1\"", "\"v9\""),
+        )
+        .unwrap();
+        std::fs::write(dir.join("system.txt"), f.system).unwrap();
+        std::fs::write(dir.join("user.txt"), "{{#candidates}} unclosed").unwrap();
+        std::fs::write(dir.join("correction.txt"), f.correction).unwrap();
+        let e = PromptTemplate::load(&dir).unwrap_err().to_string();
+        assert!(e.contains("user.txt") && e.contains("never closed"), "{e}");
+        std::fs::write(dir.join("user.txt"), f.user).unwrap();
+        assert_eq!(PromptTemplate::load(&dir).unwrap().id(), "spatialnav/v9");
+        std::fs::write(
+            dir.join("template.json"),
+            f.manifest.replace(
+                "\"spatialnav\",\n  \"detail\"",
+                "\"everything\",\n  \"detail\"",
+            ),
+        )
+        .unwrap();
+        let e = PromptTemplate::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("template.json") && e.contains("observation"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.join("system.txt")).unwrap();
+        std::fs::write(dir.join("template.json"), f.manifest).unwrap();
+        let e = PromptTemplate::load(&dir).unwrap_err().to_string();
+        assert!(e.contains("system.txt"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,1 @@
+"""Test doubles for the test suite and benchmarks (pure standard library, no compiled extension)."""
