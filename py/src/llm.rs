@@ -30,7 +30,7 @@ impl LlmClient {
     /// request and never stored. `cache` is a folder of cached replies; `replay` only reads
     /// it and fails on a miss.
     #[new]
-    #[pyo3(signature = (model=None, base_url=None, api_key_env=None, timeout=None, max_in_flight=None, max_retries=None, retry_budget=None, temperature=None, seed=None, max_completion_tokens=None, reasoning_effort=None, cache=None, replay=false, backoff_base=None, backoff_cap=None))]
+    #[pyo3(signature = (model=None, base_url=None, api_key_env=None, timeout=None, max_in_flight=None, max_retries=None, retry_budget=None, temperature=None, seed=None, max_completion_tokens=None, max_tokens=None, reasoning_effort=None, cache=None, replay=false, backoff_base=None, backoff_cap=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model: Option<String>,
@@ -43,6 +43,7 @@ impl LlmClient {
         temperature: Option<f64>,
         seed: Option<u64>,
         max_completion_tokens: Option<u32>,
+        max_tokens: Option<u32>,
         reasoning_effort: Option<String>,
         cache: Option<PathBuf>,
         replay: bool,
@@ -89,6 +90,7 @@ impl LlmClient {
         }
         c.seed = seed.or(c.seed);
         c.max_completion_tokens = max_completion_tokens.or(c.max_completion_tokens);
+        c.max_tokens = max_tokens.or(c.max_tokens);
         c.reasoning_effort = reasoning_effort.or(c.reasoning_effort);
         let mut client = RustClient::new(c).map_err(to_py)?;
         match (cache, replay) {

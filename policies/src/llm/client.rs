@@ -33,6 +33,9 @@ pub struct LlmConfig {
     pub seed: Option<u64>,
     /// An upper bound on the reply's tokens (reasoning tokens included).
     pub max_completion_tokens: Option<u32>,
+    /// The legacy `max_tokens` cap, for servers that ignore `max_completion_tokens`
+    /// (llama.cpp's Python server generates to the end of its context without it).
+    pub max_tokens: Option<u32>,
     /// `reasoning_effort` for reasoning models (`"low"`, `"medium"`, `"high"`).
     pub reasoning_effort: Option<String>,
     /// The time one attempt may take, from connecting to the end of the reply's body.
@@ -58,6 +61,7 @@ impl Default for LlmConfig {
             temperature: 0.0,
             seed: None,
             max_completion_tokens: None,
+            max_tokens: None,
             reasoning_effort: None,
             timeout: Duration::from_secs(120),
             max_retries: 6,
@@ -273,7 +277,7 @@ impl LlmClient {
     }
 
     /// The JSON body that `request` is sent as: model, messages, temperature, and the optional
-    /// seed, `max_completion_tokens`, `reasoning_effort` and `response_format`.
+    /// seed, `max_completion_tokens`, `max_tokens`, `reasoning_effort` and `response_format`.
     pub fn request_body(&self, request: &ChatRequest) -> Value {
         let c = &self.config;
         let mut body = json!({
@@ -287,6 +291,9 @@ impl LlmClient {
         }
         if let Some(n) = c.max_completion_tokens {
             fields.insert("max_completion_tokens".into(), json!(n));
+        }
+        if let Some(n) = c.max_tokens {
+            fields.insert("max_tokens".into(), json!(n));
         }
         if let Some(effort) = &c.reasoning_effort {
             fields.insert("reasoning_effort".into(), json!(effort));

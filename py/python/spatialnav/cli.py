@@ -44,6 +44,8 @@ LLM_HELP = {
     "api_key_env": "the environment variable that holds the API key (default OPENAI_API_KEY); the key "
     "is never written anywhere",
     "timeout": "seconds a request may take before it is retried (default 120)",
+    "max_tokens": "cap the reply's tokens: sent as max_completion_tokens and, for servers that only "
+    "read the older field (llama.cpp's), as max_tokens",
     "cache": "a folder of cached replies: a rerun of the same evaluation makes no request",
     "replay": "answer only from --cache, never call the endpoint; a missing reply is an error",
 }
@@ -245,6 +247,8 @@ def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
         base_url=args.llm_base_url,
         api_key_env=key_env,
         timeout=getattr(args, "llm_timeout", None),
+        max_completion_tokens=getattr(args, "llm_max_tokens", None),
+        max_tokens=getattr(args, "llm_max_tokens", None),
         max_in_flight=max(getattr(args, "concurrency", 1), 1),
         cache=cache,
         replay=replay,
@@ -357,6 +361,7 @@ def add_llm_options(parser: argparse.ArgumentParser, run: bool) -> None:
     if not run:
         return
     parser.add_argument("--llm-timeout", type=positive_float, metavar="SECONDS", help=LLM_HELP["timeout"])
+    parser.add_argument("--llm-max-tokens", type=positive_int, metavar="N", help=LLM_HELP["max_tokens"])
     parser.add_argument("--cache", metavar="DIR", help=LLM_HELP["cache"])
     parser.add_argument("--replay", action="store_true", help=LLM_HELP["replay"])
     parser.add_argument(
