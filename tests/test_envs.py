@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -144,31 +146,43 @@ def test_numeric_observation_wrapper(r2r_world):
     check_env(env, skip_render_check=True)
 
 
+class FirstCandidate:
+    """Moves to the first candidate (by its id) while there is one; counts its resets."""
+
+    made = 0
+
+    def __init__(self):
+        FirstCandidate.made += 1
+        self.resets = 0
+
+    def reset(self, obs):
+        self.resets += 1
+        assert obs["step"] == 0 and obs["history"] == []
+
+    def act(self, obs):
+        assert [c["slot"] for c in obs["candidates"]] == list(range(1, len(obs["candidates"]) + 1))
+        return obs["candidates"][0]["id"] if obs["candidates"] else "STOP"
+
+
 def test_python_policy_runs_through_the_rust_runner(r2r_world, tmp_path):
-    class FirstCandidate:
-        def __init__(self):
-            self.resets = 0
-
-        def reset(self, info):
-            self.resets += 1
-
-        def act(self, obs):
-            return 1 if obs["candidate_mask"][0] else 0
-
-    policy = FirstCandidate()
-    result = spatialnav._core.rollout(r2r_world, policy, str(tmp_path), 20, 0, 1)
-    assert result["episodes"] == 20 and policy.resets == 20
+    FirstCandidate.made = 0
+    result = spatialnav._core.rollout(r2r_world, FirstCandidate, str(tmp_path), 20, 0, 2)
+    # One instance per episode, also with two in flight.
+    assert result["episodes"] == 20 and FirstCandidate.made == 20
     assert (tmp_path / "predictions.json").exists() and (tmp_path / "episodes.jsonl").exists()
+    steps = [json.loads(line)["steps"] for line in (tmp_path / "episodes.jsonl").read_text().splitlines()]
+    assert all(s and s[0]["action"] != "STOP" for s in steps)
 
     class Broken:
-        def reset(self, info):
-            pass
-
         def act(self, obs):
             raise RuntimeError("boom")
 
     with pytest.raises(spatialnav.SpatialNavError, match="boom"):
-        spatialnav._core.rollout(r2r_world, Broken(), None, 2, 0, 1)
+        spatialnav._core.rollout(r2r_world, Broken, None, 2, 0, 1)
+    # An instance is one object: it may only run one episode at a time.
+    assert spatialnav._core.rollout(r2r_world, FirstCandidate(), None, 3, 0, 1)["episodes"] == 3
+    with pytest.raises(spatialnav.SpatialNavError, match="pass the class FirstCandidate"):
+        spatialnav._core.rollout(r2r_world, FirstCandidate(), None, 3, 0, 2)
 
 
 def test_bad_inputs_raise_clear_errors(data_dir, tmp_path):

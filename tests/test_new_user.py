@@ -187,17 +187,16 @@ import time
 
 
 class Follower:
-    \"\"\"Follows the expert through the step's info, after a delay.\"\"\"
+    \"\"\"Follows the expert through the privileged channel, after a delay.\"\"\"
+
+    privileged = True
 
     def __init__(self, delay=0.0, note="none"):
         self.delay, self.note = delay, note
 
-    def reset(self, info):
-        pass
-
-    def act(self, obs, info):
+    def act(self, obs):
         time.sleep(self.delay)
-        return int(info["oracle_action"])
+        return obs["privileged"]["oracle_action"]
 """
 
 
@@ -212,16 +211,16 @@ def plugin_dir(tmp_path, monkeypatch):
 def test_a_plugin_in_the_current_directory_runs_with_its_settings(plugin_dir):
     exe = spatialnav_command()
     argv = [exe, "rollout", "--env", "SpatialNav/Synthetic-R2R-v0", "--policy", "myagent:Follower"]
-    for config in (["delay=0", "note=hello"], ['{"delay": 0.0, "note": "hello"}']):
+    for n, config in enumerate((["delay=0", "note=hello"], ['{"delay": 0.0, "note": "hello"}'])):
         done = subprocess.run(
-            [*argv, "--policy-config", *config, "--episodes", "6", "--out", "out", "--json"],
+            [*argv, "--policy-config", *config, "--episodes", "6", "--out", f"out{n}", "--json"],
             capture_output=True,
             text=True,
             cwd=plugin_dir,
         )
         assert done.returncode == 0, done.stderr
         got = json.loads(done.stdout)
-        # The policy only sees the expert's action through info: act() got it.
+        # The policy only sees the expert's action through the privileged channel it declared.
         assert (got["episodes"], got["SR"]) == (6, 1.0)
 
 
@@ -288,7 +287,7 @@ def test_ctrl_c_stops_a_rust_policy_rollout_and_leaves_partial_results(tmp_path)
     out = tmp_path / "long"
     # The random walker never stops: each episode runs 100,000 decisions (about 30 s in all).
     argv = [exe, "rollout", "--env", "SpatialNav/Synthetic-R2R-v0", "--policy", "random"]
-    argv += ["--max-steps", "100000", "--threads", "2", "--out", str(out)]
+    argv += ["--max-steps", "100000", "--concurrency", "2", "--out", str(out)]
     code, took = interrupt_after_first_episode(argv, out, tmp_path)
     assert code == 130
     assert took < 5, f"took {took:.1f} s to stop"
@@ -343,7 +342,7 @@ def test_version_and_help(capsys):
         main(["--help"])
     top = capsys.readouterr().out
     assert "``" not in top and "examples:" in top
-    for command in ["evaluate", "rollout", "generate", "render", "bench", "policies"]:
+    for command in ["evaluate", "rollout", "generate", "render", "bench", "policies", "prompt"]:
         with pytest.raises(SystemExit):
             main([command, "--help"])
         text = capsys.readouterr().out
@@ -351,7 +350,7 @@ def test_version_and_help(capsys):
     with pytest.raises(SystemExit):
         main(["rollout", "--help"])
     text = capsys.readouterr().out
-    for flag in ["--seed", "--threads", "--out"]:
+    for flag in ["--seed", "--concurrency", "--out", "--llm-base-url", "--cache", "--replay"]:
         line = next(ln for ln in text.splitlines() if ln.strip().startswith(flag))
         assert len(line.split()) > 2, f"{flag} has no help text"
 
@@ -375,32 +374,32 @@ def test_render_and_observations_on_the_real_scans_say_there_are_no_meshes(data_
 
 
 class ReverieExpert:
-    """Returns the expert's REVERIE action as the env gives it (a numpy pair)."""
+    """Returns the expert's REVERIE action as (move, object number), as the env numbers them."""
 
-    def reset(self, info):
-        pass
+    privileged = True
 
-    def act(self, obs, info):
-        return info["oracle_action"]
+    def act(self, obs):
+        expert = obs["privileged"]["oracle_action"]
+        if expert["action"] != "STOP":
+            return expert["slot"]
+        ids = [o["id"] for o in obs["visible_objects"]]
+        return (0, ids.index(expert["object"]) + 1)
 
 
-class GreedyByDefault:
-    """An ``act`` whose second parameter has a default: it is not the info."""
+class Blind:
+    """Declares no privileged channel: the goal is not in its observations."""
 
-    def reset(self, info):
-        pass
-
-    def act(self, obs, greedy=True):
-        assert greedy is True, f"got {type(greedy).__name__}"
+    def act(self, obs):
+        assert "privileged" not in obs, sorted(obs)
         return 0
 
 
-def test_python_policies_get_info_only_when_they_ask_and_may_return_arrays():
+def test_python_policies_read_the_goal_only_when_they_declare_it():
     world = spatialnav.World.builtin("reverie")
-    result = spatialnav._core.rollout(world, ReverieExpert(), episodes=12)
+    result = spatialnav._core.rollout(world, ReverieExpert, episodes=12, concurrency=4)
     assert result["summary"]["SR"] == result["summary"]["RGS"] == 1.0
     r2r = spatialnav.World.builtin("r2r")
-    assert spatialnav._core.rollout(r2r, GreedyByDefault(), episodes=3)["episodes"] == 3
+    assert spatialnav._core.rollout(r2r, Blind, episodes=3)["episodes"] == 3
 
 
 def test_too_few_slots_get_the_cores_message():

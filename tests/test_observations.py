@@ -60,8 +60,10 @@ def test_panorama_forms_and_predicted_annotations(panorama, key, shape):
 
 
 def test_bad_observation_settings_are_refused():
-    with pytest.raises(ValueError, match="unknown observation settings"):
+    with pytest.raises(_core.SpatialNavError, match='unknown observation setting "map"'):
         gym.make("SpatialNav/Synthetic-R2R-v0", observations={"map": "gt"})
+    with pytest.raises(_core.SpatialNavError, match="unknown observation preset"):
+        gym.make("SpatialNav/Synthetic-R2R-v0", observations="everything")
     with pytest.raises(_core.SpatialNavError, match="expected off, gt or predicted"):
         gym.make("SpatialNav/Synthetic-R2R-v0", observations={"spatial_map": "truth"})
     with pytest.raises(_core.SpatialNavError, match="compass"):
@@ -105,3 +107,18 @@ def test_the_vector_env_batches_the_components():
     obs, *_ = venv.step(np.ones(3, dtype=np.int64))
     assert venv.observation_space.contains(obs)
     venv.close()
+
+
+def test_settings_defaults_and_presets_come_from_the_core():
+    # Every setting the Rust observer takes is taken by the envs too (cache_mb once drifted).
+    env = gym.make("SpatialNav/Synthetic-R2R-v0", observations={"preset": "navgpt", "cache_mb": 64})
+    assert env.unwrapped.observation_config["cache_mb"] == 64
+    assert env.unwrapped.observation_config["panorama"] == "text"
+    assert "panorama_text" in env.observation_space.spaces
+    names = [name for name, _ in _core.observation_presets()]
+    assert {"spatialnav", "navgpt", "mapgpt", "smap-only", "navgpt-smap"} <= set(names)
+    shapes = _core.observation_shapes({"preset": "spatialnav", "map_size": 256, "compass_size": 512})
+    assert shapes["images"] == {"spatial_map": [256, 256, 3], "compass": [512, 512, 3]}
+    # The LLM policies declare their observations through the same settings.
+    assert _core.policy_observation("mapgpt")["panorama"] == "seq"
+    assert _core.policy_observation("random")["spatial_map"] == "off"

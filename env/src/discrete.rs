@@ -361,6 +361,24 @@ impl DiscreteSim {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The history entry of the last move, when the trajectory has at least two poses: the
+    /// place left and the place reached.
+    pub fn history_step(&self) -> Option<HistoryStep> {
+        let n = self.trajectory.len();
+        (n >= 2).then(|| HistoryStep {
+            place: self
+                .graph
+                .viewpoint(self.trajectory[n - 2].viewpoint)
+                .id
+                .clone(),
+            chosen: self
+                .graph
+                .viewpoint(self.trajectory[n - 1].viewpoint)
+                .id
+                .clone(),
+        })
+    }
+
     /// Where the agent is, as the [`Observer`](crate::observe::observer::Observer) reads it.
     pub fn place(&self) -> AgentPlace {
         let graph = &self.graph;
@@ -387,6 +405,28 @@ impl DiscreteSim {
     pub fn observation(&self, components: Components, privileged: bool) -> Observation {
         let graph = &self.graph;
         let id = |v: usize| graph.viewpoint(v).id.clone();
+        let history = self
+            .trajectory
+            .windows(2)
+            .map(|w| HistoryStep {
+                place: id(w[0].viewpoint),
+                chosen: id(w[1].viewpoint),
+            })
+            .collect();
+        self.observation_with_history(components, privileged, history)
+    }
+
+    /// [`Self::observation`] with the history given: a runner that keeps it across steps
+    /// (see [`Self::history_step`]) builds each observation in time independent of the
+    /// episode's length.
+    pub fn observation_with_history(
+        &self,
+        components: Components,
+        privileged: bool,
+        history: Vec<HistoryStep>,
+    ) -> Observation {
+        let graph = &self.graph;
+        let id = |v: usize| graph.viewpoint(v).id.clone();
         Observation {
             task: self.episode.task,
             instr_id: self.episode.instr_id.clone(),
@@ -398,14 +438,7 @@ impl DiscreteSim {
             position: self.position(),
             heading: self.state.heading,
             elevation: self.state.elevation,
-            history: self
-                .trajectory
-                .windows(2)
-                .map(|w| HistoryStep {
-                    place: id(w[0].viewpoint),
-                    chosen: id(w[1].viewpoint),
-                })
-                .collect(),
+            history,
             candidates: self
                 .candidates
                 .iter()

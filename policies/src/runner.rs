@@ -27,6 +27,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use spatialnav_env::metrics::{score_episode, summarize};
+use spatialnav_env::observe::observation::{HistoryStep, Observation};
 use spatialnav_env::observe::observer::{Observer, SceneSource};
 use spatialnav_env::{Action, DiscreteSim, DiscreteWorld, EpisodeScore};
 
@@ -207,18 +208,19 @@ pub fn observer_for(needs: &Needs, scenes: Option<&SceneSource>) -> Result<Optio
     Ok(Some(Observer::new(needs.observation, scenes.clone())?))
 }
 
-/// What the policy sees in `sim` now: the components `observer` builds, and the goal when
-/// `needs` says so.
+/// What the policy sees in `sim` now, with `history` the way walked so far: the components
+/// `observer` builds, and the goal when `needs` says so.
 pub fn observe(
     sim: &DiscreteSim,
     observer: Option<&Observer>,
     needs: &Needs,
-) -> Result<spatialnav_env::observe::observation::Observation> {
+    history: Vec<HistoryStep>,
+) -> Result<Observation> {
     let components = match observer {
         Some(o) => o.observe(&sim.place())?,
         None => Default::default(),
     };
-    Ok(sim.observation(components, needs.privileged))
+    Ok(sim.observation_with_history(components, needs.privileged, history))
 }
 
 /// The action string of a decision in `sim` (before it is taken).
@@ -266,14 +268,21 @@ pub fn run_episode(
     should_stop: &dyn Fn() -> bool,
 ) -> Result<Option<(EpisodeRecord, usize)>> {
     let mut sim = world.start(index)?;
-    policy.reset(&observe(&sim, observer, needs)?)?;
+    let mut obs = observe(&sim, observer, needs, Vec::new())?;
+    policy.reset(&obs)?;
     let mut stopped = false;
     let mut steps = Vec::new();
+    let mut first = true;
     while !sim.is_done() {
         if should_stop() {
             return Ok(None);
         }
-        let obs = observe(&sim, observer, needs)?;
+        if !first {
+            // The history moves from one observation to the next: each step costs the same
+            // however long the episode is.
+            obs = observe(&sim, observer, needs, std::mem::take(&mut obs.history))?;
+        }
+        first = false;
         let Decision {
             action,
             thought,
@@ -288,10 +297,14 @@ pub fn run_episode(
             thought,
             telemetry,
         };
+        let before = sim.trajectory().len();
         let outcome = sim.step(&action).map_err(|e| PolicyError::Act {
             instr_id: sim.episode().instr_id.clone(),
             message: e.to_string(),
         })?;
+        if sim.trajectory().len() > before {
+            obs.history.extend(sim.history_step());
+        }
         steps.push(step);
         stopped = matches!(action, Action::Stop { .. }) && outcome.terminated;
     }

@@ -464,12 +464,12 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from spatialnav.spaces import SPATIALNAV_OBSERVATIONS, observation_config, scene_dir
+    from spatialnav.spaces import observation_config, scene_dir
 
     world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
     check_scenes(world, f"spatialnav render ({args.env})")
     index = world.index_of(args.episode) if not args.episode.isdigit() else int(args.episode)
-    config = observation_config({**SPATIALNAV_OBSERVATIONS, "radius": args.radius})
+    config = observation_config({"preset": "spatialnav", "radius": args.radius})
     paths = _core.render_episode(world, index, args.out, config, scene_dir(world))
     steps = sum(p.endswith(".txt") for p in paths)
     source = "the built-in houses" if world.is_builtin else world.data_source
@@ -562,7 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument(
         "--episodes", type=positive_int, help="run this many episodes, drawn with --seed (default: all)"
     )
-    ro.add_argument("--concurrency", type=positive_int, default=2, help=CONCURRENCY_HELP)
+    ro.add_argument("--concurrency", type=positive_int, default=2, metavar="N", help=CONCURRENCY_HELP)
     add_llm_options(ro, run=True)
     ro.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     ro.add_argument("--data-dir", help=DATA_HELP)
@@ -689,11 +689,14 @@ def build_parser() -> argparse.ArgumentParser:
         "Walk an episode with the shortest-path expert to decision --step and write the request "
         "the LLM policy would send there: request.json (the body as sent), response_format.json, "
         "prompt.md (readable, images linked) and the images as PNG files. Spends nothing.",
-        "spatialnav prompt --env SpatialNav/Synthetic-R2R-v0 --episode 0 --step 2 --policy spatialnav --out prompt",
+        "spatialnav prompt --env SpatialNav/Synthetic-R2R-v0 --episode 0 --step 2 --policy spatialnav "
+        "--out prompt",
     )
     pr.add_argument("--env", required=True, help=ENV_HELP)
     pr.add_argument("--episode", required=True, help="an episode index or instr_id")
-    pr.add_argument("--step", type=non_negative_int, default=0, help="the decision, 0 = the first (default 0)")
+    pr.add_argument(
+        "--step", type=non_negative_int, default=0, help="the decision, 0 = the first (default 0)"
+    )
     pr.add_argument("--policy", required=True, help="an LLM policy (spatialnav policies marks them)")
     pr.add_argument("--out", required=True, metavar="DIR", help="the folder for the request")
     pr.add_argument("--split", help=SPLIT_HELP)

@@ -152,58 +152,34 @@ OBSERVATION_CHARSET = frozenset(string.printable) | frozenset("—–°·²")
 #: The longest observation text a `Text` space admits.
 OBSERVATION_TEXT_LENGTH = 16_384
 
-#: The observation components and their settings, as ``observations=`` takes them.
-OBSERVATION_DEFAULTS = {
-    "spatial_map": "off",
-    "panorama": "off",
-    "remote_objects": "off",
-    "object_names": "category",
-    "radius": 7.68,
-    "map_size": 1024,
-    "heading_up": True,
-    "compass_size": 768,
-}
-
-#: The full SpatialNav agent's observation.
-SPATIALNAV_OBSERVATIONS = {"spatial_map": "gt", "panorama": "compass", "remote_objects": "gt"}
-
 
 def observation_config(observations: dict | str | None) -> dict | None:
-    """The components asked for, with defaults filled in; ``"spatialnav"`` is the paper's full
-    agent, ``None`` or ``{}`` none."""
-    if observations is None:
+    """The settings asked for, with the defaults filled in, as the Rust core reads them (the
+    one place that knows the keys, defaults and presets): a preset name (``"spatialnav"``, the
+    paper's full agent, or ``_core.observation_presets()``), or a dict of settings, optionally
+    with ``"preset"``; ``None`` or ``{}`` for none. An unknown key or a bad value raises
+    ``SpatialNavError`` naming it."""
+    if observations is None or observations == {}:
         return None
-    if observations == "spatialnav":
-        observations = SPATIALNAV_OBSERVATIONS
-    if not isinstance(observations, dict):
-        raise ValueError(f"observations={observations!r}: expected a dict or 'spatialnav'")
-    unknown = set(observations) - set(OBSERVATION_DEFAULTS)
-    if unknown:
-        expected = sorted(OBSERVATION_DEFAULTS)
-        raise ValueError(f"unknown observation settings {sorted(unknown)}; expected {expected}")
-    return {**OBSERVATION_DEFAULTS, **observations}
+    if not isinstance(observations, (dict, str)):
+        raise _core.SpatialNavError(
+            f"observations={observations!r}: expected a dict of settings or a preset name"
+        )
+    return _core.observation_settings(observations)
 
 
 def component_spaces(config: dict) -> dict:
-    """The spaces of the SSG-derived components that ``config`` switches on: ``spatial_map``
-    (and its text form ``map_text``), ``compass``, ``views`` (8 views, front first, turning right),
-    ``panorama_text``, ``remote_objects`` (one line per candidate, numbered as the actions)."""
+    """The spaces of the SSG-derived components that ``config`` switches on, with the shapes
+    the Rust core gives them: ``spatial_map`` (and its text form ``map_text``), ``compass``,
+    ``views`` (8 views, front first, turning right), ``panorama_text``, ``remote_objects`` (one
+    line per candidate, numbered as the actions)."""
+    shapes = _core.observation_shapes(config)
     text = spaces.Text(max_length=OBSERVATION_TEXT_LENGTH, min_length=0, charset=OBSERVATION_CHARSET)
-    out: dict = {}
-    if config["spatial_map"] != "off":
-        s = int(config["map_size"])
-        out["spatial_map"] = spaces.Box(0, 255, shape=(s, s, 3), dtype=np.uint8)
-        out["map_text"] = text
-    side = int(config["compass_size"])
-    if config["panorama"] == "compass":
-        out["compass"] = spaces.Box(0, 255, shape=(side, side, 3), dtype=np.uint8)
-    elif config["panorama"] == "seq":
-        v = -(-side // 3)
-        out["views"] = spaces.Box(0, 255, shape=(8, v, v, 3), dtype=np.uint8)
-    elif config["panorama"] == "text":
-        out["panorama_text"] = text
-    if config["remote_objects"] != "off":
-        out["remote_objects"] = text
+    out: dict = {
+        name: spaces.Box(0, 255, shape=tuple(shape), dtype=np.uint8)
+        for name, shape in shapes["images"].items()
+    }
+    out.update({name: text for name in shapes["texts"]})
     return out
 
 

@@ -91,7 +91,10 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"LLM rollout: {out['decisions']} decisions at concurrency {out['concurrency']}, server latency {out['latency_s']} s")
+    print(
+        f"LLM rollout: {out['decisions']} decisions at concurrency {out['concurrency']}, "
+        f"server latency {out['latency_s']} s"
+    )
     print(f"{'measure':<22}{'value':>10}")
     for key in ("ideal_s", "wall_s", "ratio", "ideal_independent_s", "rollout_s", "requests"):
         print(f"{key:<22}{out[key]:>10}")
