@@ -19,8 +19,8 @@
 # Environment: LLAMA_VENV, LLAMA_WHEELS (above); LLAMA_THREADS (default 2); LLAMA_LOG (the
 # server's log, default a temporary file, kept and printed on failure); PYTHON (the Python with
 # spatialnav installed, default python3); SPATIALNAV_LLAMA_EPISODES / SPATIALNAV_LLAMA_MAX_STEPS
-# size the test's run (see the test). The test is never collected by `pytest tests` without
-# SPATIALNAV_LLAMA_URL (tests/llama_cpp/conftest.py).
+# size the test's run (see the test). Without SPATIALNAV_LLAMA_URL the test module skips at
+# collection, so the default suite (`pytest tests`) reports it as one skip and runs nothing.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 

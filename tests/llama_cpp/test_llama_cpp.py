@@ -1,7 +1,8 @@
 """The navgpt policy against a real OpenAI-compatible server: llama.cpp's (llama-cpp-python) with
 Gemma 3 270M, a text-only base model. tests/llama_cpp/run.sh starts the server and runs this file
-with SPATIALNAV_LLAMA_URL set; without it the module skips (and `pytest tests` does not collect
-it, see conftest.py).
+with SPATIALNAV_LLAMA_URL set; without it the whole module skips at collection, so `pytest tests`
+shows it as one skip with that reason (-rs) and runs nothing. (No conftest.py here: the suite's
+`from conftest import ...` would then find this folder's conftest instead of tests/conftest.py.)
 
 What it checks, through the installed CLI (`python -m spatialnav.cli rollout`):
   - the run completes: every planned episode recorded once, every action STOP or a candidate of
@@ -11,9 +12,11 @@ What it checks, through the installed CLI (`python -m spatialnav.cli rollout`):
   - --replay on an empty cache fails with exit code 2, naming the episode and step.
 The model's choices are essentially random: nothing asserts on what it picks or says.
 
-Sizing: each decision is one ~300-700-token request whose reply (thought plus a 32-hex id under
-a grammar) is ~40 tokens; on 2 busy cores that took 25-80 s. SPATIALNAV_LLAMA_EPISODES
-(default 3) and SPATIALNAV_LLAMA_MAX_STEPS (default 2) size the run; SPATIALNAV_LLAMA_MODEL
+Sizing: each decision is one ~300-700-token request (the system message is dropped by the
+server) whose reply (thought plus a 32-hex id under a grammar) is ~35-40 tokens: about 10 s on 2
+quiet cores, 25-80 s while other builds load them. At most 12 decisions by default: ~2 minutes
+quiet. SPATIALNAV_LLAMA_EPISODES
+(default 4) and SPATIALNAV_LLAMA_MAX_STEPS (default 3) size the run; SPATIALNAV_LLAMA_MODEL
 names the model (the server ignores it); SPATIALNAV_LLAMA_RUN_TIMEOUT caps the first run (s).
 """
 
@@ -40,8 +43,8 @@ if not URL:
     )
 
 ENV_ID = "SpatialNav/Synthetic-R2R-v0"
-EPISODES = int(os.environ.get("SPATIALNAV_LLAMA_EPISODES", "3"))
-MAX_STEPS = int(os.environ.get("SPATIALNAV_LLAMA_MAX_STEPS", "2"))
+EPISODES = int(os.environ.get("SPATIALNAV_LLAMA_EPISODES", "4"))
+MAX_STEPS = int(os.environ.get("SPATIALNAV_LLAMA_MAX_STEPS", "3"))
 MODEL = os.environ.get("SPATIALNAV_LLAMA_MODEL", "gemma-3-270m-q4_k_m")
 RUN_TIMEOUT = float(os.environ.get("SPATIALNAV_LLAMA_RUN_TIMEOUT", "1500"))
 STOP = "STOP"
@@ -80,6 +83,10 @@ class Run:
         return json.loads((self.out / "predictions.json").read_text())
 
 
+# The runs made, for the report at the end of the module.
+RUNS: dict[str, Run] = {}
+
+
 def rollout(out: Path, cache: Path, *extra: str, policy: str = "navgpt", timeout: float = RUN_TIMEOUT) -> Run:
     cmd = [sys.executable, "-m", "spatialnav.cli", "rollout", "--env", ENV_ID, "--policy", policy]
     cmd += ["--out", str(out), "--episodes", str(EPISODES), "--max-steps", str(MAX_STEPS)]
@@ -116,22 +123,23 @@ def cache(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def first(tmp_path_factory, cache) -> Run:
-    return rollout(tmp_path_factory.mktemp("first") / "out", cache)
+    RUNS["first"] = rollout(tmp_path_factory.mktemp("first") / "out", cache)
+    return RUNS["first"]
 
 
 @pytest.fixture(scope="module")
 def rerun(tmp_path_factory, cache, first) -> Run:
     first.summary()  # the first run filled the cache
-    return rollout(tmp_path_factory.mktemp("rerun") / "out", cache)
+    RUNS["rerun"] = rollout(tmp_path_factory.mktemp("rerun") / "out", cache)
+    return RUNS["rerun"]
 
 
 @pytest.fixture(scope="module", autouse=True)
-def report(request):
+def report():
     """Prints what was measured after the module's tests (run with -s to see it)."""
     yield
-    try:
-        run = request.getfixturevalue("first")
-    except Exception:  # the fixture failed itself: its test says why
+    run = RUNS.get("first")
+    if run is None:
         return
     if run.returncode != 0:
         print(f"\n== llama.cpp run FAILED\n{run.describe()}")
@@ -165,11 +173,9 @@ def report(request):
     for r in records:
         cells = [f"{s['action'][:8]}{'!' + ','.join(s['faults']) if s['faults'] else ''}" for s in r["steps"]]
         lines.append(f"  {r['instr_id']}: SR {r['score']['SR']:.0f}  " + " -> ".join(cells))
-    try:
-        again = request.getfixturevalue("rerun")
+    again = RUNS.get("rerun")
+    if again is not None:
         lines.append(f"rerun from the cache: {again.wall_s:.1f} s, exit {again.returncode}")
-    except Exception:
-        pass
     print("\n".join(lines))
 
 
@@ -267,7 +273,8 @@ def test_the_rerun_is_answered_from_the_cache(first, rerun):
     summary = rerun.summary()
     llm = summary["llm"]
     assert llm["requests"] == 0, f"the rerun asked the endpoint\n{rerun.describe()}"
-    answered = sum(len(s["prompt_sha256"]) for s in first_steps if not s["faults"] or True)
+    # One cached reply per round that got an answer (a failed request leaves its prompt hash).
+    answered = sum(len(s["prompt_sha256"]) for s in first_steps)
     failed = sum(1 for s in first_steps for f in s["faults"] if kind(f) == "request_failed")
     assert llm["cache_hits"] == answered - failed, llm
     assert (rerun.out / "predictions.json").read_bytes() == (first.out / "predictions.json").read_bytes()

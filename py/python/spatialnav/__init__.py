@@ -11,7 +11,14 @@ Importing the package registers the Gymnasium ids ``SpatialNav/R2R-v0`` and
 """
 
 from spatialnav import _core
-from spatialnav._core import InvalidActionError, SceneGraph, SpatialNavError, World, default_data_dir
+from spatialnav._core import (
+    InvalidActionError,
+    LlmClient,
+    SceneGraph,
+    SpatialNavError,
+    World,
+    default_data_dir,
+)
 from spatialnav.discrete_env import DiscreteNavEnv
 from spatialnav.registration import register_envs
 from spatialnav.vector_env import DiscreteNavVectorEnv
@@ -23,6 +30,7 @@ __all__ = [
     "DiscreteNavEnv",
     "DiscreteNavVectorEnv",
     "InvalidActionError",
+    "LlmClient",
     "NumericObservation",
     "SceneGraph",
     "SpatialNavError",
