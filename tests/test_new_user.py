@@ -8,6 +8,7 @@ import json
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -407,3 +408,12 @@ def test_too_few_slots_get_the_cores_message():
         gym.make("SpatialNav/Synthetic-REVERIE-v0", max_objects=0)
     with pytest.raises(spatialnav.SpatialNavError, match="max_candidates is 1 but a viewpoint"):
         spatialnav.DiscreteNavVectorEnv(num_envs=2, source="builtin", max_candidates=1)
+
+
+def test_a_benchmark_without_its_reference_says_which_extra_to_install(capsys, monkeypatch):
+    for name in ("spatialnav.bench.discrete", "spatialnav.bench.networkx_reference"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    monkeypatch.setitem(sys.modules, "networkx", None)  # as if it were not installed
+    assert main(["bench", "discrete"]) == 2
+    err = capsys.readouterr().err
+    assert "needs networkx" in err and "pip install 'spatialnav[bench]'" in err

@@ -485,9 +485,21 @@ def cmd_policies(_args: argparse.Namespace) -> int:
     return 0
 
 
+#: The packages the benchmarks' references need, all in the ``bench`` extra.
+BENCH_REFERENCES = {"networkx", "matplotlib"}
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
-    module = importlib.import_module(f"spatialnav.bench.{args.what}")
-    return module.main(args.rest) or 0
+    try:
+        module = importlib.import_module(f"spatialnav.bench.{args.what}")
+        return module.main(args.rest) or 0
+    except ModuleNotFoundError as e:
+        if e.name not in BENCH_REFERENCES:
+            raise
+        raise _core.SpatialNavError(
+            f"spatialnav bench {args.what} measures against a reference that needs {e.name}: "
+            "pip install 'spatialnav[bench]'"
+        ) from None
 
 
 def add_command(sub, name: str, help: str, description: str, example: str) -> argparse.ArgumentParser:
