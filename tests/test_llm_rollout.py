@@ -322,3 +322,47 @@ def test_prompt_writes_the_exact_request_without_calling_anything(tmp_path, caps
     assert "The way so far" in text and "Legal actions: STOP, " in text
     printed = capsys.readouterr().out
     assert "spatialnav/v1" in printed and "prompt sha256" in printed
+
+
+def test_unusable_replies_are_corrected_once_then_fall_back(tmp_path, capsys):
+    with OpenAIServer(faults=lambda index, body: "prose") as server:
+        argv = rollout_argv(server, tmp_path / "run", "--episodes", "3", "--fallback", "stop", "--json")
+        assert main(argv) == 0
+        log = server.chat_requests
+    got = json.loads(capsys.readouterr().out)
+    recs = records(tmp_path / "run")
+    assert [len(r["steps"]) for r in recs] == [1, 1, 1]
+    for r in recs:
+        (step,) = r["steps"]
+        assert step["action"] == "STOP" and step["faults"] == ["parse", "parse", "fallback:stop"]
+        assert len(step["prompt_sha256"]) == 2 and step["requests"] == 2
+    # The correction carries the model's answer and the legal ids.
+    correction = log[1]["body"]["messages"]
+    assert (
+        correction[-2]["role"] == "assistant" and "The legal actions are: STOP" in correction[-1]["content"]
+    )
+    assert got["llm"]["faults_by_kind"] == {"parse": 6, "fallback": 3}
+
+
+def test_an_edited_prompt_folder_replaces_the_template(tmp_path, capsys):
+    import shutil
+
+    source = Path(__file__).resolve().parent.parent / "policies" / "prompts" / "spatialnav" / "v1"
+    folder = tmp_path / "mine"
+    shutil.copytree(source, folder)
+    manifest = json.loads((folder / "template.json").read_text())
+    (folder / "template.json").write_text(json.dumps({**manifest, "version": "v1-mine"}))
+    (folder / "user.txt").write_text("MARKER-42\n" + (folder / "user.txt").read_text())
+    with OpenAIServer() as server:
+        argv = rollout_argv(
+            server, tmp_path / "run", "--episodes", "2", "--policy-config", f"template_dir={folder}"
+        )
+        assert main(argv) == 0
+        texts = [json.dumps(r["body"]["messages"]) for r in server.chat_requests]
+    assert texts and all("MARKER-42" in t for t in texts)
+    assert {s["template"] for r in records(tmp_path / "run") for s in r["steps"]} == {"spatialnav/v1-mine"}
+    assert (
+        main(["rollout", "--env", ENV, "--policy", "spatialnav", "--policy-config", "speed=2", "--out", "x"])
+        == 2
+    )
+    assert "takes only template_dir=DIR" in capsys.readouterr().err

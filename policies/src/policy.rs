@@ -181,6 +181,9 @@ pub struct PolicySetup {
     pub fallback: Fallback,
     /// What the models' tokens cost.
     pub prices: PriceTable,
+    /// A prompt template folder that replaces an LLM policy's embedded template (a
+    /// researcher's edited prompt); its `template.json` gives the version recorded.
+    pub template_dir: Option<std::path::PathBuf>,
 }
 
 type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
@@ -229,6 +232,7 @@ impl Default for PolicyRegistry {
         for template in PromptTemplate::catalogue() {
             let template = Arc::new(template);
             let name = template.policy.clone();
+            let name_for_agent = name.clone();
             let description = template.description.clone();
             r.entries.insert(
                 name.clone(),
@@ -236,7 +240,14 @@ impl Default for PolicyRegistry {
                     description,
                     needs_llm: true,
                     build: Box::new(move |setup: &PolicySetup| {
-                        LlmPolicy::agent(template.clone(), setup)
+                        let template = match &setup.template_dir {
+                            Some(dir) => Arc::new(PromptTemplate::load(dir)?),
+                            None => template.clone(),
+                        };
+                        let mut agent = LlmPolicy::agent(template, setup)?;
+                        // The run keeps the registered name, whatever the folder calls itself.
+                        agent.name.clone_from(&name_for_agent);
+                        Ok(agent)
                     }),
                 },
             );

@@ -377,11 +377,12 @@ pub fn policy_observation<'py>(
 /// `reset(obs)`) over the episodes of `world`, `concurrency` at once. LLM policies ask
 /// through `llm` (an `LlmClient`). With `out_dir`, streams `episodes.jsonl` there with a
 /// progress bar, resumes a run that stopped there before (`identity` must match), and writes
-/// `predictions.json` and `metrics.json` (plus `extra`). Returns `{"summary", "episodes",
+/// `predictions.json` and `metrics.json` (plus `extra`). `template_dir` replaces an LLM
+/// policy's prompt template with a folder of the same layout. Returns `{"summary", "episodes",
 /// "planned", "resumed", "decisions", "elapsed_s", "llm"}`. Ctrl-C stops the run: the finished
 /// episodes are written, marked partial, and KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
@@ -395,6 +396,7 @@ pub fn rollout<'py>(
     fallback: &str,
     identity: Option<&Bound<'py, PyDict>>,
     extra: Option<&Bound<'py, PyDict>>,
+    template_dir: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
@@ -412,6 +414,7 @@ pub fn rollout<'py>(
                 llm: llm.map(|c| c.inner.clone()),
                 fallback: Fallback::parse(fallback).map_err(to_py)?,
                 prices: PriceTable::default(),
+                template_dir,
             };
             PolicyRegistry::default()
                 .build(&name, &setup)

@@ -180,8 +180,14 @@ def load_policy(spec: str, config: dict | None = None):
             raise _core.SpatialNavError(
                 f"unknown policy {spec!r}: known policies are {', '.join(known)}, or module:Class"
             )
-        if config:
-            raise _core.SpatialNavError(f"--policy-config is for module:Class policies, not {spec!r}")
+        allowed = {"template_dir"} if spec in llm_policy_names() else set()
+        unknown = sorted(set(config) - allowed)
+        if unknown:
+            takes = "takes only template_dir=DIR" if allowed else "takes no --policy-config"
+            raise _core.SpatialNavError(
+                f"--policy {spec} {takes} (got {', '.join(unknown)}); "
+                "--policy-config is for module:Class policies"
+            )
         return spec
     module_name, _, attr = spec.partition(":")
     cwd = os.getcwd()
@@ -319,6 +325,8 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             llm,
             args.fallback,
             identity,
+            None,
+            config.get("template_dir") if isinstance(policy, str) else None,
         )
     if args.json:
         print(json.dumps({**result["summary"], "episodes": result["episodes"], "llm": result["llm"]}))
