@@ -264,11 +264,16 @@ struct SceneAssets {
     names: ObjectNamer,
 }
 
-/// Builds observations for agents in discrete simulators over one [`SceneSource`].
+/// A scene's assets, once loaded; locked while they load.
+type SceneSlot = Arc<Mutex<Option<Arc<SceneAssets>>>>;
+
+/// Builds the scene-graph components of what agents see, over one [`SceneSource`].
 pub struct Observer {
     config: ObservationConfig,
     source: SceneSource,
-    scenes: Mutex<HashMap<String, Arc<SceneAssets>>>,
+    /// One slot per scene, locked while it loads: concurrent agents in the same scene wait
+    /// for one load instead of each building the same assets.
+    scenes: Mutex<HashMap<String, SceneSlot>>,
     cache: PanoramaCache,
 }
 
@@ -382,14 +387,24 @@ impl Observer {
     }
 
     fn assets(&self, scan: &str) -> Result<Arc<SceneAssets>> {
-        let lock = |m: &Mutex<HashMap<String, Arc<SceneAssets>>>| {
-            m.lock()
-                .map(|g| g.get(scan).cloned())
-                .map_err(|_| EnvError::Config("observer: a loader thread panicked".into()))
-        };
-        if let Some(a) = lock(&self.scenes)? {
-            return Ok(a);
+        let poisoned = || EnvError::Config("observer: a loader thread panicked".into());
+        let slot = self
+            .scenes
+            .lock()
+            .map_err(|_| poisoned())?
+            .entry(scan.to_string())
+            .or_default()
+            .clone();
+        let mut slot = slot.lock().map_err(|_| poisoned())?;
+        if let Some(a) = slot.as_ref() {
+            return Ok(a.clone());
         }
+        let assets = Arc::new(self.build_assets(scan)?);
+        *slot = Some(assets.clone());
+        Ok(assets)
+    }
+
+    fn build_assets(&self, scan: &str) -> Result<SceneAssets> {
         let (truth, mesh, cloud, viewpoints) = self.load(scan)?;
         let wants_predicted = self.config.spatial_map == Annotation::Predicted
             || self.config.remote_objects == Annotation::Predicted;
@@ -405,17 +420,12 @@ impl Observer {
         } else {
             None
         };
-        let assets = Arc::new(SceneAssets {
+        Ok(SceneAssets {
             truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
             predicted,
             rasteriser: Rasteriser::new(&mesh)?,
             names: ObjectNamer::of_ground_truth(self.config.object_names, &truth),
-        });
-        let mut scenes = self
-            .scenes
-            .lock()
-            .map_err(|_| EnvError::Config("observer: a loader thread panicked".into()))?;
-        Ok(scenes.entry(scan.to_string()).or_insert(assets).clone())
+        })
     }
 
     /// Ground truth, mesh, point cloud and viewpoints of a scan.

@@ -269,14 +269,14 @@ mod tests {
     #[test]
     fn shapes_follow_the_sizes() {
         let c = ObservationConfig::from_settings(
-            &json!({"preset": "spatialnav", "map_size": 256, "compass_size": 384}),
+            &json!({"preset": "spatialnav", "map_size": 256, "compass_size": 512}),
         )
         .unwrap();
         assert_eq!(
             c.image_shapes(),
             vec![
                 ("spatial_map", vec![256, 256, 3]),
-                ("compass", vec![384, 384, 3])
+                ("compass", vec![512, 512, 3])
             ]
         );
         assert_eq!(c.text_components(), vec!["map_text", "remote_objects"]);
