@@ -337,7 +337,14 @@ fn server_errors_are_retried_up_to_the_limit_then_fail_clearly() {
     let client = LlmClient::new(config(&server.url)).unwrap();
     let err = client.chat(&request("hi")).unwrap_err();
     assert!(
-        matches!(err, LlmError::RetriesExhausted { attempts: 4, .. }),
+        matches!(
+            err,
+            LlmError::RetriesExhausted {
+                attempts: 4,
+                unreachable: false,
+                ..
+            }
+        ),
         "{err:?}"
     );
     let text = err.to_string();
@@ -463,7 +470,14 @@ fn an_unreachable_endpoint_is_retried_then_named() {
     .unwrap();
     let err = client.chat(&request("hi")).unwrap_err();
     assert!(
-        matches!(err, LlmError::RetriesExhausted { attempts: 3, .. }),
+        matches!(
+            err,
+            LlmError::RetriesExhausted {
+                attempts: 3,
+                unreachable: true,
+                ..
+            }
+        ),
         "{err:?}"
     );
     let text = err.to_string();

@@ -205,6 +205,8 @@ struct Fault {
     what: String,
     /// The server's `Retry-After`, when it sent one with a 429 or 503.
     retry_after: Option<Duration>,
+    /// Whether no connection could be made (nothing answered at all).
+    connection: bool,
 }
 
 /// How one attempt ended.
@@ -473,6 +475,7 @@ impl LlmClient {
                     url,
                     attempts: retries + 1,
                     last: fault.what,
+                    unreachable: fault.connection,
                 });
             }
             let took = self
@@ -536,6 +539,7 @@ impl LlmClient {
                 return Attempt::Retry(Fault {
                     what: redact(format!("HTTP {status}: reply body could not be read: {e}")),
                     retry_after: None,
+                    connection: false,
                 })
             }
         };
@@ -554,6 +558,7 @@ impl LlmClient {
                 } else {
                     None
                 },
+                connection: false,
             });
         }
         if status == 404 || status == 405 {
@@ -581,6 +586,7 @@ impl LlmClient {
             Err(what) => Attempt::Retry(Fault {
                 what: redact(format!("HTTP {status}: malformed reply: {what}")),
                 retry_after: None,
+                connection: false,
             }),
         }
     }
@@ -593,11 +599,13 @@ fn transport_fault(url: &str, e: ureq::Error, redact: impl Fn(String) -> String)
         E::Timeout(_) => Attempt::Retry(Fault {
             what: format!("timed out ({what})"),
             retry_after: None,
+            connection: false,
         }),
         E::Io(_) | E::ConnectionFailed | E::HostNotFound | E::Protocol(_) => {
             Attempt::Retry(Fault {
                 what: format!("connection failed ({what})"),
                 retry_after: None,
+                connection: true,
             })
         }
         _ => Attempt::Fail(LlmError::Transport {

@@ -42,6 +42,8 @@ pub enum LlmError {
         attempts: u32,
         /// The last fault (a timeout, a connection error, an HTTP 5xx, a malformed reply).
         last: String,
+        /// Whether the last attempt could not even connect (the endpoint is gone).
+        unreachable: bool,
     },
     /// The client's retry budget, shared by all its calls, is spent.
     #[error("{url}: retry budget of {budget} retries spent; last fault: {last}")]

@@ -237,8 +237,13 @@ impl LlmPolicy {
                     tele.faults.push(format!("format_refused:{format:?}"));
                     shared.loosen_to(next);
                 }
+                // A server that answers but keeps failing costs this step a fallback; one
+                // that no longer answers, or a spent retry budget, would fail every later
+                // step the same way, so the run stops there (and resumes later).
                 Err(
-                    e @ (LlmError::RetriesExhausted { .. } | LlmError::RetryBudgetSpent { .. }),
+                    e @ LlmError::RetriesExhausted {
+                        unreachable: false, ..
+                    },
                 ) => {
                     if let LlmError::RetriesExhausted { attempts, .. } = &e {
                         tele.requests += attempts;
