@@ -337,7 +337,9 @@ def test_unusable_replies_are_corrected_once_then_fall_back(tmp_path, capsys):
         assert step["action"] == "STOP" and step["faults"] == ["parse", "parse", "fallback:stop"]
         assert len(step["prompt_sha256"]) == 2 and step["requests"] == 2
     # The correction carries the model's answer and the legal ids.
-    correction = log[1]["body"]["messages"]
+    corrections = [r["body"]["messages"] for r in log if len(r["body"]["messages"]) == 4]
+    assert len(corrections) == 3
+    correction = corrections[0]
     assert (
         correction[-2]["role"] == "assistant" and "The legal actions are: STOP" in correction[-1]["content"]
     )
