@@ -65,7 +65,8 @@ def _pyplot():
         import matplotlib
     except ImportError as err:  # pragma: no cover - depends on the environment
         raise SystemExit(
-            "spatialnav bench observations needs matplotlib for its reference: pip install 'spatialnav[bench]'"
+            "spatialnav bench observations needs matplotlib for its reference: "
+            "pip install 'spatialnav[bench]'"
         ) from err
     matplotlib.use("Agg")
     import matplotlib.image as mpimg
