@@ -10,6 +10,7 @@ use std::cell::RefCell;
 use std::collections::HashMap;
 use std::f64::consts::PI;
 
+use spatialnav_env::observe::compass::DIRECTIONS;
 use spatialnav_env::observe::observation::Observation;
 use spatialnav_env::observe::observer::Image;
 use spatialnav_env::Task;
@@ -25,21 +26,10 @@ pub const STOP: &str = "STOP";
 /// The object string of a STOP that names no object (REVERIE).
 pub const NO_OBJECT: &str = "none";
 
-/// The eight direction sectors, clockwise from the front, 45° each.
-const SECTORS: [&str; 8] = [
-    "front",
-    "front-right",
-    "right",
-    "rear-right",
-    "rear",
-    "rear-left",
-    "left",
-    "front-left",
-];
-
-/// The sector of a relative heading (radians, positive to the right).
+/// The sector of a relative heading (radians, positive to the right): the name of the view
+/// that faces it, as the compass image and the text panorama name them.
 pub fn sector(rel_heading: f64) -> &'static str {
-    SECTORS[view_index(rel_heading)]
+    DIRECTIONS[view_index(rel_heading)]
 }
 
 /// The index of the view (0 = front, turning right, 45° apart) that faces `rel_heading`.
