@@ -8,3 +8,4 @@ pub mod habitat_regions;
 pub mod mp3d_annotations;
 pub mod mp3d_house;
 pub mod procthor;
+pub mod reverie_bbox;

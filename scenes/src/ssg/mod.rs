@@ -18,6 +18,7 @@ pub mod room_types;
 pub mod rooms;
 pub mod scene_graph;
 pub mod spatiallm;
+pub mod triangulate;
 pub mod voxels;
 
 pub use build::{BuildTiming, SsgBuilder};

@@ -1,0 +1,98 @@
+//! Object positions triangulated from REVERIE's boxes on the real Matterport3D scans, checked
+//! against the annotated object centres of the one scan that has both (`pLe4wQe7qrG`).
+//!
+//! Reads `SPATIALNAV_DATA` (or `../shared/data`); without it the test prints why it skips (or
+//! fails, with `SPATIALNAV_REQUIRE_DATA=1`).
+
+use spatialnav_scenes::sources::mp3d_annotations::Mp3dAnnotations;
+use spatialnav_scenes::sources::reverie_bbox::Sightings;
+use spatialnav_scenes::ssg::triangulate::{place_all, Confidence, TriangulationConfig};
+use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
+
+const BBOX: &str = "reverie/BBox_val_unseen_scans.json";
+const SCAN: &str = "pLe4wQe7qrG";
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn triangulated_objects_lie_near_their_annotated_centres() {
+    let Some(dir) = data_dir_for_test(
+        "triangulation against the Matterport3D annotations",
+        &[BBOX, "mp3d/annotations/house_regions_8scans.json"],
+    ) else {
+        return;
+    };
+    let sightings = Sightings::read(&dir.join(BBOX)).unwrap();
+    assert_eq!(sightings.scans.len(), 11, "the 11 val_unseen scans");
+    let graph = NavGraphSet::in_data_dir(&dir).get(SCAN).unwrap();
+    let placed = place_all(
+        sightings.scan(SCAN).unwrap(),
+        &graph,
+        &TriangulationConfig::default(),
+    )
+    .unwrap();
+    let annotations = Mp3dAnnotations::in_data_dir(&dir).unwrap();
+    let truth = &annotations.scan(SCAN).unwrap().objects;
+    let mut high = Vec::new();
+    let mut low = Vec::new();
+    let mut names_agree = 0;
+    for p in &placed {
+        let Some(t) = truth.iter().find(|t| t.object_index.to_string() == p.id) else {
+            continue;
+        };
+        names_agree += usize::from(t.category_raw.replace('#', " ") == p.name);
+        let d = t
+            .center
+            .iter()
+            .zip(p.position)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        match p.confidence {
+            Confidence::High => high.push(d),
+            Confidence::Low => low.push(d),
+        }
+    }
+    let matched = high.len() + low.len();
+    println!(
+        "{SCAN}: {} objects placed, {matched} with an annotation ({names_agree} same raw name); \
+         {} triangulated, median error {:.2} m; {} from one bearing, median error {:.2} m",
+        placed.len(),
+        high.len(),
+        median(high.clone()),
+        low.len(),
+        median(low.clone()),
+    );
+    // The file boxes few objects of this scan (31 viewpoints, 7 objects seen in a view), but
+    // each is the annotated object of the same index and name.
+    assert!(
+        matched >= 5 && names_agree == matched,
+        "ids are .house object indices"
+    );
+    assert!(high.len() >= 3);
+    assert!(median(high) < 0.6);
+    // Over every scan of the file: 779 of 1,868 objects seen in a view are fixed by two
+    // viewpoints or more (measured); the rest have a bearing only.
+    let graphs = NavGraphSet::in_data_dir(&dir);
+    let (mut all, mut fixed) = (0, 0);
+    for (scan, objects) in &sightings.scans {
+        let placed = place_all(
+            objects,
+            &graphs.get(scan).unwrap(),
+            &TriangulationConfig::default(),
+        )
+        .unwrap();
+        all += placed.len();
+        fixed += placed
+            .iter()
+            .filter(|p| p.confidence == Confidence::High)
+            .count();
+    }
+    println!(
+        "all 11 scans: {all} objects placed, {fixed} triangulated from two viewpoints or more"
+    );
+    assert!(all > 1500 && fixed * 3 > all, "{fixed} of {all}");
+}
