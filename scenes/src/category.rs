@@ -334,6 +334,8 @@ impl Category {
     pub const RAILING: Category = Category(30);
     /// `unlabeled`.
     pub const UNLABELED: Category = Category(41);
+    /// `misc`: what an unknown raw name becomes.
+    pub const MISC: Category = Category(40);
 
     /// The category of an mpcat40 index (`None` above 41).
     pub fn from_index(index: u8) -> Option<Self> {
@@ -346,6 +348,21 @@ impl Category {
             .iter()
             .position(|n| *n == name)
             .map(|i| Self(i as u8))
+    }
+
+    /// The category of a raw Matterport3D object name (`coffee#table`, `kitchen cabinet`),
+    /// by the table in `scenes/data/mpcat40_names.txt`: the whole name, else its last word,
+    /// else its other words from the right; [`Category::MISC`] when nothing matches.
+    pub fn from_raw_name(raw: &str) -> Self {
+        let names = raw_names();
+        let name = normalise_raw_name(raw);
+        if let Some(&c) = names.get(name.as_str()) {
+            return c;
+        }
+        name.split(' ')
+            .rev()
+            .find_map(|w| names.get(w).copied())
+            .unwrap_or(Self::MISC)
     }
 
     /// The mpcat40 index.
@@ -391,9 +408,75 @@ impl std::fmt::Display for Category {
     }
 }
 
+/// The raw-name table, parsed once; a malformed line or a name given twice is a bug in the
+/// file, which the tests read.
+fn raw_names() -> &'static std::collections::HashMap<String, Category> {
+    static TABLE: std::sync::OnceLock<std::collections::HashMap<String, Category>> =
+        std::sync::OnceLock::new();
+    TABLE
+        .get_or_init(|| parse_raw_names(RAW_NAMES).expect("scenes/data/mpcat40_names.txt is valid"))
+}
+
+/// The raw-name table's text.
+const RAW_NAMES: &str = include_str!("../data/mpcat40_names.txt");
+
+/// Lower case, `#` and `_` as blanks, single blanks.
+fn normalise_raw_name(raw: &str) -> String {
+    raw.to_lowercase()
+        .replace(['#', '_'], " ")
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn parse_raw_names(text: &str) -> Result<std::collections::HashMap<String, Category>, String> {
+    let mut out = std::collections::HashMap::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let (category, names) = line
+            .split_once(':')
+            .ok_or_else(|| format!("line {}: expected `category: name, …`", n + 1))?;
+        let c = Category::from_name(category.trim())
+            .ok_or_else(|| format!("line {}: {category:?} is not an mpcat40 name", n + 1))?;
+        for name in names.split(',') {
+            let name = normalise_raw_name(name);
+            if let Some(old) = out.insert(name.clone(), c) {
+                return Err(format!(
+                    "line {}: {name:?} is already {} (a name has one category)",
+                    n + 1,
+                    old.name()
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn raw_names_map_by_phrase_then_head_word() {
+        assert!(parse_raw_names(RAW_NAMES).is_ok());
+        let c = |raw| Category::from_raw_name(raw).name();
+        assert_eq!(c("coffee#table"), "table");
+        assert_eq!(c("kitchen#cabinet"), "cabinet");
+        assert_eq!(c("window#frame"), "window");
+        assert_eq!(c("picture frame"), "picture");
+        assert_eq!(c("Nightstand"), "chest_of_drawers");
+        assert_eq!(c("sofa_chair"), "chair");
+        assert_eq!(c("big#blue#thing"), "misc");
+        assert!(parse_raw_names("chair: seat\nsofa: seat")
+            .unwrap_err()
+            .contains("already chair"));
+        assert!(parse_raw_names("chairs: seat")
+            .unwrap_err()
+            .contains("not an mpcat40 name"));
+    }
 
     #[test]
     fn room_labels_round_trip() {

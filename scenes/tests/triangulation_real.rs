@@ -7,7 +7,7 @@
 use spatialnav_scenes::sources::mp3d_annotations::Mp3dAnnotations;
 use spatialnav_scenes::sources::reverie_bbox::Sightings;
 use spatialnav_scenes::ssg::triangulate::{place_all, Confidence, TriangulationConfig};
-use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
+use spatialnav_scenes::{data_dir_for_test, Category, NavGraphSet};
 
 const BBOX: &str = "reverie/BBox_val_unseen_scans.json";
 const SCAN: &str = "pLe4wQe7qrG";
@@ -95,4 +95,40 @@ fn triangulated_objects_lie_near_their_annotated_centres() {
         "all 11 scans: {all} objects placed, {fixed} triangulated from two viewpoints or more"
     );
     assert!(all > 1500 && fixed * 3 > all, "{fixed} of {all}");
+}
+
+#[test]
+fn raw_names_map_to_the_annotated_categories() {
+    let Some(dir) = data_dir_for_test(
+        "raw names against the Matterport3D annotations",
+        &["mp3d/annotations/house_regions_8scans.json"],
+    ) else {
+        return;
+    };
+    let annotations = Mp3dAnnotations::in_data_dir(&dir).unwrap();
+    let (mut total, mut right) = (0, 0);
+    let mut wrong = std::collections::BTreeMap::new();
+    for scan in annotations.scans.values() {
+        for o in &scan.objects {
+            // `?` has no category and `remove` (void) marks scanning debris.
+            if o.mpcat40 == "?" || o.mpcat40 == "void" {
+                continue;
+            }
+            total += 1;
+            let got = Category::from_raw_name(&o.category_raw);
+            if got.name() == o.mpcat40 {
+                right += 1;
+            } else {
+                *wrong
+                    .entry((o.category_raw.clone(), o.mpcat40.clone(), got.name()))
+                    .or_insert(0) += 1;
+            }
+        }
+    }
+    let accuracy = right as f64 / total as f64;
+    println!("raw names: {right} of {total} objects of the 8 annotated scans ({:.1} %) get the annotated category", 100.0 * accuracy);
+    for ((raw, truth, got), n) in &wrong {
+        println!("  {n:>3} {raw} -> {got} (annotated {truth})");
+    }
+    assert!(accuracy > 0.85, "{accuracy}");
 }

@@ -12,6 +12,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::category::Category;
 use crate::error::Result;
 use crate::navgraph::NavGraph;
 use crate::sources::reverie_bbox::SightedObject;
@@ -55,6 +56,8 @@ pub struct PlacedObject {
     pub id: String,
     /// Its raw name.
     pub name: String,
+    /// Its mpcat40 category, from the raw name ([`Category::from_raw_name`]).
+    pub category: Category,
     /// Its estimated position (metres, z up).
     pub position: [f64; 3],
     /// How it was found.
@@ -194,6 +197,7 @@ pub fn place(
     Some(PlacedObject {
         id: object.id.clone(),
         name: object.name.clone(),
+        category: Category::from_raw_name(&object.name),
         position,
         confidence,
         viewpoints: per_viewpoint.len(),
