@@ -6,7 +6,9 @@
 
 use spatialnav_scenes::sources::mp3d_annotations::Mp3dAnnotations;
 use spatialnav_scenes::sources::reverie_bbox::Sightings;
+use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
 use spatialnav_scenes::ssg::triangulate::{place_all, Confidence, TriangulationConfig};
+use spatialnav_scenes::ssg::viewpoint_rooms::viewpoint_room_types;
 use spatialnav_scenes::{data_dir_for_test, Category, NavGraphSet};
 
 const BBOX: &str = "reverie/BBox_val_unseen_scans.json";
@@ -131,4 +133,49 @@ fn raw_names_map_to_the_annotated_categories() {
         println!("  {n:>3} {raw} -> {got} (annotated {truth})");
     }
     assert!(accuracy > 0.85, "{accuracy}");
+}
+
+#[test]
+fn viewpoint_room_types_against_the_annotated_regions() {
+    let Some(dir) = data_dir_for_test(
+        "viewpoint room types against the Matterport3D regions",
+        &[BBOX, "mp3d/annotations/house_regions_8scans.json"],
+    ) else {
+        return;
+    };
+    let sightings = Sightings::read(&dir.join(BBOX)).unwrap();
+    let guessed = viewpoint_room_types(
+        sightings.scan(SCAN).unwrap(),
+        NaiveBayesRooms::default_model(),
+    );
+    let truth = Mp3dAnnotations::in_data_dir(&dir)
+        .unwrap()
+        .convert(SCAN)
+        .unwrap();
+    let (mut total, mut right) = (0, 0);
+    for (vp, g) in &guessed {
+        let Some(&room) = truth.viewpoint_rooms.get(vp) else {
+            continue;
+        };
+        let annotated = truth.ground_truth.rooms[room].room_type;
+        total += 1;
+        right += usize::from(annotated == g.room_type);
+        println!(
+            "  {vp}: {} ({} objects, p {:.2}), annotated {}",
+            g.room_type.name(),
+            g.objects,
+            g.confidence,
+            annotated.name()
+        );
+    }
+    println!("{SCAN}: room type right at {right} of {total} viewpoints that see an object");
+    // Measured, not tuned: 0 of 17 at the time of writing. The scan is a church whose regions
+    // are all annotated "other room", a type the procedural model does not have, so this is
+    // a measurement to report, not yet a target.
+    assert!(total >= 10, "{total} viewpoints compared");
+    let known = NaiveBayesRooms::default_model().room_types();
+    assert!(guessed.values().all(|g| known.contains(&g.room_type)
+        && g.confidence > 0.0
+        && g.confidence <= 1.0
+        && g.objects > 0));
 }

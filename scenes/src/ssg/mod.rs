@@ -19,6 +19,7 @@ pub mod rooms;
 pub mod scene_graph;
 pub mod spatiallm;
 pub mod triangulate;
+pub mod viewpoint_rooms;
 pub mod voxels;
 
 pub use build::{BuildTiming, SsgBuilder};
