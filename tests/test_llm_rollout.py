@@ -249,6 +249,8 @@ def test_a_python_llm_policy_uses_our_client_concurrently(tmp_path):
         (["--policy", "spatialnav", "--llm-model", "m", "--llm-api-key-env", "SPATIALNAV_NO_SUCH_KEY"],
          "SPATIALNAV_NO_SUCH_KEY is not set"),
         (["--policy", "spatialnav", "--llm-base-url", "http://127.0.0.1:9/v1"], "--llm-model"),
+        (["--policy", "spatialnav", "--llm-model", "m", "--llm-api-key-env", "sk-FAKE-TEST-KEY-123"],
+         "takes the NAME of the environment variable"),
         (["--policy", "spatialnav", "--llm-model", "m", "--replay"], "--cache"),
     ],
 )  # fmt: skip
@@ -258,6 +260,7 @@ def test_bad_llm_settings_fail_before_any_episode(extra, message, tmp_path, caps
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err, err
+    assert "sk-FAKE-TEST-KEY-123" not in err
     assert not (tmp_path / "run" / "episodes.jsonl").exists()
 
 

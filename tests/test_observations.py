@@ -122,3 +122,30 @@ def test_settings_defaults_and_presets_come_from_the_core():
     # The LLM policies declare their observations through the same settings.
     assert _core.policy_observation("mapgpt")["panorama"] == "seq"
     assert _core.policy_observation("random")["spatial_map"] == "off"
+
+
+def test_many_sub_envs_in_few_houses_load_each_house_without_deadlock():
+    """More pool threads than cores, and many sub-envs in the same houses: a pool thread that
+    loads a house runs the load's parallel jobs, and must never wait for a load in progress
+    (it once hung here on its first reset)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import spatialnav\n"
+        "from spatialnav.vector_env import DiscreteNavVectorEnv\n"
+        "env = DiscreteNavVectorEnv(num_envs=32, observations='spatialnav', shuffle=True,\n"
+        "                           world=spatialnav.World.builtin('r2r'))\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(obs['compass'].shape)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "RAYON_NUM_THREADS": "12"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "(32, 768, 768, 3)"

@@ -430,6 +430,8 @@ pub fn rollout(
 pub struct RolloutWriter {
     dir: PathBuf,
     episodes: Mutex<BufWriter<File>>,
+    /// The folder's lock, held while the writer lives.
+    _lock: Option<File>,
 }
 
 /// The schema of `run.json`, the identity of a run that a resume must match.
@@ -451,6 +453,7 @@ impl RolloutWriter {
         Ok(Self {
             dir: dir.to_path_buf(),
             episodes: Mutex::new(BufWriter::new(file)),
+            _lock: None,
         })
     }
 
@@ -470,7 +473,31 @@ impl RolloutWriter {
         let episodes_path = dir.join("episodes.jsonl");
         let mut identity = identity.clone();
         identity.insert("schema".into(), RUN_SCHEMA.into());
-        let previous_text = std::fs::read_to_string(&episodes_path).unwrap_or_default();
+        // Only the complete lines count: a kill mid-write leaves a torn last line, which may
+        // end inside a multi-byte character, so the file is cut at its last newline before
+        // it is decoded.
+        let previous_text = match std::fs::read(&episodes_path) {
+            Ok(bytes) => {
+                let good = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+                String::from_utf8(bytes[..good].to_vec()).map_err(|e| {
+                    out_err(
+                        &episodes_path,
+                        format!("not UTF-8 text before its last line ({e})"),
+                    )
+                })?
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(out_err(&episodes_path, e)),
+        };
+        // One run per folder at a time: a second one would interleave its lines with ours.
+        let lock_path = dir.join(".lock");
+        let lock = File::create(&lock_path).map_err(|e| out_err(&lock_path, e))?;
+        if let Err(e) = lock.try_lock() {
+            return Err(PolicyError::Setting(format!(
+                "{} is in use by another run ({e}); wait for it, or use another --out",
+                dir.display()
+            )));
+        }
         if run_path.exists() {
             let text = std::fs::read_to_string(&run_path).map_err(|e| out_err(&run_path, e))?;
             let old: BTreeMap<String, serde_json::Value> =
@@ -499,24 +526,23 @@ impl RolloutWriter {
         let text = serde_json::to_string_pretty(&identity).expect("json serialises") + "\n";
         std::fs::write(&run_path, text).map_err(|e| out_err(&run_path, e))?;
         let (kept, good_len) = Self::kept_episodes(&episodes_path, &previous_text, world, planned)?;
-        let file = OpenOptions::new()
+        // Drop a torn last line, then append after the kept ones.
+        OpenOptions::new()
             .create(true)
             .truncate(false)
             .write(true)
             .open(&episodes_path)
-            .and_then(|f| {
-                // Drop a torn last line, then append after the kept ones.
-                f.set_len(good_len as u64)?;
-                Ok(f)
-            })
+            .and_then(|f| f.set_len(good_len as u64))
             .map_err(|e| out_err(&episodes_path, e))?;
-        let mut file = file;
-        std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0))
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&episodes_path)
             .map_err(|e| out_err(&episodes_path, e))?;
         Ok((
             Self {
                 dir: dir.to_path_buf(),
                 episodes: Mutex::new(BufWriter::new(file)),
+                _lock: Some(lock),
             },
             kept,
         ))
@@ -685,6 +711,8 @@ pub fn rollout_to_dir(
                 .lock()
                 .expect("failure slot poisoned")
                 .get_or_insert(e);
+            // Episodes that cannot be written are not worth running (or paying for).
+            stop.request();
         }
         let mut u = usage.lock().expect("usage poisoned");
         let add = llm_counts(std::iter::once(r));

@@ -189,6 +189,23 @@ fn a_killed_run_resumes_with_every_episode_once() {
     std::fs::write(dir.join("episodes.jsonl"), torn).unwrap();
     let resumed = run(&StopSignal::default()).unwrap();
     assert_eq!(resumed.resumed, 25);
+    // A line torn inside a multi-byte character (thoughts hold "90°") is dropped the same way.
+    let text = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();
+    let mut bytes: Vec<u8> = text
+        .lines()
+        .take(25)
+        .flat_map(|l| format!("{l}\n").into_bytes())
+        .collect();
+    bytes.extend_from_slice(b"{\"instr_id\":\"zz\",\"thought\":\"90\xc2");
+    std::fs::write(dir.join("episodes.jsonl"), bytes).unwrap();
+    assert_eq!(run(&StopSignal::default()).unwrap().resumed, 25);
+    // While a run holds the folder, a second one is refused.
+    let all: Vec<usize> = (0..world.len()).collect();
+    let holder = spatialnav_policies::RolloutWriter::open(&dir, &world, &all, &identity);
+    assert!(holder.is_ok());
+    let e = run(&StopSignal::default()).unwrap_err().to_string();
+    assert!(e.contains("in use by another run"), "{e}");
+    drop(holder);
     assert!(!resumed.interrupted);
     assert_eq!(resumed.records, full.records);
     let text = std::fs::read_to_string(dir.join("episodes.jsonl")).unwrap();

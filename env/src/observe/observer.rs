@@ -395,7 +395,21 @@ impl Observer {
             .entry(scan.to_string())
             .or_default()
             .clone();
-        let mut slot = slot.lock().map_err(|_| poisoned())?;
+        // A thread of a worker pool never waits for a slot: the load it would wait for may
+        // need that very thread (the load runs parallel jobs on the pool, and a waiting worker
+        // steals them), so it builds its own copy instead. Other threads (a runner's episode
+        // workers) wait, and sixteen agents in one house cost one load.
+        let mut slot = if rayon::current_thread_index().is_some() {
+            match slot.try_lock() {
+                Ok(guard) => guard,
+                Err(std::sync::TryLockError::WouldBlock) => {
+                    return Ok(Arc::new(self.build_assets(scan)?));
+                }
+                Err(std::sync::TryLockError::Poisoned(_)) => return Err(poisoned()),
+            }
+        } else {
+            slot.lock().map_err(|_| poisoned())?
+        };
         if let Some(a) = slot.as_ref() {
             return Ok(a.clone());
         }

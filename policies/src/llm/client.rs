@@ -105,11 +105,18 @@ impl LlmConfig {
         if self.model.trim().is_empty() {
             return bad("model", "a model name", format!("{:?}", self.model));
         }
-        if self.api_key_env.is_empty() || self.api_key_env.contains(['=', '\0']) {
+        let is_name = !self.api_key_env.is_empty()
+            && !self.api_key_env.starts_with(|c: char| c.is_ascii_digit())
+            && self
+                .api_key_env
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !is_name {
+            // Not echoed: what was given may be the key itself.
             return bad(
                 "api_key_env",
-                "the name of an environment variable",
-                format!("{:?}", self.api_key_env),
+                "the name of an environment variable (letters, digits, _)",
+                "something else (not shown, in case it is the key itself)".to_string(),
             );
         }
         if !(0.0..=2.0).contains(&self.temperature) {

@@ -163,8 +163,15 @@ fn from_json(v: &Value, actions: &[String], objects: Option<&[String]>) -> Resul
         .map(str::to_string)
         .filter(|t| !t.trim().is_empty());
     let object = match (objects, v.get("object")) {
-        (Some(objects), Some(Value::String(o))) if action == STOP => {
-            let o = legal(o, objects).ok_or_else(|| Problem::InvalidObject(o.clone()))?;
+        (Some(objects), named) if action == STOP => {
+            // Object ids are numbers in REVERIE's files: a model may write them as numbers.
+            let o = match named {
+                Some(Value::String(o)) => o.clone(),
+                Some(Value::Number(n)) => n.to_string(),
+                Some(other) => return Err(Problem::InvalidObject(other.to_string())),
+                None => return Err(Problem::InvalidObject("(no \"object\")".into())),
+            };
+            let o = legal(&o, objects).ok_or(Problem::InvalidObject(o))?;
             (o != NO_OBJECT).then_some(o)
         }
         _ => None,
@@ -331,6 +338,17 @@ mod tests {
         assert_eq!(
             read(r#"{"action": "STOP", "object": "99"}"#),
             Err(Problem::InvalidObject("99".into()))
+        );
+        assert_eq!(
+            read(r#"{"action": "STOP", "object": 7}"#)
+                .unwrap()
+                .object
+                .as_deref(),
+            Some("7")
+        );
+        assert_eq!(
+            read(r#"{"action": "STOP"}"#).unwrap_err().fault(),
+            "invalid_object"
         );
     }
 }

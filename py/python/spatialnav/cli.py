@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import hashlib
 import importlib
 import inspect
 import json
 import os
+import pathlib
+import re
 import signal
 import sys
 from collections.abc import Iterator, Sequence
@@ -240,6 +243,12 @@ def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
             )
         model = "unset"
     key_env = args.llm_api_key_env
+    if key_env and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key_env):
+        # Not echoed: it may be the key itself.
+        raise _core.SpatialNavError(
+            "--llm-api-key-env takes the NAME of the environment variable that holds the key "
+            "(e.g. OPENAI_API_KEY), not the key; what was given is not shown"
+        )
     if key_env and not preview and not os.environ.get(key_env):
         raise _core.SpatialNavError(
             f"--llm-api-key-env {key_env}: the environment variable {key_env} is not set"
@@ -285,6 +294,14 @@ def interruptible() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
+def folder_sha256(folder: str) -> str:
+    """The SHA-256 of a folder's files (names and bytes, in name order)."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in pathlib.Path(folder).iterdir() if p.is_file()):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
 def observation_is_needed(policy) -> bool:
     settings = _core.policy_observation(policy)
     return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects"))
@@ -312,8 +329,12 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         "policy_config": config,
         "max_steps": args.max_steps,
         "llm_model": llm.model if llm else None,
+        "llm_max_tokens": args.llm_max_tokens,
         "fallback": args.fallback,
     }
+    if isinstance(policy, str) and config.get("template_dir"):
+        # An edited prompt folder is a different run: its contents are part of the identity.
+        identity["template_sha256"] = folder_sha256(config["template_dir"])
     with interruptible():
         result = _core.rollout(
             world,
