@@ -371,3 +371,21 @@ def test_an_edited_prompt_folder_replaces_the_template(tmp_path, capsys):
         == 2
     )
     assert "takes only template_dir=DIR" in capsys.readouterr().err
+
+
+def test_ctrl_c_does_not_wait_through_retry_backoffs(tmp_path):
+    out = tmp_path / "run"
+    # Every request fails: the client backs off for up to a minute between retries.
+    with OpenAIServer(faults=lambda index, body: "500") as server:
+        argv = [sys.executable, "-m", "spatialnav.cli", *rollout_argv(server, out, "--episodes", "4")]
+        proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while len(server.chat_requests) < 3:
+            assert time.monotonic() < deadline and proc.poll() is None, "no request was made"
+            time.sleep(0.05)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+        took = time.monotonic() - sent
+    assert code == 130, proc.stderr.read()
+    assert took < 5, f"took {took:.1f} s to stop"

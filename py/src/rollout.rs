@@ -464,7 +464,14 @@ pub fn rollout<'py>(
         ),
         None => spatialnav_policies::rollout(&world, &agent, &config, &|_| {}, &stop),
     };
-    let (result, signal_error) = run_polling_signals(py, &stop, run);
+    let client = llm.map(|c| c.inner.clone());
+    let on_signal = || {
+        // No backoff or queued request keeps a stopping run waiting.
+        if let Some(c) = &client {
+            c.cancel();
+        }
+    };
+    let (result, signal_error) = run_polling_signals(py, &stop, on_signal, run);
     let result: RolloutResult = result.map_err(to_py)?;
     if let Some(e) = signal_error {
         // A handler's own exception (SystemExit, a test timeout) goes on as it was raised.
@@ -502,12 +509,13 @@ pub fn rollout<'py>(
 }
 
 /// Runs `work` on a worker thread while this (main) thread looks for signals. A signal
-/// handler's exception (KeyboardInterrupt for Ctrl-C) asks `stop` to end the work early and is
-/// returned beside the work's result, so that the caller raises it after writing what
-/// finished.
+/// handler's exception (KeyboardInterrupt for Ctrl-C) asks `stop` to end the work early, calls
+/// `on_signal`, and is returned beside the work's result, so that the caller raises it after
+/// writing what finished. A second signal exits the process at once.
 fn run_polling_signals<T: Send>(
     py: Python<'_>,
     stop: &StopSignal,
+    on_signal: impl Fn(),
     work: impl FnOnce() -> T + Send,
 ) -> (T, Option<PyErr>) {
     let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
@@ -536,8 +544,15 @@ fn run_polling_signals<T: Send>(
                 break;
             }
             if let Err(e) = py.check_signals() {
+                if raised.is_some() {
+                    // A second Ctrl-C: the finished episodes are on disk already (each line
+                    // is flushed as it is written) and the same command resumes the run.
+                    eprintln!("spatialnav: stopped at once; the same command resumes the run");
+                    std::process::exit(130);
+                }
                 stop.request();
-                raised.get_or_insert(e);
+                on_signal();
+                raised = Some(e);
             }
         }
         match handle.join() {

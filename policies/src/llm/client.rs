@@ -194,6 +194,8 @@ pub struct LlmClient {
     failures: AtomicU64,
     prompt_tokens: AtomicU64,
     completion_tokens: AtomicU64,
+    /// Set by [`LlmClient::cancel`]: no new attempt starts, backoffs end at once.
+    cancelled: std::sync::atomic::AtomicBool,
 }
 
 impl fmt::Debug for LlmClient {
@@ -257,6 +259,7 @@ impl LlmClient {
             failures: AtomicU64::new(0),
             prompt_tokens: AtomicU64::new(0),
             completion_tokens: AtomicU64::new(0),
+            cancelled: std::sync::atomic::AtomicBool::new(false),
         })
     }
 
@@ -428,6 +431,29 @@ impl LlmClient {
         }
     }
 
+    /// Stops the client: requests waiting for a slot or a retry end with
+    /// [`LlmError::Cancelled`], and none starts (a request already sent runs to its reply or
+    /// its timeout). For Ctrl-C: a stopped run should not wait through backoffs.
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether [`Self::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+
+    fn sleep_unless_cancelled(&self, total: Duration) {
+        let end = Instant::now() + total;
+        while !self.is_cancelled() {
+            let now = Instant::now();
+            if now >= end {
+                return;
+            }
+            std::thread::sleep((end - now).min(Duration::from_millis(50)));
+        }
+    }
+
     /// Whether this client only replays its cache.
     pub fn is_replay(&self) -> bool {
         self.cache
@@ -455,8 +481,14 @@ impl LlmClient {
         let url = self.config.endpoint();
         let mut retries = 0u32;
         loop {
+            if self.is_cancelled() {
+                return Err(LlmError::Cancelled);
+            }
             let attempt = {
                 let _slot = self.in_flight.acquire();
+                if self.is_cancelled() {
+                    return Err(LlmError::Cancelled);
+                }
                 self.requests.fetch_add(1, Ordering::Relaxed);
                 self.attempt(&url, &canonical, request.response_format.is_some())
             };
@@ -497,7 +529,7 @@ impl LlmClient {
             }
             retries += 1;
             self.retries.fetch_add(1, Ordering::Relaxed);
-            std::thread::sleep(self.backoff(retries, fault.retry_after));
+            self.sleep_unless_cancelled(self.backoff(retries, fault.retry_after));
         }
     }
 

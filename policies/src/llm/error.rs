@@ -84,6 +84,9 @@ pub enum LlmError {
         /// The server's error message.
         message: String,
     },
+    /// The client was cancelled (the run is stopping).
+    #[error("cancelled: the run is stopping")]
+    Cancelled,
     /// In replay mode the cache has no reply for this request.
     #[error("replay: no cached reply for request {key}")]
     ReplayMiss {

@@ -188,6 +188,7 @@ impl LlmPolicy {
         };
         let fatal = |e: LlmError| -> AskError {
             AskError::Fatal(match e {
+                LlmError::Cancelled => PolicyError::Interrupted,
                 LlmError::ReplayMiss { key } => PolicyError::ReplayMiss {
                     instr_id: obs.instr_id.clone(),
                     step: obs.step,
