@@ -80,11 +80,13 @@ def run(episodes: int, steps: int, concurrency: int, latency: float) -> dict:
 
 
 def main(argv=None) -> int:
+    from spatialnav.cli import positive_float, positive_int
+
     p = argparse.ArgumentParser(prog="spatialnav bench llm", description=__doc__.split("\n\n")[0])
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--steps", type=int, default=10, help="decisions per episode (default 10)")
-    p.add_argument("--concurrency", type=int, default=16)
-    p.add_argument("--latency", type=float, default=0.5, help="the server's seconds per reply")
+    p.add_argument("--episodes", type=positive_int, default=20)
+    p.add_argument("--steps", type=positive_int, default=10, help="decisions per episode (default 10)")
+    p.add_argument("--concurrency", type=positive_int, default=16)
+    p.add_argument("--latency", type=positive_float, default=0.5, help="the server's seconds per reply")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     args = p.parse_args(argv)
     out = run(args.episodes, args.steps, args.concurrency, args.latency)
