@@ -16,8 +16,10 @@ use serde_json::Value;
 use spatialnav_scenes::data_dir::first_existing;
 use spatialnav_scenes::NavGraphSet;
 
+use spatialnav_scenes::sources::reverie_bbox::Sightings;
+
 use crate::error::{read_json, EnvError, Result};
-use crate::record::{kind, top_array, Record};
+use crate::record::{top_array, Record};
 
 /// The discrete tasks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -117,115 +119,50 @@ pub struct VisibleObjects {
 
 impl VisibleObjects {
     /// Reads REVERIE visible-object lists: either one merged JSON file, or a folder of
-    /// per-viewpoint files (`<scan>_<viewpoint>.json`, as in REVERIE's `BBoxes_v2`). Each maps
-    /// `<scan>_<viewpoint>` (merged) or holds `{viewpoint: {objId: {name, …}}}`.
+    /// per-viewpoint files (`<scan>_<viewpoint>.json`, as in REVERIE's `BBoxes_v2`), through
+    /// the one reader of that format ([`Sightings`]).
     pub fn read(path: &Path) -> Result<Self> {
-        let mut out = Self::default();
-        if path.is_dir() {
-            let entries = std::fs::read_dir(path).map_err(|source| EnvError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            let mut files: Vec<PathBuf> = entries
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "json"))
-                .collect();
-            files.sort();
-            for file in files {
-                let key = file
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or_default()
-                    .to_string();
-                let value = read_json(&file)?;
-                out.add_entry(&file, &key, &value)?;
-            }
-            out.sort();
-            return Ok(out);
-        }
-        Self::from_json(path, &read_json(path)?)
+        Ok(Self::from_sightings(&Sightings::read(path)?))
     }
 
     /// Builds the lists from one merged REVERIE object (`<scan>_<viewpoint>` → entries) already
     /// parsed (`path` names its source in errors).
     pub fn from_json(path: &Path, value: &Value) -> Result<Self> {
+        Ok(Self::from_sightings(&Sightings::from_value(path, value)?))
+    }
+
+    /// The lists of every viewpoint, and the viewpoints that see each object. REVERIE's
+    /// evaluator (and VLN-DUET's obj2vps) count a viewpoint as seeing an object only when it
+    /// lists a view of it (a non-empty `visible_pos`); about a quarter of the listed objects
+    /// have none.
+    pub fn from_sightings(sightings: &Sightings) -> Self {
         let mut out = Self::default();
-        {
-            let obj = value.as_object().ok_or_else(|| EnvError::Format {
-                path: path.to_path_buf(),
-                record: "top level".into(),
-                message: format!(
-                    "expected an object keyed by <scan>_<viewpoint>, found {}",
-                    kind(value)
-                ),
-            })?;
-            for (key, entry) in obj {
-                out.add_entry(path, key, entry)?;
-            }
-        }
-        out.sort();
-        Ok(out)
-    }
-
-    fn sort(&mut self) {
-        for list in self.by_viewpoint.values_mut() {
-            list.sort_by(|a, b| natural(&a.obj_id).cmp(&natural(&b.obj_id)));
-        }
-        for list in self.by_object.values_mut() {
-            list.sort();
-        }
-    }
-
-    fn add_entry(&mut self, path: &Path, key: &str, entry: &Value) -> Result<()> {
-        let err = |message: String| EnvError::Format {
-            path: path.to_path_buf(),
-            record: format!("entry {key:?}"),
-            message,
-        };
-        let (scan, _) = key
-            .split_once('_')
-            .ok_or_else(|| err("expected a key of the form <scan>_<viewpoint>".into()))?;
-        let per_vp = entry.as_object().ok_or_else(|| {
-            err(format!(
-                "expected {{viewpoint: {{objId: {{name, …}}}}}}, found {}",
-                kind(entry)
-            ))
-        })?;
-        for (vp, objects) in per_vp {
-            let objects = objects
-                .as_object()
-                .ok_or_else(|| err(format!("viewpoint {vp}: expected an object keyed by objId")))?;
-            let list = self
-                .by_viewpoint
-                .entry((scan.to_string(), vp.clone()))
-                .or_default();
-            for (obj_id, info) in objects {
-                let name = info
-                    .get("name")
-                    .and_then(Value::as_str)
-                    .unwrap_or_default()
-                    .to_string();
-                list.push(VisibleObject {
-                    obj_id: obj_id.clone(),
-                    name,
-                });
-                // REVERIE's evaluator (and VLN-DUET's obj2vps) count a viewpoint as seeing an
-                // object only when its `visible_pos` list is non-empty; about a quarter of the
-                // listed objects have an empty one.
-                let seen = match info.get("visible_pos") {
-                    Some(Value::Array(a)) => !a.is_empty(),
-                    Some(Value::Null | Value::Bool(false)) => false,
-                    _ => true,
-                };
-                if seen {
-                    self.by_object
-                        .entry((scan.to_string(), obj_id.clone()))
+        for (scan, objects) in &sightings.scans {
+            for o in objects.values() {
+                for s in &o.sightings {
+                    out.by_viewpoint
+                        .entry((scan.clone(), s.viewpoint.clone()))
                         .or_default()
-                        .push(vp.clone());
+                        .push(VisibleObject {
+                            obj_id: o.id.clone(),
+                            name: o.raw_name.clone(),
+                        });
+                    if !s.views.is_empty() {
+                        out.by_object
+                            .entry((scan.clone(), o.id.clone()))
+                            .or_default()
+                            .push(s.viewpoint.clone());
+                    }
                 }
             }
         }
-        Ok(())
+        for list in out.by_viewpoint.values_mut() {
+            list.sort_by(|a, b| natural(&a.obj_id).cmp(&natural(&b.obj_id)));
+        }
+        for list in out.by_object.values_mut() {
+            list.sort();
+        }
+        out
     }
 
     /// The objects visible from a viewpoint (empty when none are listed).

@@ -68,8 +68,10 @@ pub struct Sighting {
 pub struct SightedObject {
     /// The Matterport3D object id (its index in the scan's `.house` file).
     pub id: String,
-    /// The raw name, `#` read as a blank (`coffee table`).
+    /// The name, `#` read as a blank (`coffee table`).
     pub name: String,
+    /// The name as the file writes it (`coffee#table`).
+    pub raw_name: String,
     /// The viewpoints that list it, sorted by id.
     pub sightings: Vec<Sighting>,
 }
@@ -130,25 +132,39 @@ impl Sightings {
                 out.add_entry(&file, &key, &read_json(&file)?)?;
             }
         } else {
-            let value = read_json(path)?;
-            let entries = value.as_object().ok_or_else(|| SceneError::Format {
-                path: path.to_path_buf(),
-                record: "top level".into(),
-                message: format!(
-                    "expected an object keyed by <scan>_<viewpoint>, found {}",
-                    kind(&value)
-                ),
-            })?;
-            for (key, entry) in entries {
-                out.add_entry(path, key, entry)?;
-            }
+            return Self::from_value(path, &read_json(path)?);
         }
-        for objects in out.scans.values_mut() {
+        out.sort();
+        Ok(out)
+    }
+
+    /// The sightings of one merged file already parsed (`path` names it in errors).
+    pub fn from_value(path: &Path, value: &Value) -> Result<Self> {
+        let mut out = Self {
+            path: path.to_path_buf(),
+            ..Self::default()
+        };
+        let entries = value.as_object().ok_or_else(|| SceneError::Format {
+            path: path.to_path_buf(),
+            record: "top level".into(),
+            message: format!(
+                "expected an object keyed by <scan>_<viewpoint>, found {}",
+                kind(value)
+            ),
+        })?;
+        for (key, entry) in entries {
+            out.add_entry(path, key, entry)?;
+        }
+        out.sort();
+        Ok(out)
+    }
+
+    fn sort(&mut self) {
+        for objects in self.scans.values_mut() {
             for o in objects.values_mut() {
                 o.sightings.sort_by(|a, b| a.viewpoint.cmp(&b.viewpoint));
             }
         }
-        Ok(out)
     }
 
     /// The objects of a scan; an error naming the file when it has none.
@@ -189,11 +205,11 @@ impl Sightings {
                         "viewpoint {vp}, object {obj_id}, {field}: {message}"
                     ))
                 };
-                let name = info
+                let raw_name = info
                     .get("name")
                     .and_then(Value::as_str)
                     .ok_or_else(|| at("name", "expected a string".into()))?
-                    .replace('#', " ");
+                    .to_string();
                 let views = parse_views(info).map_err(|(field, m)| at(field, m))?;
                 let object = self
                     .scans
@@ -202,7 +218,8 @@ impl Sightings {
                     .entry(obj_id.clone())
                     .or_insert_with(|| SightedObject {
                         id: obj_id.clone(),
-                        name: name.clone(),
+                        name: raw_name.replace('#', " "),
+                        raw_name,
                         sightings: Vec::new(),
                     });
                 object.sightings.push(Sighting {

@@ -264,6 +264,7 @@ mod tests {
         let object = SightedObject {
             id: "7".into(),
             name: "chair".into(),
+            raw_name: "chair".into(),
             sightings: ["a", "b", "c"]
                 .iter()
                 .map(|v| sighting(v, g.viewpoint(g.index_of(v).unwrap()).position, p))
@@ -289,6 +290,7 @@ mod tests {
         let object = SightedObject {
             id: "9".into(),
             name: "lamp".into(),
+            raw_name: "lamp".into(),
             sightings: vec![sighting("a", [0.0, 0.0, 1.5], p)],
         };
         let placed = place(&object, &g, &TriangulationConfig::default()).unwrap();
@@ -317,6 +319,7 @@ mod tests {
         let object = SightedObject {
             id: "3".into(),
             name: "window".into(),
+            raw_name: "window".into(),
             sightings: vec![
                 sighting("a", [0.0, 0.0, 1.5], p),
                 sighting("b", [3.0, 0.0, 1.5], p),
