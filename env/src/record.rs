@@ -117,16 +117,7 @@ impl<'a> Record<'a> {
 }
 
 /// A short name of a JSON value's kind, for error messages.
-pub(crate) fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
-}
+pub(crate) use spatialnav_scenes::error::json_kind as kind;
 
 /// The elements of a top-level JSON array, or an error naming the file.
 pub(crate) fn top_array<'a>(path: &Path, value: &'a Value, what: &str) -> Result<&'a Vec<Value>> {

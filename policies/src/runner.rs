@@ -272,17 +272,10 @@ pub fn run_episode(
     policy.reset(&obs)?;
     let mut stopped = false;
     let mut steps = Vec::new();
-    let mut first = true;
     while !sim.is_done() {
         if should_stop() {
             return Ok(None);
         }
-        if !first {
-            // The history moves from one observation to the next: each step costs the same
-            // however long the episode is.
-            obs = observe(&sim, observer, needs, std::mem::take(&mut obs.history))?;
-        }
-        first = false;
         let Decision {
             action,
             thought,
@@ -306,6 +299,11 @@ pub fn run_episode(
             obs.history.extend(sim.history_step());
         }
         steps.push(step);
+        if !sim.is_done() {
+            // The history moves from one observation to the next: each step costs the same
+            // however long the episode is.
+            obs = observe(&sim, observer, needs, std::mem::take(&mut obs.history))?;
+        }
         stopped = matches!(action, Action::Stop { .. }) && outcome.terminated;
     }
     let decisions = steps.len();

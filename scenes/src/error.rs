@@ -60,3 +60,17 @@ pub enum SceneError {
 
 /// The result type of the scenes crate.
 pub type Result<T, E = SceneError> = std::result::Result<T, E>;
+
+/// A short name of a JSON value's kind (`"an array"`), for error messages that say what was
+/// found instead of what was expected.
+pub fn json_kind(v: &serde_json::Value) -> &'static str {
+    use serde_json::Value;
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crate::error::{Result, SceneError};
+use crate::error::{json_kind as kind, Result, SceneError};
 
 /// The image size of a MatterSim view, pixels.
 pub const VIEW_SIZE: (f64, f64) = (640.0, 480.0);
@@ -83,17 +83,6 @@ pub struct Sightings {
     pub path: PathBuf,
     /// Scan → object id → the object.
     pub scans: BTreeMap<String, BTreeMap<String, SightedObject>>,
-}
-
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "an array",
-        Value::Object(_) => "an object",
-    }
 }
 
 impl Sightings {
