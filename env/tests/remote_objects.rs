@@ -212,6 +212,8 @@ fn object(id: u32, category: &str, room: Option<usize>, center: [f64; 3]) -> Ssg
         confidence: 1.0,
         room,
         obb: Obb::upright(center, 0.0, [0.2, 0.2, 0.2]),
+        name: None,
+        seen_from: Vec::new(),
     }
 }
 

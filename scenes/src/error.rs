@@ -50,6 +50,10 @@ pub enum SceneError {
         /// The viewpoint id.
         viewpoint: String,
     },
+    /// Inputs that are each well formed but do not fit together (an object id that is not a
+    /// Matterport3D index, a graph with no viewpoint).
+    #[error("{0}")]
+    Invalid(String),
     /// A configuration that cannot be satisfied (for example more rooms than fit).
     #[error("invalid configuration: {0}")]
     Config(String),

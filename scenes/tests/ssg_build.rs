@@ -341,6 +341,8 @@ fn tiny_graph() -> Ssg {
             confidence: 0.7,
             room: Some(0),
             obb: Obb::upright([1.0, 1.0, 0.5], 0.3, [0.3, 0.3, 0.5]),
+            name: None,
+            seen_from: Vec::new(),
         },
         SsgObject {
             id: 2,
@@ -348,6 +350,8 @@ fn tiny_graph() -> Ssg {
             confidence: 0.9,
             room: Some(1),
             obb: Obb::upright([6.0, 2.0, 0.3], 0.0, [1.0, 0.8, 0.3]),
+            name: None,
+            seen_from: Vec::new(),
         },
     ];
     let connections = vec![spatialnav_scenes::ssg::Connection {

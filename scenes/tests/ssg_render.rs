@@ -547,6 +547,8 @@ fn a_floor_without_rooms_shows_its_objects_and_title() {
         confidence: 0.7,
         room: None,
         obb: Obb::upright([3.0, 2.0, top + 0.4], 0.3, [0.8, 0.5, 0.4]),
+        name: None,
+        seen_from: Vec::new(),
     });
     let ssg = Ssg::new(
         truth.scene.clone(),

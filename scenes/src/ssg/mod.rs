@@ -6,11 +6,14 @@
 //!   [`voxels`] (fusion), [`floors`], [`objects`], [`rooms`], [`open_plan`] (functional split
 //!   of open spaces), [`room_types`]; [`spatiallm`] reads SpatialLM layouts and can stand in
 //!   for the object stage.
+//! - [`mp3d_scan`]: the graph of a real Matterport3D scan from its navigation graph and
+//!   object sightings alone ([`triangulate`], [`viewpoint_rooms`]), where there is no mesh.
 //! - [`eval`]: the quality of a graph against ground truth; [`render`]: its pictures.
 
 pub mod build;
 pub mod eval;
 pub mod floors;
+pub mod mp3d_scan;
 pub mod objects;
 pub mod open_plan;
 pub mod render;

@@ -118,6 +118,8 @@ impl ObjectDetector for LabelClusters {
                     confidence: 1.0 - (-(members.len() as f64) / self.confidence_scale).exp(),
                     room: None,
                     obb,
+                    name: None,
+                    seen_from: Vec::new(),
                 });
             }
         }

@@ -94,6 +94,21 @@ pub struct SsgObject {
     pub room: Option<usize>,
     /// Its oriented bounding box.
     pub obb: Obb,
+    /// Its own name, when the source has one finer than the category (a Matterport3D raw
+    /// name such as `kitchen counter`); absent in graphs built from geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// The viewpoints it was seen from during pre-exploration, sorted, when the source
+    /// records sightings (the real scans' object boxes); empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub seen_from: Vec<String>,
+}
+
+impl SsgObject {
+    /// Its name: [`SsgObject::name`] when there is one, else the category's.
+    pub fn display_name(&self) -> &str {
+        self.name.as_deref().unwrap_or(self.category.name())
+    }
 }
 
 /// What joins two rooms.
@@ -210,6 +225,8 @@ impl Ssg {
                 confidence: 1.0,
                 room: room_index(o.room),
                 obb: o.obb,
+                name: None,
+                seen_from: Vec::new(),
             })
             .collect();
         let mut connections: Vec<Connection> = gt

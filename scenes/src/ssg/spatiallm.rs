@@ -599,6 +599,8 @@ impl SpatialLmLayout {
                         confidence: 1.0,
                         room: None,
                         obb: b.obb(),
+                        name: None,
+                        seen_from: Vec::new(),
                     });
                 }
                 None => {
