@@ -249,21 +249,10 @@ impl EpisodeSet {
         match task {
             Task::R2r => Self::read_r2r(&path, split),
             Task::Reverie => {
-                let bbox = first_existing(
-                    data_dir,
-                    &[
-                        format!("reverie/BBox_{split}_scans.json"),
-                        "reverie/BBoxes_v2".into(),
-                        "reverie/BBoxes".into(),
-                        format!("BBox_{split}_scans.json"),
-                    ],
-                );
-                if !bbox.exists() {
-                    return Err(EnvError::Config(format!(
-                        "REVERIE {split}: no visible-object lists at {} (REVERIE's bbox release: a merged BBox_{split}_scans.json or the BBoxes_v2 folder)",
-                        bbox.display()
-                    )));
-                }
+                let bbox = spatialnav_scenes::sources::reverie_bbox::box_file(data_dir, split)
+                    .map_err(|e| {
+                        EnvError::Config(format!("REVERIE {split}: no visible-object lists: {e}"))
+                    })?;
                 let visible = Arc::new(VisibleObjects::read(&bbox)?);
                 Self::read_reverie(&path, split, visible)
             }

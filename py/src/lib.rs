@@ -40,6 +40,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(house::generate_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(house::bench_house, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::ssg_build, m)?)?;
+    m.add_function(wrap_pyfunction!(ssg::ssg_build_scan, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::ssg_render, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::ssg_eval, m)?)?;
     m.add_function(wrap_pyfunction!(ssg::bench_ssg, m)?)?;

@@ -8,9 +8,13 @@ use spatialnav_env::ssg_quality::{
     evaluate_dataset, evaluate_scenes, procthor_scenes, time_ssg, BuildInput, QualityConfig,
 };
 use spatialnav_scenes::exploration::ExplorationConfig;
+use spatialnav_scenes::sources::mp3d_annotations::{Mp3dAnnotations, ANNOTATIONS_FILE};
 use spatialnav_scenes::ssg::eval::{MatchCounts, QualitySummary};
+use spatialnav_scenes::ssg::mp3d_scan::{ScanGraph, ScanGraphConfig};
 use spatialnav_scenes::ssg::render::{write_comparison_pngs, write_floor_pngs, SsgStyle};
+use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
 use spatialnav_scenes::ssg::spatiallm::{SpatialLmDetector, SpatialLmLayout};
+use spatialnav_scenes::ssg::triangulate::Confidence;
 use spatialnav_scenes::ssg::{eval, Ssg, SsgBuilder};
 use spatialnav_scenes::GroundTruth;
 
@@ -91,6 +95,72 @@ pub fn ssg_build<'py>(
     d.set_item("objects", ssg.objects.len())?;
     d.set_item("connections", ssg.connections.len())?;
     d.set_item("build_s", t.total_s)?;
+    Ok(d)
+}
+
+/// Builds the scene graph of a real Matterport3D scan from its navigation graph and the
+/// object boxes of `split` ([`ScanGraph`]) and writes it; the summary holds its quality
+/// against the Matterport3D annotations when the data directory has them for the scan.
+#[pyfunction]
+#[pyo3(signature = (scan, split, out, data_dir=None))]
+pub fn ssg_build_scan<'py>(
+    py: Python<'py>,
+    scan: String,
+    split: String,
+    out: PathBuf,
+    data_dir: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let data_dir = crate::discrete::resolve_data_dir(data_dir)?;
+    let (built, quality, seconds) = py
+        .detach(|| -> spatialnav_scenes::Result<_> {
+            let start = std::time::Instant::now();
+            let built = ScanGraph::in_data_dir(
+                &data_dir,
+                &scan,
+                &split,
+                NaiveBayesRooms::default_model(),
+                &ScanGraphConfig::default(),
+            )?;
+            let seconds = start.elapsed().as_secs_f64();
+            built.ssg.write_json(&out)?;
+            let annotations = data_dir.join(ANNOTATIONS_FILE);
+            let quality = if annotations.exists() {
+                let a = Mp3dAnnotations::read(&annotations)?;
+                a.scans
+                    .contains_key(&scan)
+                    .then(|| built.quality(&a))
+                    .transpose()?
+            } else {
+                None
+            };
+            Ok((built, quality, seconds))
+        })
+        .map_err(to_py)?;
+    let ssg = &built.ssg;
+    let d = PyDict::new(py);
+    d.set_item("scene", &ssg.scene)?;
+    d.set_item("out", out.to_string_lossy().into_owned())?;
+    d.set_item("viewpoints", built.viewpoint_room.len())?;
+    d.set_item("floors", ssg.floors.len())?;
+    d.set_item("rooms", ssg.rooms.len())?;
+    d.set_item("objects", ssg.objects.len())?;
+    d.set_item(
+        "objects_triangulated",
+        built
+            .placed
+            .iter()
+            .filter(|p| p.confidence == Confidence::High)
+            .count(),
+    )?;
+    d.set_item("connections", ssg.connections.len())?;
+    d.set_item("build_s", seconds)?;
+    match quality {
+        Some(q) => {
+            let q = serde_json::to_string(&q).map_err(to_py)?;
+            d.set_item("quality", py.import("json")?.call_method1("loads", (q,))?)?;
+        }
+        None => d.set_item("quality", py.None())?,
+    }
     Ok(d)
 }
 

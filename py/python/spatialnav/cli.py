@@ -445,7 +445,46 @@ def format_ssg_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _print_scan_graph(r: dict) -> None:
+    print(
+        f"{r['scene']}: {r['viewpoints']} viewpoints -> {r['floors']} floors, {r['rooms']} rooms, "
+        f"{r['objects']} objects ({r['objects_triangulated']} triangulated from two viewpoints or more), "
+        f"{r['connections']} connections in {r['build_s']:.2f} s -> {r['out']}"
+    )
+    q = r["quality"]
+    if q is None:
+        print("  no Matterport3D annotations for this scan: quality not measured")
+        return
+    if q["viewpoints_compared"]:
+        acc = q["room_type_right"] / q["viewpoints_compared"]
+        print(
+            f"  room type right at {q['room_type_right']} of {q['viewpoints_compared']} annotated "
+            f"viewpoints ({100 * acc:.1f} %)"
+        )
+    for kind, n, err in (
+        ("triangulated", q["objects_fixed"], q["median_error_fixed"]),
+        ("lone-bearing", q["objects_bearing"], q["median_error_bearing"]),
+    ):
+        if n:
+            print(f"  {kind} objects: {n} with an annotated box, median error {err:.2f} m")
+
+
 def cmd_ssg_build(args: argparse.Namespace) -> int:
+    if args.input.startswith("mp3d:"):
+        scan = args.input.removeprefix("mp3d:")
+        if not args.split:
+            print(
+                "spatialnav ssg build mp3d:<scan>: give --split (the object boxes come from "
+                "reverie/BBox_<split>_scans.json)",
+                file=sys.stderr,
+            )
+            return 2
+        r = _core.ssg_build_scan(scan, args.split, args.out, args.data_dir)
+        if args.json:
+            print(json.dumps(r))
+        else:
+            _print_scan_graph(r)
+        return 0
     r = _core.ssg_build(
         args.input, args.out, args.points, args.noise, args.label_noise, args.seed, args.objects
     )
@@ -644,12 +683,18 @@ def build_parser() -> argparse.ArgumentParser:
         "build",
         "build the scene graph of a point cloud",
         "Build floors, rooms, room types and objects from a .ply point cloud, a dataset scene "
-        "folder, or a procedural house id (explored by ray casting first).",
-        "spatialnav ssg build houses/scenes/house00003 --out ssg.json",
+        "folder, a procedural house id (explored by ray casting first), or a real Matterport3D "
+        "scan (mp3d:<scan>, from its navigation graph and REVERIE's object boxes of --split).",
+        "spatialnav ssg build houses/scenes/house00003 --out ssg.json\n"
+        "  spatialnav ssg build mp3d:QUCTc6BB5sX --split val_unseen --out ssg.json",
     )
     sb.add_argument(
-        "input", metavar="SCENE_OR_PLY", help="a .ply cloud, a dataset scene folder, or houseNNNNN"
+        "input",
+        metavar="SCENE_OR_PLY",
+        help="a .ply cloud, a dataset scene folder, houseNNNNN, or mp3d:<scan>",
     )
+    sb.add_argument("--split", help="mp3d:<scan> only: the split whose object boxes to read")
+    sb.add_argument("--data-dir", help="mp3d:<scan> only: the data directory (default: SPATIALNAV_DATA)")
     sb.add_argument("--out", required=True, metavar="SSG.json", help="the scene-graph file to write")
     sb.add_argument(
         "--points", type=non_negative_int, default=200_000, help="points when exploring a procedural house"

@@ -21,6 +21,34 @@ pub const VIEW_SIZE: (f64, f64) = (640.0, 480.0);
 /// The vertical field of view of a MatterSim view, degrees.
 pub const VIEW_VFOV_DEG: f64 = 60.0;
 
+/// Where a data directory keeps the object boxes of a split, in the order they are looked
+/// for: REVERIE's merged file, its per-viewpoint folders, a merged file at the top.
+pub fn box_file_candidates(split: &str) -> [String; 4] {
+    [
+        format!("reverie/BBox_{split}_scans.json"),
+        "reverie/BBoxes_v2".into(),
+        "reverie/BBoxes".into(),
+        format!("BBox_{split}_scans.json"),
+    ]
+}
+
+/// The object boxes of a split in a data directory; an error naming every place looked at.
+pub fn box_file(data_dir: &Path, split: &str) -> Result<PathBuf> {
+    let candidates = box_file_candidates(split);
+    let path = crate::data_dir::first_existing(data_dir, &candidates);
+    if path.exists() {
+        return Ok(path);
+    }
+    Err(SceneError::Format {
+        path: data_dir.to_path_buf(),
+        record: format!("split {split}"),
+        message: format!(
+            "no object boxes (looked for {}; REVERIE's bbox release gives a merged BBox_<split>_scans.json or the BBoxes_v2 folder)",
+            candidates.join(", ")
+        ),
+    })
+}
+
 /// One view in which a viewpoint sees an object.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViewBox {
@@ -86,6 +114,11 @@ pub struct Sightings {
 }
 
 impl Sightings {
+    /// Reads the object boxes of a split from a data directory ([`box_file`]).
+    pub fn in_data_dir(data_dir: &Path, split: &str) -> Result<Self> {
+        Self::read(&box_file(data_dir, split)?)
+    }
+
     /// Reads a merged file or a folder of per-viewpoint files.
     pub fn read(path: &Path) -> Result<Self> {
         let mut out = Self {

@@ -23,8 +23,10 @@ use crate::category::RoomType;
 use crate::error::{Result, SceneError};
 use crate::geometry::{convex_hull, Obb};
 use crate::navgraph::NavGraph;
+use crate::navgraph::NavGraphSet;
 use crate::scene::Floor;
-use crate::sources::reverie_bbox::SightedObject;
+use crate::sources::mp3d_annotations::Mp3dAnnotations;
+use crate::sources::reverie_bbox::{SightedObject, Sightings};
 
 use super::room_types::NaiveBayesRooms;
 use super::scene_graph::{Connection, ConnectionKind, Ssg, SsgObject, SsgRoom};
@@ -121,6 +123,95 @@ impl ScanGraph {
             viewpoint_types,
             placed,
         })
+    }
+}
+
+/// How a scan's graph compares with the Matterport3D annotations (the only ground truth the
+/// real scans have: region labels and object boxes, for a few scans).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ScanGraphQuality {
+    /// The scan.
+    pub scan: String,
+    /// Viewpoints with both a guessed type and an annotated region.
+    pub viewpoints_compared: usize,
+    /// Of those, the ones whose type is the region's.
+    pub room_type_right: usize,
+    /// Objects triangulated from two viewpoints or more that have an annotated box.
+    pub objects_fixed: usize,
+    /// Their median distance to the annotated box centre, m (`None` with none).
+    pub median_error_fixed: Option<f64>,
+    /// Objects placed along a lone bearing that have an annotated box.
+    pub objects_bearing: usize,
+    /// Their median distance to the annotated box centre, m.
+    pub median_error_bearing: Option<f64>,
+}
+
+impl ScanGraphQuality {
+    /// The fraction of compared viewpoints whose type is right (`None` with none).
+    pub fn room_type_accuracy(&self) -> Option<f64> {
+        (self.viewpoints_compared > 0)
+            .then(|| self.room_type_right as f64 / self.viewpoints_compared as f64)
+    }
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied()
+}
+
+impl ScanGraph {
+    /// The graph of `scan` from a data directory: its connectivity file and the object boxes
+    /// of `split` ([`Sightings::in_data_dir`]).
+    pub fn in_data_dir(
+        data_dir: &std::path::Path,
+        scan: &str,
+        split: &str,
+        model: &NaiveBayesRooms,
+        config: &ScanGraphConfig,
+    ) -> Result<Self> {
+        let sightings = Sightings::in_data_dir(data_dir, split)?;
+        let graph = NavGraphSet::in_data_dir(data_dir).get(scan)?;
+        Self::build(&graph, sightings.scan(scan)?, model, config)
+    }
+
+    /// Compares the graph with the scan's annotations.
+    pub fn quality(&self, annotations: &Mp3dAnnotations) -> Result<ScanGraphQuality> {
+        let scan = self.ssg.scene.as_str();
+        let converted = annotations.convert(scan)?;
+        let mut out = ScanGraphQuality {
+            scan: scan.to_string(),
+            viewpoints_compared: 0,
+            room_type_right: 0,
+            objects_fixed: 0,
+            median_error_fixed: None,
+            objects_bearing: 0,
+            median_error_bearing: None,
+        };
+        for (vp, guess) in &self.viewpoint_types {
+            let Some(&room) = converted.viewpoint_rooms.get(vp) else {
+                continue;
+            };
+            out.viewpoints_compared += 1;
+            out.room_type_right +=
+                usize::from(converted.ground_truth.rooms[room].room_type == guess.room_type);
+        }
+        let truth = &annotations.scan(scan)?.objects;
+        let (mut fixed, mut bearing) = (Vec::new(), Vec::new());
+        for (o, p) in self.ssg.objects.iter().zip(&self.placed) {
+            let Some(t) = truth.iter().find(|t| t.object_index == o.id as usize) else {
+                continue;
+            };
+            let d = crate::navgraph::distance(&t.center, &o.obb.center);
+            match p.confidence {
+                Confidence::High => fixed.push(d),
+                Confidence::Low => bearing.push(d),
+            }
+        }
+        out.objects_fixed = fixed.len();
+        out.median_error_fixed = median(fixed);
+        out.objects_bearing = bearing.len();
+        out.median_error_bearing = median(bearing);
+        Ok(out)
     }
 }
 
