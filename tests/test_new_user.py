@@ -363,15 +363,40 @@ def test_a_wrong_split_names_the_valid_ones(data_dir, capsys, tmp_path):
     assert "val_unsen" in err and "the splits there are train, val_seen, val_unseen" in err
 
 
-def test_render_and_observations_on_the_real_scans_say_there_are_no_meshes(data_dir, capsys, tmp_path):
+def test_rendered_views_on_the_real_scans_say_there_are_no_meshes(data_dir, capsys, tmp_path):
     argv = ["render", "--env", "SpatialNav/R2R-v0", "--episode", "0", "--out", str(tmp_path)]
     assert main([*argv, "--data-dir", str(data_dir)]) == 2
     err = capsys.readouterr().err
-    assert "come without meshes" in err and "Traceback" not in err
-    with pytest.raises(spatialnav.SpatialNavError, match="come without meshes"):
+    assert "renders views from the scene's mesh" in err and "Traceback" not in err
+    with pytest.raises(spatialnav.SpatialNavError, match="does not have here"):
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations="spatialnav")
-    with pytest.raises(spatialnav.SpatialNavError, match="come without meshes"):
-        gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), render_mode="rgb_array")
+    with pytest.raises(spatialnav.SpatialNavError, match="no predicted scene graph"):
+        gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations={"spatial_map": "predicted"})
+    # val_seen's scans have no object boxes here at all.
+    with pytest.raises(spatialnav.SpatialNavError, match="REVERIE's object boxes for the scan"):
+        gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), split="val_seen", observations={"panorama": "text"})
+
+
+@pytest.mark.parametrize("env_id", ["SpatialNav/R2R-v0", "SpatialNav/REVERIE-v0"])
+def test_the_real_scans_observe_their_scene_graph_from_the_object_boxes(data_dir, env_id):
+    config = {"spatial_map": "gt", "panorama": "text", "remote_objects": "gt"}
+    env = gym.make(env_id, data_dir=str(data_dir), split="val_unseen", observations=config, render_mode="rgb_array")
+    seen = 0
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        lines = obs["panorama_text"].splitlines()
+        assert [line.split(":")[0] for line in lines] == [
+            "front", "front-right", "right", "rear-right", "rear", "rear-left", "left", "front-left",
+        ]  # fmt: skip
+        seen += any("nothing" not in line for line in lines)
+    assert seen >= 2, "start viewpoints see objects in their boxes"
+    assert len(obs["remote_objects"].splitlines()) == int(obs["candidate_mask"].sum())
+    assert obs["map_text"].startswith("Spatial map of floor")
+    assert obs["spatial_map"].ndim == 3 and obs["spatial_map"].std() > 0
+    frame = env.render()
+    assert frame.shape == obs["spatial_map"].shape
+    obs, *_ = env.step(1 if env_id == "SpatialNav/R2R-v0" else [1, 0])
+    assert "panorama_text" in obs
 
 
 class ReverieExpert:

@@ -100,5 +100,9 @@ fn bad_configurations_and_missing_scenes_are_errors() {
     )
     .unwrap();
     let e = missing.observe(&sim.place()).unwrap_err().to_string();
-    assert!(e.contains("no scene folder"), "{e}");
+    assert!(
+        e.contains("observations need either the scene folder /nonexistent/scenes/house")
+            && e.contains("or REVERIE's object boxes for the scan"),
+        "{e}"
+    );
 }

@@ -94,6 +94,13 @@ impl Observer {
         Ok(Self { inner })
     }
 
+    /// Checks that every scan of `world` can give this observer's components (see the Rust
+    /// `Observer::check`); raises with the reason otherwise.
+    fn check(&self, py: Python<'_>, world: PyRef<'_, crate::discrete::World>) -> PyResult<()> {
+        let scans = world.inner.episode_set().scans();
+        py.detach(|| self.inner.check(&scans)).map_err(to_py)
+    }
+
     /// The observation of an env's current state: a dict with the components that are on
     /// (`spatial_map` and `compass` as (H, W, 3) uint8 arrays, `views` a list of them,
     /// `map_text`, `panorama_text`, `remote_objects` strings).

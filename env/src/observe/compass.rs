@@ -912,7 +912,12 @@ pub fn panorama_objects(
 /// `front: sofa (2.1 m), table (3.0 m)` or `front-right: nothing`, listing
 /// [`panorama_objects`] with distances to one decimal; lines joined by `\n`.
 pub fn text_panorama(views: &[Frame], names: &ObjectNamer, min_pixels: usize) -> Result<String> {
-    let objects = panorama_objects(views, names, min_pixels)?;
+    Ok(panorama_lines(&panorama_objects(views, names, min_pixels)?))
+}
+
+/// The text panorama of the objects seen in each of the 8 directions ([`DIRECTIONS`] order),
+/// however they were found (rendered views, or a real scan's object boxes).
+pub fn panorama_lines(objects: &[Vec<SeenObject>]) -> String {
     let lines: Vec<String> = objects
         .iter()
         .zip(DIRECTIONS)
@@ -928,7 +933,7 @@ pub fn text_panorama(views: &[Frame], names: &ObjectNamer, min_pixels: usize) ->
             }
         })
         .collect();
-    Ok(lines.join("\n"))
+    lines.join("\n")
 }
 
 #[cfg(test)]

@@ -7,5 +7,6 @@ pub mod observer;
 pub mod panorama;
 pub mod remote_objects;
 pub mod settings;
+pub mod sighted;
 pub mod spatial_map;
 pub mod timing;

@@ -20,11 +20,16 @@ use crate::error::{EnvError, Result};
 use crate::house_dataset::SceneFiles;
 use crate::render::raster::Rasteriser;
 
-use super::compass::{compose_compass, pixmap_to_rgb, text_panorama, CompassSize};
+use spatialnav_scenes::sources::reverie_bbox::Sightings;
+use spatialnav_scenes::ssg::mp3d_scan::{ScanGraph, ScanGraphConfig};
+use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
+
+use super::compass::{compose_compass, panorama_lines, pixmap_to_rgb, text_panorama, CompassSize};
 use super::object_names::{ObjectNamer, ObjectNames};
 use super::observation::AgentPlace;
 use super::panorama::{turn_ring_channels, PanoramaCache};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
+use super::sighted::ViewpointObjects;
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
 
 /// Which scene graph a component reads.
@@ -259,9 +264,57 @@ impl Components {
 struct SceneAssets {
     truth: SpatialMap,
     predicted: Option<SpatialMap>,
-    rasteriser: Rasteriser,
-    /// The names of the ground truth's objects (the mesh's instances) under the setting.
+    views: SceneViews,
+    /// The names of the ground truth's objects (the mesh's instances, or the scan's annotated
+    /// objects) under the setting.
     names: ObjectNamer,
+}
+
+/// Where a scene's panorama comes from.
+enum SceneViews {
+    /// Views rendered from the scene's mesh.
+    Mesh(Rasteriser),
+    /// A real Matterport3D scan without its mesh: what each viewpoint saw, from the object
+    /// boxes.
+    Sighted(ViewpointObjects),
+}
+
+impl SceneAssets {
+    /// The map (and graph) of an annotation that is on.
+    fn map(&self, scan: &str, a: Annotation) -> Result<&SpatialMap> {
+        match a {
+            Annotation::Predicted => self.predicted.as_ref().ok_or_else(|| match self.views {
+                SceneViews::Sighted(_) => no_point_cloud(scan),
+                SceneViews::Mesh(_) => {
+                    EnvError::Config(format!("scan {scan}: no predicted scene graph"))
+                }
+            }),
+            _ => Ok(&self.truth),
+        }
+    }
+}
+
+/// The error of a panorama that renders views on a real scan, which has no mesh here.
+fn no_mesh(scan: &str, panorama: PanoramaKind) -> EnvError {
+    EnvError::Config(format!(
+        "scan {scan}: panorama {:?} renders views from the scene's mesh, which this Matterport3D scan does not have here (no scenes/{scan}/mesh.glb); panorama \"text\" works from REVERIE's object boxes",
+        panorama.as_str()
+    ))
+}
+
+/// The error of a scan with neither a scene folder nor object boxes.
+fn no_scene(dir: &std::path::Path, scan: &str, e: &dyn std::fmt::Display) -> EnvError {
+    EnvError::Config(format!(
+        "scan {scan}: observations need either the scene folder {} (mesh, ground truth) or REVERIE's object boxes for the scan: {e}",
+        SceneFiles::of(dir, scan).folder.display()
+    ))
+}
+
+/// The error of a predicted graph on a real scan, which has no point cloud here.
+fn no_point_cloud(scan: &str) -> EnvError {
+    EnvError::Config(format!(
+        "scan {scan}: no predicted scene graph: a real Matterport3D scan has no point cloud here to build one from; \"gt\" is its graph built from the Matterport3D object boxes"
+    ))
 }
 
 /// A scene's assets, once loaded; locked while they load.
@@ -294,6 +347,32 @@ impl Observer {
         &self.config
     }
 
+    /// Checks, without building anything, that every scan in `scans` can give this
+    /// observer's components: a scan without a scene folder (a real Matterport3D scan) needs
+    /// REVERIE's object boxes for it, and can give neither rendered views nor a predicted graph.
+    pub fn check(&self, scans: &[String]) -> Result<()> {
+        let c = &self.config;
+        let SceneSource::Dataset(dir) = &self.source else {
+            return Ok(());
+        };
+        if !c.any() {
+            return Ok(());
+        }
+        for scan in scans {
+            if SceneFiles::of(dir, scan).folder.is_dir() {
+                continue;
+            }
+            if matches!(c.panorama, PanoramaKind::Compass | PanoramaKind::Seq) {
+                return Err(no_mesh(scan, c.panorama));
+            }
+            if c.spatial_map == Annotation::Predicted || c.remote_objects == Annotation::Predicted {
+                return Err(no_point_cloud(scan));
+            }
+            Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
+        }
+        Ok(())
+    }
+
     /// How many viewpoint panoramas were rendered so far.
     pub fn panorama_renders(&self) -> usize {
         self.cache.renders()
@@ -321,23 +400,37 @@ impl Observer {
             return Ok(out);
         }
         let assets = self.assets(scan)?;
-        let map_of = |a: Annotation| -> Result<&SpatialMap> {
-            match a {
-                Annotation::Predicted => assets.predicted.as_ref().ok_or_else(|| {
-                    EnvError::Config(format!("scan {scan}: no predicted scene graph"))
-                }),
-                _ => Ok(&assets.truth),
-            }
-        };
         if c.spatial_map != Annotation::Off {
-            let map = map_of(c.spatial_map)?;
+            let map = assets.map(scan, c.spatial_map)?;
             let (width, height, rgb) =
                 map.render_rgb(agent, heading, &candidates, trail, &c.map)?;
             out.spatial_map = Some(Image { width, height, rgb });
             out.map_text = Some(map_text(map.ssg(), agent, heading, &candidates, &c.map));
         }
         if c.panorama != PanoramaKind::Off {
-            let ring = self.cache.ring(scan, at.place, agent, &assets.rasteriser)?;
+            let rasteriser = match &assets.views {
+                SceneViews::Mesh(r) => r,
+                SceneViews::Sighted(seen) => {
+                    if c.panorama != PanoramaKind::Text {
+                        return Err(no_mesh(scan, c.panorama));
+                    }
+                    let v = at.place.ok_or_else(|| {
+                        EnvError::Config(format!(
+                            "scan {scan}: the text panorama of a real scan lists what a viewpoint saw, but the agent is not at a viewpoint"
+                        ))
+                    })?;
+                    let ssg = assets.truth.ssg();
+                    out.panorama_text = Some(panorama_lines(&seen.panorama(
+                        ssg,
+                        v,
+                        agent,
+                        heading,
+                        &assets.names,
+                    )));
+                    return self.finish_remote(out, at, &assets, &candidates);
+                }
+            };
+            let ring = self.cache.ring(scan, at.place, agent, rasteriser)?;
             let views = turn_ring_channels(&ring, heading, c.panorama == PanoramaKind::Text)?;
             match c.panorama {
                 PanoramaKind::Compass => {
@@ -364,8 +457,20 @@ impl Observer {
                 PanoramaKind::Off => {}
             }
         }
+        self.finish_remote(out, at, &assets, &candidates)
+    }
+
+    /// Adds the remote objects, when on, to the components built so far.
+    fn finish_remote(
+        &self,
+        mut out: Components,
+        at: &AgentPlace,
+        assets: &SceneAssets,
+        candidates: &[(usize, [f64; 3])],
+    ) -> Result<Components> {
+        let c = &self.config;
         if c.remote_objects != Annotation::Off {
-            let ssg = map_of(c.remote_objects)?.ssg();
+            let ssg = assets.map(&at.scan, c.remote_objects)?.ssg();
             // A predicted graph's objects are detections, not the annotated objects, so
             // only their category can name them.
             let categories = ObjectNamer::categories();
@@ -373,7 +478,7 @@ impl Observer {
                 Annotation::Predicted => &categories,
                 _ => &assets.names,
             };
-            out.remote_objects = Some(remote_objects_text(ssg, names, &candidates, &c.remote));
+            out.remote_objects = Some(remote_objects_text(ssg, names, candidates, &c.remote));
         }
         Ok(out)
     }
@@ -419,6 +524,11 @@ impl Observer {
     }
 
     fn build_assets(&self, scan: &str) -> Result<SceneAssets> {
+        if let SceneSource::Dataset(dir) = &self.source {
+            if !SceneFiles::of(dir, scan).folder.is_dir() {
+                return self.scan_assets(dir, scan);
+            }
+        }
         let (truth, mesh, cloud, viewpoints) = self.load(scan)?;
         let wants_predicted = self.config.spatial_map == Annotation::Predicted
             || self.config.remote_objects == Annotation::Predicted;
@@ -437,8 +547,48 @@ impl Observer {
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
             predicted,
-            rasteriser: Rasteriser::new(&mesh)?,
+            views: SceneViews::Mesh(Rasteriser::new(&mesh)?),
             names: ObjectNamer::of_ground_truth(self.config.object_names, &truth),
+        })
+    }
+
+    /// The assets of a real Matterport3D scan, which has a navigation graph and object boxes
+    /// but no scene folder: its graph built from the boxes ([`ScanGraph`]), drawn with the
+    /// navigation graph's edges where a point cloud would show the walls.
+    fn scan_assets(&self, dir: &std::path::Path, scan: &str) -> Result<SceneAssets> {
+        let sightings = Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
+        let graph = spatialnav_scenes::NavGraphSet::in_data_dir(dir).get(scan)?;
+        let built = ScanGraph::build(
+            &graph,
+            sightings.scan(scan)?,
+            NaiveBayesRooms::default_model(),
+            &ScanGraphConfig::default(),
+        )?;
+        let routes: Vec<(usize, [f64; 2], [f64; 2])> = (0..graph.len())
+            .flat_map(|a| {
+                let built = &built;
+                let graph = &graph;
+                graph.neighbours(a).iter().filter_map(move |e| {
+                    let (fa, fb) = (built.viewpoint_floor[a], built.viewpoint_floor[e.to]);
+                    let (p, q) = (graph.viewpoint(a).position, graph.viewpoint(e.to).position);
+                    (a < e.to && fa == fb).then_some((fa, [p[0], p[1]], [q[0], q[1]]))
+                })
+            })
+            .collect();
+        let names = ObjectNamer::new(
+            self.config.object_names,
+            built
+                .ssg
+                .objects
+                .iter()
+                .map(|o| (o.id, o.display_name().to_string())),
+        );
+        Ok(SceneAssets {
+            truth: SpatialMap::with_band(&built.ssg, None, MAP_BAND.0, MAP_BAND.1)?
+                .with_routes(routes),
+            predicted: None,
+            views: SceneViews::Sighted(ViewpointObjects::of(&built, &graph)),
+            names,
         })
     }
 

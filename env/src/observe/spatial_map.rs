@@ -74,6 +74,7 @@ const MAX_CACHED_LAYERS: usize = 8;
 
 const BACKGROUND: [u8; 3] = [255, 255, 255];
 const OCCUPIED: [u8; 3] = [45, 45, 52];
+const ROUTE: [u8; 4] = [120, 120, 128, 255];
 const AGENT: [u8; 4] = [220, 30, 30, 255];
 const CANDIDATE: [u8; 4] = [0, 200, 230, 255];
 const CANDIDATE_LINE: [u8; 4] = [0, 150, 180, 255];
@@ -356,6 +357,9 @@ pub struct SpatialMap {
     ssg: Ssg,
     occupancy: Vec<FloorOccupancy>,
     occupied_cells: Vec<usize>,
+    /// Per floor, the walkable segments drawn under the symbols (the navigation graph's edges
+    /// on a scan that has no point cloud to show its walls).
+    routes: Vec<Vec<[[f64; 2]; 2]>>,
     layers: LayerCache,
 }
 
@@ -523,8 +527,25 @@ impl SpatialMap {
             ssg: ssg.clone(),
             occupancy,
             occupied_cells,
+            routes: vec![Vec::new(); ssg.floors.len()],
             layers: LayerCache::default(),
         })
+    }
+
+    /// The map with walkable segments `(floor, from, to)` drawn as thin grey lines over the
+    /// rooms: the navigation graph, where no point cloud shows the walls. Segments of a floor
+    /// the graph does not have are ignored.
+    pub fn with_routes(
+        mut self,
+        segments: impl IntoIterator<Item = (usize, [f64; 2], [f64; 2])>,
+    ) -> Self {
+        for (floor, a, b) in segments {
+            if let Some(r) = self.routes.get_mut(floor) {
+                r.push([a, b]);
+            }
+        }
+        self.layers = LayerCache::default();
+        self
     }
 
     /// The scene graph the map draws.
@@ -845,12 +866,14 @@ impl SpatialMap {
         let origin = [lo[0] - pad * mpp, hi[1] + pad * mpp];
         let mut pixmap = Pixmap::new(width as u32, height as u32)?;
         pixmap.fill(rgb(BACKGROUND));
-        draw_rooms(&mut pixmap, &self.ssg, floor, s, |q| {
+        let to_layer = |q: [f64; 2]| {
             (
                 ((q[0] - origin[0]) / mpp) as f32,
                 ((origin[1] - q[1]) / mpp) as f32,
             )
-        });
+        };
+        draw_rooms(&mut pixmap, &self.ssg, floor, s, to_layer);
+        draw_routes(&mut pixmap, &self.routes[floor], s, to_layer);
         if let Some((occ_origin, level)) = occupancy {
             // The cell column of each pixel column and the cell row of each pixel row, as
             // `Level::get` finds them for the pixel centres.
@@ -1095,6 +1118,35 @@ fn draw_rooms(
         };
         pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
     }
+}
+
+fn draw_routes(
+    pixmap: &mut Pixmap,
+    segments: &[[[f64; 2]; 2]],
+    s: f32,
+    px: impl Fn([f64; 2]) -> (f32, f32),
+) {
+    if segments.is_empty() {
+        return;
+    }
+    let mut pb = PathBuilder::new();
+    for [a, b] in segments {
+        let ((ax, ay), (bx, by)) = (px(*a), px(*b));
+        pb.move_to(ax, ay);
+        pb.line_to(bx, by);
+    }
+    let Some(path) = pb.finish() else { return };
+    let stroke = Stroke {
+        width: (1.2 * s).max(1.0),
+        ..Stroke::default()
+    };
+    pixmap.stroke_path(
+        &path,
+        &paint_of(ROUTE),
+        &stroke,
+        Transform::identity(),
+        None,
+    );
 }
 
 fn rgb(c: [u8; 3]) -> Color {

@@ -321,7 +321,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     config = parse_policy_config(args.policy_config)
     policy = load_policy(args.policy, config)
     if observation_is_needed(policy):
-        check_scenes(world, f"--policy {args.policy}")
+        check_scenes(world, f"--policy {args.policy}", _core.policy_observation(policy))
     llm = llm_client(args, required=isinstance(policy, str) and policy in llm_policy_names())
     identity = {
         "env": args.env,
@@ -368,7 +368,7 @@ def cmd_prompt(args: argparse.Namespace) -> int:
             f"--policy {args.policy}: prompts exist for the LLM policies: {', '.join(llm_policy_names())}"
         )
     world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
-    check_scenes(world, f"spatialnav prompt --policy {args.policy}")
+    check_scenes(world, f"spatialnav prompt --policy {args.policy}", _core.policy_observation(args.policy))
     index = int(args.episode) if args.episode.isdigit() else world.index_of(args.episode)
     if index is None:
         raise _core.SpatialNavError(f"--episode {args.episode}: no such episode index or instr_id")
@@ -535,9 +535,9 @@ def cmd_render(args: argparse.Namespace) -> int:
     from spatialnav.spaces import observation_config, scene_dir
 
     world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
-    check_scenes(world, f"spatialnav render ({args.env})")
     index = world.index_of(args.episode) if not args.episode.isdigit() else int(args.episode)
     config = observation_config({"preset": "spatialnav", "radius": args.radius})
+    check_scenes(world, f"spatialnav render ({args.env})", config)
     paths = _core.render_episode(world, index, args.out, config, scene_dir(world))
     steps = sum(p.endswith(".txt") for p in paths)
     source = "the built-in houses" if world.is_builtin else world.data_source

@@ -78,7 +78,7 @@ class DiscreteNavEnv(gym.Env):
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self._observer = None
         if self.observation_config is not None:
-            check_scenes(self.world, "observations")
+            check_scenes(self.world, "observations", self.observation_config)
             self._observer = _core.Observer(self.observation_config, scene_dir(self.world))
             extra = component_spaces(self.observation_config)
             self.observation_space = gym.spaces.Dict({**self.observation_space.spaces, **extra})
@@ -86,7 +86,7 @@ class DiscreteNavEnv(gym.Env):
         if self.render_mode is not None:
             self._frame_key, render_config = render_source(self.observation_config)
             if render_config is not None:
-                check_scenes(self.world, "render_mode='rgb_array'")
+                check_scenes(self.world, "render_mode='rgb_array'", render_config)
                 self._render_observer = _core.Observer(render_config, scene_dir(self.world))
         self.action_space = action_space(self.world, self.max_candidates, self.max_objects)
         self._reverie = self.world.task == "reverie"

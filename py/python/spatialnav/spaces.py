@@ -201,17 +201,11 @@ def render_source(config: dict | None) -> tuple[str, dict | None]:
     return "spatial_map", observation_config({"spatial_map": "gt"})
 
 
-def check_scenes(world, what: str) -> None:
-    """Fails with a clear message when ``what`` (observations, rendering) needs scene files that
-    the world's scans do not have, as the Matterport3D releases do not."""
-    missing = world.scans_without_scenes()
-    if not missing:
-        return
-    scan, folder = missing[0]
-    raise _core.SpatialNavError(
-        f"{what}: this needs scene meshes and ground truth, and {len(missing)} scans of this split "
-        f"have none (no {folder}): the Matterport3D scans come without meshes here, and a dataset "
-        "written with --no-scene-files has none either. Use the "
-        "built-in houses (SpatialNav/Synthetic-R2R-v0, SpatialNav/Synthetic-REVERIE-v0) or a "
-        "dataset from `spatialnav generate` (data_dir=...)"
-    )
+def check_scenes(world, what: str, config: dict) -> None:
+    """Fails with a clear message when ``what`` (observations, rendering) asks ``config`` of
+    scans that cannot give it: a real Matterport3D scan has no mesh here, so no rendered views
+    and no predicted graph, and its scene graph needs REVERIE's object boxes."""
+    try:
+        _core.Observer(config, scene_dir(world)).check(world)
+    except _core.SpatialNavError as e:
+        raise _core.SpatialNavError(f"{what}: {e}") from None

@@ -67,7 +67,7 @@ class DiscreteNavVectorEnv(VectorEnv):
         self.observation_config = observation_config(observations)
         self._observer = None
         if self.observation_config is not None:
-            check_scenes(self.world, "observations")
+            check_scenes(self.world, "observations", self.observation_config)
             self._observer = _core.Observer(self.observation_config, scene_dir(self.world))
             extra = component_spaces(self.observation_config)
             self.single_observation_space = gym_spaces.Dict({**self.single_observation_space.spaces, **extra})

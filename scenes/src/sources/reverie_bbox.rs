@@ -21,6 +21,17 @@ pub const VIEW_SIZE: (f64, f64) = (640.0, 480.0);
 /// The vertical field of view of a MatterSim view, degrees.
 pub const VIEW_VFOV_DEG: f64 = 60.0;
 
+fn read_json(file: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(file).map_err(|source| SceneError::Io {
+        path: file.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| SceneError::Json {
+        path: file.to_path_buf(),
+        source,
+    })
+}
+
 /// Where a data directory keeps the object boxes of a split, in the order they are looked
 /// for: REVERIE's merged file, its per-viewpoint folders, a merged file at the top.
 pub fn box_file_candidates(split: &str) -> [String; 4] {
@@ -119,42 +130,90 @@ impl Sightings {
         Self::read(&box_file(data_dir, split)?)
     }
 
+    /// The object boxes of one scan, from whichever box file or folder of a data directory
+    /// covers it: every split's merged file (`reverie/BBox_<split>_scans.json`, also at the
+    /// top), then the per-viewpoint folders. The error names every place looked at.
+    pub fn covering(data_dir: &Path, scan: &str) -> Result<Self> {
+        let mut looked = Vec::new();
+        for folder in [data_dir.join("reverie"), data_dir.to_path_buf()] {
+            let mut merged: Vec<PathBuf> = std::fs::read_dir(&folder)
+                .into_iter()
+                .flatten()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("BBox_") && n.ends_with("_scans.json"))
+                })
+                .collect();
+            merged.sort();
+            for file in merged {
+                let found = Self::read(&file)?;
+                if found.scans.contains_key(scan) {
+                    return Ok(found);
+                }
+                looked.push(file.display().to_string());
+            }
+        }
+        for folder in ["reverie/BBoxes_v2", "reverie/BBoxes"].map(|f| data_dir.join(f)) {
+            if folder.is_dir() {
+                let found = Self::read_scan_folder(&folder, Some(scan))?;
+                if found.scans.contains_key(scan) {
+                    return Ok(found);
+                }
+                looked.push(folder.display().to_string());
+            }
+        }
+        Err(SceneError::Format {
+            path: data_dir.to_path_buf(),
+            record: format!("scan {scan}"),
+            message: if looked.is_empty() {
+                "no object boxes: the data directory has no reverie/BBox_<split>_scans.json and no reverie/BBoxes_v2 folder".into()
+            } else {
+                format!("no object boxes for this scan in {}", looked.join(", "))
+            },
+        })
+    }
+
     /// Reads a merged file or a folder of per-viewpoint files.
     pub fn read(path: &Path) -> Result<Self> {
+        if path.is_dir() {
+            return Self::read_scan_folder(path, None);
+        }
+        Self::from_value(path, &read_json(path)?)
+    }
+
+    /// Reads a folder of per-viewpoint files (`<scan>_<viewpoint>.json`), only those of `scan`
+    /// when given.
+    fn read_scan_folder(path: &Path, scan: Option<&str>) -> Result<Self> {
         let mut out = Self {
             path: path.to_path_buf(),
             ..Self::default()
         };
-        let read_json = |file: &Path| -> Result<Value> {
-            let text = std::fs::read_to_string(file).map_err(|source| SceneError::Io {
-                path: file.to_path_buf(),
+        let prefix = scan.map(|s| format!("{s}_"));
+        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(|source| SceneError::Io {
+                path: path.to_path_buf(),
                 source,
-            })?;
-            serde_json::from_str(&text).map_err(|source| SceneError::Json {
-                path: file.to_path_buf(),
-                source,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .filter(|p| {
+                prefix.as_deref().is_none_or(|pre| {
+                    p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with(pre))
+                })
             })
-        };
-        if path.is_dir() {
-            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                .map_err(|source| SceneError::Io {
-                    path: path.to_path_buf(),
-                    source,
-                })?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "json"))
-                .collect();
-            files.sort();
-            for file in files {
-                let key = file
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or_default()
-                    .to_string();
-                out.add_entry(&file, &key, &read_json(&file)?)?;
-            }
-        } else {
-            return Self::from_value(path, &read_json(path)?);
+            .collect();
+        files.sort();
+        for file in files {
+            let key = file
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or_default()
+                .to_string();
+            out.add_entry(&file, &key, &read_json(&file)?)?;
         }
         out.sort();
         Ok(out)
