@@ -93,6 +93,17 @@ impl Obb {
             .all(|(axis, r)| dot(d, *axis).abs() <= r + margin)
     }
 
+    /// The distance from a point to the box (0 inside it).
+    pub fn distance_to(&self, p: [f64; 3]) -> f64 {
+        let d = sub(p, self.center);
+        self.axes()
+            .iter()
+            .zip(self.radii)
+            .map(|(axis, r)| (dot(d, *axis).abs() - r).max(0.0).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
     /// The footprint on the floor plane: the four corners of the box seen from above,
     /// counter-clockwise (for an upright box).
     pub fn footprint(&self) -> [[f64; 2]; 4] {

@@ -1,6 +1,7 @@
 //! Observations derived from the spatial scene graph.
 
 pub mod compass;
+pub mod explored;
 pub mod object_names;
 pub mod observation;
 pub mod observer;

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 
 use spatialnav_scenes::exploration::{self, ExplorationConfig};
 use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
-use spatialnav_scenes::{gltf, house, ply, GroundTruth, PointCloud, TriMesh};
+use spatialnav_scenes::{gltf, house, ply, GroundTruth, NavGraph, PointCloud, TriMesh};
 
 use crate::error::{EnvError, Result};
 use crate::house_dataset::SceneFiles;
@@ -25,6 +25,7 @@ use spatialnav_scenes::ssg::mp3d_scan::{ScanGraph, ScanGraphConfig};
 use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
 
 use super::compass::{compose_compass, panorama_lines, pixmap_to_rgb, text_panorama, CompassSize};
+use super::explored::ExploredScene;
 use super::object_names::{ObjectNamer, ObjectNames};
 use super::observation::AgentPlace;
 use super::panorama::{turn_ring_channels, PanoramaCache};
@@ -96,6 +97,9 @@ pub struct ObservationConfig {
     pub panorama: PanoramaKind,
     /// Remote object localization for every candidate.
     pub remote_objects: Annotation,
+    /// The whole pre-explored scene ([`ExploredScene`]: the scene graph and the navigation
+    /// graph) for policies that plan over it; not a picture or a text, so no Gymnasium space.
+    pub scene_graph: Annotation,
     /// How the map is drawn (radius, size, heading-up, …).
     pub map: SpatialMapConfig,
     /// The side of the compass image; the views are a third of it (also for "seq" and text).
@@ -116,6 +120,7 @@ impl Default for ObservationConfig {
             spatial_map: Annotation::Off,
             panorama: PanoramaKind::Off,
             remote_objects: Annotation::Off,
+            scene_graph: Annotation::Off,
             map: SpatialMapConfig::default(),
             compass_size: CompassSize::default(),
             remote: RemoteObjectsConfig::default(),
@@ -175,6 +180,8 @@ pub struct Components {
     pub panorama_text: Option<String>,
     /// One line per candidate: its room and the objects there.
     pub remote_objects: Option<String>,
+    /// The pre-explored scene, shared by every observation in the scan.
+    pub scene: Option<Arc<ExploredScene>>,
 }
 
 impl Image {
@@ -257,6 +264,7 @@ impl Components {
         self.views = self.views.take().or(other.views);
         self.panorama_text = self.panorama_text.take().or(other.panorama_text);
         self.remote_objects = self.remote_objects.take().or(other.remote_objects);
+        self.scene = self.scene.take().or(other.scene);
     }
 }
 
@@ -264,6 +272,8 @@ impl Components {
 struct SceneAssets {
     truth: SpatialMap,
     predicted: Option<SpatialMap>,
+    /// The pre-explored scene of the `scene_graph` setting, when it is on.
+    explored: Option<Arc<ExploredScene>>,
     views: SceneViews,
     /// The names of the ground truth's objects (the mesh's instances, or the scan's annotated
     /// objects) under the setting.
@@ -393,10 +403,7 @@ impl Observer {
             .collect();
         let trail = &at.trail;
         let mut out = Components::default();
-        let needs_scene = c.spatial_map != Annotation::Off
-            || c.panorama != PanoramaKind::Off
-            || c.remote_objects != Annotation::Off;
-        if !needs_scene {
+        if !c.any() {
             return Ok(out);
         }
         let assets = self.assets(scan)?;
@@ -427,7 +434,7 @@ impl Observer {
                         heading,
                         &assets.names,
                     )));
-                    return self.finish_remote(out, at, &assets, &candidates);
+                    return self.finish(out, at, &assets, &candidates);
                 }
             };
             let ring = self.cache.ring(scan, at.place, agent, rasteriser)?;
@@ -457,11 +464,12 @@ impl Observer {
                 PanoramaKind::Off => {}
             }
         }
-        self.finish_remote(out, at, &assets, &candidates)
+        self.finish(out, at, &assets, &candidates)
     }
 
-    /// Adds the remote objects, when on, to the components built so far.
-    fn finish_remote(
+    /// Adds the remote objects and the explored scene, when on, to the components built so
+    /// far.
+    fn finish(
         &self,
         mut out: Components,
         at: &AgentPlace,
@@ -480,6 +488,7 @@ impl Observer {
             };
             out.remote_objects = Some(remote_objects_text(ssg, names, candidates, &c.remote));
         }
+        out.scene = assets.explored.clone();
         Ok(out)
     }
 
@@ -529,24 +538,29 @@ impl Observer {
                 return self.scan_assets(dir, scan);
             }
         }
-        let (truth, mesh, cloud, viewpoints) = self.load(scan)?;
+        let (truth, mesh, cloud, graph) = self.load(scan)?;
+        let viewpoints = graph.positions();
         let wants_predicted = self.config.spatial_map == Annotation::Predicted
-            || self.config.remote_objects == Annotation::Predicted;
+            || self.config.remote_objects == Annotation::Predicted
+            || self.config.scene_graph == Annotation::Predicted;
         let truth_ssg = Ssg::from_ground_truth(&truth);
-        let predicted = if wants_predicted {
-            let built = SsgBuilder::default().build(scan, &cloud, &viewpoints)?;
-            Some(SpatialMap::with_band(
-                &built,
-                Some(&cloud),
-                MAP_BAND.0,
-                MAP_BAND.1,
-            )?)
-        } else {
-            None
-        };
+        let built = wants_predicted
+            .then(|| SsgBuilder::default().build(scan, &cloud, &viewpoints))
+            .transpose()?;
+        let predicted = built
+            .as_ref()
+            .map(|b| SpatialMap::with_band(b, Some(&cloud), MAP_BAND.0, MAP_BAND.1))
+            .transpose()?;
+        let explored = match self.config.scene_graph {
+            Annotation::Off => None,
+            Annotation::GroundTruth => Some(truth_ssg.clone()),
+            Annotation::Predicted => built,
+        }
+        .map(|ssg| Arc::new(ExploredScene::new(Arc::new(graph), Arc::new(ssg))));
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
             predicted,
+            explored,
             views: SceneViews::Mesh(Rasteriser::new(&mesh)?),
             names: ObjectNamer::of_ground_truth(self.config.object_names, &truth),
         })
@@ -583,17 +597,20 @@ impl Observer {
                 .iter()
                 .map(|o| (o.id, o.display_name().to_string())),
         );
+        let explored = (self.config.scene_graph != Annotation::Off)
+            .then(|| Arc::new(ExploredScene::of_scan(graph.clone(), &built)));
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&built.ssg, None, MAP_BAND.0, MAP_BAND.1)?
                 .with_routes(routes),
             predicted: None,
+            explored,
             views: SceneViews::Sighted(ViewpointObjects::of(&built, &graph)),
             names,
         })
     }
 
     /// Ground truth, mesh, point cloud and viewpoints of a scan.
-    fn load(&self, scan: &str) -> Result<(GroundTruth, TriMesh, PointCloud, Vec<[f64; 3]>)> {
+    fn load(&self, scan: &str) -> Result<(GroundTruth, TriMesh, PointCloud, NavGraph)> {
         match &self.source {
             SceneSource::Builtin => {
                 let seed = scan
@@ -614,7 +631,7 @@ impl Observer {
                         ..ExplorationConfig::default()
                     },
                 )?;
-                Ok((scene.ground_truth, scene.mesh, cloud, viewpoints))
+                Ok((scene.ground_truth, scene.mesh, cloud, scene.graph))
             }
             SceneSource::Dataset(dir) => {
                 let files = SceneFiles::of(dir, scan);
@@ -627,10 +644,8 @@ impl Observer {
                 let truth = GroundTruth::read_json(&files.ground_truth)?;
                 let mesh = gltf::read_glb(&files.mesh)?;
                 let cloud = ply::read_point_cloud(&files.point_cloud)?;
-                let viewpoints =
-                    spatialnav_scenes::NavGraph::from_connectivity_file(scan, &files.connectivity)?
-                        .positions();
-                Ok((truth, mesh, cloud, viewpoints))
+                let graph = NavGraph::from_connectivity_file(scan, &files.connectivity)?;
+                Ok((truth, mesh, cloud, graph))
             }
         }
     }

@@ -14,10 +14,11 @@ use super::object_names::ObjectNames;
 use super::observer::{Annotation, ObservationConfig, PanoramaKind};
 
 /// The setting keys, in the order [`ObservationConfig::settings`] lists them.
-pub const SETTING_KEYS: [&str; 9] = [
+pub const SETTING_KEYS: [&str; 10] = [
     "spatial_map",
     "panorama",
     "remote_objects",
+    "scene_graph",
     "object_names",
     "radius",
     "map_size",
@@ -122,6 +123,7 @@ impl ObservationConfig {
             "spatial_map" => self.spatial_map = Annotation::parse(text()?)?,
             "panorama" => self.panorama = PanoramaKind::parse(text()?)?,
             "remote_objects" => self.remote_objects = Annotation::parse(text()?)?,
+            "scene_graph" => self.scene_graph = Annotation::parse(text()?)?,
             "object_names" => self.object_names = ObjectNames::parse(text()?)?,
             "radius" => self.map.radius = number()?,
             "map_size" => self.map.size_px = whole()?,
@@ -172,6 +174,7 @@ impl ObservationConfig {
             ("spatial_map", json!(self.spatial_map.as_str())),
             ("panorama", json!(self.panorama.as_str())),
             ("remote_objects", json!(self.remote_objects.as_str())),
+            ("scene_graph", json!(self.scene_graph.as_str())),
             ("object_names", json!(self.object_names.as_str())),
             ("radius", json!(self.map.radius)),
             ("map_size", json!(self.map.size_px)),
@@ -189,6 +192,7 @@ impl ObservationConfig {
         self.spatial_map != Annotation::Off
             || self.panorama != PanoramaKind::Off
             || self.remote_objects != Annotation::Off
+            || self.scene_graph != Annotation::Off
     }
 
     /// The image components this configuration gives and their shapes (rows, columns, 3;

@@ -38,13 +38,7 @@ pub fn sees(visible: &[Vec<(u32, usize)>], viewpoint: usize, object: u32) -> boo
 
 /// The distance from a point to an oriented box (0 inside it).
 pub fn box_distance(obb: &Obb, p: [f64; 3]) -> f64 {
-    let d = sub(p, obb.center);
-    obb.axes()
-        .iter()
-        .zip(obb.radii)
-        .map(|(axis, r)| (dot(d, *axis).abs() - r).max(0.0).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    obb.distance_to(p)
 }
 
 /// The floor of a room id (`None` when the scene has no such room).

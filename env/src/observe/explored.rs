@@ -1,0 +1,130 @@
+//! The pre-explored scene: SpatialNav's premise is that the agent explored the environment
+//! before the episode, so a policy may plan over the whole scene graph and navigation graph,
+//! not only the next step. [`ExploredScene`] is that knowledge for one scan, built once per
+//! scan and shared by every observation in it (the `scene_graph` setting).
+//!
+//! It holds the navigation graph, the scene graph, and for every viewpoint its floor, its
+//! room and the objects it saw:
+//! - on a real Matterport3D scan, the objects whose boxes list the viewpoint
+//!   ([`SsgObject::seen_from`](spatialnav_scenes::ssg::SsgObject::seen_from)), and rooms that
+//!   were themselves guessed from those objects ([`ExploredScene::rooms_from_objects`]);
+//! - on a scene with geometry (procedural houses, datasets), the objects the graph places in
+//!   the viewpoint's room within [`SEEN_RANGE`] of its camera (the room's walls stand for the
+//!   line of sight), and rooms with outlines.
+//!
+//! Nothing in it depends on the episode: no goal, no reference path.
+
+use std::sync::Arc;
+
+use spatialnav_scenes::ssg::Ssg;
+use spatialnav_scenes::NavGraph;
+
+/// On a scene with geometry, a viewpoint sees the objects of its room whose box lies within
+/// this distance of its camera (REVERIE's visibility range).
+pub const SEEN_RANGE: f64 = 3.0;
+
+/// One scan as explored before the episode.
+#[derive(Debug, Clone)]
+pub struct ExploredScene {
+    /// The navigation graph (the simulator's).
+    pub graph: Arc<NavGraph>,
+    /// The scene graph (ground truth or predicted, as the setting says).
+    pub ssg: Arc<Ssg>,
+    /// For every viewpoint (graph index), the objects it saw: indices into `ssg.objects`,
+    /// sorted.
+    pub seen: Vec<Vec<usize>>,
+    /// For every viewpoint, its floor in `ssg`.
+    pub floor: Vec<usize>,
+    /// For every viewpoint, its room in `ssg`, if it stands in one.
+    pub room: Vec<Option<usize>>,
+    /// Whether the rooms' types were guessed from the very objects in `seen` (a real scan's
+    /// graph), so a policy should not count them as evidence of their own.
+    pub rooms_from_objects: bool,
+}
+
+impl PartialEq for ExploredScene {
+    fn eq(&self, o: &Self) -> bool {
+        self.graph.scan() == o.graph.scan()
+            && self.ssg == o.ssg
+            && self.seen == o.seen
+            && self.floor == o.floor
+            && self.room == o.room
+            && self.rooms_from_objects == o.rooms_from_objects
+    }
+}
+
+impl ExploredScene {
+    /// The explored scene of a graph with rooms from geometry: each viewpoint sees the objects
+    /// of its room within [`SEEN_RANGE`], or those that list it when the graph records
+    /// sightings.
+    pub fn new(graph: Arc<NavGraph>, ssg: Arc<Ssg>) -> Self {
+        let sighted = ssg.objects.iter().any(|o| !o.seen_from.is_empty());
+        let mut seen = vec![Vec::new(); graph.len()];
+        let mut floor = Vec::with_capacity(graph.len());
+        let mut room = Vec::with_capacity(graph.len());
+        for (v, vp) in graph.viewpoints().iter().enumerate() {
+            let at = ssg.locate(vp.position);
+            floor.push(at.map_or(0, |l| l.floor));
+            room.push(at.and_then(|l| l.room));
+            if sighted {
+                continue;
+            }
+            if let Some(r) = at.and_then(|l| l.room) {
+                seen[v] = ssg
+                    .objects_in(r)
+                    .iter()
+                    .copied()
+                    .filter(|&i| ssg.objects[i].obb.distance_to(vp.position) <= SEEN_RANGE)
+                    .collect();
+            }
+        }
+        if sighted {
+            for (i, o) in ssg.objects.iter().enumerate() {
+                for id in &o.seen_from {
+                    if let Some(v) = graph.index_of(id) {
+                        seen[v].push(i);
+                    }
+                }
+            }
+        }
+        for s in &mut seen {
+            s.sort_unstable();
+            s.dedup();
+        }
+        Self {
+            graph,
+            ssg,
+            seen,
+            floor,
+            room,
+            rooms_from_objects: false,
+        }
+    }
+
+    /// The explored scene of a real scan's graph, whose floors and rooms are known for every
+    /// viewpoint and whose room types come from the objects seen.
+    pub fn of_scan(
+        graph: Arc<NavGraph>,
+        scan: &spatialnav_scenes::ssg::mp3d_scan::ScanGraph,
+    ) -> Self {
+        let mut out = Self::new(graph, Arc::new(scan.ssg.clone()));
+        out.floor = scan.viewpoint_floor.clone();
+        out.room = scan.viewpoint_room.iter().map(|&r| Some(r)).collect();
+        out.rooms_from_objects = true;
+        out
+    }
+
+    /// The scan.
+    pub fn scan(&self) -> &str {
+        self.graph.scan()
+    }
+
+    /// The objects viewpoint `v` saw.
+    pub fn seen_at(&self, v: usize) -> impl Iterator<Item = &spatialnav_scenes::ssg::SsgObject> {
+        self.seen
+            .get(v)
+            .into_iter()
+            .flatten()
+            .map(|&i| &self.ssg.objects[i])
+    }
+}
