@@ -1,11 +1,13 @@
 //! Policies for spatialnav: the `Policy` trait and its registry, the baselines, the LLM client
-//! with its response cache, the LLM policies driven by prompt templates, and the rollout
+//! with its response cache, the LLM policies driven by prompt templates, the offline
+//! language-grounding policy, and the rollout
 //! runner that evaluates a policy over many episodes at once.
 
 #![warn(missing_docs)]
 
 pub mod baselines;
 pub mod error;
+pub mod grounding;
 pub mod llm;
 pub mod llm_policy;
 pub mod policy;
@@ -13,6 +15,7 @@ pub mod runner;
 
 pub use baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
 pub use error::{PolicyError, Result};
+pub use grounding::{GroundingModel, GroundingPolicy};
 pub use llm::{
     CacheMode, ChatReply, ChatRequest, LlmClient, LlmConfig, LlmError, Message, PriceTable,
     ResponseCache, Usage,

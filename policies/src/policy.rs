@@ -229,6 +229,13 @@ impl Default for PolicyRegistry {
             |_| Box::new(OraclePolicy),
         );
         r.register_simple("stop", "STOP at the start", plain, |_| Box::new(StopPolicy));
+        let grounding = Arc::new(crate::grounding::GroundingModel::default());
+        r.register_simple(
+            "grounding",
+            "offline language grounding: plans the route over the explored scene graph (no LLM)",
+            crate::grounding::needs(),
+            move |_| Box::new(crate::grounding::GroundingPolicy::new(grounding.clone())),
+        );
         for template in PromptTemplate::catalogue() {
             let template = Arc::new(template);
             let name = template.policy.clone();

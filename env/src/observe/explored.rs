@@ -40,6 +40,9 @@ pub struct ExploredScene {
     /// Whether the rooms' types were guessed from the very objects in `seen` (a real scan's
     /// graph), so a policy should not count them as evidence of their own.
     pub rooms_from_objects: bool,
+    /// Whether objects are known at all: false for a real scan without object boxes here,
+    /// whose explored scene is its navigation graph alone.
+    pub has_objects: bool,
 }
 
 impl PartialEq for ExploredScene {
@@ -50,6 +53,7 @@ impl PartialEq for ExploredScene {
             && self.floor == o.floor
             && self.room == o.room
             && self.rooms_from_objects == o.rooms_from_objects
+            && self.has_objects == o.has_objects
     }
 }
 
@@ -98,19 +102,23 @@ impl ExploredScene {
             floor,
             room,
             rooms_from_objects: false,
+            has_objects: true,
         }
     }
 
     /// The explored scene of a real scan's graph, whose floors and rooms are known for every
-    /// viewpoint and whose room types come from the objects seen.
+    /// viewpoint and whose room types come from the objects seen; `has_objects` is false when
+    /// the scan had no object boxes.
     pub fn of_scan(
         graph: Arc<NavGraph>,
         scan: &spatialnav_scenes::ssg::mp3d_scan::ScanGraph,
+        has_objects: bool,
     ) -> Self {
         let mut out = Self::new(graph, Arc::new(scan.ssg.clone()));
         out.floor = scan.viewpoint_floor.clone();
         out.room = scan.viewpoint_room.iter().map(|&r| Some(r)).collect();
         out.rooms_from_objects = true;
+        out.has_objects = has_objects;
         out
     }
 

@@ -378,7 +378,9 @@ impl Observer {
             if c.spatial_map == Annotation::Predicted || c.remote_objects == Annotation::Predicted {
                 return Err(no_point_cloud(scan));
             }
-            Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
+            if !c.only_scene_graph() {
+                Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
+            }
         }
         Ok(())
     }
@@ -570,11 +572,21 @@ impl Observer {
     /// but no scene folder: its graph built from the boxes ([`ScanGraph`]), drawn with the
     /// navigation graph's edges where a point cloud would show the walls.
     fn scan_assets(&self, dir: &std::path::Path, scan: &str) -> Result<SceneAssets> {
-        let sightings = Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
+        // The explored scene alone can do without objects: the navigation graph is knowledge
+        // enough for a graph-only plan (the splits whose scans have no boxes here).
+        let sightings = match Sightings::covering(dir, scan) {
+            Ok(s) => Some(s),
+            Err(_) if self.config.only_scene_graph() => None,
+            Err(e) => return Err(no_scene(dir, scan, &e)),
+        };
         let graph = spatialnav_scenes::NavGraphSet::in_data_dir(dir).get(scan)?;
+        let no_objects = Default::default();
         let built = ScanGraph::build(
             &graph,
-            sightings.scan(scan)?,
+            match &sightings {
+                Some(s) => s.scan(scan)?,
+                None => &no_objects,
+            },
             NaiveBayesRooms::default_model(),
             &ScanGraphConfig::default(),
         )?;
@@ -597,8 +609,13 @@ impl Observer {
                 .iter()
                 .map(|o| (o.id, o.display_name().to_string())),
         );
-        let explored = (self.config.scene_graph != Annotation::Off)
-            .then(|| Arc::new(ExploredScene::of_scan(graph.clone(), &built)));
+        let explored = (self.config.scene_graph != Annotation::Off).then(|| {
+            Arc::new(ExploredScene::of_scan(
+                graph.clone(),
+                &built,
+                sightings.is_some(),
+            ))
+        });
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&built.ssg, None, MAP_BAND.0, MAP_BAND.1)?
                 .with_routes(routes),

@@ -195,6 +195,15 @@ impl ObservationConfig {
             || self.scene_graph != Annotation::Off
     }
 
+    /// Whether the explored scene is the only component on (it can do with the navigation
+    /// graph alone where a scan has no object boxes).
+    pub fn only_scene_graph(&self) -> bool {
+        self.scene_graph != Annotation::Off
+            && self.spatial_map == Annotation::Off
+            && self.panorama == PanoramaKind::Off
+            && self.remote_objects == Annotation::Off
+    }
+
     /// The image components this configuration gives and their shapes (rows, columns, 3;
     /// `views` has a leading 8): what the Gymnasium spaces declare.
     pub fn image_shapes(&self) -> Vec<(&'static str, Vec<usize>)> {

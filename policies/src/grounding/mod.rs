@@ -1,0 +1,440 @@
+//! The offline language-grounding policy (`grounding`): zero-shot navigation from the
+//! instruction and the pre-explored scene, with no LLM and no key.
+//!
+//! SpatialNav's premise is that the scene was explored before the episode, so the policy plans
+//! over the whole scene at the start instead of guessing step by step:
+//! 1. [`plan`] reads the instruction into landmarks, turns, stairs, a level and a target
+//!    through the [`lexicon`] (data: `policies/data/grounding/lexicon.json`);
+//! 2. every viewpoint within [`MAX_GOAL_DISTANCE`] of the start is a candidate goal, reached by
+//!    its shortest path, and scored by the [`route_model`] (how the path's length, hops, turns
+//!    and floor change fit the instruction; fitted on R2R train) plus the [`evidence`] of the
+//!    explored scene (the stopping target seen at the goal, the goal's room, the landmarks met
+//!    in order along the path; for REVERIE, the object to find, its room and level);
+//! 3. the scores become a distribution over goals, and the policy walks to the goal most likely
+//!    to succeed: for R2R the viewpoint with the most probability within 3 m of it (success is
+//!    stopping within 3 m); for REVERIE the viewpoint most likely to see the target object,
+//!    which it then names at STOP.
+//!
+//! It re-plans from where it stands if a move it planned is not offered. On a scan without
+//! object knowledge it plans from the graph and the instruction alone.
+
+pub mod evidence;
+pub mod lexicon;
+pub mod plan;
+pub mod route_model;
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use spatialnav_env::observe::explored::ExploredScene;
+use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::observe::observer::{Annotation, ObservationConfig};
+use spatialnav_env::{Action, Task};
+
+use crate::error::{PolicyError, Result};
+use crate::policy::{Decision, Needs, Policy};
+
+use evidence::{monotone_alignment, term, HitRates, SceneIndex};
+use lexicon::{Label, Lexicon};
+use plan::Plan;
+use route_model::{RouteFacts, RouteModel};
+
+/// Candidate goals lie within this path length of the start (m).
+pub const MAX_GOAL_DISTANCE: f64 = 40.0;
+
+/// Success radius of R2R: stopping within this graph distance of the goal (m).
+pub const SUCCESS_RADIUS: f64 = 3.0;
+
+/// REVERIE's object posterior gives every seen object at least this match, so a goal whose
+/// objects all miss still spreads its probability.
+const OBJECT_FLOOR: f64 = 0.05;
+
+/// What the policy observes: the explored scene alone.
+pub fn needs() -> Needs {
+    Needs {
+        observation: ObservationConfig {
+            scene_graph: Annotation::GroundTruth,
+            ..ObservationConfig::default()
+        },
+        privileged: false,
+    }
+}
+
+/// The model shared by every episode: the lexicon, the route weights, the hit rates and the
+/// scans read so far.
+#[derive(Debug)]
+pub struct GroundingModel {
+    lexicon: &'static Lexicon,
+    routes: &'static RouteModel,
+    rates: HitRates,
+    scenes: Mutex<HashMap<usize, Arc<SceneIndex>>>,
+}
+
+impl Default for GroundingModel {
+    fn default() -> Self {
+        Self {
+            lexicon: Lexicon::embedded(),
+            routes: RouteModel::embedded(),
+            rates: HitRates::default(),
+            scenes: Mutex::default(),
+        }
+    }
+}
+
+/// The chosen goal of one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choice {
+    /// The viewpoints to walk, start first, goal last.
+    pub route: Vec<usize>,
+    /// The object to name at STOP (REVERIE).
+    pub object: Option<String>,
+    /// The probability the model gives the goal.
+    pub probability: f64,
+}
+
+impl GroundingModel {
+    fn scene(&self, explored: &Arc<ExploredScene>) -> Arc<SceneIndex> {
+        let key = Arc::as_ptr(explored) as usize;
+        let mut scenes = self.scenes.lock().unwrap_or_else(|e| e.into_inner());
+        scenes
+            .entry(key)
+            .or_insert_with(|| Arc::new(SceneIndex::new(self.lexicon, explored.clone())))
+            .clone()
+    }
+
+    /// Plans an episode from viewpoint `start` facing `heading`.
+    pub fn choose(
+        &self,
+        explored: &Arc<ExploredScene>,
+        task: Task,
+        instruction: &str,
+        start: usize,
+        heading: f64,
+    ) -> Option<Choice> {
+        let scene = self.scene(explored);
+        let graph = &explored.graph;
+        let lx = self.lexicon;
+        let plan = Plan::read(lx, instruction);
+        let goals: Vec<usize> = (0..graph.len())
+            .filter(|&v| v != start && graph.shortest_distance(start, v) <= MAX_GOAL_DISTANCE)
+            .collect();
+        if goals.is_empty() {
+            return None;
+        }
+        let paths: Vec<Vec<usize>> = goals
+            .iter()
+            .map(|&v| {
+                graph
+                    .shortest_path(start, v)
+                    .unwrap_or_else(|| vec![start, v])
+            })
+            .collect();
+        let prior = self
+            .routes
+            .length_prior((task == Task::R2r).then_some(&plan));
+        let mut score: Vec<f64> = goals
+            .iter()
+            .zip(&paths)
+            .map(|(&v, p)| {
+                let positions: Vec<[f64; 3]> =
+                    p.iter().map(|&u| graph.viewpoint(u).position).collect();
+                self.routes.score(
+                    &RouteFacts {
+                        positions: &positions,
+                        length: graph.shortest_distance(start, v),
+                        degree: graph.neighbours(v).len(),
+                    },
+                    heading,
+                    Some(&plan),
+                    prior,
+                )
+            })
+            .collect();
+        let objects = explored.has_objects;
+        if objects {
+            let terms = match task {
+                Task::R2r => self.r2r_terms(&scene, &plan, &goals, &paths),
+                Task::Reverie => self.reverie_terms(&scene, &plan, &goals),
+            };
+            for t in terms {
+                for (s, x) in score.iter_mut().zip(t) {
+                    *s += x;
+                }
+            }
+        }
+        let top = score.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut p: Vec<f64> = score.iter().map(|s| (s - top).exp()).collect();
+        let total: f64 = p.iter().sum();
+        p.iter_mut().for_each(|x| *x /= total);
+        let d = |v: usize| graph.shortest_distance(start, v);
+        let pick = |values: &[f64], tie: f64| {
+            (0..goals.len())
+                .max_by(|&a, &b| {
+                    (values[a] - tie * d(goals[a])).total_cmp(&(values[b] - tie * d(goals[b])))
+                })
+                .unwrap_or(0)
+        };
+        if task == Task::Reverie && objects {
+            if let Some(choice) = self.reverie_choice(&scene, &plan, &goals, &paths, &p, pick) {
+                return Some(choice);
+            }
+        }
+        // The Bayes choice for "success = within 3 m": the most probability mass nearby.
+        let mass: Vec<f64> = goals
+            .iter()
+            .map(|&v| {
+                goals
+                    .iter()
+                    .zip(&p)
+                    .filter(|(&u, _)| graph.shortest_distance(v, u) < SUCCESS_RADIUS)
+                    .map(|(_, q)| q)
+                    .sum()
+            })
+            .collect();
+        let best = pick(&mass, 1e-9);
+        Some(Choice {
+            route: paths[best].clone(),
+            object: None,
+            probability: p[best],
+        })
+    }
+
+    fn r2r_terms(
+        &self,
+        scene: &SceneIndex,
+        plan: &Plan,
+        goals: &[usize],
+        paths: &[Vec<usize>],
+    ) -> Vec<Vec<f64>> {
+        let lx = self.lexicon;
+        let rates = &self.rates;
+        let mut out = Vec::new();
+        let target = plan.target_label();
+        if let Some(Label::Object(c)) = target {
+            let xs: Vec<f64> = goals
+                .iter()
+                .map(|&v| scene.object_match(lx, v, c))
+                .collect();
+            out.push(term(&xs, rates.target));
+        }
+        let room = plan.goal_room.clone().or_else(|| match target {
+            Some(Label::Room(r)) => Some(r.clone()),
+            _ => None,
+        });
+        if let Some(r) = room.and_then(|r| lx.room_index(&r)) {
+            let xs: Vec<f64> = goals
+                .iter()
+                .map(|&v| scene.room_match(v, r, false))
+                .collect();
+            out.push(term(&xs, rates.room));
+        }
+        let target_start = plan.target.map(|k| plan.landmarks[k].start);
+        let landmarks: Vec<&Label> = plan
+            .landmarks
+            .iter()
+            .filter(|m| Some(m.start) != target_start)
+            .map(|m| &m.label)
+            .collect();
+        if !landmarks.is_empty() {
+            let mut memo: HashMap<(usize, usize), f64> = HashMap::new();
+            let mut at = |m: usize, node: usize| -> f64 {
+                *memo.entry((m, node)).or_insert_with(|| match landmarks[m] {
+                    Label::Object(c) => scene.object_match(lx, node, c),
+                    Label::Room(r) => lx
+                        .room_index(r)
+                        .map_or(0.0, |r| scene.room_match(node, r, true)),
+                })
+            };
+            let xs: Vec<f64> = paths
+                .iter()
+                .map(|p| {
+                    let scores: Vec<Vec<f64>> = (0..landmarks.len())
+                        .map(|m| p[1..].iter().map(|&u| at(m, u)).collect())
+                        .collect();
+                    monotone_alignment(&scores) / landmarks.len() as f64
+                })
+                .collect();
+            out.push(term(&xs, rates.landmarks));
+        }
+        out
+    }
+
+    fn reverie_terms(&self, scene: &SceneIndex, plan: &Plan, goals: &[usize]) -> Vec<Vec<f64>> {
+        let lx = self.lexicon;
+        let rates = &self.rates;
+        let mut out = Vec::new();
+        if let Some(c) = plan.object_concept() {
+            let xs: Vec<f64> = goals
+                .iter()
+                .map(|&v| scene.object_match(lx, v, c))
+                .collect();
+            out.push(term(&xs, rates.object));
+        }
+        if let Some(r) = plan.object_room.as_deref().and_then(|r| lx.room_index(r)) {
+            let xs: Vec<f64> = goals
+                .iter()
+                .map(|&v| scene.room_match(v, r, false))
+                .collect();
+            out.push(term(&xs, rates.object_room));
+        }
+        if let (Some(level), true) = (plan.level, scene.floors > 1) {
+            let want = if level < 0 {
+                scene.floors - 1
+            } else {
+                (level - 1).max(0) as usize
+            };
+            let xs: Vec<f64> = goals
+                .iter()
+                .map(|&v| f64::from(u8::from(scene.explored.floor[v] == want)))
+                .collect();
+            out.push(term(&xs, rates.level));
+        }
+        out
+    }
+
+    /// REVERIE: the posterior of each seen object being the target, then the goal most likely
+    /// to see it, naming its likeliest object.
+    fn reverie_choice(
+        &self,
+        scene: &SceneIndex,
+        plan: &Plan,
+        goals: &[usize],
+        paths: &[Vec<usize>],
+        p: &[f64],
+        pick: impl Fn(&[f64], f64) -> usize,
+    ) -> Option<Choice> {
+        let lx = self.lexicon;
+        let concept = plan.object_concept();
+        let mut posterior: HashMap<&str, f64> = HashMap::new();
+        for (k, &u) in goals.iter().enumerate() {
+            let seen = &scene.seen[u];
+            let matches: Vec<f64> = seen
+                .iter()
+                .map(|o| {
+                    concept
+                        .map_or(0.0, |c| lx.concept_match(c, &o.concepts))
+                        .max(OBJECT_FLOOR)
+                })
+                .collect();
+            let total: f64 = matches.iter().sum();
+            for (o, m) in seen.iter().zip(matches) {
+                *posterior.entry(o.id.as_str()).or_default() += p[k] * m / total;
+            }
+        }
+        if posterior.is_empty() {
+            return None;
+        }
+        let value: Vec<f64> = goals
+            .iter()
+            .map(|&u| scene.seen[u].iter().map(|o| posterior[o.id.as_str()]).sum())
+            .collect();
+        let best = pick(&value, 1e-6);
+        let object = scene.seen[goals[best]]
+            .iter()
+            .max_by(|a, b| posterior[a.id.as_str()].total_cmp(&posterior[b.id.as_str()]))
+            .map(|o| o.id.clone());
+        Some(Choice {
+            route: paths[best].clone(),
+            object,
+            probability: p[best],
+        })
+    }
+}
+
+/// The policy of one episode: plans at the start, walks the route, stops at its end.
+#[derive(Debug)]
+pub struct GroundingPolicy {
+    model: Arc<GroundingModel>,
+    choice: Option<Choice>,
+}
+
+impl GroundingPolicy {
+    /// A policy over a shared model.
+    pub fn new(model: Arc<GroundingModel>) -> Self {
+        Self {
+            model,
+            choice: None,
+        }
+    }
+
+    fn plan_from(&mut self, obs: &Observation) -> Result<()> {
+        let explored = obs.components.scene.as_ref().ok_or_else(|| PolicyError::Act {
+            instr_id: obs.instr_id.clone(),
+            message: "the grounding policy plans over the explored scene, but the observation has none (it needs scene_graph = gt or predicted)".into(),
+        })?;
+        let start = explored
+            .graph
+            .index_of(&obs.place)
+            .ok_or_else(|| PolicyError::Act {
+                instr_id: obs.instr_id.clone(),
+                message: format!(
+                    "viewpoint {} is not in the explored scene of {}",
+                    obs.place,
+                    explored.scan()
+                ),
+            })?;
+        self.choice = self
+            .model
+            .choose(explored, obs.task, &obs.instruction, start, obs.heading);
+        Ok(())
+    }
+}
+
+impl Policy for GroundingPolicy {
+    fn reset(&mut self, obs: &Observation) -> Result<()> {
+        self.plan_from(obs)
+    }
+
+    fn act(&mut self, obs: &Observation) -> Result<Decision> {
+        let next = |choice: &Option<Choice>,
+                    graph: &spatialnav_scenes::NavGraph|
+         -> Option<Option<String>> {
+            let c = choice.as_ref()?;
+            let here = c
+                .route
+                .iter()
+                .position(|&v| graph.viewpoint(v).id == obs.place)?;
+            Some(
+                c.route
+                    .get(here + 1)
+                    .map(|&v| graph.viewpoint(v).id.clone()),
+            )
+        };
+        let Some(explored) = obs.components.scene.clone() else {
+            return self
+                .plan_from(obs)
+                .map(|_| Action::Stop { object: None }.into());
+        };
+        let mut step = next(&self.choice, &explored.graph);
+        if step
+            .as_ref()
+            .is_some_and(|s| s.as_ref().is_some_and(|id| obs.move_to(id).is_none()))
+            || step.is_none()
+        {
+            // Off the route, or the route's next move is not offered: plan again from here.
+            self.plan_from(obs)?;
+            step = next(&self.choice, &explored.graph);
+        }
+        let (action, thought) = match step.flatten() {
+            Some(id) => match obs.move_to(&id) {
+                Some(a) => (a, format!("walking the planned route, next {id}")),
+                None => (
+                    Action::Stop { object: None },
+                    "no planned move is offered: STOP".to_string(),
+                ),
+            },
+            None => {
+                let object = self.choice.as_ref().and_then(|c| c.object.clone());
+                let p = self.choice.as_ref().map_or(0.0, |c| c.probability);
+                (
+                    Action::Stop { object },
+                    format!("at the planned goal (p {p:.2}): STOP"),
+                )
+            }
+        };
+        Ok(Decision {
+            thought: Some(thought),
+            ..Decision::from(action)
+        })
+    }
+}
