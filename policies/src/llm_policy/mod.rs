@@ -16,7 +16,6 @@ pub mod preview;
 pub mod reply;
 pub mod template;
 
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use sha2::{Digest, Sha256};
@@ -30,7 +29,7 @@ use crate::policy::{Agent, Decision, Needs, Policy, PolicySetup, Telemetry};
 
 pub use catalogue::PromptTemplate;
 pub use context::{StepContext, NO_OBJECT, STOP};
-pub use reply::{decision_schema, read_reply, Choice, Problem, ReplyFormat};
+pub use reply::{decision_schema, read_reply, Choice, FormatLadder, Problem, ReplyFormat};
 
 /// What an LLM policy does when a reply stays unusable after its correction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -79,18 +78,8 @@ struct Shared {
     template: Arc<PromptTemplate>,
     fallback: Fallback,
     prices: PriceTable,
-    /// An index into [`ReplyFormat::ALL`]; only ever grows.
-    format: AtomicUsize,
-}
-
-impl Shared {
-    fn format(&self) -> ReplyFormat {
-        ReplyFormat::ALL[self.format.load(Ordering::Relaxed).min(2)]
-    }
-
-    fn loosen_to(&self, format: ReplyFormat) {
-        self.format.fetch_max(format.index(), Ordering::Relaxed);
-    }
+    /// The reply format the endpoint accepts.
+    format: FormatLadder,
 }
 
 /// An LLM policy: one episode's instance, with its memory of its own thoughts.
@@ -131,7 +120,7 @@ impl LlmPolicy {
             template: template.clone(),
             fallback: setup.fallback,
             prices: setup.prices.clone(),
-            format: AtomicUsize::new(0),
+            format: FormatLadder::new(),
         });
         Ok(Agent::new(template.policy.clone(), needs, move |_| {
             Ok(Box::new(LlmPolicy {
@@ -149,7 +138,7 @@ impl LlmPolicy {
         let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
         Ok(ChatRequest {
             messages,
-            response_format: self.shared.format().response_format(&schema),
+            response_format: self.shared.format.current().response_format(&schema),
         })
     }
 
@@ -182,10 +171,6 @@ impl LlmPolicy {
     ) -> std::result::Result<ChatReply, AskError> {
         let shared = &self.shared;
         let client = &shared.client;
-        let request_in = |f: ReplyFormat| ChatRequest {
-            messages: conversation.to_vec(),
-            response_format: f.response_format(schema),
-        };
         let fatal = |e: LlmError| -> AskError {
             AskError::Fatal(match e {
                 LlmError::Cancelled => PolicyError::Interrupted,
@@ -201,59 +186,42 @@ impl LlmPolicy {
                 },
             })
         };
-        let cached = |f: ReplyFormat| client.lookup(&request_in(f)).map(|r| r.is_some());
-        let current = shared.format();
-        if !cached(current).map_err(fatal)? {
-            let mut looser = current.looser();
-            while let Some(f) = looser {
-                if cached(f).map_err(fatal)? {
-                    shared.loosen_to(f);
-                    break;
+        let refused = |format: ReplyFormat| {
+            tele.requests += 1;
+            tele.faults.push(format!("format_refused:{format:?}"));
+        };
+        match shared.format.chat(client, conversation, schema, refused) {
+            Ok(reply) => {
+                if reply.from_cache {
+                    tele.cache_hits += 1;
+                } else {
+                    tele.requests += 1 + reply.retries;
                 }
-                looser = f.looser();
+                tele.retries += reply.retries;
+                tele.prompt_tokens += reply.usage.prompt_tokens;
+                tele.completion_tokens += reply.usage.completion_tokens;
+                tele.latency_s += reply.latency_s;
+                tele.cost_usd += shared
+                    .prices
+                    .cost_usd(&client.config().model, reply.usage)
+                    .unwrap_or(0.0);
+                Ok(reply)
             }
-        }
-        loop {
-            let format = shared.format();
-            match client.chat(&request_in(format)) {
-                Ok(reply) => {
-                    if reply.from_cache {
-                        tele.cache_hits += 1;
-                    } else {
-                        tele.requests += 1 + reply.retries;
-                    }
-                    tele.retries += reply.retries;
-                    tele.prompt_tokens += reply.usage.prompt_tokens;
-                    tele.completion_tokens += reply.usage.completion_tokens;
-                    tele.latency_s += reply.latency_s;
-                    tele.cost_usd += shared
-                        .prices
-                        .cost_usd(&client.config().model, reply.usage)
-                        .unwrap_or(0.0);
-                    return Ok(reply);
+            // A server that answers but keeps failing costs this step a fallback; one
+            // that no longer answers, or a spent retry budget, would fail every later
+            // step the same way, so the run stops there (and resumes later).
+            Err(
+                e @ LlmError::RetriesExhausted {
+                    unreachable: false, ..
+                },
+            ) => {
+                if let LlmError::RetriesExhausted { attempts, .. } = &e {
+                    tele.requests += attempts;
+                    tele.retries += attempts.saturating_sub(1);
                 }
-                Err(LlmError::FormatRefused { .. }) if format.looser().is_some() => {
-                    let next = format.looser().expect("checked");
-                    tele.requests += 1;
-                    tele.faults.push(format!("format_refused:{format:?}"));
-                    shared.loosen_to(next);
-                }
-                // A server that answers but keeps failing costs this step a fallback; one
-                // that no longer answers, or a spent retry budget, would fail every later
-                // step the same way, so the run stops there (and resumes later).
-                Err(
-                    e @ LlmError::RetriesExhausted {
-                        unreachable: false, ..
-                    },
-                ) => {
-                    if let LlmError::RetriesExhausted { attempts, .. } = &e {
-                        tele.requests += attempts;
-                        tele.retries += attempts.saturating_sub(1);
-                    }
-                    return Err(AskError::Fault(e.to_string()));
-                }
-                Err(e) => return Err(fatal(e)),
+                Err(AskError::Fault(e.to_string()))
             }
+            Err(e) => Err(fatal(e)),
         }
     }
 }

@@ -8,9 +8,12 @@
 //! text, which is read leniently: a JSON object anywhere in it, an `Action:` line (the ReAct
 //! format), or the one legal id the text names.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use serde_json::{json, Value};
 
 use super::context::{NO_OBJECT, STOP};
+use crate::llm::{ChatReply, ChatRequest, LlmClient, LlmError, LlmResult, Message};
 
 /// How a reply is constrained, strictest first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -50,6 +53,72 @@ impl ReplyFormat {
             })),
             Self::JsonObject => Some(json!({"type": "json_object", "schema": schema})),
             Self::Text => None,
+        }
+    }
+}
+
+/// The reply format a run has settled on, shared by all its requests: it starts at
+/// [`ReplyFormat::JsonSchema`] and only ever loosens, so a server that refuses `json_schema`
+/// is asked in it once per run, not once per request. Every user of structured output (the
+/// LLM policies, the room classifier) asks through [`FormatLadder::chat`].
+#[derive(Debug, Default)]
+pub struct FormatLadder {
+    /// An index into [`ReplyFormat::ALL`]; only ever grows.
+    index: AtomicUsize,
+}
+
+impl FormatLadder {
+    /// A ladder at [`ReplyFormat::JsonSchema`].
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The format requests are sent in now.
+    pub fn current(&self) -> ReplyFormat {
+        ReplyFormat::ALL[self.index.load(Ordering::Relaxed).min(2)]
+    }
+
+    /// Moves to `format` unless the ladder is already looser.
+    pub fn loosen_to(&self, format: ReplyFormat) {
+        self.index.fetch_max(format.index(), Ordering::Relaxed);
+    }
+
+    /// One reply to `messages` under `schema`, in the loosest format the endpoint needs. A
+    /// looser format's cached reply counts as the answer (a run that fell back, read again);
+    /// a [`LlmError::FormatRefused`] moves the ladder one step looser and asks again, after
+    /// `refused` is told the format that was refused. Other errors are the caller's.
+    pub fn chat(
+        &self,
+        client: &LlmClient,
+        messages: &[Message],
+        schema: &Value,
+        mut refused: impl FnMut(ReplyFormat),
+    ) -> LlmResult<ChatReply> {
+        let request_in = |f: ReplyFormat| ChatRequest {
+            messages: messages.to_vec(),
+            response_format: f.response_format(schema),
+        };
+        let cached = |f: ReplyFormat| client.lookup(&request_in(f)).map(|r| r.is_some());
+        let current = self.current();
+        if !cached(current)? {
+            let mut looser = current.looser();
+            while let Some(f) = looser {
+                if cached(f)? {
+                    self.loosen_to(f);
+                    break;
+                }
+                looser = f.looser();
+            }
+        }
+        loop {
+            let format = self.current();
+            match client.chat(&request_in(format)) {
+                Err(LlmError::FormatRefused { .. }) if format.looser().is_some() => {
+                    refused(format);
+                    self.loosen_to(format.looser().expect("checked"));
+                }
+                other => return other,
+            }
         }
     }
 }
@@ -239,7 +308,7 @@ fn strip_label<'a>(t: &'a str, lower: &str, label: &str) -> Option<&'a str> {
 }
 
 /// The first JSON object in `text` (in a code fence or after prose).
-fn json_object_in(text: &str) -> Option<Value> {
+pub(crate) fn json_object_in(text: &str) -> Option<Value> {
     let t = text.trim();
     if let Ok(v @ Value::Object(_)) = serde_json::from_str::<Value>(t) {
         return Some(v);
