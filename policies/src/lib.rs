@@ -1,6 +1,7 @@
 //! Policies for spatialnav: the `Policy` trait and its registry, the baselines, the LLM client
-//! with its response cache, the LLM policies driven by prompt templates, and the rollout
-//! runner that evaluates a policy over many episodes at once.
+//! with its response cache, the LLM policies driven by prompt templates, the MLLM room
+//! classifier of the scene-graph pipeline, and the rollout runner that evaluates a policy over
+//! many episodes at once.
 
 #![warn(missing_docs)]
 
@@ -9,6 +10,7 @@ pub mod error;
 pub mod llm;
 pub mod llm_policy;
 pub mod policy;
+pub mod room_classifier;
 pub mod runner;
 
 pub use baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
@@ -20,6 +22,9 @@ pub use llm::{
 pub use llm_policy::{Fallback, LlmPolicy, PromptTemplate};
 pub use policy::{
     Agent, Decision, Needs, Policy, PolicyFactory, PolicyRegistry, PolicySetup, Telemetry,
+};
+pub use room_classifier::{
+    LlmRoomClassifier, RoomClassifierConfig, RoomClassifierStats, RoomPrompt,
 };
 pub use runner::{
     rollout, rollout_resuming, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult,
