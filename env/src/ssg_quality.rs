@@ -11,8 +11,9 @@ use rayon::prelude::*;
 use spatialnav_scenes::exploration::{self, ExplorationConfig};
 use spatialnav_scenes::ssg::eval::{evaluate, EvalConfig, QualitySummary, SsgReport};
 use spatialnav_scenes::ssg::render::{write_comparison_pngs, SsgStyle};
+use spatialnav_scenes::ssg::room_types::RoomClassifier;
 use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
-use spatialnav_scenes::{gltf, ply, GroundTruth, NavGraph, Scene};
+use spatialnav_scenes::{gltf, ply, GroundTruth, NavGraph, Scene, TriMesh};
 
 use crate::error::{EnvError, Result};
 use crate::house_dataset::SceneFiles;
@@ -82,17 +83,25 @@ pub fn split_scenes(dir: &Path, split: &str) -> Result<Vec<String>> {
         .collect())
 }
 
-/// One house to measure: its ground truth, its viewpoints and either its cloud file or its
-/// mesh to explore.
+/// The room classifier of one scene of a quality run, made from the scene's mesh (`None` when
+/// it has none): for classifiers that picture rooms, such as the MLLM one of
+/// `spatialnav_policies::room_classifier`, which this crate cannot name.
+pub type SceneClassifier<'a> =
+    dyn Fn(Option<&TriMesh>) -> Result<Box<dyn RoomClassifier>> + Sync + 'a;
+
+/// One house to measure: its ground truth, its viewpoints, its cloud (a file, or its mesh
+/// explored) and its mesh when it is explored or a classifier pictures it.
 struct Job {
     truth: GroundTruth,
     viewpoints: Vec<[f64; 3]>,
     cloud: CloudSource,
+    mesh: Option<TriMesh>,
 }
 
 enum CloudSource {
     File(PathBuf),
-    Mesh(spatialnav_scenes::TriMesh),
+    /// Explore the job's mesh.
+    Explore,
 }
 
 /// Builds and scores the SSG of every house of a split of a generated dataset; `progress`
@@ -101,6 +110,18 @@ pub fn evaluate_dataset(
     dir: &Path,
     split: &str,
     config: &QualityConfig,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(QualitySummary, Vec<SsgReport>)> {
+    evaluate_dataset_with(dir, split, config, None, progress)
+}
+
+/// [`evaluate_dataset`] with each house's room types from `classifier` (given the house's
+/// `mesh.glb` when the dataset has it) instead of the builder's default.
+pub fn evaluate_dataset_with(
+    dir: &Path,
+    split: &str,
+    config: &QualityConfig,
+    classifier: Option<&SceneClassifier<'_>>,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<(QualitySummary, Vec<SsgReport>)> {
     let scenes = split_scenes(dir, split)?;
@@ -117,19 +138,22 @@ pub fn evaluate_dataset(
             let truth = GroundTruth::read_json(&files.ground_truth)?;
             let graph = NavGraph::from_connectivity_file(scan.clone(), &files.connectivity)?;
             let viewpoints = graph.positions();
-            let cloud = if config.reexplores() {
-                CloudSource::Mesh(gltf::read_glb(&files.mesh)?)
+            let (cloud, mesh) = if config.reexplores() {
+                (CloudSource::Explore, Some(gltf::read_glb(&files.mesh)?))
             } else {
-                CloudSource::File(files.point_cloud)
+                let pictured = classifier.is_some() && files.mesh.is_file();
+                let mesh = pictured.then(|| gltf::read_glb(&files.mesh)).transpose()?;
+                (CloudSource::File(files.point_cloud), mesh)
             };
             Ok(Job {
                 truth,
                 viewpoints,
                 cloud,
+                mesh,
             })
         })
         .collect::<Result<Vec<Job>>>()?;
-    run(jobs, config, progress)
+    run(jobs, config, classifier, progress)
 }
 
 /// Builds and scores the SSG of in-memory scenes (ProcTHOR houses, procedural houses), each
@@ -139,23 +163,35 @@ pub fn evaluate_scenes(
     config: &QualityConfig,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<(QualitySummary, Vec<SsgReport>)> {
+    evaluate_scenes_with(scenes, config, None, progress)
+}
+
+/// [`evaluate_scenes`] with each scene's room types from `classifier` (given its mesh).
+pub fn evaluate_scenes_with(
+    scenes: Vec<Scene>,
+    config: &QualityConfig,
+    classifier: Option<&SceneClassifier<'_>>,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(QualitySummary, Vec<SsgReport>)> {
     let jobs = scenes
         .into_iter()
         .map(|s| Job {
             viewpoints: s.graph.positions(),
             truth: s.ground_truth,
-            cloud: CloudSource::Mesh(s.mesh),
+            cloud: CloudSource::Explore,
+            mesh: Some(s.mesh),
         })
         .collect();
-    run(jobs, config, progress)
+    run(jobs, config, classifier, progress)
 }
 
 fn run(
     jobs: Vec<Job>,
     config: &QualityConfig,
+    classifier: Option<&SceneClassifier<'_>>,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<(QualitySummary, Vec<SsgReport>)> {
-    let builder = SsgBuilder::default();
+    let default_builder = SsgBuilder::default();
     let done = AtomicUsize::new(0);
     let total = jobs.len();
     if let Some(d) = &config.report_dir {
@@ -168,10 +204,22 @@ fn run(
         jobs.par_iter()
             .enumerate()
             .map(|(i, job)| {
-                let cloud = match &job.cloud {
-                    CloudSource::File(path) => ply::read_point_cloud(path)?,
-                    CloudSource::Mesh(mesh) => {
+                let cloud = match (&job.cloud, &job.mesh) {
+                    (CloudSource::File(path), _) => ply::read_point_cloud(path)?,
+                    (CloudSource::Explore, Some(mesh)) => {
                         exploration::explore(mesh, &job.viewpoints, &config.exploration(i))?
+                    }
+                    (CloudSource::Explore, None) => unreachable!("an explored job has its mesh"),
+                };
+                let own_builder;
+                let builder = match classifier {
+                    None => &default_builder,
+                    Some(make) => {
+                        own_builder = SsgBuilder {
+                            classifier: make(job.mesh.as_ref())?,
+                            ..SsgBuilder::default()
+                        };
+                        &own_builder
                     }
                 };
                 let predicted = builder.build(&job.truth.scene, &cloud, &job.viewpoints)?;
