@@ -260,6 +260,8 @@ pub struct RoomClassifierStats {
     pub requests: u64,
     /// Replies read from the cache.
     pub cache_hits: u64,
+    /// Retries the requests needed.
+    pub retries: u64,
     /// Prompt tokens of the replies, cached ones included.
     pub prompt_tokens: u64,
     /// Completion tokens of the replies, cached ones included.
@@ -700,6 +702,7 @@ impl LlmRoomClassifier {
                     } else {
                         s.requests += 1 + u64::from(reply.retries);
                     }
+                    s.retries += u64::from(reply.retries);
                     s.prompt_tokens += reply.usage.prompt_tokens;
                     s.completion_tokens += reply.usage.completion_tokens;
                 });
@@ -710,7 +713,10 @@ impl LlmRoomClassifier {
                 attempts,
                 ..
             }) => {
-                shared.count(|s| s.requests += u64::from(attempts));
+                shared.count(|s| {
+                    s.requests += u64::from(attempts);
+                    s.retries += u64::from(attempts.saturating_sub(1));
+                });
                 shared.fault("request_failed");
                 Ok(None)
             }

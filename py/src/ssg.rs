@@ -5,8 +5,13 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spatialnav_env::ssg_quality::{
-    evaluate_dataset, evaluate_scenes, procthor_scenes, time_ssg, BuildInput, QualityConfig,
+    evaluate_dataset_with, evaluate_scenes_with, procthor_scenes, time_ssg, BuildInput,
+    QualityConfig, SceneClassifier,
 };
+use spatialnav_policies::room_classifier::{
+    LlmRoomClassifier, RoomClassifierConfig, RoomClassifierStats,
+};
+use spatialnav_policies::PriceTable;
 use spatialnav_scenes::exploration::ExplorationConfig;
 use spatialnav_scenes::ssg::eval::{MatchCounts, QualitySummary};
 use spatialnav_scenes::ssg::render::{write_comparison_pngs, write_floor_pngs, SsgStyle};
@@ -15,6 +20,45 @@ use spatialnav_scenes::ssg::{eval, Ssg, SsgBuilder};
 use spatialnav_scenes::GroundTruth;
 
 use crate::errors::to_py;
+use crate::llm::LlmClient;
+
+/// The room classifiers `ssg_eval` takes.
+const ROOM_CLASSIFIERS: [&str; 2] = ["naive-bayes", "llm"];
+
+/// The LLM line of a run, with the keys `rollout` reports (`requests`, `cache_hits`,
+/// `retries`, tokens, `cost_usd`, `faults_by_kind`), plus the classifier's own counts.
+fn room_llm_dict<'py>(
+    py: Python<'py>,
+    s: &RoomClassifierStats,
+    model: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("model", model)?;
+    d.set_item("requests", s.requests)?;
+    d.set_item("cache_hits", s.cache_hits)?;
+    d.set_item("retries", s.retries)?;
+    d.set_item("prompt_tokens", s.prompt_tokens)?;
+    d.set_item("completion_tokens", s.completion_tokens)?;
+    let usage = spatialnav_policies::Usage {
+        prompt_tokens: s.prompt_tokens,
+        completion_tokens: s.completion_tokens,
+    };
+    d.set_item(
+        "cost_usd",
+        PriceTable::default().cost_usd(model, usage).unwrap_or(0.0),
+    )?;
+    let faults = PyDict::new(py);
+    for (k, v) in &s.faults {
+        faults.set_item(k, v)?;
+    }
+    d.set_item("faults_by_kind", faults)?;
+    d.set_item("rooms", s.rooms)?;
+    d.set_item("rooms_with_images", s.with_images)?;
+    d.set_item("answered", s.answered)?;
+    d.set_item("corrected", s.corrected)?;
+    d.set_item("fallbacks", s.fallbacks)?;
+    Ok(d)
+}
 
 fn counts<'py>(py: Python<'py>, c: &MatchCounts) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -128,9 +172,12 @@ pub fn ssg_render(ssg: PathBuf, out_dir: PathBuf, truth: Option<PathBuf>) -> PyR
 
 /// The scene-graph quality report: builds the SSG of every house of a split of a generated
 /// dataset (or, with `procthor`, of the ProcTHOR houses of the data directory `data_dir`)
-/// and compares it with the ground truth. Returns the summary dict plus per-house reports.
+/// and compares it with the ground truth. Room types come from `room_classifier`:
+/// `naive-bayes` (offline, the default) or `llm` (the MLLM classifier asking through `llm`,
+/// shown pictures of each room rendered from the house's mesh). Returns the summary dict plus
+/// per-house reports, and with `llm` the requests, cache hits and faults under `"llm"`.
 #[pyfunction]
-#[pyo3(signature = (data_dir, split="val_unseen".to_string(), noise=None, label_noise=None, points=None, seed=0, report_dir=None, procthor=false, progress=true))]
+#[pyo3(signature = (data_dir, split="val_unseen".to_string(), noise=None, label_noise=None, points=None, seed=0, report_dir=None, procthor=false, progress=true, room_classifier="naive-bayes".to_string(), llm=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn ssg_eval<'py>(
     py: Python<'py>,
@@ -143,7 +190,37 @@ pub fn ssg_eval<'py>(
     report_dir: Option<PathBuf>,
     procthor: bool,
     progress: bool,
+    room_classifier: String,
+    llm: Option<PyRef<'py, LlmClient>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let classifier = match (room_classifier.as_str(), llm) {
+        ("naive-bayes", _) => None,
+        ("llm", Some(client)) => Some(
+            LlmRoomClassifier::new(client.inner.clone(), RoomClassifierConfig::default())
+                .map_err(to_py)?,
+        ),
+        ("llm", None) => {
+            return Err(to_py(
+                "room_classifier=\"llm\" asks an LLM: give llm=LlmClient(...) (on the command line: --llm-base-url and --llm-model)",
+            ))
+        }
+        (other, _) => {
+            return Err(to_py(format!(
+                "room_classifier {other:?}: expected one of {}",
+                ROOM_CLASSIFIERS.join(", ")
+            )))
+        }
+    };
+    let per_scene = classifier.as_ref().map(|c| {
+        move |mesh: Option<&spatialnav_scenes::TriMesh>| {
+            c.scene_classifier(mesh).map_err(|e| match e {
+                spatialnav_policies::PolicyError::Env(e) => e,
+                other => spatialnav_env::EnvError::Config(other.to_string()),
+            })
+        }
+    });
+    let per_scene: Option<&SceneClassifier<'_>> =
+        per_scene.as_ref().map(|f| f as &SceneClassifier<'_>);
     let mut config = QualityConfig {
         noise,
         label_noise,
@@ -172,9 +249,9 @@ pub fn ssg_eval<'py>(
     let (summary, reports) = py
         .detach(|| {
             if procthor {
-                evaluate_scenes(procthor_scenes(&data_dir)?, &config, tick)
+                evaluate_scenes_with(procthor_scenes(&data_dir)?, &config, per_scene, tick)
             } else {
-                evaluate_dataset(&data_dir, &split, &config, tick)
+                evaluate_dataset_with(&data_dir, &split, &config, per_scene, tick)
             }
         })
         .map_err(to_py)?;
@@ -193,6 +270,11 @@ pub fn ssg_eval<'py>(
         houses.append(h)?;
     }
     d.set_item("reports", houses)?;
+    d.set_item("room_classifier", &room_classifier)?;
+    if let Some(c) = &classifier {
+        let model = c.client().config().model.clone();
+        d.set_item("llm", room_llm_dict(py, &c.stats(), &model)?)?;
+    }
     Ok(d)
 }
 

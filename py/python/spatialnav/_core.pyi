@@ -83,8 +83,17 @@ def ssg_eval(
     report_dir: str | None = None,
     procthor: bool = False,
     progress: bool = True,
+    room_classifier: str = "naive-bayes",
+    llm: Any | None = None,
 ) -> dict[str, Any]:
-    """Build and score the scene graph of every house of a split (or the ProcTHOR houses)."""
+    """Build and score the scene graph of every house of a split (or the ProcTHOR houses).
+
+    ``room_classifier`` is ``"naive-bayes"`` (offline) or ``"llm"`` (the MLLM room classifier,
+    asking through ``llm``, an ``LlmClient``: pictures of each room rendered from the house's
+    mesh, or its object list); with ``"llm"`` the result has an ``"llm"`` dict: ``model``, ``requests``,
+    ``cache_hits``, ``retries``, ``prompt_tokens``, ``completion_tokens``, ``cost_usd``,
+    ``faults_by_kind``, ``rooms``, ``rooms_with_images``, ``answered``, ``corrected``,
+    ``fallbacks``."""
 
 def bench_ssg(
     seed: int = 0, floors: int = 3, rooms: int = 12, points: int = 1_000_000, repeats: int = 3

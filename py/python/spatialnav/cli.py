@@ -382,8 +382,8 @@ def cmd_prompt(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_llm_options(parser: argparse.ArgumentParser, run: bool) -> None:
-    """The --llm-* options (and for a run, --cache, --replay and --fallback)."""
+def add_llm_options(parser: argparse.ArgumentParser, run: bool, fallback: bool = True) -> None:
+    """The --llm-* options (and for a run, --cache, --replay and, with ``fallback``, --fallback)."""
     parser.add_argument("--llm-base-url", metavar="URL", help=LLM_HELP["base_url"])
     parser.add_argument("--llm-model", metavar="NAME", help=LLM_HELP["model"])
     parser.add_argument("--llm-api-key-env", metavar="VAR", help=LLM_HELP["api_key_env"])
@@ -393,6 +393,8 @@ def add_llm_options(parser: argparse.ArgumentParser, run: bool) -> None:
     parser.add_argument("--llm-max-tokens", type=positive_int, metavar="N", help=LLM_HELP["max_tokens"])
     parser.add_argument("--cache", metavar="DIR", help=LLM_HELP["cache"])
     parser.add_argument("--replay", action="store_true", help=LLM_HELP["replay"])
+    if not fallback:
+        return
     parser.add_argument(
         "--fallback",
         choices=["nearest-heading", "stop"],
@@ -471,6 +473,26 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
     if data_dir is None:
         print("spatialnav ssg eval: give --data-dir (a dataset from spatialnav generate)", file=sys.stderr)
         return 2
+    llm = None
+    options = ("llm_base_url", "llm_model", "cache")
+    llm_given = [f"--{k.replace('_', '-')}" for k in options if getattr(args, k)]
+    if args.room_classifier != "llm" and (llm_given or args.replay):
+        raise _core.SpatialNavError(
+            f"{', '.join(llm_given or ['--replay'])}: the LLM options are for --room-classifier llm"
+        )
+    if args.room_classifier == "llm":
+        # The client would default to OpenAI's URL; the endpoint must be chosen.
+        if not (args.llm_base_url or os.environ.get("OPENAI_BASE_URL")):
+            raise _core.SpatialNavError(
+                "--room-classifier llm asks an LLM: give its endpoint with --llm-base-url URL "
+                "(or set OPENAI_BASE_URL)"
+            )
+        if not (args.llm_model or os.environ.get("SPATIALNAV_LLM_MODEL")):
+            raise _core.SpatialNavError(
+                "--room-classifier llm asks an LLM: name the model with --llm-model NAME "
+                "(or set SPATIALNAV_LLM_MODEL)"
+            )
+        llm = llm_client(args, required=True)
     result = _core.ssg_eval(
         data_dir,
         args.split,
@@ -481,6 +503,8 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
         args.report,
         procthor,
         not args.quiet and not args.json,
+        args.room_classifier,
+        llm,
     )
     if args.json:
         result = {k: v for k, v in result.items() if args.per_house or k != "reports"}
@@ -489,6 +513,14 @@ def cmd_ssg_eval(args: argparse.Namespace) -> int:
     print(format_ssg_table(result))
     if args.report:
         print(f"comparison pictures: {args.report}")
+    if "llm" in result:
+        r = result["llm"]
+        print(
+            f"room classifier llm ({r['model']}): {r['rooms']} rooms, {r['rooms_with_images']} shown as "
+            f"pictures; {r['answered']} answered, {r['corrected']} corrected, {r['fallbacks']} fell back "
+            "to naive-bayes"
+        )
+        print(format_llm_line(r))
     return 0
 
 
@@ -694,6 +726,15 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--per-house", action="store_true", help="with --json, include each house's report")
     se.add_argument("--quiet", action="store_true", help="no progress bar")
     se.add_argument("--json", action="store_true", help="print one JSON object")
+    se.add_argument(
+        "--room-classifier",
+        choices=["naive-bayes", "llm"],
+        default="naive-bayes",
+        help="how room types are decided: naive-bayes (offline, the default) or llm (the paper's MLLM "
+        "classifier: pictures of each room from the house's mesh, or its objects, sent to the --llm-* "
+        "endpoint; a reply outside the room types gets one correction, then the naive-bayes guess)",
+    )
+    add_llm_options(se, run=True, fallback=False)
     se.set_defaults(run=cmd_ssg_eval)
 
     rd = add_command(
