@@ -105,9 +105,17 @@ pub fn generate_house(seed: u64, config: &HouseConfig) -> Result<GeneratedHouse>
 /// For each viewpoint of a scene, the objects its rays hit ([`VISIBILITY_RAYS`] rays within
 /// 10 m) at least [`MIN_HITS`](synthetic::visibility::MIN_HITS) times, with their hit counts.
 pub fn sightings(scene: &Scene) -> Result<Vec<Vec<(u32, usize)>>> {
+    sightings_in(&scene.mesh, &viewpoint_positions(scene))
+}
+
+/// [`sightings`] from a mesh and camera positions (a scene read back from its files).
+pub fn sightings_in(
+    mesh: &spatialnav_scenes::TriMesh,
+    cameras: &[[f64; 3]],
+) -> Result<Vec<Vec<(u32, usize)>>> {
     Ok(exploration::visible_objects(
-        &scene.mesh,
-        &viewpoint_positions(scene),
+        mesh,
+        cameras,
         VISIBILITY_RAYS,
         synthetic::visibility::MIN_HITS,
         10.0,

@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use spatialnav_env::observe::observation::Observation;
-use spatialnav_env::observe::observer::ObservationConfig;
+use spatialnav_env::observe::observer::{Annotation, ObservationConfig};
 use spatialnav_env::Action;
 
 use crate::baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
@@ -230,12 +230,26 @@ impl Default for PolicyRegistry {
         );
         r.register_simple("stop", "STOP at the start", plain, |_| Box::new(StopPolicy));
         let grounding = Arc::new(crate::grounding::GroundingModel::default());
-        r.register_simple(
-            "grounding",
-            "offline language grounding: plans the route over the explored scene graph (no LLM)",
-            crate::grounding::needs(),
-            move |_| Box::new(crate::grounding::GroundingPolicy::new(grounding.clone())),
-        );
+        for (name, description, annotation) in [
+            (
+                "grounding",
+                "offline language grounding: plans the route over the explored scene graph (no LLM)",
+                Annotation::GroundTruth,
+            ),
+            (
+                "grounding-predicted",
+                "grounding over the scene graph built from the pre-exploration point cloud",
+                Annotation::Predicted,
+            ),
+        ] {
+            let model = grounding.clone();
+            r.register_simple(
+                name,
+                description,
+                crate::grounding::needs(annotation),
+                move |_| Box::new(crate::grounding::GroundingPolicy::new(model.clone())),
+            );
+        }
         for template in PromptTemplate::catalogue() {
             let template = Arc::new(template);
             let name = template.policy.clone();

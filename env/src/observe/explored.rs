@@ -8,9 +8,12 @@
 //! - on a real Matterport3D scan, the objects whose boxes list the viewpoint
 //!   ([`SsgObject::seen_from`](spatialnav_scenes::ssg::SsgObject::seen_from)), and rooms that
 //!   were themselves guessed from those objects ([`ExploredScene::rooms_from_objects`]);
-//! - on a scene with geometry (procedural houses, datasets), the objects the graph places in
-//!   the viewpoint's room within [`SEEN_RANGE`] of its camera (the room's walls stand for the
-//!   line of sight), and rooms with outlines.
+//! - on a scene with a mesh and its ground truth (procedural houses, datasets), the objects
+//!   its rays hit within [`SEEN_RANGE`] ([`ExploredScene::with_sightings`]: REVERIE's rule, by
+//!   which the synthetic episodes' goals are made), and rooms with outlines;
+//! - on a predicted graph, whose objects are detections with ids of their own, the objects
+//!   the graph places in the viewpoint's room within [`SEEN_RANGE`] (the room's walls stand
+//!   for the line of sight).
 //!
 //! Nothing in it depends on the episode: no goal, no reference path.
 
@@ -104,6 +107,31 @@ impl ExploredScene {
             rooms_from_objects: false,
             has_objects: true,
         }
+    }
+
+    /// The explored scene of a ground-truth graph whose viewpoints saw objects by line of
+    /// sight during pre-exploration: `sightings[v]` holds the instance ids viewpoint `v`'s rays
+    /// hit; those within [`SEEN_RANGE`] of its camera are what it saw (REVERIE's rule).
+    pub fn with_sightings(mut self, sightings: &[Vec<(u32, usize)>]) -> Self {
+        let index: std::collections::HashMap<u32, usize> = self
+            .ssg
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (o.id, i))
+            .collect();
+        for (v, hits) in sightings.iter().enumerate().take(self.seen.len()) {
+            let camera = self.graph.viewpoint(v).position;
+            let mut seen: Vec<usize> = hits
+                .iter()
+                .filter_map(|(id, _)| index.get(id).copied())
+                .filter(|&i| self.ssg.objects[i].obb.distance_to(camera) <= SEEN_RANGE)
+                .collect();
+            seen.sort_unstable();
+            seen.dedup();
+            self.seen[v] = seen;
+        }
+        self
     }
 
     /// The explored scene of a real scan's graph, whose floors and rooms are known for every

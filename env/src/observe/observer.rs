@@ -553,12 +553,16 @@ impl Observer {
             .as_ref()
             .map(|b| SpatialMap::with_band(b, Some(&cloud), MAP_BAND.0, MAP_BAND.1))
             .transpose()?;
+        let graph = Arc::new(graph);
         let explored = match self.config.scene_graph {
             Annotation::Off => None,
-            Annotation::GroundTruth => Some(truth_ssg.clone()),
-            Annotation::Predicted => built,
+            Annotation::GroundTruth => {
+                let seen = crate::house_dataset::sightings_in(&mesh, &viewpoints)?;
+                Some(ExploredScene::new(graph, Arc::new(truth_ssg.clone())).with_sightings(&seen))
+            }
+            Annotation::Predicted => built.map(|ssg| ExploredScene::new(graph, Arc::new(ssg))),
         }
-        .map(|ssg| Arc::new(ExploredScene::new(Arc::new(graph), Arc::new(ssg))));
+        .map(Arc::new);
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
             predicted,

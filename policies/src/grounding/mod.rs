@@ -49,11 +49,12 @@ pub const SUCCESS_RADIUS: f64 = 3.0;
 /// objects all miss still spreads its probability.
 const OBJECT_FLOOR: f64 = 0.05;
 
-/// What the policy observes: the explored scene alone.
-pub fn needs() -> Needs {
+/// What the policy observes: the explored scene alone, from the ground-truth annotations or
+/// from the graph the SSG pipeline builds out of the pre-exploration point cloud.
+pub fn needs(scene_graph: Annotation) -> Needs {
     Needs {
         observation: ObservationConfig {
-            scene_graph: Annotation::GroundTruth,
+            scene_graph,
             ..ObservationConfig::default()
         },
         privileged: false,

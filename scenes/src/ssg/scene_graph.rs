@@ -225,7 +225,7 @@ impl Ssg {
                 confidence: 1.0,
                 room: room_index(o.room),
                 obb: o.obb,
-                name: None,
+                name: (!o.name.trim().is_empty()).then(|| o.name.clone()),
                 seen_from: Vec::new(),
             })
             .collect();
