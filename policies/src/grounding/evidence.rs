@@ -38,8 +38,10 @@ pub struct HitRates {
     pub object: f64,
     /// REVERIE: the goal is in the room named (0.7).
     pub object_room: f64,
-    /// REVERIE: the goal is on the level named (0.85).
+    /// R2R and REVERIE: the goal is on the level named (0.85).
     pub level: f64,
+    /// REVERIE: the goal also sees the other objects named ("the picture above the bed", 0.7).
+    pub anchors: f64,
 }
 
 impl Default for HitRates {
@@ -51,6 +53,7 @@ impl Default for HitRates {
             object: 0.9,
             object_room: 0.7,
             level: 0.85,
+            anchors: 0.7,
         }
     }
 }
@@ -75,7 +78,17 @@ pub struct SceneIndex {
     pub rooms: Vec<Vec<f64>>,
     /// The number of floors.
     pub floors: usize,
+    /// Per viewpoint, whether it stands on a flight of stairs: its camera is more than
+    /// [`STAIR_OFFSET`] off the median camera height of its floor (box lists rarely name the
+    /// stairs one stands on, yet instructions stop "on the stairs").
+    pub stairs: Vec<bool>,
 }
+
+/// A viewpoint this far (m) above or below its floor's median camera height is on the stairs.
+pub const STAIR_OFFSET: f64 = 0.5;
+
+/// The concept of a flight of stairs.
+const STAIRS: &str = "stairs";
 
 impl SceneIndex {
     /// Reads an explored scene.
@@ -129,20 +142,39 @@ impl SceneIndex {
             }
         }
         let floors = explored.floor.iter().copied().max().map_or(1, |f| f + 1);
+        let mut heights: Vec<Vec<f64>> = vec![Vec::new(); floors];
+        for (v, &f) in explored.floor.iter().enumerate() {
+            heights[f].push(graph.viewpoint(v).position[2]);
+        }
+        let medians: Vec<f64> = heights
+            .iter_mut()
+            .map(|h| {
+                h.sort_by(f64::total_cmp);
+                h.get(h.len() / 2).copied().unwrap_or(0.0)
+            })
+            .collect();
+        let stairs = (0..n)
+            .map(|v| {
+                (graph.viewpoint(v).position[2] - medians[explored.floor[v]]).abs() > STAIR_OFFSET
+            })
+            .collect();
         Self {
             explored,
             seen,
             rooms,
             floors,
+            stairs,
         }
     }
 
-    /// How well the objects viewpoint `v` saw match `concept` (below [`MATCH_MIN`]: 0).
+    /// How well the objects viewpoint `v` saw match `concept` (below [`MATCH_MIN`]: 0); the
+    /// stairs match where the viewpoint stands on them.
     pub fn object_match(&self, lx: &Lexicon, v: usize, concept: &str) -> f64 {
+        let on_stairs = f64::from(u8::from(concept == STAIRS && self.stairs[v]));
         let best = self.seen[v]
             .iter()
             .map(|o| lx.concept_match(concept, &o.concepts))
-            .fold(0.0, f64::max);
+            .fold(on_stairs, f64::max);
         if best >= MATCH_MIN {
             best
         } else {

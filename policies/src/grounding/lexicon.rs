@@ -79,7 +79,8 @@ pub struct Lexicon {
     room_evidence: HashMap<String, Vec<(usize, f64)>>,
     alias: HashMap<String, String>,
     name_stop: Vec<String>,
-    /// Direction phrases (stemmed tokens) by code: `A` around, `L`, `R`, `S` straight.
+    /// Direction phrases (stemmed tokens) by code, in the order they are matched: `X` a
+    /// landmark's bearing ("on your left": no turn), `A` around, `L`, `R`, `S` straight.
     pub dirs: Vec<(char, Vec<Vec<String>>)>,
     /// Phrases of going up (stemmed).
     pub up: Vec<Vec<String>>,
@@ -149,7 +150,7 @@ impl Lexicon {
                 (c.clone(), list)
             })
             .collect();
-        let dirs = ['A', 'L', 'R', 'S']
+        let dirs = ['X', 'A', 'L', 'R', 'S']
             .into_iter()
             .map(|code| {
                 let list = file

@@ -9,7 +9,8 @@
 //!    its shortest path, and scored by the [`route_model`] (how the path's length, hops, turns
 //!    and floor change fit the instruction; fitted on R2R train) plus the [`evidence`] of the
 //!    explored scene (the stopping target seen at the goal, the goal's room, the landmarks met
-//!    in order along the path; for REVERIE, the object to find, its room and level);
+//!    in order along the path, the level named; for REVERIE, the object to find, its room and
+//!    level, and the other objects named beside it);
 //! 3. the scores become a distribution over goals, and the policy walks to the goal most likely
 //!    to succeed: for R2R the viewpoint with the most probability within 3 m of it (success is
 //!    stopping within 3 m); for REVERIE the viewpoint most likely to see the target object,
@@ -257,7 +258,23 @@ impl GroundingModel {
                 .collect();
             out.push(term(&xs, rates.landmarks));
         }
+        out.extend(self.level_term(scene, plan, goals));
         out
+    }
+
+    /// The goal is on the level the instruction names ("to the first floor", "level 2").
+    fn level_term(&self, scene: &SceneIndex, plan: &Plan, goals: &[usize]) -> Option<Vec<f64>> {
+        let level = plan.level.filter(|_| scene.floors > 1)?;
+        let want = if level < 0 {
+            scene.floors - 1
+        } else {
+            (level - 1).max(0) as usize
+        };
+        let xs: Vec<f64> = goals
+            .iter()
+            .map(|&v| f64::from(u8::from(scene.explored.floor[v] == want)))
+            .collect();
+        Some(term(&xs, self.rates.level))
     }
 
     fn reverie_terms(&self, scene: &SceneIndex, plan: &Plan, goals: &[usize]) -> Vec<Vec<f64>> {
@@ -278,17 +295,31 @@ impl GroundingModel {
                 .collect();
             out.push(term(&xs, rates.object_room));
         }
-        if let (Some(level), true) = (plan.level, scene.floors > 1) {
-            let want = if level < 0 {
-                scene.floors - 1
-            } else {
-                (level - 1).max(0) as usize
-            };
+        out.extend(self.level_term(scene, plan, goals));
+        // The other objects named ("the picture above the bed") are seen from the goal too.
+        let target = plan.object_concept();
+        let anchors: Vec<&str> = plan
+            .landmarks
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| Some(*k) != plan.object)
+            .filter_map(|(_, m)| match &m.label {
+                Label::Object(c) if Some(c.as_str()) != target => Some(c.as_str()),
+                _ => None,
+            })
+            .collect();
+        if !anchors.is_empty() {
             let xs: Vec<f64> = goals
                 .iter()
-                .map(|&v| f64::from(u8::from(scene.explored.floor[v] == want)))
+                .map(|&v| {
+                    anchors
+                        .iter()
+                        .map(|c| scene.object_match(lx, v, c))
+                        .sum::<f64>()
+                        / anchors.len() as f64
+                })
                 .collect();
-            out.push(term(&xs, rates.level));
+            out.push(term(&xs, rates.anchors));
         }
         out
     }

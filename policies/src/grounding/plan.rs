@@ -119,7 +119,7 @@ impl Plan {
             })
             .collect();
 
-        // Directions: each phrase once, around before left, right and straight.
+        // Directions: each phrase once, bearings first, then around, left, right, straight.
         let mut taken = vec![false; toks.len()];
         let mut events: Vec<(usize, char)> = Vec::new();
         for (code, phrases) in &lx.dirs {
@@ -134,7 +134,11 @@ impl Plan {
                     continue;
                 }
                 taken[i..i + len].iter_mut().for_each(|t| *t = true);
-                events.push((i, *code));
+                // A bearing ("the lamp on your left") takes its words from the turns but is
+                // no turn.
+                if *code != 'X' {
+                    events.push((i, *code));
+                }
             }
         }
         events.sort();
