@@ -27,9 +27,7 @@ def generated(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize(
-    ("env", "least"), [("SpatialNav/R2R-v0", 0.35), ("SpatialNav/REVERIE-v0", 0.45)]
-)
+@pytest.mark.parametrize(("env", "least"), [("SpatialNav/R2R-v0", 0.35), ("SpatialNav/REVERIE-v0", 0.45)])
 def test_grounding_on_the_real_val_unseen_split(data_dir, tmp_path, capsys, env, least):
     args = ["--split", "val_unseen", "--data-dir", str(data_dir)]
     m = rollout(env, "grounding", tmp_path / "g", *args)

@@ -374,13 +374,17 @@ def test_rendered_views_on_the_real_scans_say_there_are_no_meshes(data_dir, caps
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations={"spatial_map": "predicted"})
     # val_seen's scans have no object boxes here at all.
     with pytest.raises(spatialnav.SpatialNavError, match="REVERIE's object boxes for the scan"):
-        gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), split="val_seen", observations={"panorama": "text"})
+        gym.make(
+            "SpatialNav/R2R-v0", data_dir=str(data_dir), split="val_seen", observations={"panorama": "text"}
+        )
 
 
 @pytest.mark.parametrize("env_id", ["SpatialNav/R2R-v0", "SpatialNav/REVERIE-v0"])
 def test_the_real_scans_observe_their_scene_graph_from_the_object_boxes(data_dir, env_id):
     config = {"spatial_map": "gt", "panorama": "text", "remote_objects": "gt"}
-    env = gym.make(env_id, data_dir=str(data_dir), split="val_unseen", observations=config, render_mode="rgb_array")
+    env = gym.make(
+        env_id, data_dir=str(data_dir), split="val_unseen", observations=config, render_mode="rgb_array"
+    )
     seen = 0
     for seed in range(6):
         obs, _ = env.reset(seed=seed)

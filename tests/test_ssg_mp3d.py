@@ -73,3 +73,33 @@ def test_a_malformed_box_file_names_the_file_and_the_key(data_dir, tmp_path):
     else:
         raise AssertionError("a malformed box file was accepted")
     assert str(bad) in message and f"{SCAN}_abc" in message and "visible_pos" in message, message
+
+
+def test_the_llm_room_classifier_types_the_real_viewpoints_from_their_objects(capsys, data_dir, tmp_path):
+    from spatialnav.testing.openai_server import OpenAIServer
+
+    prompts = []
+
+    def reply(body):
+        prompts.append(json.dumps(body["messages"]))
+        return json.dumps({"room_type": "bedroom"})
+
+    out = tmp_path / "ssg.json"
+    argv = ["ssg", "build", f"mp3d:{SCAN}", "--split", "val_unseen", "--data-dir", str(data_dir)]
+    with OpenAIServer(reply=reply) as server:
+        llm = ["--room-classifier", "llm", "--llm-base-url", server.base_url, "--llm-model", "loopback-model"]
+        cache = ["--cache", str(tmp_path / "cache")]
+        assert main([*argv, "--out", str(out), "--json", *llm, *cache]) == 0
+        first = json.loads(capsys.readouterr().out)
+        assert main([*argv, "--out", str(out), "--json", *llm, *cache]) == 0
+        again = json.loads(capsys.readouterr().out)
+    typed = first["quality"]["viewpoints_compared"]
+    # One question per viewpoint that sees an object (viewpoints that see the same objects ask
+    # the same question, answered from the cache); its object names are in the prompt.
+    asked = first["llm"]["requests"] + first["llm"]["cache_hits"]
+    assert first["llm"]["requests"] == len(prompts) > 0 and asked >= typed > 0
+    assert any("chair" in p or "table" in p or "picture" in p for p in prompts), prompts[0]
+    assert all(r["type"] == "bedroom" for r in json.loads(out.read_text())["rooms"] if r["type_confidence"] > 0)
+    assert again["llm"]["requests"] == 0 and again["llm"]["cache_hits"] == asked
+    assert main([*argv, "--out", str(out), "--llm-model", "m"]) == 2
+    assert "the LLM options are for --room-classifier llm" in capsys.readouterr().err

@@ -725,6 +725,12 @@ impl LlmRoomClassifier {
     }
 }
 
+impl spatialnav_scenes::ssg::viewpoint_rooms::ObjectRoomClassifier for LlmRoomClassifier {
+    fn classify_names(&self, names: &[String]) -> spatialnav_scenes::Result<(RoomType, f64)> {
+        self.classify_objects(names)
+    }
+}
+
 impl RoomClassifier for LlmRoomClassifier {
     fn classify(&self, room: &RoomEvidence) -> spatialnav_scenes::Result<(RoomType, f64)> {
         let vars = self.room_vars(room)?;

@@ -20,6 +20,7 @@ use spatialnav_scenes::ssg::render::{write_comparison_pngs, write_floor_pngs, Ss
 use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
 use spatialnav_scenes::ssg::spatiallm::{SpatialLmDetector, SpatialLmLayout};
 use spatialnav_scenes::ssg::triangulate::Confidence;
+use spatialnav_scenes::ssg::viewpoint_rooms::ObjectRoomClassifier;
 use spatialnav_scenes::ssg::{eval, Ssg, SsgBuilder};
 use spatialnav_scenes::GroundTruth;
 
@@ -142,27 +143,55 @@ pub fn ssg_build<'py>(
     Ok(d)
 }
 
+/// The LLM room classifier of `room_classifier` (`None` for the offline naive-bayes).
+fn room_llm(
+    room_classifier: &str,
+    llm: Option<PyRef<'_, LlmClient>>,
+) -> PyResult<Option<LlmRoomClassifier>> {
+    match (room_classifier, llm) {
+        ("naive-bayes", _) => Ok(None),
+        ("llm", Some(client)) => Ok(Some(
+            LlmRoomClassifier::new(client.inner.clone(), RoomClassifierConfig::default())
+                .map_err(to_py)?,
+        )),
+        ("llm", None) => Err(to_py(
+            "room_classifier=\"llm\" asks an LLM: give llm=LlmClient(...) (on the command line: --llm-base-url and --llm-model)",
+        )),
+        (other, _) => Err(to_py(format!(
+            "room_classifier {other:?}: expected one of {}",
+            ROOM_CLASSIFIERS.join(", ")
+        ))),
+    }
+}
+
 /// Builds the scene graph of a real Matterport3D scan from its navigation graph and the
 /// object boxes of `split` ([`ScanGraph`]) and writes it; the summary holds its quality
 /// against the Matterport3D annotations when the data directory has them for the scan.
 #[pyfunction]
-#[pyo3(signature = (scan, split, out, data_dir=None))]
+#[pyo3(signature = (scan, split, out, data_dir=None, room_classifier="naive-bayes".to_string(), llm=None))]
 pub fn ssg_build_scan<'py>(
     py: Python<'py>,
     scan: String,
     split: String,
     out: PathBuf,
     data_dir: Option<PathBuf>,
+    room_classifier: String,
+    llm: Option<PyRef<'py, LlmClient>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let data_dir = crate::discrete::resolve_data_dir(data_dir)?;
+    let classifier = room_llm(&room_classifier, llm)?;
     let (built, quality, seconds) = py
         .detach(|| -> spatialnav_scenes::Result<_> {
             let start = std::time::Instant::now();
+            let model: &dyn ObjectRoomClassifier = match &classifier {
+                Some(c) => c,
+                None => NaiveBayesRooms::default_model(),
+            };
             let built = ScanGraph::in_data_dir(
                 &data_dir,
                 &scan,
                 &split,
-                NaiveBayesRooms::default_model(),
+                model,
                 &ScanGraphConfig::default(),
             )?;
             let seconds = start.elapsed().as_secs_f64();
@@ -198,6 +227,11 @@ pub fn ssg_build_scan<'py>(
     )?;
     d.set_item("connections", ssg.connections.len())?;
     d.set_item("build_s", seconds)?;
+    d.set_item("room_classifier", &room_classifier)?;
+    if let Some(c) = &classifier {
+        let model = c.client().config().model.clone();
+        d.set_item("llm", room_llm_dict(py, &c.stats(), &model)?)?;
+    }
     match quality {
         Some(q) => {
             let q = serde_json::to_string(&q).map_err(to_py)?;
@@ -263,24 +297,7 @@ pub fn ssg_eval<'py>(
     room_classifier: String,
     llm: Option<PyRef<'py, LlmClient>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let classifier = match (room_classifier.as_str(), llm) {
-        ("naive-bayes", _) => None,
-        ("llm", Some(client)) => Some(
-            LlmRoomClassifier::new(client.inner.clone(), RoomClassifierConfig::default())
-                .map_err(to_py)?,
-        ),
-        ("llm", None) => {
-            return Err(to_py(
-                "room_classifier=\"llm\" asks an LLM: give llm=LlmClient(...) (on the command line: --llm-base-url and --llm-model)",
-            ))
-        }
-        (other, _) => {
-            return Err(to_py(format!(
-                "room_classifier {other:?}: expected one of {}",
-                ROOM_CLASSIFIERS.join(", ")
-            )))
-        }
-    };
+    let classifier = room_llm(&room_classifier, llm)?;
     let per_scene = classifier.as_ref().map(|c| {
         move |mesh: Option<&spatialnav_scenes::TriMesh>| {
             c.scene_classifier(mesh).map_err(|e| match e {

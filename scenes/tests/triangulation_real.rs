@@ -147,7 +147,8 @@ fn viewpoint_room_types_against_the_annotated_regions() {
     let guessed = viewpoint_room_types(
         sightings.scan(SCAN).unwrap(),
         NaiveBayesRooms::default_model(),
-    );
+    )
+    .unwrap();
     let truth = Mp3dAnnotations::in_data_dir(&dir)
         .unwrap()
         .convert(SCAN)

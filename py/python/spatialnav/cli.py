@@ -481,11 +481,15 @@ def cmd_ssg_build(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
-        r = _core.ssg_build_scan(scan, args.split, args.out, args.data_dir)
+        r = _core.ssg_build_scan(
+            scan, args.split, args.out, args.data_dir, args.room_classifier, room_classifier_client(args)
+        )
         if args.json:
             print(json.dumps(r))
         else:
             _print_scan_graph(r)
+            if "llm" in r:
+                print(format_llm_line(r["llm"]))
         return 0
     r = _core.ssg_build(
         args.input, args.out, args.points, args.noise, args.label_noise, args.seed, args.objects
@@ -506,32 +510,38 @@ def cmd_ssg_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def room_classifier_client(args: argparse.Namespace):
+    """The LLM client of ``--room-classifier llm`` (``None`` for the offline classifier); the
+    --llm-* options without it, or it without an endpoint and a model, are errors."""
+    options = ("llm_base_url", "llm_model", "cache")
+    llm_given = [f"--{k.replace('_', '-')}" for k in options if getattr(args, k)]
+    if args.room_classifier != "llm":
+        if llm_given or args.replay:
+            raise _core.SpatialNavError(
+                f"{', '.join(llm_given or ['--replay'])}: the LLM options are for --room-classifier llm"
+            )
+        return None
+    # The client would default to OpenAI's URL; the endpoint must be chosen.
+    if not (args.llm_base_url or os.environ.get("OPENAI_BASE_URL")):
+        raise _core.SpatialNavError(
+            "--room-classifier llm asks an LLM: give its endpoint with --llm-base-url URL "
+            "(or set OPENAI_BASE_URL)"
+        )
+    if not (args.llm_model or os.environ.get("SPATIALNAV_LLM_MODEL")):
+        raise _core.SpatialNavError(
+            "--room-classifier llm asks an LLM: name the model with --llm-model NAME "
+            "(or set SPATIALNAV_LLM_MODEL)"
+        )
+    return llm_client(args, required=True)
+
+
 def cmd_ssg_eval(args: argparse.Namespace) -> int:
     procthor = args.procthor
     data_dir = args.data_dir or (_core.default_data_dir() if procthor else None)
     if data_dir is None:
         print("spatialnav ssg eval: give --data-dir (a dataset from spatialnav generate)", file=sys.stderr)
         return 2
-    llm = None
-    options = ("llm_base_url", "llm_model", "cache")
-    llm_given = [f"--{k.replace('_', '-')}" for k in options if getattr(args, k)]
-    if args.room_classifier != "llm" and (llm_given or args.replay):
-        raise _core.SpatialNavError(
-            f"{', '.join(llm_given or ['--replay'])}: the LLM options are for --room-classifier llm"
-        )
-    if args.room_classifier == "llm":
-        # The client would default to OpenAI's URL; the endpoint must be chosen.
-        if not (args.llm_base_url or os.environ.get("OPENAI_BASE_URL")):
-            raise _core.SpatialNavError(
-                "--room-classifier llm asks an LLM: give its endpoint with --llm-base-url URL "
-                "(or set OPENAI_BASE_URL)"
-            )
-        if not (args.llm_model or os.environ.get("SPATIALNAV_LLM_MODEL")):
-            raise _core.SpatialNavError(
-                "--room-classifier llm asks an LLM: name the model with --llm-model NAME "
-                "(or set SPATIALNAV_LLM_MODEL)"
-            )
-        llm = llm_client(args, required=True)
+    llm = room_classifier_client(args)
     result = _core.ssg_eval(
         data_dir,
         args.split,
@@ -611,6 +621,19 @@ def add_command(sub, name: str, help: str, description: str, example: str) -> ar
         epilog=f"example:\n  {example}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+
+
+def add_room_classifier_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """--room-classifier with the --llm-* options it uses."""
+    parser.add_argument(
+        "--room-classifier",
+        choices=["naive-bayes", "llm"],
+        default="naive-bayes",
+        help=f"{what}: naive-bayes (offline, the default) or llm (the paper's MLLM classifier: pictures "
+        "of each room from the house's mesh, or its objects, sent to the --llm-* endpoint; a reply "
+        "outside the room types gets one correction, then the naive-bayes guess)",
+    )
+    add_llm_options(parser, run=True, fallback=False)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -727,6 +750,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sb.add_argument("--split", help="mp3d:<scan> only: the split whose object boxes to read")
     sb.add_argument("--data-dir", help="mp3d:<scan> only: the data directory (default: SPATIALNAV_DATA)")
+    add_room_classifier_option(
+        sb, "mp3d:<scan> only: how each viewpoint's room type is decided from the objects it sees"
+    )
     sb.add_argument("--out", required=True, metavar="SSG.json", help="the scene-graph file to write")
     sb.add_argument(
         "--points", type=non_negative_int, default=200_000, help="points when exploring a procedural house"
@@ -771,15 +797,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--per-house", action="store_true", help="with --json, include each house's report")
     se.add_argument("--quiet", action="store_true", help="no progress bar")
     se.add_argument("--json", action="store_true", help="print one JSON object")
-    se.add_argument(
-        "--room-classifier",
-        choices=["naive-bayes", "llm"],
-        default="naive-bayes",
-        help="how room types are decided: naive-bayes (offline, the default) or llm (the paper's MLLM "
-        "classifier: pictures of each room from the house's mesh, or its objects, sent to the --llm-* "
-        "endpoint; a reply outside the room types gets one correction, then the naive-bayes guess)",
-    )
-    add_llm_options(se, run=True, fallback=False)
+    add_room_classifier_option(se, "how room types are decided")
     se.set_defaults(run=cmd_ssg_eval)
 
     rd = add_command(

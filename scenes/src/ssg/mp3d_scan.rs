@@ -28,10 +28,9 @@ use crate::scene::Floor;
 use crate::sources::mp3d_annotations::Mp3dAnnotations;
 use crate::sources::reverie_bbox::{SightedObject, Sightings};
 
-use super::room_types::NaiveBayesRooms;
 use super::scene_graph::{Connection, ConnectionKind, Ssg, SsgObject, SsgRoom};
 use super::triangulate::{place_all, Confidence, PlacedObject, TriangulationConfig};
-use super::viewpoint_rooms::{viewpoint_room_types, ViewpointRoom};
+use super::viewpoint_rooms::{viewpoint_room_types, ObjectRoomClassifier, ViewpointRoom};
 
 /// The camera height above the floor assumed when the connectivity file gives none (MatterSim's
 /// tripod stands at about this height).
@@ -94,7 +93,7 @@ impl ScanGraph {
     pub fn build(
         graph: &NavGraph,
         objects: &BTreeMap<String, SightedObject>,
-        model: &NaiveBayesRooms,
+        model: &dyn ObjectRoomClassifier,
         config: &ScanGraphConfig,
     ) -> Result<Self> {
         let scan = graph.scan();
@@ -104,7 +103,7 @@ impl ScanGraph {
             )));
         }
         let (floors, viewpoint_floor) = floors_of(graph, config);
-        let viewpoint_types = viewpoint_room_types(objects, model);
+        let viewpoint_types = viewpoint_room_types(objects, model)?;
         let (rooms, viewpoint_room) =
             rooms_of(graph, &floors, &viewpoint_floor, &viewpoint_types, config);
         let connections = connections_of(graph, &rooms, &viewpoint_room);
@@ -166,7 +165,7 @@ impl ScanGraph {
         data_dir: &std::path::Path,
         scan: &str,
         split: &str,
-        model: &NaiveBayesRooms,
+        model: &dyn ObjectRoomClassifier,
         config: &ScanGraphConfig,
     ) -> Result<Self> {
         let sightings = Sightings::in_data_dir(data_dir, split)?;
