@@ -99,7 +99,8 @@ def test_the_llm_room_classifier_types_the_real_viewpoints_from_their_objects(ca
     asked = first["llm"]["requests"] + first["llm"]["cache_hits"]
     assert first["llm"]["requests"] == len(prompts) > 0 and asked >= typed > 0
     assert any("chair" in p or "table" in p or "picture" in p for p in prompts), prompts[0]
-    assert all(r["type"] == "bedroom" for r in json.loads(out.read_text())["rooms"] if r["type_confidence"] > 0)
+    rooms = json.loads(out.read_text())["rooms"]
+    assert all(r["type"] == "bedroom" for r in rooms if r["type_confidence"] > 0)
     assert again["llm"]["requests"] == 0 and again["llm"]["cache_hits"] == asked
     assert main([*argv, "--out", str(out), "--llm-model", "m"]) == 2
     assert "the LLM options are for --room-classifier llm" in capsys.readouterr().err
