@@ -107,3 +107,30 @@ fn unknown_policy_names_the_known_ones() {
         "{e}"
     );
 }
+
+/// The grounding policy from Rust: the real scans' explored scene comes from the data
+/// directory's object boxes; a sample of R2R and REVERIE val_unseen.
+#[test]
+fn grounding_plans_over_the_real_scans() {
+    use spatialnav_env::observe::observer::SceneSource;
+    for (task, least) in [(Task::R2r, 0.35), (Task::Reverie, 0.45)] {
+        let Some(w) = world(task) else { return };
+        let dir = data_dir_for_test("grounding rollouts", &[]).unwrap();
+        let agent = PolicyRegistry::default()
+            .build("grounding", &PolicySetup::default())
+            .unwrap();
+        let config = RolloutConfig {
+            episodes: Some(400),
+            seed: 5,
+            concurrency: 2,
+            scenes: Some(SceneSource::Dataset(dir)),
+        };
+        let r = rollout(&w, &agent, &config, &|_| {}, &StopSignal::default()).unwrap();
+        println!("{} grounding on 400 episodes: {:?}", task.name(), r.summary);
+        assert!(r.summary["SR"] >= least, "{:?}", r.summary);
+        assert!(r.records.iter().all(|x| x.stopped));
+        if task == Task::Reverie {
+            assert!(r.records.iter().any(|x| x.pred_obj_id.is_some()));
+        }
+    }
+}

@@ -73,6 +73,18 @@ def ssg_build(
 def ssg_render(ssg: str, out_dir: str, truth: str | None = None) -> list[str]:
     """Draw each floor of a scene-graph file (against a ground truth with ``truth``)."""
 
+def ssg_build_scan(
+    scan: str,
+    split: str,
+    out: str,
+    data_dir: str | None = None,
+    room_classifier: str = "naive-bayes",
+    llm: Any | None = None,
+) -> dict[str, Any]:
+    """Build the scene graph of a real Matterport3D scan from its navigation graph and the object
+    boxes of ``split``; write it. ``quality`` holds its comparison with the Matterport3D
+    annotations when the data directory has them for the scan (else ``None``)."""
+
 def ssg_eval(
     data_dir: str,
     split: str = "val_unseen",
@@ -116,9 +128,12 @@ def render_episode(
     """Walk an episode with the expert and write every step's observations into ``out``."""
 
 class Observer:
-    """Builds the SSG observations of discrete envs (built-in houses, or a dataset)."""
+    """Builds the SSG observations of discrete envs (built-in houses, a dataset, or the real
+    Matterport3D scans from their object boxes)."""
 
     def __init__(self, config: dict[str, Any], data_dir: str | None = None) -> None: ...
+    def check(self, world: World) -> None:
+        """Raise unless every scan of ``world`` can give this observer's components."""
     def observe(self, env: DiscreteEnv) -> dict[str, Any]: ...
     def observe_vec(self, env: VecEnv) -> dict[str, Any]: ...
     @property
