@@ -574,7 +574,8 @@ impl Observer {
 
     /// The assets of a real Matterport3D scan, which has a navigation graph and object boxes
     /// but no scene folder: its graph built from the boxes ([`ScanGraph`]), drawn with the
-    /// navigation graph's edges where a point cloud would show the walls.
+    /// navigation graph's edges and the objects as dots where a point cloud would show walls
+    /// and furniture.
     fn scan_assets(&self, dir: &std::path::Path, scan: &str) -> Result<SceneAssets> {
         // The explored scene alone can do without objects: the navigation graph is knowledge
         // enough for a graph-only plan (the splits whose scans have no boxes here).
@@ -622,7 +623,8 @@ impl Observer {
         });
         Ok(SceneAssets {
             truth: SpatialMap::with_band(&built.ssg, None, MAP_BAND.0, MAP_BAND.1)?
-                .with_routes(routes),
+                .with_routes(routes)
+                .with_object_marks(),
             predicted: None,
             explored,
             views: SceneViews::Sighted(ViewpointObjects::of(&built, &graph)),

@@ -360,6 +360,8 @@ pub struct SpatialMap {
     /// Per floor, the walkable segments drawn under the symbols (the navigation graph's edges
     /// on a scan that has no point cloud to show its walls).
     routes: Vec<Vec<[[f64; 2]; 2]>>,
+    /// Whether the graph's objects are drawn as dots (where no point cloud shows them).
+    object_marks: bool,
     layers: LayerCache,
 }
 
@@ -528,6 +530,7 @@ impl SpatialMap {
             occupancy,
             occupied_cells,
             routes: vec![Vec::new(); ssg.floors.len()],
+            object_marks: false,
             layers: LayerCache::default(),
         })
     }
@@ -544,6 +547,14 @@ impl SpatialMap {
                 r.push([a, b]);
             }
         }
+        self.layers = LayerCache::default();
+        self
+    }
+
+    /// The map with every non-structural object of the graph drawn as a dot in its category's
+    /// colour, where no point cloud shows the furniture (the real scans).
+    pub fn with_object_marks(mut self) -> Self {
+        self.object_marks = true;
         self.layers = LayerCache::default();
         self
     }
@@ -874,6 +885,17 @@ impl SpatialMap {
         };
         draw_rooms(&mut pixmap, &self.ssg, floor, s, to_layer);
         draw_routes(&mut pixmap, &self.routes[floor], s, to_layer);
+        if self.object_marks {
+            for o in &self.ssg.objects {
+                let on_floor = self.ssg.floor_at(o.obb.center[2]) == Some(floor);
+                if on_floor && !o.category.is_structural() {
+                    let (x, y) = to_layer([o.obb.center[0], o.obb.center[1]]);
+                    let [r, g, b] = o.category.colour();
+                    fill_circle(&mut pixmap, x, y, (3.0 * s).max(2.0), [r, g, b, 255]);
+                    stroke_circle(&mut pixmap, x, y, (3.0 * s).max(2.0), 1.0, INK);
+                }
+            }
+        }
         if let Some((occ_origin, level)) = occupancy {
             // The cell column of each pixel column and the cell row of each pixel row, as
             // `Level::get` finds them for the pixel centres.

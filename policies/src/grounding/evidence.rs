@@ -34,6 +34,8 @@ pub struct HitRates {
     pub room: f64,
     /// R2R: the landmarks are met in order along the path (0.5).
     pub landmarks: f64,
+    /// R2R: a counted landmark ("the second door") is passed at least that many times (0.6).
+    pub counts: f64,
     /// REVERIE: the goal sees the object to find (0.9).
     pub object: f64,
     /// REVERIE: the goal is in the room named (0.7).
@@ -50,6 +52,7 @@ impl Default for HitRates {
             target: 0.6,
             room: 0.6,
             landmarks: 0.5,
+            counts: 0.6,
             object: 0.9,
             object_room: 0.7,
             level: 0.85,
@@ -180,6 +183,19 @@ impl SceneIndex {
         } else {
             0.0
         }
+    }
+
+    /// How many distinct objects matching `concept` the viewpoints of `path` saw.
+    pub fn count_along(&self, lx: &Lexicon, path: &[usize], concept: &str) -> usize {
+        let mut ids: Vec<&str> = path
+            .iter()
+            .flat_map(|&v| &self.seen[v])
+            .filter(|o| lx.concept_match(concept, &o.concepts) >= MATCH_MIN)
+            .map(|o| o.id.as_str())
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids.len()
     }
 
     /// The evidence of room `room` (a lexicon index) at viewpoint `v` (below [`MATCH_MIN`]: 0

@@ -9,7 +9,7 @@
 //!    its shortest path, and scored by the [`route_model`] (how the path's length, hops, turns
 //!    and floor change fit the instruction; fitted on R2R train) plus the [`evidence`] of the
 //!    explored scene (the stopping target seen at the goal, the goal's room, the landmarks met
-//!    in order along the path, the level named; for REVERIE, the object to find, its room and
+//!    in order along the path, counted landmarks passed often enough, the level named; for REVERIE, the object to find, its room and
 //!    level, and the other objects named beside it);
 //! 3. the scores become a distribution over goals, and the policy walks to the goal most likely
 //!    to succeed: for R2R the viewpoint with the most probability within 3 m of it (success is
@@ -257,6 +257,17 @@ impl GroundingModel {
                 })
                 .collect();
             out.push(term(&xs, rates.landmarks));
+        }
+        // Counted landmarks ("past the second door"): at least that many along the way.
+        for m in plan.landmarks.iter().filter(|m| m.count.is_some()) {
+            let (Label::Object(c), Some(k)) = (&m.label, m.count) else {
+                continue;
+            };
+            let xs: Vec<f64> = paths
+                .iter()
+                .map(|p| f64::from(u8::from(scene.count_along(lx, &p[1..], c) >= k)))
+                .collect();
+            out.push(term(&xs, rates.counts));
         }
         out.extend(self.level_term(scene, plan, goals));
         out

@@ -1,5 +1,5 @@
 //! An instruction read into an ordered plan: its landmarks (objects and rooms, in order, with
-//! their sentence), the turns it asks for, the first direction, going up or down the stairs,
+//! their sentence and any count, "the second door"), the turns it asks for, the first direction, going up or down the stairs,
 //! the floor it names (REVERIE's "level 2"), where to stop (R2R) or what to find (REVERIE),
 //! and the counts a length prior reads.
 
@@ -14,6 +14,8 @@ pub struct Landmark {
     pub label: Label,
     /// The sentence it is in (0-based).
     pub sentence: usize,
+    /// Which one of its kind it is, when the instruction counts ("the second door": 2).
+    pub count: Option<usize>,
 }
 
 /// Which way the stairs go.
@@ -115,6 +117,12 @@ impl Plan {
             .map(|h| Landmark {
                 start: h.start,
                 sentence: sentence_of[h.start],
+                count: h
+                    .start
+                    .checked_sub(1)
+                    .and_then(|p| lx.ordinals.get(&toks[p]))
+                    .and_then(|&n| usize::try_from(n).ok())
+                    .filter(|&n| n >= 2),
                 label: h.label,
             })
             .collect();
@@ -311,6 +319,12 @@ mod tests {
             "{p:?}"
         );
         assert_eq!(p.goal_room, None);
+        let c = Plan::read(
+            lx,
+            "Walk past the second door and stop at the top of the stairs.",
+        );
+        assert_eq!(c.landmarks[0].count, Some(2), "{c:?}");
+        assert!(c.landmarks[1..].iter().all(|m| m.count.is_none()));
         let r = Plan::read(lx, "Go to the bathroom on level 2 and clean the sink");
         assert_eq!(r.level, Some(2));
         assert_eq!(r.object_concept(), Some("sink"));
