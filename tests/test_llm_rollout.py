@@ -53,6 +53,8 @@ def test_policies_lists_the_baselines_and_the_llm_policies(capsys):
         "forward",
         "oracle",
         "stop",
+        "grounding",
+        "grounding-predicted",
     ]
     assert sorted(names) == sorted(expected)
 
