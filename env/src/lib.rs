@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod continuous_metrics;
 pub mod discrete;
 pub mod episode;
 pub mod error;
@@ -17,6 +18,7 @@ pub mod render;
 pub mod ssg_quality;
 pub mod synthetic;
 pub mod vector;
+pub mod vlnce;
 pub mod world;
 
 pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
