@@ -115,3 +115,26 @@ fn bad_vlnce_files_name_the_episode_and_the_field() {
     assert_eq!((e.scan.as_str(), e.start), ("abc", [1.0, -3.0, 2.0]));
     assert_eq!(e.heading, 0.0);
 }
+
+/// Our FastDTW against the `fastdtw` package that VLN-CE's nDTW calls: the same distances on
+/// random paths (values the package computed, `env/tests/data/fastdtw_cases.json`).
+#[test]
+fn fastdtw_matches_the_package_vlnce_uses() {
+    use spatialnav_env::continuous_metrics::{dtw, fastdtw};
+    let text = include_str!("data/fastdtw_cases.json");
+    let v: serde_json::Value = serde_json::from_str(text).unwrap();
+    let points = |p: &serde_json::Value| -> Vec<[f64; 3]> {
+        p.as_array()
+            .unwrap()
+            .iter()
+            .map(|q| std::array::from_fn(|k| q[k].as_f64().unwrap()))
+            .collect()
+    };
+    for case in v["cases"].as_array().unwrap() {
+        let (x, y) = (points(&case["x"]), points(&case["y"]));
+        let want = case["distance"].as_f64().unwrap();
+        let got = fastdtw(&x, &y, 1);
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
+        assert!(dtw(&x, &y) <= got + 1e-9);
+    }
+}
