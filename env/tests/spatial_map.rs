@@ -5,8 +5,8 @@ use spatialnav_env::observe::spatial_map::{
     map_text, sector, to_pixel, try_map_text, Background, SpatialMap, SpatialMapConfig,
 };
 use spatialnav_env::EnvError;
+use spatialnav_scenes::draw::glyphs::{draw_text, text_size};
 use spatialnav_scenes::exploration::{explore, ExplorationConfig};
-use spatialnav_scenes::glyphs::{draw_text, text_size};
 use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::ssg::{Ssg, SsgRoom};

@@ -8,12 +8,12 @@
 
 pub mod category;
 pub mod data_dir;
+pub mod draw;
 pub mod error;
 pub mod exploration;
 mod free_grid;
 pub mod geometry;
 pub mod gltf;
-pub mod glyphs;
 pub mod house;
 pub mod mesh;
 pub mod navgraph;

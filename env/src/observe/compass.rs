@@ -15,7 +15,7 @@
 
 use std::sync::OnceLock;
 
-use spatialnav_scenes::glyphs::{
+use spatialnav_scenes::draw::glyphs::{
     backdrop_box, draw_text_anchored, draw_text_styled, Anchor, Backdrop,
 };
 use spatialnav_scenes::Category;

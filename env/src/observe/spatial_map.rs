@@ -41,8 +41,8 @@
 //! - 1: front, 2.0 m, kitchen (room 2)
 //! ```
 
+use spatialnav_scenes::draw::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop};
 use spatialnav_scenes::geometry::{polygon_area, polygon_centroid, polygon_contains};
-use spatialnav_scenes::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop};
 use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::ssg::Ssg;
 use spatialnav_scenes::PointCloud;

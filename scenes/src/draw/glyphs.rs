@@ -11,7 +11,7 @@
 //! far outside the picture.
 //!
 //! ```
-//! use spatialnav_scenes::glyphs::{draw_text, text_size};
+//! use spatialnav_scenes::draw::glyphs::{draw_text, text_size};
 //! let mut pixmap = tiny_skia::Pixmap::new(100, 30).unwrap();
 //! let (w, h) = text_size("kitchen", 2);
 //! assert_eq!((w, h), (82, 18));

@@ -30,9 +30,9 @@ use tiny_skia::{
 };
 
 use crate::category::{Category, RoomType};
+use crate::draw::glyphs::{self, Anchor, Backdrop};
 use crate::error::{Result, SceneError};
 use crate::geometry::point_segment_distance;
-use crate::glyphs::{self, Anchor, Backdrop};
 use crate::mesh::TriMesh;
 use crate::scene::{Floor, Scene};
 

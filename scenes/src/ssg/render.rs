@@ -23,9 +23,9 @@ use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 
 use super::scene_graph::{ConnectionKind, Ssg, SsgObject, SsgRoom};
+use crate::draw::glyphs::{self, Anchor, Backdrop, ADVANCE, CAP_HEIGHT, LINE_HEIGHT};
 use crate::error::{Result, SceneError};
 use crate::geometry::point_segment_distance;
-use crate::glyphs::{self, Anchor, Backdrop, ADVANCE, CAP_HEIGHT, LINE_HEIGHT};
 use crate::house::topdown::{
     self, paint, room_colour, stroke, Bounds, Canvas, Frame, PxBox, TopDownStyle, DOOR_FRAME, HALO,
     INK, WALL,
