@@ -6,8 +6,8 @@ use spatialnav_env::observe::spatial_map::{
 };
 use spatialnav_env::EnvError;
 use spatialnav_scenes::draw::glyphs::{draw_text, text_size};
+use spatialnav_scenes::draw::palette::room_colour;
 use spatialnav_scenes::exploration::{explore, ExplorationConfig};
-use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::ssg::{Ssg, SsgRoom};
 use spatialnav_scenes::{Floor, PointCloud, RoomType};

@@ -1,6 +1,6 @@
 //! Scenes for spatialnav: geometry, navigation graphs, readers of scene formats and
-//! annotations, procedural houses, and the spatial scene graph (model, construction,
-//! evaluation).
+//! annotations, procedural houses, the spatial scene graph (model, construction,
+//! evaluation), and the 2-D drawing kit every picture uses ([`draw`]).
 //!
 //! This crate knows nothing of simulators or policies.
 

@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 
+use spatialnav_scenes::draw::palette::room_colour;
 use spatialnav_scenes::geometry::{point_segment_distance, polygon_contains};
-use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::ssg::render::{
     comparison_png, comparison_score, floor_png, render_comparison, render_comparison_framed,

@@ -42,8 +42,8 @@
 //! ```
 
 use spatialnav_scenes::draw::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop};
+use spatialnav_scenes::draw::palette::room_colour;
 use spatialnav_scenes::geometry::{polygon_area, polygon_centroid, polygon_contains};
-use spatialnav_scenes::house::topdown::room_colour;
 use spatialnav_scenes::ssg::Ssg;
 use spatialnav_scenes::PointCloud;
 use std::sync::{Arc, Mutex};

@@ -2,6 +2,23 @@
 //! ([`crate::house::topdown`]), scene-graph pictures ([`crate::ssg::render`]) and the
 //! observations of `spatialnav-env` (its spatial map and compass image).
 //!
-//! - [`glyphs`]: a small embedded bitmap font, so pictures carry labels without a font file.
+//! The kit knows how to draw, not what: nothing here reads a [`Scene`](crate::Scene) or an
+//! [`Ssg`](crate::ssg::Ssg). A picture module collects what it shows, fits a frame around it
+//! and draws with these parts, so that every plan has the same look (north up, the same
+//! room colours, font, title, scale bar and north arrow) and a change of look is made once.
+//!
+//! - [`glyphs`]: a small embedded bitmap font, so pictures carry labels without a font file;
+//! - [`palette`]: the room colours and the inks plans share;
+//! - `canvas`: a plan's extent (`Bounds`), its world-to-pixel frame (`Frame`), the shapes
+//!   drawn in it (`Canvas`) and PNG encoding (`encode`);
+//! - `labels`: labels placed so that they do not cover one another;
+//! - `marks`: a plan's annotations, the title, the scale bar and the north arrow.
+//!
+//! `glyphs` and `palette` are public, as other crates draw with them; the rest is the
+//! crate's own.
 
+pub(crate) mod canvas;
 pub mod glyphs;
+pub(crate) mod labels;
+pub(crate) mod marks;
+pub mod palette;

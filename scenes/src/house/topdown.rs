@@ -3,8 +3,8 @@
 //! [`render_floor`] draws one floor of a [`Scene`] as an architectural plan, north (+y) up and
 //! east (+x) to the right:
 //!
-//! 1. rooms filled with a pastel colour per [`RoomType`], with a dashed line between the rooms
-//!    of one open-plan space;
+//! 1. rooms filled with a pastel colour per [`RoomType`](crate::RoomType), with a dashed line
+//!    between the rooms of one open-plan space;
 //! 2. stairs: the treads of flights that start on this floor with an "UP" arrow, and on the
 //!    floor above the stairwell as a hatched hole with a "DN" arrow;
 //! 3. objects as filled footprints in their mpcat40 colour (objects hanging high, such as
@@ -20,19 +20,23 @@
 //!
 //! Walls come from the mesh rather than from the room outlines, so the picture shows the
 //! geometry an agent actually meets: a missing wall or a wall across a doorway is visible.
+//!
+//! This module decides what a house plan shows; how it is drawn (the frame, the shapes, the
+//! room colours, the font, the labels, title, scale bar and north arrow) is the drawing kit's,
+//! [`crate::draw`], shared with the scene-graph pictures.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use tiny_skia::{
-    Color, FillRule, LineCap, LineJoin, Mask, Paint, Path as SkPath, PathBuilder, Pixmap, Stroke,
-    StrokeDash, Transform,
-};
+use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 
-use crate::category::{Category, RoomType};
+use crate::category::Category;
+use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
 use crate::draw::glyphs::{self, Anchor, Backdrop};
+use crate::draw::labels::{draw_object_label, label_point, PxBox};
+use crate::draw::marks::{draw_north_arrow, draw_scale_bar, draw_title};
+use crate::draw::palette::{room_colour, room_marker_colour, DOOR_FRAME, HALO, INK, WALL};
 use crate::error::{Result, SceneError};
-use crate::geometry::point_segment_distance;
 use crate::mesh::TriMesh;
 use crate::scene::{Floor, Scene};
 
@@ -85,68 +89,22 @@ impl Default for TopDownStyle {
     }
 }
 
-/// The pastel fill of a room type on a plan.
-pub fn room_colour(t: RoomType) -> [u8; 3] {
-    use RoomType::*;
-    match t {
-        Bathroom => [196, 224, 246],
-        Toilet => [206, 234, 250],
-        Spa => [190, 232, 240],
-        Bedroom => [222, 212, 242],
-        Closet => [232, 226, 212],
-        DiningRoom => [252, 222, 190],
-        DiningBooth => [250, 228, 200],
-        Kitchen => [255, 242, 170],
-        LivingRoom => [206, 236, 196],
-        FamilyRoom => [224, 240, 186],
-        TvRoom => [246, 216, 236],
-        Lounge => [236, 222, 246],
-        RecRoom => [250, 214, 200],
-        Gym => [248, 204, 204],
-        Entryway => [236, 234, 206],
-        Hallway => [236, 236, 236],
-        Stairs => [222, 222, 232],
-        Garage => [216, 216, 216],
-        LaundryRoom => [198, 236, 232],
-        UtilityRoom => [222, 218, 204],
-        Library => [228, 208, 186],
-        Office => [210, 230, 218],
-        MeetingRoom => [214, 222, 236],
-        Classroom => [226, 232, 210],
-        Bar => [242, 206, 222],
-        Porch => [226, 240, 216],
-        Outdoor => [206, 240, 196],
-        Balcony => [218, 240, 236],
-        OtherRoom | Junk | Unlabeled => [242, 242, 242],
+impl TopDownStyle {
+    /// The settings the picture's frame is fitted with.
+    pub(crate) fn frame_style(&self) -> FrameStyle {
+        FrameStyle {
+            pixels_per_metre: self.pixels_per_metre,
+            margin_px: self.margin_px,
+            max_side_px: self.max_side_px,
+            label_scale: self.label_scale,
+            show_annotations: self.show_annotations,
+        }
     }
 }
 
-/// A distinct, saturated colour per room id, for the viewpoint dots of that room (and the
-/// swatch beside the room's id), so a viewpoint assigned to the wrong room stands out.
-pub fn room_marker_colour(room: usize) -> [u8; 3] {
-    const PALETTE: [[u8; 3]; 12] = [
-        [31, 119, 180],
-        [214, 39, 40],
-        [44, 160, 44],
-        [148, 103, 189],
-        [255, 127, 14],
-        [23, 190, 207],
-        [140, 86, 75],
-        [227, 119, 194],
-        [127, 127, 127],
-        [188, 189, 34],
-        [57, 59, 121],
-        [99, 121, 57],
-    ];
-    PALETTE[room % PALETTE.len()]
-}
-
-pub(crate) const WALL: [u8; 4] = [58, 58, 62, 255];
+// The colours only house plans use; those every plan shares are the kit's palette.
 const RAILING: [u8; 4] = [120, 80, 40, 255];
-pub(crate) const DOOR_FRAME: [u8; 4] = [150, 110, 70, 255];
 const WINDOW: [u8; 4] = [120, 180, 230, 255];
-pub(crate) const INK: [u8; 4] = [25, 25, 30, 255];
-pub(crate) const HALO: [u8; 4] = [255, 255, 255, 235];
 const TREAD_FILL: [u8; 4] = [250, 250, 250, 255];
 const TREAD_LINE: [u8; 4] = [90, 90, 100, 255];
 const HATCH: [u8; 4] = [110, 110, 120, 255];
@@ -227,7 +185,7 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
     } else {
         title.clone()
     };
-    let frame = Frame::fit(&bounds, style, &widest)?;
+    let frame = Frame::fit(&bounds, &style.frame_style(), &widest)?;
     let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
         SceneError::Config(format!(
             "cannot make a {}×{} picture",
@@ -348,13 +306,6 @@ pub fn write_floor_pngs(scene: &Scene, dir: &Path, style: &TopDownStyle) -> Resu
         out.push(path);
     }
     Ok(out)
-}
-
-pub(crate) fn encode(pixmap: &Pixmap, path: &Path) -> Result<Vec<u8>> {
-    pixmap.encode_png().map_err(|e| SceneError::Io {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(format!("cannot encode PNG: {e}")),
-    })
 }
 
 /// The title line of a floor's picture.
@@ -744,346 +695,6 @@ fn shared_edges(a: &[[f64; 2]], b: &[[f64; 2]]) -> Vec<Segment2> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The picture's frame and drawing helpers.
-
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Bounds {
-    lo: [f64; 2],
-    hi: [f64; 2],
-}
-
-impl Default for Bounds {
-    fn default() -> Self {
-        Self {
-            lo: [f64::INFINITY; 2],
-            hi: [f64::NEG_INFINITY; 2],
-        }
-    }
-}
-
-impl Bounds {
-    pub(crate) fn add(&mut self, p: [f64; 2]) {
-        if p[0].is_finite() && p[1].is_finite() {
-            for (d, v) in p.into_iter().enumerate() {
-                self.lo[d] = self.lo[d].min(v);
-                self.hi[d] = self.hi[d].max(v);
-            }
-        }
-    }
-
-    fn is_empty(&self) -> bool {
-        !(self.lo[0] <= self.hi[0] && self.lo[1] <= self.hi[1])
-    }
-
-    /// These bounds, at least 1 m on each side (a unit square at the origin when empty).
-    pub(crate) fn or_unit(self) -> Self {
-        if self.is_empty() {
-            return Self {
-                lo: [0.0, 0.0],
-                hi: [1.0, 1.0],
-            };
-        }
-        let mut b = self;
-        for d in 0..2 {
-            let grow = (1.0 - (b.hi[d] - b.lo[d])).max(0.0) / 2.0;
-            b.lo[d] -= grow;
-            b.hi[d] += grow;
-        }
-        b
-    }
-
-    fn touches(&self, o: &Bounds, tol: f64) -> bool {
-        self.lo[0] <= o.hi[0] + tol
-            && o.lo[0] <= self.hi[0] + tol
-            && self.lo[1] <= o.hi[1] + tol
-            && o.lo[1] <= self.hi[1] + tol
-    }
-}
-
-/// Where the plan sits in the picture: world metres to pixels, +y up.
-#[derive(Debug, Clone)]
-pub(crate) struct Frame {
-    pub(crate) ppm: f64,
-    origin: [f64; 2],
-    /// Pixel position of the plan's top-left corner (world `lo.x`, `hi.y`).
-    left: f64,
-    top: f64,
-    pub(crate) width: u32,
-    pub(crate) height: u32,
-    /// The band below the plan for the scale bar and the north arrow.
-    footer_band: u32,
-    pub(crate) margin: u32,
-}
-
-impl Frame {
-    pub(crate) fn fit(bounds: &Bounds, style: &TopDownStyle, title: &str) -> Result<Self> {
-        let ppm = style.pixels_per_metre as f64;
-        if !(ppm.is_finite() && ppm > 0.0) {
-            return Err(SceneError::Config(format!(
-                "pixels_per_metre must be a positive number, not {}",
-                style.pixels_per_metre
-            )));
-        }
-        let margin = style.margin_px.min(1000);
-        let show = style.show_annotations;
-        let label_scale = style.label_scale.clamp(1, 8);
-        let title_band = if show {
-            glyphs::text_size(title, label_scale).1 + 16
-        } else {
-            0
-        };
-        let footer_band = if show { 44 } else { 0 };
-        let (w_m, h_m) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
-        let fixed_w = 2.0 * margin as f64;
-        let fixed_h = 2.0 * margin as f64 + (title_band + footer_band) as f64;
-        let max_side = style.max_side_px.max(64) as f64;
-        // Scale down so that neither side exceeds the cap.
-        let mut ppm = ppm;
-        if fixed_w + w_m * ppm > max_side {
-            ppm = ((max_side - fixed_w) / w_m).max(1.0);
-        }
-        if fixed_h + h_m * ppm > max_side {
-            ppm = ppm.min(((max_side - fixed_h) / h_m).max(1.0));
-        }
-        let title_w = if show {
-            glyphs::text_size(title, label_scale).0 as f64 + 16.0
-        } else {
-            0.0
-        };
-        let width = (fixed_w + w_m * ppm).max(title_w).max(240.0).min(max_side);
-        let height = (fixed_h + h_m * ppm).max(120.0).min(max_side);
-        let width = width.ceil() as u32;
-        let height = height.ceil() as u32;
-        // Centre the plan horizontally when the title made the picture wider.
-        let left = ((width as f64 - w_m * ppm) / 2.0).max(margin as f64);
-        Ok(Self {
-            ppm,
-            origin: [bounds.lo[0], bounds.hi[1]],
-            left,
-            top: (margin + title_band) as f64,
-            width,
-            height,
-            footer_band,
-            margin,
-        })
-    }
-
-    /// The pixel position of a world point.
-    pub(crate) fn px(&self, p: [f64; 2]) -> (f32, f32) {
-        (
-            (self.left + (p[0] - self.origin[0]) * self.ppm) as f32,
-            (self.top + (self.origin[1] - p[1]) * self.ppm) as f32,
-        )
-    }
-}
-
-pub(crate) struct Canvas<'a> {
-    pub(crate) pixmap: &'a mut Pixmap,
-    pub(crate) frame: &'a Frame,
-}
-
-pub(crate) fn paint(c: [u8; 4]) -> Paint<'static> {
-    let mut p = Paint::default();
-    p.set_color_rgba8(c[0], c[1], c[2], c[3]);
-    p.anti_alias = true;
-    p
-}
-
-pub(crate) fn stroke(width: f32, dash: Option<&[f32]>) -> Stroke {
-    Stroke {
-        width,
-        line_cap: LineCap::Butt,
-        line_join: LineJoin::Round,
-        dash: dash.and_then(|d| StrokeDash::new(d.to_vec(), 0.0)),
-        ..Stroke::default()
-    }
-}
-
-impl Canvas<'_> {
-    pub(crate) fn polygon_path(&self, pts: &[[f64; 2]]) -> Option<SkPath> {
-        let mut pb = PathBuilder::new();
-        self.add_polygon(&mut pb, pts);
-        pb.finish()
-    }
-
-    pub(crate) fn add_polygon(&self, pb: &mut PathBuilder, pts: &[[f64; 2]]) {
-        for (k, p) in pts.iter().enumerate() {
-            let (x, y) = self.frame.px(*p);
-            if k == 0 {
-                pb.move_to(x, y);
-            } else {
-                pb.line_to(x, y);
-            }
-        }
-        if pts.len() > 2 {
-            pb.close();
-        }
-    }
-
-    pub(crate) fn fill_polygon(&mut self, pts: &[[f64; 2]], c: [u8; 4]) {
-        if let Some(path) = self.polygon_path(pts) {
-            self.pixmap.fill_path(
-                &path,
-                &paint(c),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-
-    pub(crate) fn stroke_polygon(&mut self, pts: &[[f64; 2]], width: f32, c: [u8; 4]) {
-        if let Some(path) = self.polygon_path(pts) {
-            self.pixmap.stroke_path(
-                &path,
-                &paint(c),
-                &stroke(width, None),
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-
-    pub(crate) fn stroke_polygon_dashed(
-        &mut self,
-        pts: &[[f64; 2]],
-        width: f32,
-        c: [u8; 4],
-        dash: &[f32],
-    ) {
-        if let Some(path) = self.polygon_path(pts) {
-            self.pixmap.stroke_path(
-                &path,
-                &paint(c),
-                &stroke(width, Some(dash)),
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-
-    /// Fills many loops as one shape (non-zero rule), so that overlapping pieces merge
-    /// without seams.
-    fn fill_loops(&mut self, loops: &[Vec<[f64; 2]>], c: [u8; 4]) {
-        let mut pb = PathBuilder::new();
-        for l in loops {
-            self.add_polygon(&mut pb, l);
-        }
-        if let Some(path) = pb.finish() {
-            self.pixmap.fill_path(
-                &path,
-                &paint(c),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-
-    pub(crate) fn line(
-        &mut self,
-        a: [f64; 2],
-        b: [f64; 2],
-        width: f32,
-        c: [u8; 4],
-        dash: Option<&[f32]>,
-    ) {
-        let (ax, ay) = self.frame.px(a);
-        let (bx, by) = self.frame.px(b);
-        self.line_px((ax, ay), (bx, by), width, c, dash);
-    }
-
-    pub(crate) fn line_px(
-        &mut self,
-        a: (f32, f32),
-        b: (f32, f32),
-        width: f32,
-        c: [u8; 4],
-        dash: Option<&[f32]>,
-    ) {
-        let mut pb = PathBuilder::new();
-        pb.move_to(a.0, a.1);
-        pb.line_to(b.0, b.1);
-        if let Some(path) = pb.finish() {
-            self.pixmap.stroke_path(
-                &path,
-                &paint(c),
-                &stroke(width, dash),
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-
-    pub(crate) fn disc_px(
-        &mut self,
-        c: (f32, f32),
-        r: f32,
-        fill: [u8; 4],
-        outline: Option<[u8; 4]>,
-    ) {
-        if let Some(path) = PathBuilder::from_circle(c.0, c.1, r) {
-            self.pixmap.fill_path(
-                &path,
-                &paint(fill),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-            if let Some(o) = outline {
-                self.pixmap.stroke_path(
-                    &path,
-                    &paint(o),
-                    &stroke(1.0, None),
-                    Transform::identity(),
-                    None,
-                );
-            }
-        }
-    }
-
-    pub(crate) fn rect_px(&mut self, x: f32, y: f32, w: f32, h: f32, c: [u8; 4]) {
-        if let Some(r) = tiny_skia::Rect::from_xywh(x, y, w, h) {
-            self.pixmap
-                .fill_rect(r, &paint(c), Transform::identity(), None);
-        }
-    }
-
-    /// An arrow from `a` to `b` (pixels) with a filled head.
-    pub(crate) fn arrow_px(
-        &mut self,
-        a: (f32, f32),
-        b: (f32, f32),
-        width: f32,
-        head: f32,
-        c: [u8; 4],
-    ) {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let len = (dx * dx + dy * dy).sqrt();
-        if len < 1.0 {
-            return;
-        }
-        let (ux, uy) = (dx / len, dy / len);
-        let base = (b.0 - ux * head, b.1 - uy * head);
-        self.line_px(a, base, width, c, None);
-        let mut pb = PathBuilder::new();
-        pb.move_to(b.0, b.1);
-        pb.line_to(base.0 - uy * head * 0.5, base.1 + ux * head * 0.5);
-        pb.line_to(base.0 + uy * head * 0.5, base.1 - ux * head * 0.5);
-        pb.close();
-        if let Some(path) = pb.finish() {
-            self.pixmap.fill_path(
-                &path,
-                &paint(c),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
 // The parts of the picture.
 
 fn draw_stairs_up(canvas: &mut Canvas, treads: &[Tread]) {
@@ -1277,222 +888,10 @@ fn draw_room_label(canvas: &mut Canvas, room: &crate::scene::Room, scale: u32) -
     ]
 }
 
-/// Where a room's label goes: its centroid, unless that lies outside the room or within
-/// 0.4 m of its outline (an L-shaped room), then the point of the room farthest from its
-/// outline on a 10 cm grid.
-pub(crate) fn label_point(room: &crate::scene::Room) -> [f64; 2] {
-    let poly = &room.polygon;
-    let clearance = |p: [f64; 2]| {
-        (0..poly.len())
-            .map(|i| point_segment_distance(p, poly[i], poly[(i + 1) % poly.len()]))
-            .fold(f64::INFINITY, f64::min)
-    };
-    let c = room.centroid();
-    if poly.len() < 3 || (room.contains_xy(c) && clearance(c) >= 0.4) {
-        return c;
-    }
-    let mut b = Bounds::default();
-    poly.iter().for_each(|p| b.add(*p));
-    if b.is_empty() {
-        return c;
-    }
-    // At most 60 steps a side, at least 10 cm apart.
-    let step = ((b.hi[0] - b.lo[0]).max(b.hi[1] - b.lo[1]) / 60.0).max(0.1);
-    let mut best = (f64::NEG_INFINITY, c);
-    let mut y = b.lo[1] + step / 2.0;
-    while y < b.hi[1] {
-        let mut x = b.lo[0] + step / 2.0;
-        while x < b.hi[0] {
-            let p = [x, y];
-            if room.contains_xy(p) {
-                // Prefer points near the centroid among those nearly as clear as the best.
-                let d = clearance(p) - 0.05 * ((x - c[0]).hypot(y - c[1]));
-                if d > best.0 {
-                    best = (d, p);
-                }
-            }
-            x += step;
-        }
-        y += step;
-    }
-    best.1
-}
-
-/// A box of pixels, `x0 ≤ x < x1`, `y0 ≤ y < y1`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct PxBox {
-    x0: i32,
-    y0: i32,
-    x1: i32,
-    y1: i32,
-}
-
-impl PxBox {
-    pub(crate) fn new(x: i32, y: i32, w: u32, h: u32) -> Self {
-        Self {
-            x0: x,
-            y0: y,
-            x1: x.saturating_add(w as i32),
-            y1: y.saturating_add(h as i32),
-        }
-    }
-
-    pub(crate) fn grow(self, d: i32) -> Self {
-        Self {
-            x0: self.x0 - d,
-            y0: self.y0 - d,
-            x1: self.x1 + d,
-            y1: self.y1 + d,
-        }
-    }
-
-    pub(crate) fn overlaps(&self, o: &PxBox) -> bool {
-        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
-    }
-}
-
-/// Writes a label on an object's box, or just above or below it when that spot is taken by
-/// another label; leaves it out when all three are taken.
-pub(crate) fn draw_object_label(
-    canvas: &mut Canvas,
-    name: &str,
-    obb: &crate::geometry::Obb,
-    taken: &mut Vec<PxBox>,
-) {
-    let (w, h) = glyphs::text_size(name, 1);
-    let foot = obb.footprint().map(|p| canvas.frame.px(p));
-    let top = foot.iter().map(|p| p.1).fold(f32::INFINITY, f32::min);
-    let bottom = foot.iter().map(|p| p.1).fold(f32::NEG_INFINITY, f32::max);
-    let (cx, cy) = canvas.frame.px([obb.center[0], obb.center[1]]);
-    let cx = cx.round() as i32 - w as i32 / 2;
-    let candidates = [
-        cy.round() as i32 - h as i32 / 2,
-        top.floor() as i32 - 2 - h as i32,
-        bottom.ceil() as i32 + 2,
-    ];
-    for y in candidates {
-        let b = PxBox::new(cx, y, w, h).grow(1);
-        if taken.iter().any(|t| t.overlaps(&b)) {
-            continue;
-        }
-        glyphs::draw_text(
-            canvas.pixmap,
-            name,
-            cx,
-            y,
-            1,
-            [20, 20, 25, 255],
-            Some([255, 255, 255, 190]),
-        );
-        taken.push(b);
-        return;
-    }
-}
-
-pub(crate) fn draw_title(canvas: &mut Canvas, title: &str, scale: u32) {
-    let scale = scale.clamp(1, 8);
-    glyphs::draw_text(
-        canvas.pixmap,
-        title,
-        8,
-        8,
-        scale,
-        INK,
-        Some([255, 255, 255, 255]),
-    );
-}
-
-pub(crate) fn draw_scale_bar(canvas: &mut Canvas) {
-    let f = canvas.frame;
-    let ppm = f.ppm as f32;
-    let x0 = f.margin as f32;
-    let y = f.height as f32 - f.footer_band as f32 / 2.0 - 2.0;
-    // 5 m, with a tick every metre; fall back to 1 m when 5 m do not fit.
-    let metres = if 5.0 * ppm + x0 + 80.0 < f.width as f32 {
-        5
-    } else {
-        1
-    };
-    for k in 0..metres {
-        let c = if k % 2 == 0 {
-            [40, 40, 45, 255]
-        } else {
-            [255, 255, 255, 255]
-        };
-        canvas.rect_px(x0 + k as f32 * ppm, y - 3.0, ppm, 6.0, c);
-    }
-    let mut pb = PathBuilder::new();
-    pb.push_rect(
-        tiny_skia::Rect::from_xywh(x0, y - 3.0, metres as f32 * ppm, 6.0)
-            .unwrap_or(tiny_skia::Rect::from_xywh(0.0, 0.0, 1.0, 1.0).unwrap()),
-    );
-    if let Some(path) = pb.finish() {
-        canvas.pixmap.stroke_path(
-            &path,
-            &paint([40, 40, 45, 255]),
-            &stroke(1.0, None),
-            Transform::identity(),
-            None,
-        );
-    }
-    for k in 0..=metres {
-        let x = x0 + k as f32 * ppm;
-        let long = k == 0 || k == metres;
-        let t = if long { 8.0 } else { 5.0 };
-        canvas.line_px((x, y - 3.0 - t), (x, y - 3.0), 1.0, [40, 40, 45, 255], None);
-        if long {
-            let label = if k == 0 {
-                "0".to_string()
-            } else {
-                format!("{k} m")
-            };
-            glyphs::draw_text_anchored(
-                canvas.pixmap,
-                &label,
-                x.round() as i32,
-                (y + 6.0).round() as i32,
-                if k == 0 { Anchor::Top } else { Anchor::TopLeft },
-                1,
-                INK,
-                Backdrop::None,
-            );
-        }
-    }
-    if metres == 5 {
-        glyphs::draw_text_anchored(
-            canvas.pixmap,
-            "1",
-            (x0 + ppm).round() as i32,
-            (y + 6.0).round() as i32,
-            Anchor::Top,
-            1,
-            INK,
-            Backdrop::None,
-        );
-    }
-}
-
-pub(crate) fn draw_north_arrow(canvas: &mut Canvas) {
-    let f = canvas.frame;
-    let x = f.width as f32 - f.margin as f32 - 8.0;
-    let y_base = f.height as f32 - 8.0;
-    let y_tip = y_base - (f.footer_band as f32 - 12.0).max(20.0);
-    canvas.arrow_px((x, y_base), (x, y_tip), 2.0, 10.0, INK);
-    glyphs::draw_text_anchored(
-        canvas.pixmap,
-        "N",
-        x.round() as i32 - 8,
-        ((y_base + y_tip) / 2.0).round() as i32,
-        Anchor::Right,
-        2,
-        INK,
-        Backdrop::Halo([255, 255, 255, 255]),
-    );
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::category::RoomType;
     use crate::geometry::Obb;
     use crate::mesh::Surface;
     use crate::navgraph::{NavGraph, Viewpoint};

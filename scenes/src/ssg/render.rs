@@ -1,6 +1,6 @@
 //! Pictures of a spatial scene graph, in the drawing style of the house plans
-//! ([`crate::house::topdown`]): north (+y) up, east (+x) to the right, metres to pixels at a
-//! fixed scale.
+//! ([`crate::house::topdown`]) and with the same kit ([`crate::draw`]): north (+y) up, east
+//! (+x) to the right, metres to pixels at a fixed scale.
 //!
 //! - [`render_floor`] draws one floor of an [`Ssg`]: rooms filled by type with their outline
 //!   and a label "type", "#id (confidence)" at the centroid; objects as the footprints of their
@@ -23,13 +23,13 @@ use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 
 use super::scene_graph::{ConnectionKind, Ssg, SsgObject, SsgRoom};
+use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
 use crate::draw::glyphs::{self, Anchor, Backdrop, ADVANCE, CAP_HEIGHT, LINE_HEIGHT};
+use crate::draw::labels::{draw_object_label, label_point, PxBox};
+use crate::draw::marks::{draw_north_arrow, draw_scale_bar, draw_title};
+use crate::draw::palette::{room_colour, DOOR_FRAME, HALO, INK, WALL};
 use crate::error::{Result, SceneError};
 use crate::geometry::point_segment_distance;
-use crate::house::topdown::{
-    self, paint, room_colour, stroke, Bounds, Canvas, Frame, PxBox, TopDownStyle, DOOR_FRAME, HALO,
-    INK, WALL,
-};
 use crate::scene::{Floor, Room};
 
 /// The colour of the picture where nothing is drawn.
@@ -108,15 +108,14 @@ impl Default for SsgStyle {
 }
 
 impl SsgStyle {
-    /// The house-plan style with the same frame settings, to reuse its frame and annotations.
-    fn plan_style(&self) -> TopDownStyle {
-        TopDownStyle {
+    /// The settings the picture's frame is fitted with.
+    fn frame_style(&self) -> FrameStyle {
+        FrameStyle {
             pixels_per_metre: self.pixels_per_metre,
             margin_px: self.margin_px,
             max_side_px: self.max_side_px,
             label_scale: self.label_scale,
             show_annotations: self.show_annotations,
-            ..TopDownStyle::default()
         }
     }
 
@@ -186,7 +185,7 @@ pub fn render_floor_framed(
         plural(rooms.len(), "room"),
         plural(objects.len(), "object")
     );
-    let frame = Frame::fit(&bounds.or_unit(), &style.plan_style(), &title)?;
+    let frame = Frame::fit(&bounds.or_unit(), &style.frame_style(), &title)?;
     let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
@@ -246,13 +245,13 @@ pub fn render_floor_framed(
         let area = |o: &&SsgObject| o.obb.radii[0] * o.obb.radii[1];
         by_size.sort_by(|a, b| area(b).total_cmp(&area(a)));
         for o in by_size {
-            topdown::draw_object_label(&mut canvas, o.category.name(), &o.obb, &mut taken);
+            draw_object_label(&mut canvas, o.category.name(), &o.obb, &mut taken);
         }
     }
     if style.show_annotations {
-        topdown::draw_title(&mut canvas, &title, style.scale());
-        topdown::draw_scale_bar(&mut canvas);
-        topdown::draw_north_arrow(&mut canvas);
+        draw_title(&mut canvas, &title, style.scale());
+        draw_scale_bar(&mut canvas);
+        draw_north_arrow(&mut canvas);
     }
     Ok((pixmap, PlanFrame { frame }))
 }
@@ -260,7 +259,7 @@ pub fn render_floor_framed(
 /// Renders one floor as PNG bytes.
 pub fn floor_png(ssg: &Ssg, floor: usize, style: &SsgStyle) -> Result<Vec<u8>> {
     let pixmap = render_floor(ssg, floor, style)?;
-    topdown::encode(&pixmap, &PathBuf::from(format!("floor{floor}.png")))
+    encode(&pixmap, &PathBuf::from(format!("floor{floor}.png")))
 }
 
 /// Writes one picture per floor of the graph, `<stem>_floor<k>.png`, into `dir` (created
@@ -278,7 +277,7 @@ pub fn write_floor_pngs(
     let mut out = Vec::with_capacity(ssg.floors.len());
     for k in 0..ssg.floors.len() {
         let path = dir.join(format!("{stem}_floor{k}.png"));
-        let bytes = topdown::encode(&render_floor(ssg, k, style)?, &path)?;
+        let bytes = encode(&render_floor(ssg, k, style)?, &path)?;
         std::fs::write(&path, bytes).map_err(|source| SceneError::Io {
             path: path.clone(),
             source,
@@ -639,7 +638,7 @@ pub fn render_comparison_framed(
     let legend = Legend::new(scale);
     // The frame leaves room for two lines above the plan: the title and the legend.
     let measure = format!("{title}\n{}", legend.text);
-    let frame = Frame::fit(&bounds.or_unit(), &style.plan_style(), &measure)?;
+    let frame = Frame::fit(&bounds.or_unit(), &style.frame_style(), &measure)?;
     let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
@@ -725,10 +724,10 @@ pub fn render_comparison_framed(
         }
     }
     if style.show_annotations {
-        topdown::draw_title(&mut canvas, &title, scale);
+        draw_title(&mut canvas, &title, scale);
         legend.draw(&mut canvas, 8, 8 + (LINE_HEIGHT * scale) as i32);
-        topdown::draw_scale_bar(&mut canvas);
-        topdown::draw_north_arrow(&mut canvas);
+        draw_scale_bar(&mut canvas);
+        draw_north_arrow(&mut canvas);
     }
     Ok((pixmap, PlanFrame { frame }))
 }
@@ -742,7 +741,7 @@ pub fn comparison_png(
     style: &SsgStyle,
 ) -> Result<Vec<u8>> {
     let pixmap = render_comparison(predicted, truth, floor, matches, style)?;
-    topdown::encode(
+    encode(
         &pixmap,
         &PathBuf::from(format!("comparison_floor{floor}.png")),
     )
@@ -767,7 +766,7 @@ pub fn write_comparison_pngs(
     for k in 0..floors {
         let path = dir.join(format!("{stem}_compare_floor{k}.png"));
         let pixmap = render_comparison(predicted, truth, k, matches, style)?;
-        let bytes = topdown::encode(&pixmap, &path)?;
+        let bytes = encode(&pixmap, &path)?;
         std::fs::write(&path, bytes).map_err(|source| SceneError::Io {
             path: path.clone(),
             source,
@@ -1032,7 +1031,7 @@ fn label_px(canvas: &Canvas, r: &SsgRoom) -> Option<(i32, i32)> {
         polygon: r.polygon.clone(),
         open_to: Vec::new(),
     };
-    let p = topdown::label_point(&room);
+    let p = label_point(&room);
     let (x, y) = canvas.frame.px(p);
     (x.is_finite() && y.is_finite()).then(|| (x.round() as i32, y.round() as i32))
 }
