@@ -1,31 +1,35 @@
 //! Environments for spatialnav: episodes and task formats, the discrete navigation-graph
 //! simulator, the vectorised env and the official metrics.
 //!
+//! - [`task`]: episodes and their formats (R2R, REVERIE), predictions and the official metrics;
+//! - [`discrete`]: the graph simulator ([`discrete::sim`]), the split it runs on
+//!   ([`discrete::world`]) and the vector env ([`discrete::vector`]);
+//! - [`observe`]: the observations a policy sees (spatial map, compass image, remote objects,
+//!   text) and the quality report of the scene graphs they are derived from;
+//! - [`render`]: the egocentric rasteriser;
+//! - [`synthetic`]: generated episodes and instructions, and datasets of procedural houses.
+//!
+//! The types users need most are re-exported here ([`DiscreteWorld`], [`DiscreteSim`],
+//! [`Action`], [`Task`], [`Episode`], ...).
+//!
 //! This crate knows nothing of policies or Python.
 
 #![warn(missing_docs)]
 
 pub mod discrete;
-pub mod episode;
 pub mod error;
-pub mod house_dataset;
-pub mod metrics;
 pub mod observe;
-pub mod predictions;
-pub(crate) mod record;
 pub mod render;
-pub mod ssg_quality;
 pub mod synthetic;
-pub mod vector;
-pub mod world;
+pub mod task;
 
-pub use discrete::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
-pub use episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
+pub use discrete::sim::{Action, AgentState, Candidate, DiscreteConfig, DiscreteSim, StepResult};
+pub use discrete::vector::{DiscreteVecEnv, EpisodeSchedule, VecObs};
+pub use discrete::world::DiscreteWorld;
 pub use error::{EnvError, Result};
-pub use metrics::{
+pub use task::episode::{Episode, EpisodeSet, ObjectGoal, Task, VisibleObject, VisibleObjects};
+pub use task::metrics::{
     evaluate, score_episode, summarize, EpisodeScore, EvalOptions, EvalReport, Metrics, R2rMetrics,
     ReverieMetrics,
 };
-pub use predictions::{Prediction, PredictionSet};
-pub use vector::{DiscreteVecEnv, EpisodeSchedule, VecObs};
-pub use world::DiscreteWorld;
+pub use task::predictions::{Prediction, PredictionSet};

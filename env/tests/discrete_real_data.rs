@@ -95,7 +95,7 @@ fn vector_env_is_deterministic_across_thread_counts() {
     let two = random_run(&world, 16, 2);
     assert_eq!(one, two);
     // Large enough batches are stepped on the pool: the same results there too.
-    let n = spatialnav_env::vector::PARALLEL_MIN_ENVS;
+    let n = spatialnav_env::discrete::vector::PARALLEL_MIN_ENVS;
     assert_eq!(random_run(&world, n, 1), random_run(&world, n, 2));
     assert!(
         one.1.iter().collect::<std::collections::HashSet<_>>().len() > 16,

@@ -1,6 +1,8 @@
 //! Generated datasets read back through the loaders, and the oracle reaches every goal on them.
 
-use spatialnav_env::house_dataset::{builtin_world, write_dataset, DatasetConfig, SceneFiles};
+use spatialnav_env::synthetic::house_dataset::{
+    builtin_world, write_dataset, DatasetConfig, SceneFiles,
+};
 use spatialnav_env::synthetic::EpisodeCounts;
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_scenes::exploration::ExplorationConfig;

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use spatialnav_env::metrics::{evaluate, score_episode, EvalOptions, EvalReport};
+use spatialnav_env::task::metrics::{evaluate, score_episode, EvalOptions, EvalReport};
 use spatialnav_env::{EpisodeSet, Prediction, PredictionSet, Task};
 use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
 

@@ -4,11 +4,11 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use spatialnav_env::house_dataset::builtin_world;
 use spatialnav_env::observe::object_names::{plural_name, ObjectNames};
 use spatialnav_env::observe::observer::{
     Annotation, Components, ObservationConfig, Observer, PanoramaKind, SceneSource,
 };
+use spatialnav_env::synthetic::house_dataset::builtin_world;
 use spatialnav_env::{DiscreteConfig, Task};
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::{Category, GroundTruth};

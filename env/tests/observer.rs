@@ -1,9 +1,9 @@
 //! The observation builder on the built-in houses: every component, both annotation sources.
 
-use spatialnav_env::house_dataset::builtin_world;
 use spatialnav_env::observe::observer::{
     Annotation, ObservationConfig, Observer, PanoramaKind, SceneSource,
 };
+use spatialnav_env::synthetic::house_dataset::builtin_world;
 use spatialnav_env::{Action, DiscreteConfig, Task};
 
 #[test]

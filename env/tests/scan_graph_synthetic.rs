@@ -3,7 +3,7 @@
 //! whose ground truth is known: the houses write the same box files as REVERIE's, so the
 //! pipeline's errors can be measured where the real scans cannot measure them.
 
-use spatialnav_env::house_dataset::generate_house;
+use spatialnav_env::synthetic::house_dataset::generate_house;
 use spatialnav_env::synthetic::records::reverie_visible;
 use spatialnav_env::synthetic::visibility::viewpoint_room;
 use spatialnav_scenes::house::HouseConfig;

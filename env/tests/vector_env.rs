@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use spatialnav_env::house_dataset::builtin_world;
-use spatialnav_env::metrics::score_episode;
-use spatialnav_env::vector::{check_action, default_candidate_slots};
+use spatialnav_env::discrete::vector::{check_action, default_candidate_slots};
+use spatialnav_env::synthetic::house_dataset::builtin_world;
+use spatialnav_env::task::metrics::score_episode;
 use spatialnav_env::{DiscreteConfig, DiscreteVecEnv, Metrics, Task};
 
 fn vec_env(task: Task, n: usize) -> DiscreteVecEnv {

@@ -26,9 +26,9 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use spatialnav_env::metrics::{score_episode, summarize};
 use spatialnav_env::observe::observation::{HistoryStep, Observation};
 use spatialnav_env::observe::observer::{Observer, SceneSource};
+use spatialnav_env::task::metrics::{score_episode, summarize};
 use spatialnav_env::{Action, DiscreteSim, DiscreteWorld, EpisodeScore};
 
 use crate::error::{PolicyError, Result};

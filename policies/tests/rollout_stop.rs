@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use spatialnav_env::house_dataset::builtin_world;
 use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::synthetic::house_dataset::builtin_world;
 use spatialnav_env::{DiscreteConfig, DiscreteWorld, Task};
 use spatialnav_policies::{
     rollout, rollout_to_dir, Agent, Decision, Needs, OraclePolicy, Policy, PolicyError,

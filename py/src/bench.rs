@@ -9,7 +9,7 @@ use crate::discrete::{resolve_data_dir, World};
 use crate::errors::to_py;
 
 /// Agent-steps per second of the Rust vector env with a Rust random mover (see
-/// `spatialnav_env::vector::measure_steps_per_second`).
+/// `spatialnav_env::discrete::vector::measure_steps_per_second`).
 #[pyfunction]
 #[pyo3(signature = (world, num_envs, threads, seconds=1.0))]
 pub fn bench_vec_steps(
@@ -21,7 +21,9 @@ pub fn bench_vec_steps(
 ) -> PyResult<f64> {
     let world = world.inner.clone();
     py.detach(|| {
-        spatialnav_env::vector::measure_steps_per_second(world, num_envs, threads, seconds)
+        spatialnav_env::discrete::vector::measure_steps_per_second(
+            world, num_envs, threads, seconds,
+        )
     })
     .map_err(to_py)
 }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use spatialnav_env::vector::{
+use spatialnav_env::discrete::vector::{
     check_action, decode, encode, encode_object, write_observation, CANDIDATE_FEATURES,
     POSE_FEATURES,
 };
@@ -33,7 +33,7 @@ pub struct World {
 impl World {
     /// Loads `task` (`"r2r"` or `"reverie"`) split `split` from `data_dir`.
     #[new]
-    #[pyo3(signature = (task, split, data_dir=None, max_steps=spatialnav_env::discrete::DEFAULT_MAX_STEPS))]
+    #[pyo3(signature = (task, split, data_dir=None, max_steps=spatialnav_env::discrete::sim::DEFAULT_MAX_STEPS))]
     fn new(
         py: Python<'_>,
         task: &str,
@@ -60,7 +60,7 @@ impl World {
     /// The built-in synthetic split: a few procedural houses generated in memory, with
     /// R2R- or REVERIE-style episodes (no file needed).
     #[staticmethod]
-    #[pyo3(signature = (task, max_steps=spatialnav_env::discrete::DEFAULT_MAX_STEPS))]
+    #[pyo3(signature = (task, max_steps=spatialnav_env::discrete::sim::DEFAULT_MAX_STEPS))]
     fn builtin(py: Python<'_>, task: &str, max_steps: usize) -> PyResult<Self> {
         let task = Task::parse(task).map_err(to_py)?;
         let config = DiscreteConfig {
@@ -68,7 +68,7 @@ impl World {
             ..Default::default()
         };
         let world = py
-            .detach(|| spatialnav_env::house_dataset::builtin_world(task, config))
+            .detach(|| spatialnav_env::synthetic::house_dataset::builtin_world(task, config))
             .map_err(to_py)?;
         Ok(Self {
             inner: Arc::new(world),
@@ -99,7 +99,7 @@ impl World {
     pub(crate) fn data_source(&self) -> String {
         match &self.data_dir {
             Some(dir) => dir.to_string_lossy().into_owned(),
-            None => spatialnav_env::house_dataset::BUILTIN_SPLIT.to_string(),
+            None => spatialnav_env::synthetic::house_dataset::BUILTIN_SPLIT.to_string(),
         }
     }
 
@@ -131,7 +131,8 @@ impl World {
             .scans()
             .into_iter()
             .filter_map(|scan| {
-                let folder = spatialnav_env::house_dataset::SceneFiles::of(dir, &scan).folder;
+                let folder =
+                    spatialnav_env::synthetic::house_dataset::SceneFiles::of(dir, &scan).folder;
                 (!folder.is_dir()).then(|| (scan, folder.to_string_lossy().into_owned()))
             })
             .collect()
@@ -147,7 +148,7 @@ impl World {
     /// `max_degree` when larger.
     #[getter]
     fn default_candidate_slots(&self) -> usize {
-        spatialnav_env::vector::default_candidate_slots(&self.inner)
+        spatialnav_env::discrete::vector::default_candidate_slots(&self.inner)
     }
 
     /// The largest number of objects visible from one viewpoint (0 for R2R).
@@ -227,7 +228,7 @@ impl DiscreteEnv {
     #[new]
     fn new(world: &World, max_candidates: usize, max_objects: usize) -> PyResult<Self> {
         let world = world.inner.clone();
-        spatialnav_env::vector::check_capacity(&world, max_candidates, max_objects)
+        spatialnav_env::discrete::vector::check_capacity(&world, max_candidates, max_objects)
             .map_err(to_py)?;
         let sim = world.start(0).map_err(to_py)?;
         Ok(Self {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use spatialnav_env::house_dataset::{time_house, write_dataset, DatasetConfig};
+use spatialnav_env::synthetic::house_dataset::{time_house, write_dataset, DatasetConfig};
 use spatialnav_scenes::exploration::ExplorationConfig;
 
 use crate::errors::to_py;

@@ -53,15 +53,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::VecEnv>()?;
     m.add(
         "DEFAULT_MAX_CANDIDATES",
-        spatialnav_env::vector::DEFAULT_MAX_CANDIDATES,
+        spatialnav_env::discrete::vector::DEFAULT_MAX_CANDIDATES,
     )?;
     m.add(
         "BUILTIN_SPLIT",
-        spatialnav_env::house_dataset::BUILTIN_SPLIT,
+        spatialnav_env::synthetic::house_dataset::BUILTIN_SPLIT,
     )?;
     m.add(
         "DEFAULT_MAX_STEPS",
-        spatialnav_env::discrete::DEFAULT_MAX_STEPS,
+        spatialnav_env::discrete::sim::DEFAULT_MAX_STEPS,
     )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use spatialnav_env::ssg_quality::{
+use spatialnav_env::observe::ssg_quality::{
     evaluate_dataset_with, evaluate_scenes_with, procthor_scenes, time_ssg, BuildInput,
     QualityConfig, SceneClassifier,
 };

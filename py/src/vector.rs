@@ -4,7 +4,7 @@
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyString, PyTuple};
-use spatialnav_env::vector::{CANDIDATE_FEATURES, POSE_FEATURES};
+use spatialnav_env::discrete::vector::{CANDIDATE_FEATURES, POSE_FEATURES};
 use spatialnav_env::{DiscreteVecEnv, EnvError};
 
 use crate::discrete::{sim_info, World};

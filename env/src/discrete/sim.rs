@@ -14,12 +14,12 @@ use std::sync::Arc;
 
 use spatialnav_scenes::NavGraph;
 
-use crate::episode::{Episode, VisibleObject, VisibleObjects};
 use crate::error::{EnvError, Result};
 use crate::observe::observation::{
     AgentPlace, CandidateView, HistoryStep, ObjectView, Observation, Privileged,
 };
 use crate::observe::observer::Components;
+use crate::task::episode::{Episode, VisibleObject, VisibleObjects};
 
 /// How a discrete episode runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -496,7 +496,7 @@ impl DiscreteSim {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::Task;
+    use crate::task::episode::Task;
     use spatialnav_scenes::Viewpoint;
 
     /// A plus-shaped graph: centre c at the origin, n (+y), e (+x), s (−y), w (−x), 2 m away.

@@ -17,9 +17,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use spatialnav_scenes::WorkerPool;
 
-use crate::discrete::{Action, DiscreteSim};
+use crate::discrete::sim::{Action, DiscreteSim};
+use crate::discrete::world::DiscreteWorld;
 use crate::error::{EnvError, Result};
-use crate::world::DiscreteWorld;
 
 /// Features per candidate in [`VecObs::candidates`]: relative heading, relative elevation,
 /// distance.

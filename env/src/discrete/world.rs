@@ -7,9 +7,9 @@ use std::sync::Arc;
 
 use spatialnav_scenes::{NavGraph, NavGraphSet};
 
-use crate::discrete::{DiscreteConfig, DiscreteSim};
-use crate::episode::{Episode, EpisodeSet, Task, VisibleObjects};
+use crate::discrete::sim::{DiscreteConfig, DiscreteSim};
 use crate::error::{EnvError, Result};
+use crate::task::episode::{Episode, EpisodeSet, Task, VisibleObjects};
 
 /// Episodes and graphs of one split, shared by every simulator that runs them.
 #[derive(Debug)]

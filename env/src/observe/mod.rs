@@ -1,4 +1,6 @@
-//! Observations derived from the spatial scene graph.
+//! Observations derived from the spatial scene graph, and ([`ssg_quality`]) how good the
+//! graphs they are derived from are: built from each scene's point cloud as the observer
+//! builds them, and compared with the ground truth.
 
 pub mod compass;
 pub mod explored;
@@ -10,4 +12,5 @@ pub mod remote_objects;
 pub mod settings;
 pub mod sighted;
 pub mod spatial_map;
+pub mod ssg_quality;
 pub mod timing;

@@ -8,8 +8,8 @@
 //! in an observation: it reaches only a policy that declared it needs it, through
 //! [`Observation::privileged`].
 
-use crate::discrete::Action;
-use crate::episode::Task;
+use crate::discrete::sim::Action;
+use crate::task::episode::Task;
 
 use super::observer::Components;
 

@@ -17,8 +17,8 @@ use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
 use spatialnav_scenes::{gltf, house, ply, GroundTruth, NavGraph, PointCloud, TriMesh};
 
 use crate::error::{EnvError, Result};
-use crate::house_dataset::SceneFiles;
 use crate::render::raster::Rasteriser;
+use crate::synthetic::house_dataset::SceneFiles;
 
 use spatialnav_scenes::sources::reverie_bbox::Sightings;
 use spatialnav_scenes::ssg::mp3d_scan::{ScanGraph, ScanGraphConfig};
@@ -557,7 +557,7 @@ impl Observer {
         let explored = match self.config.scene_graph {
             Annotation::Off => None,
             Annotation::GroundTruth => {
-                let seen = crate::house_dataset::sightings_in(&mesh, &viewpoints)?;
+                let seen = crate::synthetic::house_dataset::sightings_in(&mesh, &viewpoints)?;
                 Some(ExploredScene::new(graph, Arc::new(truth_ssg.clone())).with_sightings(&seen))
             }
             Annotation::Predicted => built.map(|ssg| ExploredScene::new(graph, Arc::new(ssg))),
@@ -684,7 +684,7 @@ const PANORAMA_MIN_PIXELS: usize = 20;
 /// observes at every step (see [`Observation::write`]) into `dir`: the components of `config`,
 /// plus the text panorama when `config` shows another panorama. Returns the paths written.
 pub fn render_episode(
-    world: &crate::world::DiscreteWorld,
+    world: &crate::discrete::world::DiscreteWorld,
     source: SceneSource,
     index: usize,
     config: ObservationConfig,

@@ -16,7 +16,7 @@ use spatialnav_scenes::ssg::{Ssg, SsgBuilder};
 use spatialnav_scenes::{gltf, ply, GroundTruth, NavGraph, Scene, TriMesh};
 
 use crate::error::{EnvError, Result};
-use crate::house_dataset::SceneFiles;
+use crate::synthetic::house_dataset::SceneFiles;
 
 /// How the clouds are obtained and what is written besides the numbers.
 #[derive(Debug, Clone, Default, PartialEq)]

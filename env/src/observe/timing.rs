@@ -9,11 +9,11 @@ use spatialnav_scenes::exploration::{self, ExplorationConfig};
 use spatialnav_scenes::house::{self, HouseConfig};
 use spatialnav_scenes::ssg::Ssg;
 
-use crate::discrete::{Action, DiscreteConfig};
-use crate::episode::Task;
+use crate::discrete::sim::{Action, DiscreteConfig};
 use crate::error::Result;
-use crate::house_dataset::builtin_world;
 use crate::render::raster::Rasteriser;
+use crate::synthetic::house_dataset::builtin_world;
+use crate::task::episode::Task;
 
 use super::compass::{compass_views, compose_compass, CompassSize};
 use super::observer::{ObservationConfig, Observer, SceneSource};

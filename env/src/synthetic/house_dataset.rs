@@ -17,11 +17,11 @@ use spatialnav_scenes::navgraph::connectivity_file;
 use spatialnav_scenes::ply::{self, PlyEncoding};
 use spatialnav_scenes::{gltf, NavGraphSet, Scene};
 
-use crate::discrete::DiscreteConfig;
-use crate::episode::{EpisodeSet, Task, VisibleObjects};
+use crate::discrete::sim::DiscreteConfig;
+use crate::discrete::world::DiscreteWorld;
 use crate::error::{EnvError, Result};
 use crate::synthetic::{self, EpisodeCounts, HouseEpisodes};
-use crate::world::DiscreteWorld;
+use crate::task::episode::{EpisodeSet, Task, VisibleObjects};
 
 /// The schema tag of `dataset.json`.
 pub const DATASET_SCHEMA: &str = "spatialnav.house_dataset/1";

@@ -9,6 +9,10 @@
 //! [`check_faithful`] verifies against the scene. Everything is
 //! deterministic: the same scene, sightings, counts and seed give byte-identical JSON.
 //!
+//! [`house_dataset`] writes whole datasets of procedural houses with these episodes (and the
+//! houses' meshes, clouds and plans) in the layout the loaders read, and builds the built-in
+//! world from them in memory.
+//!
 //! The sightings (`visible`) are, for each viewpoint of the scene's graph, the objects its
 //! rays hit and how often, as the pre-exploration computes them; an object counts as seen
 //! with [`MIN_HITS`](visibility::MIN_HITS) hits or more.
@@ -17,6 +21,7 @@
 //! readers split them at the first `_`.
 
 pub mod faithfulness;
+pub mod house_dataset;
 pub mod instructions;
 pub mod paths;
 pub mod records;

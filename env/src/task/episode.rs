@@ -19,7 +19,7 @@ use spatialnav_scenes::NavGraphSet;
 use spatialnav_scenes::sources::reverie_bbox::Sightings;
 
 use crate::error::{read_json, EnvError, Result};
-use crate::record::{top_array, Record};
+use crate::task::record::{top_array, Record};
 
 /// The discrete tasks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -21,9 +21,9 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use crate::episode::{Episode, EpisodeSet};
 use crate::error::{read_json, EnvError, Result};
-use crate::record::{kind, top_array, Record};
+use crate::task::episode::{Episode, EpisodeSet};
+use crate::task::record::{kind, top_array, Record};
 
 /// How many ids a warning or an error lists before it says "and N more".
 const LISTED_IDS: usize = 10;

@@ -35,9 +35,9 @@ pub use dtw::SUCCESS_DISTANCE;
 pub use r2r::R2rMetrics;
 pub use reverie::ReverieMetrics;
 
-use crate::episode::{Episode, EpisodeSet, Task};
 use crate::error::{EnvError, Result};
-use crate::predictions::PredictionSet;
+use crate::task::episode::{Episode, EpisodeSet, Task};
+use crate::task::predictions::PredictionSet;
 
 /// The summary keys of R2R, in report order.
 pub const R2R_METRICS: [&str; 9] = ["TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS"];
@@ -318,7 +318,7 @@ fn spl_weight(shortest: f64, taken: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::ObjectGoal;
+    use crate::task::episode::ObjectGoal;
     use spatialnav_scenes::Viewpoint;
 
     /// v0 – v1 – v2 – v3 – v4 on a line, 2 m apart, plus v5 off v1 (1 m) and an isolated v6.

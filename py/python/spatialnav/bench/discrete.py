@@ -386,7 +386,7 @@ def run(data_dir: str | None, json: bool = False, seconds: float = 2.0, file=Non
     if hasattr(_core, "bench_vec_steps"):
         notes.append(
             "vector envs step on the calling thread below "
-            "spatialnav_env::vector::PARALLEL_MIN_ENVS (1024) sub-envs, so the 1- and 2-thread "
+            "spatialnav_env::discrete::vector::PARALLEL_MIN_ENVS (1024) sub-envs, so the 1- and 2-thread "
             "rows at 64 differ only by noise"
         )
     else:
