@@ -8,8 +8,8 @@
 //! Reads `SPATIALNAV_DATA` (or `../shared/data`); without it the tests print why they skip (or
 //! fail, with `SPATIALNAV_REQUIRE_DATA=1`).
 
-use spatialnav_env::continuous_metrics::wrap_angle;
-use spatialnav_env::vlnce::{read_episodes, ContinuousEpisodeSet};
+use spatialnav_env::task::metrics::continuous::wrap_angle;
+use spatialnav_env::task::vlnce::{read_episodes, ContinuousEpisodeSet};
 use spatialnav_env::{EpisodeSet, Task};
 use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
 
@@ -120,7 +120,7 @@ fn bad_vlnce_files_name_the_episode_and_the_field() {
 /// random paths (values the package computed, `env/tests/data/fastdtw_cases.json`).
 #[test]
 fn fastdtw_matches_the_package_vlnce_uses() {
-    use spatialnav_env::continuous_metrics::{dtw, fastdtw};
+    use spatialnav_env::task::metrics::continuous::{dtw, fastdtw};
     let text = include_str!("data/fastdtw_cases.json");
     let v: serde_json::Value = serde_json::from_str(text).unwrap();
     let points = |p: &serde_json::Value| -> Vec<[f64; 3]> {

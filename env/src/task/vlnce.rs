@@ -34,7 +34,7 @@ pub fn world_to_habitat(p: [f64; 3]) -> [f64; 3] {
 pub fn heading_of_rotation(q: [f64; 4]) -> f64 {
     let [x, y, z, w] = q;
     let yaw = (2.0 * (w * y + x * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    crate::continuous_metrics::wrap_angle(-yaw)
+    crate::task::metrics::continuous::wrap_angle(-yaw)
 }
 
 /// One continuous episode, in the world frame.
