@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+pub mod continuous;
 pub mod discrete;
 pub mod episode;
 pub mod error;

@@ -1,0 +1,532 @@
+//! Motion: the agent is a vertical capsule moved by rapier's
+//! [`KinematicCharacterController`] against the scene's triangle mesh.
+//!
+//! Design:
+//! - [`CollisionWorld`] is built once per scene: the mesh is checked and cleaned
+//!   ([`MeshReport`]), turned into one fixed rapier trimesh collider, and the broad phase is
+//!   filled once. A step only borrows a query pipeline from it (a struct of references) and
+//!   rebuilds nothing.
+//! - [`Mover`] holds the controller, tuned for this use: absolute lengths (not relative to the
+//!   capsule), autostep up to [`AgentConfig::max_climb`] so stairs are climbed, snap to ground
+//!   over the same height so they are walked down, and no dynamic bodies. The capsule keeps the
+//!   controller's `offset` gap (1 cm) to every surface.
+//! - A forward move is one `move_shape` call for the whole step (the controller sweeps the
+//!   capsule, so a long step cannot tunnel). After it, an agent left with no ground under it
+//!   falls to the next surface below (a kinematic controller has no gravity). Last, a
+//!   safety net: if the capsule at the new place intersects the mesh (a numerical slip of the
+//!   sweep), the move is undone and counted as a collision. So the agent never ends a step
+//!   inside geometry, whatever the controller does.
+//! - **Collision** (what [`MoveOutcome::collided`] counts, VLN-CE's "collisions" measure): a
+//!   forward move whose displacement along the facing direction, on the floor plane, is less
+//!   than 90 % of the step — blocked, or slid along a wall at more than about 25°. Climbing a
+//!   stair step is not a collision (the riser is stepped over, not slid along). Contacts with
+//!   non-ground surfaces are counted separately in [`MoveOutcome::wall_contacts`].
+//! - The agent's position is the bottom of its capsule (its feet), which is `offset` above the
+//!   floor it stands on.
+//! - [`naive_forward`] is the reference of the benchmark: the controller's default settings
+//!   (but z up and autostep on, which the stairs need) and a fresh physics world, hence a fresh
+//!   broad phase and query pipeline, for every step.
+
+use rapier3d::control::{CharacterAutostep, CharacterLength, KinematicCharacterController};
+use rapier3d::math::{Pose, Vector};
+use rapier3d::parry::query::{Ray, RayCast, ShapeCastOptions};
+use rapier3d::parry::shape::{Capsule, SharedShape, TriMesh as ParryTriMesh};
+use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, QueryPipeline};
+
+use spatialnav_scenes::{SceneError, TriMesh};
+
+use super::frame::{finite3, from_vec3, heading_direction, to_vec3};
+use crate::error::{EnvError, Result};
+
+/// The gap the controller keeps between the capsule and every surface (m).
+pub const OFFSET: f64 = 0.01;
+
+/// How far an agent with no ground under it may fall in one step before the step is refused
+/// (m): more than any storey.
+const MAX_FALL: f64 = 10.0;
+
+/// The share of the step a forward move must make along the facing direction not to count as
+/// a collision.
+pub const COLLISION_FRACTION: f64 = 0.9;
+
+/// The agent's body and its action space: one of VLN-CE's two presets or a variant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentConfig {
+    /// The preset's name (`"R2R-CE"`, `"RxR-CE"`, or any label of a variant).
+    pub name: String,
+    /// Capsule radius (m).
+    pub radius: f64,
+    /// Capsule height, feet to top of head (m).
+    pub height: f64,
+    /// Length of one MOVE_FORWARD (m).
+    pub forward_step: f64,
+    /// Angle of one TURN_LEFT / TURN_RIGHT (radians).
+    pub turn_angle: f64,
+    /// Angle of one LOOK_UP / LOOK_DOWN (radians); `None` when the preset has no such actions.
+    pub tilt_angle: Option<f64>,
+    /// The most low-level actions of an episode (STOP included).
+    pub max_steps: usize,
+    /// Whether a move that hits a wall slides along it (R2R-CE) or stops at the contact
+    /// (RxR-CE).
+    pub sliding: bool,
+    /// The tallest step climbed automatically (m).
+    pub max_climb: f64,
+    /// The steepest slope walked up (radians).
+    pub max_slope: f64,
+}
+
+impl AgentConfig {
+    /// R2R-CE: radius 0.1 m, height 1.5 m, forward 0.25 m, turns 15°, at most 500 steps,
+    /// sliding on.
+    pub fn r2r_ce() -> Self {
+        Self {
+            name: "R2R-CE".into(),
+            radius: 0.1,
+            height: 1.5,
+            forward_step: 0.25,
+            turn_angle: 15f64.to_radians(),
+            tilt_angle: None,
+            max_steps: 500,
+            sliding: true,
+            max_climb: 0.2,
+            max_slope: 45f64.to_radians(),
+        }
+    }
+
+    /// RxR-CE: radius 0.18 m, height 0.88 m, forward 0.25 m, turns 30°, LOOK_UP/LOOK_DOWN 30°,
+    /// at most 500 steps, sliding off.
+    pub fn rxr_ce() -> Self {
+        Self {
+            name: "RxR-CE".into(),
+            radius: 0.18,
+            height: 0.88,
+            forward_step: 0.25,
+            turn_angle: 30f64.to_radians(),
+            tilt_angle: Some(30f64.to_radians()),
+            max_steps: 500,
+            sliding: false,
+            max_climb: 0.2,
+            max_slope: 45f64.to_radians(),
+        }
+    }
+
+    /// Checks that every length and angle is usable, naming the first that is not.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(EnvError::Config(format!("agent {:?}: {m}", self.name)));
+        let positive = [
+            ("radius", self.radius),
+            ("height", self.height),
+            ("forward_step", self.forward_step),
+            ("turn_angle", self.turn_angle),
+            ("max_climb", self.max_climb),
+            ("max_slope", self.max_slope),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{field} must be a positive finite number, not {v}"));
+            }
+        }
+        if self.height < 2.0 * self.radius + 0.01 {
+            return bad(format!(
+                "height {} m must exceed the capsule's diameter {} m",
+                self.height,
+                2.0 * self.radius
+            ));
+        }
+        if let Some(t) = self.tilt_angle {
+            if !(t.is_finite() && t > 0.0) {
+                return bad(format!(
+                    "tilt_angle must be a positive finite number, not {t}"
+                ));
+            }
+        }
+        if self.max_slope >= std::f64::consts::FRAC_PI_2 {
+            return bad(format!(
+                "max_slope {} rad must be below 90°",
+                self.max_slope
+            ));
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// What cleaning a scene mesh for collision found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MeshReport {
+    /// Triangles in the scene's mesh.
+    pub triangles: usize,
+    /// Triangles kept in the collider.
+    pub kept: usize,
+    /// Dropped: a repeated corner or (nearly) zero area.
+    pub degenerate: usize,
+    /// Dropped: the same three corners as an earlier triangle.
+    pub duplicates: usize,
+    /// Edges shared by more than two kept triangles (kept: a collider needs no manifold, and
+    /// walls meeting floors make such edges in ordinary scenes).
+    pub non_manifold_edges: usize,
+}
+
+/// The scene's geometry for collision: one fixed trimesh collider in a rapier world whose
+/// broad phase is filled once, plus the same trimesh for direct parry queries.
+pub struct CollisionWorld {
+    world: PhysicsWorld,
+    shape: SharedShape,
+    /// For each collider triangle, its index in the scene's mesh.
+    source: Vec<u32>,
+    report: MeshReport,
+}
+
+impl std::fmt::Debug for CollisionWorld {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CollisionWorld")
+            .field("report", &self.report)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A ray's first hit on the mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayHit {
+    /// Distance along the (unit) direction.
+    pub distance: f64,
+    /// The hit triangle's unit normal, as wound in the mesh (not flipped toward the ray).
+    pub normal: [f64; 3],
+    /// The hit triangle's index in the scene's mesh.
+    pub triangle: usize,
+}
+
+impl CollisionWorld {
+    /// Builds the collision world of a mesh: rejects non-finite coordinates and corner indices
+    /// out of range, drops degenerate and duplicate triangles (see [`MeshReport`]) and fails
+    /// when no triangle is left.
+    pub fn from_mesh(mesh: &TriMesh) -> Result<Self> {
+        let invalid =
+            |m: String| EnvError::Scene(SceneError::Invalid(format!("collision mesh: {m}")));
+        for (i, p) in mesh.positions.iter().enumerate() {
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(invalid(format!(
+                    "vertex {i} has a non-finite coordinate {p:?}; every position must be a finite number of metres"
+                )));
+            }
+        }
+        let n = mesh.positions.len();
+        let mut report = MeshReport {
+            triangles: mesh.triangles.len(),
+            ..MeshReport::default()
+        };
+        let mut seen = std::collections::HashSet::new();
+        let mut edges: std::collections::HashMap<(u32, u32), u32> = Default::default();
+        let mut indices = Vec::with_capacity(mesh.triangles.len());
+        let mut source = Vec::with_capacity(mesh.triangles.len());
+        // Corners are merged by exact position so that duplicates and shared edges are found
+        // across separately pushed quads.
+        let mut vertex_id: std::collections::HashMap<[u32; 3], u32> = Default::default();
+        let mut vertices: Vec<Vector> = Vec::new();
+        let mut id_of = |p: [f32; 3]| -> u32 {
+            let key = p.map(|v| (v + 0.0).to_bits());
+            *vertex_id.entry(key).or_insert_with(|| {
+                vertices.push(Vector::new(p[0], p[1], p[2]));
+                vertices.len() as u32 - 1
+            })
+        };
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            if let Some(&bad) = tri.iter().find(|&&c| c as usize >= n) {
+                return Err(invalid(format!(
+                    "triangle {t} names vertex {bad}, but the mesh has {n} vertices"
+                )));
+            }
+            let c = tri.map(|i| mesh.positions[i as usize]);
+            let ids = c.map(&mut id_of);
+            let [a, b, cc] = c.map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]);
+            let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let v = [cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]];
+            let cross = [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ];
+            let area2 = (cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2]).sqrt();
+            if ids[0] == ids[1] || ids[1] == ids[2] || ids[0] == ids[2] || area2 < 1e-10 {
+                report.degenerate += 1;
+                continue;
+            }
+            let mut key = ids;
+            key.sort_unstable();
+            if !seen.insert(key) {
+                report.duplicates += 1;
+                continue;
+            }
+            for k in 0..3 {
+                let (p, q) = (ids[k], ids[(k + 1) % 3]);
+                *edges.entry((p.min(q), p.max(q))).or_default() += 1;
+            }
+            indices.push(ids);
+            source.push(t as u32);
+        }
+        report.kept = indices.len();
+        report.non_manifold_edges = edges.values().filter(|&&k| k > 2).count();
+        if indices.is_empty() {
+            return Err(invalid(format!(
+                "none of its {} triangles has an area ({} degenerate, {} duplicates): nothing to collide with",
+                report.triangles, report.degenerate, report.duplicates
+            )));
+        }
+        let trimesh = ParryTriMesh::new(vertices, indices)
+            .map_err(|e| invalid(format!("rapier refused the triangles: {e}")))?;
+        let shape = SharedShape::new(trimesh);
+        let mut world = PhysicsWorld::new();
+        world.insert_collider(ColliderBuilder::new(shape.clone()).build(), None);
+        // Fills the broad phase once; nothing moves afterwards.
+        world.step();
+        Ok(Self {
+            world,
+            shape,
+            source,
+            report,
+        })
+    }
+
+    /// What cleaning the mesh found.
+    pub fn report(&self) -> &MeshReport {
+        &self.report
+    }
+
+    /// A query pipeline over the scene (references only: cheap to make).
+    pub(crate) fn query(&self) -> QueryPipeline<'_> {
+        self.world.query_pipeline()
+    }
+
+    fn trimesh(&self) -> &ParryTriMesh {
+        self.shape
+            .as_trimesh()
+            .expect("the collision shape is built as a trimesh")
+    }
+
+    /// The first hit of a ray from `origin` along the unit `direction` within `max_distance`,
+    /// surfaces seen from either side.
+    pub fn cast_ray(
+        &self,
+        origin: [f64; 3],
+        direction: [f64; 3],
+        max_distance: f64,
+    ) -> Option<RayHit> {
+        let ray = Ray::new(to_vec3(origin), to_vec3(direction));
+        let mesh = self.trimesh();
+        let hit = mesh.cast_local_ray_and_get_normal(&ray, max_distance as f32, false)?;
+        let t = hit.subshape as usize;
+        let tri = mesh.triangle(t as u32);
+        let normal = tri.normal().map(from_vec3).unwrap_or([0.0, 0.0, 0.0]);
+        Some(RayHit {
+            distance: hit.time_of_impact as f64,
+            normal,
+            triangle: self.source[t] as usize,
+        })
+    }
+
+    /// Whether a vertical capsule with its bottom at `feet` touches or crosses the mesh.
+    pub fn capsule_intersects(&self, feet: [f64; 3], radius: f64, height: f64) -> bool {
+        let half = (height / 2.0 - radius).max(0.0);
+        let capsule = Capsule::new_z(half as f32, radius as f32);
+        let pose = Pose::from_translation(to_vec3([feet[0], feet[1], feet[2] + height / 2.0]));
+        rapier3d::parry::query::intersection_test(&pose, &capsule, &Pose::IDENTITY, self.trimesh())
+            .map(|h| h.intersecting)
+            .unwrap_or(true)
+    }
+}
+
+/// The result of one forward move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveOutcome {
+    /// The agent's feet after the move.
+    pub position: [f64; 3],
+    /// Whether the move counts as a collision (see the module notes).
+    pub collided: bool,
+    /// Contacts with non-ground surfaces (walls, risers, furniture) during the move.
+    pub wall_contacts: usize,
+    /// Whether the move was undone because the capsule would have ended inside geometry, or
+    /// would have fallen further than any storey.
+    pub undone: bool,
+}
+
+/// Moves an agent's capsule with a character controller tuned for the agent.
+#[derive(Debug, Clone)]
+pub struct Mover {
+    config: AgentConfig,
+    controller: KinematicCharacterController,
+    capsule: Capsule,
+}
+
+impl Mover {
+    /// A mover for an agent (checked with [`AgentConfig::validate`]).
+    pub fn new(config: &AgentConfig) -> Result<Self> {
+        config.validate()?;
+        let controller = KinematicCharacterController {
+            up: Vector::Z,
+            offset: CharacterLength::Absolute(OFFSET as f32),
+            slide: config.sliding,
+            autostep: Some(CharacterAutostep {
+                max_height: CharacterLength::Absolute(config.max_climb as f32),
+                min_width: CharacterLength::Absolute(config.radius as f32),
+                include_dynamic_bodies: false,
+            }),
+            max_slope_climb_angle: config.max_slope as f32,
+            min_slope_slide_angle: config.max_slope as f32,
+            snap_to_ground: Some(CharacterLength::Absolute((config.max_climb + 0.05) as f32)),
+            ..KinematicCharacterController::default()
+        };
+        Ok(Self {
+            config: config.clone(),
+            controller,
+            capsule: capsule_of(config),
+        })
+    }
+
+    /// The agent this mover moves.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    fn centre(&self, feet: [f64; 3]) -> Pose {
+        Pose::from_translation(to_vec3([
+            feet[0],
+            feet[1],
+            feet[2] + self.config.height / 2.0,
+        ]))
+    }
+
+    /// Whether the agent standing with its feet at `feet` overlaps geometry.
+    pub fn intersects(&self, world: &CollisionWorld, feet: [f64; 3]) -> bool {
+        world.capsule_intersects(feet, self.config.radius, self.config.height)
+    }
+
+    /// The agent dropped from `feet` straight down onto the first surface within `max_drop`
+    /// (kept `offset` above it), or `None` when there is none or the capsule overlaps geometry
+    /// where it is.
+    pub fn settle(
+        &self,
+        world: &CollisionWorld,
+        feet: [f64; 3],
+        max_drop: f64,
+    ) -> Option<[f64; 3]> {
+        if !finite3(feet) || self.intersects(world, feet) {
+            return None;
+        }
+        let q = world.query();
+        let hit = q.cast_shape(
+            &self.centre(feet),
+            -Vector::Z,
+            &self.capsule,
+            ShapeCastOptions {
+                target_distance: OFFSET as f32,
+                stop_at_penetration: false,
+                max_time_of_impact: max_drop as f32,
+                compute_impact_geometry_on_penetration: true,
+            },
+        )?;
+        let drop = hit.1.time_of_impact as f64;
+        Some([feet[0], feet[1], feet[2] - drop])
+    }
+
+    /// One MOVE_FORWARD from `feet` facing `heading`.
+    pub fn forward(&self, world: &CollisionWorld, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        let q = world.query();
+        self.forward_with(&self.controller, &q, world, feet, heading)
+    }
+
+    fn forward_with(
+        &self,
+        controller: &KinematicCharacterController,
+        q: &QueryPipeline<'_>,
+        world: &CollisionWorld,
+        feet: [f64; 3],
+        heading: f64,
+    ) -> MoveOutcome {
+        let step = self.config.forward_step;
+        let [dx, dy] = heading_direction(heading);
+        let desired = to_vec3([dx * step, dy * step, 0.0]);
+        let pose = self.centre(feet);
+        let cos_slope = self.config.max_slope.cos() as f32;
+        let mut wall_contacts = 0;
+        let movement = controller.move_shape(1.0, q, &self.capsule, &pose, desired, |c| {
+            if c.hit.normal1.z < cos_slope {
+                wall_contacts += 1;
+            }
+        });
+        let t = from_vec3(movement.translation);
+        let mut next = [feet[0] + t[0], feet[1] + t[1], feet[2] + t[2]];
+        let mut undone = false;
+        if !movement.grounded {
+            // No gravity in a kinematic controller: fall to the next surface below.
+            let fall = q.cast_shape(
+                &self.centre(next),
+                -Vector::Z,
+                &self.capsule,
+                ShapeCastOptions {
+                    target_distance: OFFSET as f32,
+                    stop_at_penetration: false,
+                    max_time_of_impact: MAX_FALL as f32,
+                    compute_impact_geometry_on_penetration: true,
+                },
+            );
+            match fall {
+                Some((_, hit)) => next[2] -= hit.time_of_impact as f64,
+                None => undone = true,
+            }
+        }
+        if !undone && (!finite3(next) || self.intersects_shrunk(world, next)) {
+            undone = true;
+        }
+        if undone {
+            next = feet;
+        }
+        let along = (next[0] - feet[0]) * dx + (next[1] - feet[1]) * dy;
+        MoveOutcome {
+            position: next,
+            collided: along < COLLISION_FRACTION * step,
+            wall_contacts,
+            undone,
+        }
+    }
+
+    /// The safety net's test: the capsule, thinner by half the offset, against the mesh (the
+    /// controller keeps the full offset, so a capsule resting on a floor does not count).
+    fn intersects_shrunk(&self, world: &CollisionWorld, feet: [f64; 3]) -> bool {
+        let shrink = OFFSET / 2.0;
+        world.capsule_intersects(
+            [feet[0], feet[1], feet[2] + shrink],
+            self.config.radius - shrink,
+            self.config.height - 2.0 * shrink,
+        )
+    }
+}
+
+fn capsule_of(config: &AgentConfig) -> Capsule {
+    Capsule::new_z(
+        (config.height / 2.0 - config.radius) as f32,
+        config.radius as f32,
+    )
+}
+
+/// The benchmark's reference: one MOVE_FORWARD as a first implementation would do it, with
+/// the controller's default settings (but z up and autostep on, which stairs need) and a fresh
+/// physics world (collider inserted, broad phase built, query pipeline made) for the step.
+pub fn naive_forward(
+    mover: &Mover,
+    world: &CollisionWorld,
+    feet: [f64; 3],
+    heading: f64,
+) -> MoveOutcome {
+    let mut fresh = PhysicsWorld::new();
+    fresh.insert_collider(ColliderBuilder::new(world.shape.clone()).build(), None);
+    fresh.step();
+    let controller = KinematicCharacterController {
+        up: Vector::Z,
+        autostep: Some(CharacterAutostep::default()),
+        ..KinematicCharacterController::default()
+    };
+    let q = fresh.query_pipeline();
+    mover.forward_with(&controller, &q, world, feet, heading)
+}
