@@ -12,7 +12,9 @@ use continuous_common::floor_of;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spatialnav_env::continuous::motion::naive_forward;
-use spatialnav_env::continuous::{AgentConfig, CollisionWorld, Mover};
+use spatialnav_env::continuous::{
+    AgentConfig, CollisionWorld, ContinuousScene, ContinuousSim, Mover,
+};
 use spatialnav_scenes::house::{generate, HouseConfig};
 
 /// Runs `n` low-level steps (forward with probability `p_forward`, else a turn) and returns
@@ -85,4 +87,60 @@ fn steps_per_second() {
             ours / naive
         );
     }
+}
+
+#[test]
+#[ignore = "a benchmark: run with --ignored --nocapture, in release"]
+fn reset_and_waypoint_times() {
+    let scene = generate(
+        11,
+        &HouseConfig {
+            floors: Some(3),
+            ..HouseConfig::default()
+        },
+    )
+    .unwrap();
+    let agent = AgentConfig::r2r_ce();
+    let t = Instant::now();
+    let cs = std::sync::Arc::new(ContinuousScene::new(&scene.mesh, &agent).unwrap());
+    let build = t.elapsed().as_secs_f64() * 1e3;
+    let mut sim = ContinuousSim::new(cs.clone());
+    let points: Vec<[f64; 3]> = scene
+        .graph
+        .viewpoints()
+        .iter()
+        .map(floor_of)
+        .filter(|p| cs.grid().node_at(*p).is_some())
+        .collect();
+    let (mut resets, mut n_resets, mut wps, mut n_wps) = (0.0, 0, 0.0, 0);
+    for (k, &start) in points.iter().enumerate().take(20) {
+        let goal = points[(k * 7 + 3) % points.len()];
+        let t = Instant::now();
+        if sim.reset(start, 0.0, goal).is_err() {
+            continue;
+        }
+        resets += t.elapsed().as_secs_f64();
+        n_resets += 1;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let n = sim.waypoints().len();
+            wps += t.elapsed().as_secs_f64();
+            n_wps += 1;
+            if n == 0 || sim.step_waypoint(0).unwrap().done {
+                break;
+            }
+        }
+    }
+    println!("| house seed 11, 3 floors | value |");
+    println!("|---|---|");
+    println!("| grid nodes | {} |", cs.grid().len());
+    println!("| scene build (collision world + grid) | {build:.0} ms |");
+    println!(
+        "| reset (distance field) | {:.1} ms |",
+        resets * 1e3 / n_resets.max(1) as f64
+    );
+    println!(
+        "| waypoint proposal | {:.2} ms |",
+        wps * 1e3 / n_wps.max(1) as f64
+    );
 }

@@ -262,8 +262,8 @@ fn the_field_matches_a_brute_force_dijkstra_on_a_small_layout() {
     assert!(!seeds.is_empty());
     let brute = brute_force(&grid, goal, &seeds);
     let mut compared = 0;
-    for v in 0..grid.len() {
-        let (a, b) = (field.at_node(v as u32), brute[v]);
+    for (v, &b) in brute.iter().enumerate() {
+        let a = field.at_node(v as u32);
         if a.is_infinite() || b.is_infinite() {
             assert_eq!(
                 a.is_infinite(),

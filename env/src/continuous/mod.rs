@@ -8,6 +8,11 @@
 //!   storeys in one graph linked through the stairs by height continuity; built once per scene.
 //! - [`geodesic`]: a goal's distance field over that grid, computed once per episode; each
 //!   step's distance to the goal is a lookup.
+//! - [`waypoints`]: up to 5 navigable places around the agent (VLN-CE's 120 × 12 waypoint
+//!   space, scored by openness, non-maximum suppression), each as the turns and forward steps
+//!   that choosing it executes.
+//! - [`sim`]: [`ContinuousSim`], tying them together: reset, low-level and waypoint steps,
+//!   distance to goal and an oracle (geodesic follower).
 //! - [`frame`]: the one place where `[f64; 3]` world points become rapier's glam vectors and
 //!   headings become directions (z up, heading 0 = +y, clockwise positive).
 //!
@@ -18,7 +23,11 @@ pub mod frame;
 pub mod geodesic;
 pub mod motion;
 pub mod navgrid;
+pub mod sim;
+pub mod waypoints;
 
 pub use geodesic::DistanceField;
 pub use motion::{AgentConfig, CollisionWorld, MeshReport, MoveOutcome, Mover, RayHit};
 pub use navgrid::{NavGrid, NavGridConfig};
+pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
+pub use waypoints::{Waypoint, WaypointConfig};

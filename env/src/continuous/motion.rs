@@ -10,9 +10,20 @@
 //!   capsule), autostep up to [`AgentConfig::max_climb`] so stairs are climbed, snap to ground
 //!   over the same height so they are walked down, and no dynamic bodies. The capsule keeps the
 //!   controller's `offset` gap (1 cm) to every surface.
+//! - An agent without sliding (RxR-CE): the controller still slides (else it stops on the
+//!   floor it stands on and cannot climb a riser), but a move that did not go nearly straight
+//!   ahead is cut back to where it first touched a wall.
+//! - A capsule that starts exactly `offset` from a stair's riser can fail to step up it (the
+//!   controller's upward test touches at once); a blocked move is retried once from 2 cm
+//!   further back, and the better of the two kept.
 //! - A forward move is one `move_shape` call for the whole step (the controller sweeps the
-//!   capsule, so a long step cannot tunnel). After it, an agent left with no ground under it
-//!   falls to the next surface below (a kinematic controller has no gravity). Last, a
+//!   capsule, so a long step cannot tunnel). After it, the capsule must have a walkable
+//!   surface within a step below it (a downward sweep whose contact normal is no steeper than
+//!   `max_slope`, or an edge with such a surface under the capsule's axis within a step, like
+//!   a stair's nosing; the edge of a ledge does not count, though the controller calls it
+//!   ground);
+//!   it is put down on it, and without one the move is undone: a drop higher than a step
+//!   stops the agent as a wall does, as a navmesh would (there is no falling). Last, a
 //!   safety net: if the capsule at the new place intersects the mesh (a numerical slip of the
 //!   sweep), the move is undone and counted as a collision. So the agent never ends a step
 //!   inside geometry, whatever the controller does.
@@ -40,10 +51,6 @@ use crate::error::{EnvError, Result};
 
 /// The gap the controller keeps between the capsule and every surface (m).
 pub const OFFSET: f64 = 0.01;
-
-/// How far an agent with no ground under it may fall in one step before the step is refused
-/// (m): more than any storey.
-const MAX_FALL: f64 = 10.0;
 
 /// The share of the step a forward move must make along the facing direction not to count as
 /// a collision.
@@ -346,8 +353,8 @@ pub struct MoveOutcome {
     pub collided: bool,
     /// Contacts with non-ground surfaces (walls, risers, furniture) during the move.
     pub wall_contacts: usize,
-    /// Whether the move was undone because the capsule would have ended inside geometry, or
-    /// would have fallen further than any storey.
+    /// Whether the move was undone because the capsule would have ended inside geometry or
+    /// with no walkable surface within a step below it.
     pub undone: bool,
 }
 
@@ -366,7 +373,9 @@ impl Mover {
         let controller = KinematicCharacterController {
             up: Vector::Z,
             offset: CharacterLength::Absolute(OFFSET as f32),
-            slide: config.sliding,
+            // Always on: without it the controller stops at the floor it stands on; an agent
+            // without sliding is handled after the move (see `forward_with`).
+            slide: true,
             autostep: Some(CharacterAutostep {
                 max_height: CharacterLength::Absolute(config.max_climb as f32),
                 min_width: CharacterLength::Absolute(config.radius as f32),
@@ -446,35 +455,82 @@ impl Mover {
     ) -> MoveOutcome {
         let step = self.config.forward_step;
         let [dx, dy] = heading_direction(heading);
-        let desired = to_vec3([dx * step, dy * step, 0.0]);
-        let pose = self.centre(feet);
-        let cos_slope = self.config.max_slope.cos() as f32;
-        let mut wall_contacts = 0;
-        let movement = controller.move_shape(1.0, q, &self.capsule, &pose, desired, |c| {
-            if c.hit.normal1.z < cos_slope {
-                wall_contacts += 1;
+        let along_of = |t: Vector| t.x as f64 * dx + t.y as f64 * dy;
+        let mut sweep = self.sweep(controller, q, feet, to_vec3([dx * step, dy * step, 0.0]));
+        if along_of(sweep.translation) < COLLISION_FRACTION * step && sweep.wall_contacts > 0 {
+            // A capsule that starts exactly `offset` from a riser may fail to step up it (the
+            // controller's upward test touches at once): retry from a little further back.
+            let back = 2.0 * OFFSET;
+            let from = [feet[0] - dx * back, feet[1] - dy * back, feet[2]];
+            if !self.intersects_shrunk(world, from) {
+                let mut retry = self.sweep(
+                    controller,
+                    q,
+                    from,
+                    to_vec3([dx * (step + back), dy * (step + back), 0.0]),
+                );
+                retry.translation += to_vec3([-dx * back, -dy * back, 0.0]);
+                retry.first_wall = retry
+                    .first_wall
+                    .map(|w| w + to_vec3([-dx * back, -dy * back, 0.0]));
+                retry.wall_contacts += sweep.wall_contacts;
+                if along_of(retry.translation) > along_of(sweep.translation) {
+                    sweep = retry;
+                }
             }
-        });
-        let t = from_vec3(movement.translation);
+        }
+        let wall_contacts = sweep.wall_contacts;
+        let mut translation = sweep.translation;
+        if !self.config.sliding {
+            // No sliding: a move that did not go (nearly) straight ahead stops where it first
+            // touched a wall. (The controller itself slides, so that floors and the risers it
+            // steps over do not stop it.)
+            let t = from_vec3(sweep.translation);
+            let along = t[0] * dx + t[1] * dy;
+            let lateral = (t[0] * dy - t[1] * dx).abs();
+            if along < COLLISION_FRACTION * step || lateral > 0.1 * step {
+                translation = sweep.first_wall.unwrap_or(Vector::ZERO);
+            }
+        }
+        let t = from_vec3(translation);
         let mut next = [feet[0] + t[0], feet[1] + t[1], feet[2] + t[2]];
         let mut undone = false;
-        if !movement.grounded {
-            // No gravity in a kinematic controller: fall to the next surface below.
-            let fall = q.cast_shape(
-                &self.centre(next),
-                -Vector::Z,
-                &self.capsule,
-                ShapeCastOptions {
-                    target_distance: OFFSET as f32,
-                    stop_at_penetration: false,
-                    max_time_of_impact: MAX_FALL as f32,
-                    compute_impact_geometry_on_penetration: true,
-                },
-            );
-            match fall {
-                Some((_, hit)) => next[2] -= hit.time_of_impact as f64,
-                None => undone = true,
+        // Support: within the snap range below the capsule there must be a walkable surface
+        // (not just the edge of a ledge, which the controller counts as ground); the agent is
+        // put down on it. Without one the move is undone: a ledge higher than a step stops
+        // the agent as a wall does (VLN-CE's agents cannot leave the navmesh either).
+        let support = q.cast_shape(
+            &self.centre(next),
+            -Vector::Z,
+            &self.capsule,
+            ShapeCastOptions {
+                target_distance: OFFSET as f32,
+                stop_at_penetration: false,
+                max_time_of_impact: (self.config.max_climb + 0.05) as f32,
+                compute_impact_geometry_on_penetration: true,
+            },
+        );
+        let cos_slope = self.config.max_slope.cos() as f32;
+        match support {
+            Some((_, hit)) => {
+                // Touching an edge: still supported when the floor under the capsule's axis
+                // is within a step (the nosing of a stair), not past a ledge.
+                let under_axis = || {
+                    world
+                        .cast_ray(
+                            [next[0], next[1], next[2] + 0.02],
+                            [0.0, 0.0, -1.0],
+                            self.config.max_climb + 0.1,
+                        )
+                        .is_some_and(|h| h.normal[2] >= cos_slope as f64)
+                };
+                if hit.normal1.z >= cos_slope || under_axis() {
+                    next[2] -= hit.time_of_impact as f64;
+                } else {
+                    undone = true;
+                }
             }
+            None => undone = true,
         }
         if !undone && (!finite3(next) || self.intersects_shrunk(world, next)) {
             undone = true;
@@ -491,6 +547,31 @@ impl Mover {
         }
     }
 
+    /// One `move_shape` of the capsule with its feet at `feet`.
+    fn sweep(
+        &self,
+        controller: &KinematicCharacterController,
+        q: &QueryPipeline<'_>,
+        feet: [f64; 3],
+        desired: Vector,
+    ) -> Sweep {
+        let cos_slope = self.config.max_slope.cos() as f32;
+        let mut wall_contacts = 0;
+        let mut first_wall: Option<Vector> = None;
+        let movement =
+            controller.move_shape(1.0, q, &self.capsule, &self.centre(feet), desired, |c| {
+                if c.hit.normal1.z < cos_slope {
+                    wall_contacts += 1;
+                    first_wall.get_or_insert(c.translation_applied);
+                }
+            });
+        Sweep {
+            translation: movement.translation,
+            wall_contacts,
+            first_wall,
+        }
+    }
+
     /// The safety net's test: the capsule, thinner by half the offset, against the mesh (the
     /// controller keeps the full offset, so a capsule resting on a floor does not count).
     fn intersects_shrunk(&self, world: &CollisionWorld, feet: [f64; 3]) -> bool {
@@ -501,6 +582,14 @@ impl Mover {
             self.config.height - 2.0 * shrink,
         )
     }
+}
+
+/// What one `move_shape` did.
+struct Sweep {
+    translation: Vector,
+    wall_contacts: usize,
+    /// The translation applied when a wall was first touched.
+    first_wall: Option<Vector>,
 }
 
 fn capsule_of(config: &AgentConfig) -> Capsule {

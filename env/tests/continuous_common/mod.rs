@@ -62,12 +62,12 @@ impl Referee {
         // The capsule's round bottom may rest on an edge with its axis past it (a stair's open
         // side): some point of its footprint must have a floor-like surface just below.
         let origin = Vector::new(feet[0] as f32, feet[1] as f32, (feet[2] + 0.05) as f32);
-        let footprint = (0..9).map(|k| {
+        let footprint = (0..17).map(|k| {
             if k == 0 {
                 origin
             } else {
-                let a = k as f32 * std::f32::consts::FRAC_PI_4;
-                let r = 0.9 * radius as f32;
+                let a = k as f32 * std::f32::consts::FRAC_PI_8;
+                let r = radius as f32;
                 origin + Vector::new(r * a.cos(), r * a.sin(), 0.0)
             }
         });

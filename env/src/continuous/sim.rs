@@ -1,0 +1,468 @@
+//! The continuous simulator: an agent in one scene, stepped by low-level actions or by
+//! waypoints, with its geodesic distance to the goal and an oracle.
+//!
+//! Design:
+//! - [`ContinuousScene`] is what is built once per scene and agent: the collision world, the
+//!   mover and the navigable grid. It is shared (`Arc`) by every simulator of that scene.
+//! - [`ContinuousSim`] is one episode at a time: `reset` computes the goal's distance field
+//!   once and checks the start; `step` moves or turns; `distance_to_goal` is a lookup.
+//! - Turns and tilts only change angles; MOVE_FORWARD goes through the controller; every
+//!   action, STOP included, counts a step, and the episode ends at STOP or after
+//!   `max_steps`. The trail appends a position only when it changes (as VLN-CE's nDTW does).
+//! - The oracle (a geodesic follower) reads the goal through the distance field: it aims at
+//!   the farthest point down the field's descent that it can walk to straight (up to 1.5 m);
+//!   it turns toward it when it is off by more than a turn (unless moving on gains half a
+//!   step and moving after the turn would gain less); within a turn it moves forward
+//!   when that gains at least 30 % of a step, else turns when off by more than half a turn,
+//!   else moves forward if that gains at all; and when nothing ahead gains it takes whichever
+//!   of forward, left or right (judged by the move after the turn) gains most. It stops within
+//!   one forward step of the goal.
+
+use std::sync::Arc;
+
+use super::frame::{finite3, heading_direction, heading_of, wrap_angle};
+use super::geodesic::{DistanceField, SNAP_RADIUS};
+use super::motion::{AgentConfig, CollisionWorld, Mover, OFFSET};
+use super::navgrid::{NavGrid, NavGridConfig, NONE};
+use super::waypoints::{propose, Waypoint, WaypointConfig};
+use crate::error::{EnvError, Result};
+use spatialnav_scenes::{SceneError, TriMesh};
+
+/// VLN-CE's low-level actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LowLevelAction {
+    /// End the episode.
+    Stop,
+    /// Move one forward step.
+    MoveForward,
+    /// Turn left (counter-clockwise) by the turn angle.
+    TurnLeft,
+    /// Turn right (clockwise) by the turn angle.
+    TurnRight,
+    /// Tilt the view up by the tilt angle (RxR-CE).
+    LookUp,
+    /// Tilt the view down by the tilt angle (RxR-CE).
+    LookDown,
+}
+
+impl LowLevelAction {
+    /// VLN-CE's name of the action (`"MOVE_FORWARD"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Stop => "STOP",
+            Self::MoveForward => "MOVE_FORWARD",
+            Self::TurnLeft => "TURN_LEFT",
+            Self::TurnRight => "TURN_RIGHT",
+            Self::LookUp => "LOOK_UP",
+            Self::LookDown => "LOOK_DOWN",
+        }
+    }
+}
+
+/// What is built once per scene and agent.
+#[derive(Debug)]
+pub struct ContinuousScene {
+    world: CollisionWorld,
+    mover: Mover,
+    grid: NavGrid,
+}
+
+impl ContinuousScene {
+    /// The collision world, mover and navigable grid of a mesh for an agent.
+    pub fn new(mesh: &TriMesh, agent: &AgentConfig) -> Result<Self> {
+        let mover = Mover::new(agent)?;
+        let world = CollisionWorld::from_mesh(mesh)?;
+        let grid = NavGrid::build(mesh, &NavGridConfig::for_agent(agent))?;
+        Ok(Self { world, mover, grid })
+    }
+
+    /// The collision world.
+    pub fn world(&self) -> &CollisionWorld {
+        &self.world
+    }
+
+    /// The mover (and through it the agent's configuration).
+    pub fn mover(&self) -> &Mover {
+        &self.mover
+    }
+
+    /// The navigable grid.
+    pub fn grid(&self) -> &NavGrid {
+        &self.grid
+    }
+}
+
+/// The agent's state in an episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentState {
+    /// The feet: the bottom of the capsule, `offset` above the floor.
+    pub position: [f64; 3],
+    /// Heading (radians, 0 = +y, clockwise positive), in `(−π, π]`.
+    pub heading: f64,
+    /// Elevation of the view (radians, positive up).
+    pub elevation: f64,
+    /// Actions taken, STOP included.
+    pub steps: usize,
+    /// Forward moves that counted as collisions.
+    pub collisions: usize,
+    /// Positions visited, appended only when the position changes.
+    pub trail: Vec<[f64; 3]>,
+    /// Whether the episode is over (STOP, or `max_steps` reached).
+    pub done: bool,
+    /// Whether the episode ended with STOP.
+    pub stopped: bool,
+}
+
+/// The result of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    /// Whether a forward move collided (for a waypoint: any of its moves).
+    pub collided: bool,
+    /// Whether the episode is over.
+    pub done: bool,
+    /// Low-level actions taken (1, or the waypoint's turns and moves).
+    pub actions: usize,
+}
+
+/// The continuous simulator of one scene, one episode at a time.
+#[derive(Debug)]
+pub struct ContinuousSim {
+    scene: Arc<ContinuousScene>,
+    waypoint_config: WaypointConfig,
+    state: AgentState,
+    field: Option<DistanceField>,
+    candidates: Option<Vec<Waypoint>>,
+}
+
+/// The oracle's lookahead along the field's descent (m).
+const LOOKAHEAD: f64 = 1.5;
+
+impl ContinuousSim {
+    /// A simulator of a scene, with VLN-CE's waypoint space; call [`Self::reset`] first.
+    pub fn new(scene: Arc<ContinuousScene>) -> Self {
+        Self::with_waypoints(scene, WaypointConfig::default()).expect("the default is valid")
+    }
+
+    /// A simulator with another waypoint configuration (checked).
+    pub fn with_waypoints(scene: Arc<ContinuousScene>, waypoints: WaypointConfig) -> Result<Self> {
+        waypoints.validate()?;
+        Ok(Self {
+            scene,
+            waypoint_config: waypoints,
+            state: AgentState {
+                position: [0.0; 3],
+                heading: 0.0,
+                elevation: 0.0,
+                steps: 0,
+                collisions: 0,
+                trail: Vec::new(),
+                done: true,
+                stopped: false,
+            },
+            field: None,
+            candidates: None,
+        })
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &ContinuousScene {
+        &self.scene
+    }
+
+    /// The agent's configuration.
+    pub fn agent(&self) -> &AgentConfig {
+        self.scene.mover.config()
+    }
+
+    /// The agent's state.
+    pub fn state(&self) -> &AgentState {
+        &self.state
+    }
+
+    /// Starts an episode: the agent stands at `start` (a floor-level point) facing `heading`;
+    /// the goal is `goal` (a floor-level point). Computes the goal's distance field. Fails,
+    /// naming the point, for non-finite input, a goal on no floor, a start inside geometry,
+    /// not above a floor, off the navigable grid, or that cannot reach the goal.
+    pub fn reset(&mut self, start: [f64; 3], heading: f64, goal: [f64; 3]) -> Result<()> {
+        let invalid = |m: String| EnvError::Scene(SceneError::Invalid(m));
+        if !finite3(start) || !heading.is_finite() {
+            return Err(invalid(format!(
+                "start {start:?} with heading {heading} is not a finite pose"
+            )));
+        }
+        let field = DistanceField::new(&self.scene.grid, goal)?;
+        let s = &self.scene;
+        let lifted = [start[0], start[1], start[2] + OFFSET + 0.02];
+        if s.mover.intersects(&s.world, lifted) {
+            return Err(invalid(format!(
+                "start ({:.3}, {:.3}, {:.3}) is inside geometry: the agent's capsule (radius {} m, height {} m) standing there overlaps the mesh",
+                start[0], start[1], start[2], self.agent().radius, self.agent().height
+            )));
+        }
+        let feet = s.mover.settle(&s.world, lifted, 0.3).ok_or_else(|| {
+            invalid(format!(
+                "start ({:.3}, {:.3}, {:.3}) is not above a floor: nothing to stand on within 0.3 m below it",
+                start[0], start[1], start[2]
+            ))
+        })?;
+        if s.grid
+            .nearby_nodes([feet[0], feet[1], feet[2] - OFFSET], SNAP_RADIUS)
+            .is_empty()
+        {
+            return Err(invalid(format!(
+                "start ({:.3}, {:.3}, {:.3}) is off the navigable grid: no place to stand within {SNAP_RADIUS} m at that height",
+                start[0], start[1], start[2]
+            )));
+        }
+        if field.distance(&s.grid, feet).is_none() {
+            return Err(invalid(format!(
+                "start ({:.3}, {:.3}, {:.3}) cannot reach the goal ({:.3}, {:.3}, {:.3}) over the navigable grid",
+                start[0], start[1], start[2], goal[0], goal[1], goal[2]
+            )));
+        }
+        self.state = AgentState {
+            position: feet,
+            heading: wrap_angle(heading),
+            elevation: 0.0,
+            steps: 0,
+            collisions: 0,
+            trail: vec![feet],
+            done: false,
+            stopped: false,
+        };
+        self.field = Some(field);
+        self.candidates = None;
+        Ok(())
+    }
+
+    /// Takes one low-level action. Fails when the episode is over (or not started) and for
+    /// LOOK_UP / LOOK_DOWN when the agent has no tilt.
+    pub fn step(&mut self, action: LowLevelAction) -> Result<StepOutcome> {
+        if self.state.done {
+            return Err(EnvError::InvalidAction(format!(
+                "{}: the episode is over (or was never started with reset)",
+                action.name()
+            )));
+        }
+        let agent = self.scene.mover.config();
+        let mut collided = false;
+        match action {
+            LowLevelAction::Stop => self.state.stopped = true,
+            LowLevelAction::MoveForward => {
+                let out = self.scene.mover.forward(
+                    &self.scene.world,
+                    self.state.position,
+                    self.state.heading,
+                );
+                collided = out.collided;
+                self.state.collisions += out.collided as usize;
+                if out.position != self.state.position {
+                    self.state.position = out.position;
+                    self.state.trail.push(out.position);
+                }
+            }
+            LowLevelAction::TurnLeft => {
+                self.state.heading = wrap_angle(self.state.heading - agent.turn_angle)
+            }
+            LowLevelAction::TurnRight => {
+                self.state.heading = wrap_angle(self.state.heading + agent.turn_angle)
+            }
+            LowLevelAction::LookUp | LowLevelAction::LookDown => {
+                let Some(tilt) = agent.tilt_angle else {
+                    return Err(EnvError::InvalidAction(format!(
+                        "{}: agent {:?} has no tilt actions (only STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT)",
+                        action.name(),
+                        agent.name
+                    )));
+                };
+                let sign = if action == LowLevelAction::LookUp {
+                    1.0
+                } else {
+                    -1.0
+                };
+                self.state.elevation = (self.state.elevation + sign * tilt)
+                    .clamp(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+            }
+        }
+        self.state.steps += 1;
+        if self.state.stopped || self.state.steps >= agent.max_steps {
+            self.state.done = true;
+        }
+        if action != LowLevelAction::LookUp && action != LowLevelAction::LookDown {
+            self.candidates = None;
+        }
+        Ok(StepOutcome {
+            collided,
+            done: self.state.done,
+            actions: 1,
+        })
+    }
+
+    /// The waypoint candidates around the agent (computed once per pose).
+    pub fn waypoints(&mut self) -> &[Waypoint] {
+        if self.candidates.is_none() {
+            let s = &self.scene;
+            self.candidates = Some(propose(
+                &s.grid,
+                self.state.position,
+                self.state.heading,
+                s.mover.config(),
+                &self.waypoint_config,
+            ));
+        }
+        self.candidates.as_deref().unwrap_or(&[])
+    }
+
+    /// Goes to waypoint `k` of [`Self::waypoints`]: its turns, then its forward steps, as
+    /// low-level actions (stopping early if the episode ends).
+    pub fn step_waypoint(&mut self, k: usize) -> Result<StepOutcome> {
+        let count = self.waypoints().len();
+        let Some(w) = self.waypoints().get(k).copied() else {
+            return Err(EnvError::InvalidAction(format!(
+                "waypoint {k}: there are {count} candidates here (0..{count})"
+            )));
+        };
+        let turn = if w.turns > 0 {
+            LowLevelAction::TurnRight
+        } else {
+            LowLevelAction::TurnLeft
+        };
+        let plan = std::iter::repeat_n(turn, w.turns.unsigned_abs() as usize).chain(
+            std::iter::repeat_n(LowLevelAction::MoveForward, w.forward_steps),
+        );
+        let mut total = StepOutcome {
+            collided: false,
+            done: self.state.done,
+            actions: 0,
+        };
+        for a in plan {
+            let out = self.step(a)?;
+            total.collided |= out.collided;
+            total.done = out.done;
+            total.actions += 1;
+            if out.done {
+                break;
+            }
+        }
+        Ok(total)
+    }
+
+    /// The geodesic distance from the agent to the goal (m); infinite before `reset` or when
+    /// the agent has left the grid.
+    pub fn distance_to_goal(&self) -> f64 {
+        self.distance_from(self.state.position)
+    }
+
+    fn distance_from(&self, p: [f64; 3]) -> f64 {
+        self.field
+            .as_ref()
+            .and_then(|f| f.distance(&self.scene.grid, p))
+            .unwrap_or(f64::INFINITY)
+    }
+
+    /// The oracle's action: the geodesic follower's (see the module notes). STOP before
+    /// `reset`, when off the grid, or within one forward step of the goal.
+    pub fn oracle_action(&self) -> LowLevelAction {
+        let agent = self.scene.mover.config();
+        let d = self.distance_to_goal();
+        let Some(field) = &self.field else {
+            return LowLevelAction::Stop;
+        };
+        if !d.is_finite() || d < agent.forward_step {
+            return LowLevelAction::Stop;
+        }
+        let grid = &self.scene.grid;
+        let p = self.state.position;
+        let target = self.lookahead(field, grid).unwrap_or(field.goal());
+        let want = heading_of(target[0] - p[0], target[1] - p[1]);
+        let off = wrap_angle(want - self.state.heading);
+        let toward = if off > 0.0 {
+            LowLevelAction::TurnRight
+        } else {
+            LowLevelAction::TurnLeft
+        };
+        let forward = |h: f64| {
+            let out = self.scene.mover.forward(&self.scene.world, p, h);
+            self.distance_from(out.position)
+        };
+        let ahead = forward(self.state.heading);
+        if off.abs() > agent.turn_angle + 1e-9 {
+            // Far off: turn, unless moving on gains half a step and moving after the turn
+            // would gain less (a riser or a corner in the way there).
+            let turned = self.state.heading + off.signum() * agent.turn_angle;
+            if ahead < d - 0.5 * agent.forward_step && forward(turned) >= ahead {
+                return LowLevelAction::MoveForward;
+            }
+            return toward;
+        }
+        // Within a turn of the target, a forward move that gains is taken (turning by a whole
+        // turn would leave it as far off on the other side).
+        if ahead < d - 0.3 * agent.forward_step {
+            return LowLevelAction::MoveForward;
+        }
+        if off.abs() > agent.turn_angle / 2.0 + 1e-9 {
+            return toward;
+        }
+        if ahead < d - 0.02 * agent.forward_step {
+            return LowLevelAction::MoveForward;
+        }
+        // Forward gains nothing: the best of turning either way and then moving.
+        let left = forward(self.state.heading - agent.turn_angle);
+        let right = forward(self.state.heading + agent.turn_angle);
+        if ahead <= left && ahead <= right && ahead < d {
+            LowLevelAction::MoveForward
+        } else if left < right {
+            LowLevelAction::TurnLeft
+        } else if right < left {
+            LowLevelAction::TurnRight
+        } else {
+            toward
+        }
+    }
+
+    /// The farthest node down the field's descent from the agent's node that the agent can
+    /// walk to straight, within [`LOOKAHEAD`].
+    fn lookahead(&self, field: &DistanceField, grid: &NavGrid) -> Option<[f64; 3]> {
+        let p = self.state.position;
+        let z = p[2] - OFFSET;
+        let start = grid
+            .nearby_nodes([p[0], p[1], z], SNAP_RADIUS)
+            .into_iter()
+            .min_by(|&a, &b| {
+                let (qa, qb) = (grid.position(a), grid.position(b));
+                let da =
+                    field.at_node(a) + ((qa[0] - p[0]).powi(2) + (qa[1] - p[1]).powi(2)).sqrt();
+                let db =
+                    field.at_node(b) + ((qb[0] - p[0]).powi(2) + (qb[1] - p[1]).powi(2)).sqrt();
+                da.total_cmp(&db)
+            })?;
+        let mut cur = start;
+        let mut best = grid.position(start);
+        let max_hops = (LOOKAHEAD / grid.cell()).ceil() as usize;
+        for _ in 0..max_hops {
+            let next = grid
+                .links(cur)
+                .iter()
+                .copied()
+                .filter(|&n| n != NONE)
+                .min_by(|&a, &b| field.at_node(a).total_cmp(&field.at_node(b)));
+            let Some(next) = next.filter(|&n| field.at_node(n) < field.at_node(cur)) else {
+                break;
+            };
+            cur = next;
+            let q = grid.position(cur);
+            if grid.walk_straight(start, q) != Some(cur) {
+                break;
+            }
+            best = q;
+        }
+        let [dx, dy] = [best[0] - p[0], best[1] - p[1]];
+        if dx * dx + dy * dy < 1e-6 {
+            // At the end of the descent: the goal itself.
+            let g = field.goal();
+            let [hx, hy] = heading_direction(heading_of(g[0] - p[0], g[1] - p[1]));
+            return Some([p[0] + hx, p[1] + hy, p[2]]);
+        }
+        Some(best)
+    }
+}
