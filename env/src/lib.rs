@@ -1,9 +1,12 @@
 //! Environments for spatialnav: episodes and task formats, the discrete navigation-graph
-//! simulator, the vectorised env and the official metrics.
+//! simulator, the continuous simulator, the vectorised env and the official metrics.
 //!
-//! - [`task`]: episodes and their formats (R2R, REVERIE), predictions and the official metrics;
+//! - [`task`]: episodes and their formats (R2R, REVERIE, R2R-CE and RxR-CE), predictions and
+//!   the official metrics (discrete, and continuous as VLN-CE computes them);
 //! - [`discrete`]: the graph simulator ([`discrete::sim`]), the split it runs on
 //!   ([`discrete::world`]) and the vector env ([`discrete::vector`]);
+//! - [`continuous`]: the agent's capsule on rapier against the scene mesh, geodesic distance
+//!   fields over a navigable grid, waypoint candidates and the continuous simulator;
 //! - [`observe`]: the observations a policy sees (spatial map, compass image, remote objects,
 //!   text) and the quality report of the scene graphs they are derived from;
 //! - [`render`]: the egocentric rasteriser;
@@ -16,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+pub mod continuous;
 pub mod discrete;
 pub mod error;
 pub mod observe;
