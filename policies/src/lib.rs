@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod baselines;
+pub mod continuous;
 pub mod error;
 pub mod grounding;
 pub mod llm;

@@ -178,8 +178,14 @@ fn llm_totals<'a>(records: impl Iterator<Item = &'a EpisodeRecord>) -> serde_jso
 
 /// The episode indices a rollout runs, in the split's order.
 pub fn select_episodes(world: &DiscreteWorld, episodes: Option<usize>, seed: u64) -> Vec<usize> {
-    let mut all: Vec<usize> = (0..world.len()).collect();
-    if let Some(n) = episodes.filter(|&n| n < world.len()) {
+    select_episodes_n(world.len(), episodes, seed)
+}
+
+/// [`select_episodes`] over `len` episodes of any world: all, or a seeded sample of
+/// `episodes` in file order (the paper's 100 R2R-CE and 200 RxR-CE subsets).
+pub fn select_episodes_n(len: usize, episodes: Option<usize>, seed: u64) -> Vec<usize> {
+    let mut all: Vec<usize> = (0..len).collect();
+    if let Some(n) = episodes.filter(|&n| n < len) {
         all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
         all.truncate(n);
         all.sort_unstable();

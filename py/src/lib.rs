@@ -4,6 +4,7 @@
 use pyo3::prelude::*;
 
 mod bench;
+mod continuous;
 mod discrete;
 mod errors;
 mod evaluate;
@@ -35,6 +36,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(observe::observation_shapes, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_presets, m)?)?;
     m.add_class::<llm::LlmClient>()?;
+    m.add_class::<continuous::ContinuousWorld>()?;
+    m.add_class::<continuous::ContinuousEnv>()?;
+    m.add_function(wrap_pyfunction!(continuous::continuous_rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(continuous::bench_continuous, m)?)?;
     m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;
     m.add_function(wrap_pyfunction!(bench::load_all_graphs, m)?)?;
     m.add_function(wrap_pyfunction!(house::generate_dataset, m)?)?;

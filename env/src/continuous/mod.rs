@@ -16,18 +16,25 @@
 //! - [`frame`]: the one place where `[f64; 3]` world points become rapier's glam vectors and
 //!   headings become directions (z up, heading 0 = +y, clockwise positive).
 //!
-//! Nothing here knows about episodes, task formats or metrics: those build on
-//! this module's small API.
+//! - [`timing`]: what `spatialnav bench continuous` measures, with its reference.
+//! - [`world`]: a continuous split: its episodes (`task::vlnce`), their dense ground truth and
+//!   every scene built once; the built-in split carries the procedural houses' R2R episodes
+//!   into continuous space.
+//!
+//! The simulator knows nothing of task formats or metrics: [`world`] joins it to them.
 
 pub mod frame;
 pub mod geodesic;
 pub mod motion;
 pub mod navgrid;
 pub mod sim;
+pub mod timing;
 pub mod waypoints;
+pub mod world;
 
 pub use geodesic::DistanceField;
 pub use motion::{AgentConfig, CollisionWorld, MeshReport, MoveOutcome, Mover, RayHit};
 pub use navgrid::{NavGrid, NavGridConfig};
 pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
 pub use waypoints::{Waypoint, WaypointConfig};
+pub use world::{ContinuousRecord, ContinuousWorld};

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Iterator, Sequence
 
 from spatialnav import _core
-from spatialnav.registration import ENV_IDS, env_kwargs
+from spatialnav.registration import CONTINUOUS_ENV_IDS, ENV_IDS, env_kwargs
 from spatialnav.spaces import check_scenes, open_world
 
 DESCRIPTION = (
@@ -33,7 +33,7 @@ EPILOG = """examples:
   spatialnav <command> --help    (each command's options and an example)
 """
 
-ENV_HELP = f"the env id: one of {', '.join(ENV_IDS)}"
+ENV_HELP = f"the env id: one of {', '.join([*ENV_IDS, *CONTINUOUS_ENV_IDS])}"
 SPLIT_HELP = "the split (default: builtin for the Synthetic ids, else val_unseen)"
 SEED_HELP = "the seed of every random choice; the same seed gives the same results (default 0)"
 MAX_STEPS_HELP = f"decisions per episode before it truncates (default {_core.DEFAULT_MAX_STEPS})"
@@ -316,7 +316,35 @@ def format_llm_line(llm: dict) -> str:
     )
 
 
+def cmd_rollout_continuous(args: argparse.Namespace) -> int:
+    """``rollout`` on a continuous id: the low-level baselines over the built-in houses."""
+    from spatialnav.continuous_env import continuous_world
+
+    if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
+        raise _core.SpatialNavError(
+            f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir): "
+            "the real R2R-CE scans' meshes are not part of the data here"
+        )
+    task = CONTINUOUS_ENV_IDS[args.env]["task"]
+    world = continuous_world(task)
+    identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": "builtin"}
+    summary = _core.continuous_rollout(world, args.policy, args.out, args.episodes, args.seed, identity)
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"{args.env} builtin, policy {args.policy}, seed {args.seed} -> {args.out}")
+    print(f"{'metric':<12}{'value':>8}")
+    for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "collisions", "steps"):
+        value = summary[key]
+        shown = f"{100 * value:.2f}%" if key in ("OSR", "SR", "SPL", "nDTW", "SDTW") else f"{value:.2f}"
+        print(f"{key:<12}{shown:>8}")
+    print(f"{'episodes':<12}{int(summary['episodes']):>8}")
+    return 0
+
+
 def cmd_rollout(args: argparse.Namespace) -> int:
+    if args.env in CONTINUOUS_ENV_IDS:
+        return cmd_rollout_continuous(args)
     world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
     config = parse_policy_config(args.policy_config)
     policy = load_policy(args.policy, config)
@@ -858,7 +886,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Run a benchmark; each prints a table with a reference measured in the same run.",
         "spatialnav bench discrete --json",
     )
-    be.add_argument("what", choices=["discrete", "houses", "llm", "observations", "ssg"])
+    be.add_argument("what", choices=["continuous", "discrete", "houses", "llm", "observations", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
     return parser

@@ -33,6 +33,14 @@ ENV_IDS = {
 }
 
 
+#: The continuous ids (VLN-CE's low-level actions) → keyword arguments of the continuous env.
+#: Only the built-in houses: the real R2R-CE scans' meshes are not part of the data here.
+CONTINUOUS_ENV_IDS = {
+    "SpatialNav/Synthetic-R2R-CE-v0": {"task": "r2r-ce"},
+    "SpatialNav/Synthetic-RxR-CE-v0": {"task": "rxr-ce"},
+}
+
+
 def env_id(task: str, source: str) -> str:
     """The id that runs ``task`` from ``source``."""
     for name, kwargs in ENV_IDS.items():
@@ -42,9 +50,13 @@ def env_id(task: str, source: str) -> str:
 
 
 def env_kwargs(name: str) -> dict:
-    """The keyword arguments of an id; an unknown id is an error that lists the known ones."""
+    """The keyword arguments of a discrete id; an unknown id is an error that lists the known
+    ones (a continuous id says so)."""
+    if name in CONTINUOUS_ENV_IDS:
+        raise _core.SpatialNavError(f"{name} is a continuous env: this command runs the discrete ones")
     if name not in ENV_IDS:
-        raise _core.SpatialNavError(f"unknown env {name!r}: expected one of {', '.join(ENV_IDS)}")
+        known = ", ".join([*ENV_IDS, *CONTINUOUS_ENV_IDS])
+        raise _core.SpatialNavError(f"unknown env {name!r}: expected one of {known}")
     return dict(ENV_IDS[name])
 
 
@@ -55,6 +67,13 @@ def register_envs() -> None:
             id=name,
             entry_point="spatialnav.discrete_env:DiscreteNavEnv",
             vector_entry_point="spatialnav.vector_env:DiscreteNavVectorEnv",
+            kwargs=dict(kwargs),
+            disable_env_checker=False,
+        )
+    for name, kwargs in CONTINUOUS_ENV_IDS.items():
+        gym.register(
+            id=name,
+            entry_point="spatialnav.continuous_env:ContinuousNavEnv",
             kwargs=dict(kwargs),
             disable_env_checker=False,
         )

@@ -1,0 +1,136 @@
+//! What `spatialnav bench continuous` measures, with its reference timed in the same run:
+//! low-level steps per second on one core without images (VLN-CE's random mix of
+//! MOVE_FORWARD, TURN_LEFT and TURN_RIGHT), against the naive reference (the controller's
+//! default settings and a fresh physics world and query pipeline per forward move); steps per
+//! second with the compass image rendered at the agent's exact pose; an episode reset (the
+//! goal's distance field included); the waypoint predictor.
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spatialnav_scenes::house::{self, HouseConfig};
+
+use super::motion::{naive_forward, AgentConfig};
+use super::sim::{ContinuousScene, ContinuousSim, LowLevelAction};
+use crate::error::Result;
+use crate::observe::observation::AgentPlace;
+use crate::observe::observer::{ObservationConfig, Observer, SceneSource};
+
+/// The measurements.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ContinuousTiming {
+    /// Low-level steps per second, no images, one core.
+    pub steps_per_s: f64,
+    /// The naive reference's steps per second, same actions.
+    pub naive_steps_per_s: f64,
+    /// Steps per second with the compass image at every step.
+    pub compass_steps_per_s: f64,
+    /// One episode reset, the distance field included (s).
+    pub reset_s: f64,
+    /// One waypoint proposal (ms).
+    pub waypoints_ms: f64,
+    /// Building the scene: collision world and navigable grid (s).
+    pub scene_s: f64,
+}
+
+/// Times the continuous simulator in built-in house `seed` over `steps` low-level steps (the
+/// compass over `compass_steps`); run it inside a one-thread pool for the one-core figures.
+pub fn time_continuous(seed: u64, steps: usize, compass_steps: usize) -> Result<ContinuousTiming> {
+    let scene = house::generate(seed, &HouseConfig::default())?;
+    let t = Instant::now();
+    let built = std::sync::Arc::new(ContinuousScene::new(&scene.mesh, &AgentConfig::r2r_ce())?);
+    let scene_s = t.elapsed().as_secs_f64();
+    let floor = |v: &spatialnav_scenes::Viewpoint| {
+        [
+            v.position[0],
+            v.position[1],
+            v.position[2] - v.height.unwrap_or(1.5),
+        ]
+    };
+    let points: Vec<[f64; 3]> = scene.graph.viewpoints().iter().map(floor).collect();
+    let (start, goal) = (points[0], points[points.len() - 1]);
+    let mut sim = ContinuousSim::new(built.clone());
+    let t = Instant::now();
+    let resets = 20;
+    for _ in 0..resets {
+        sim.reset(start, 0.0, goal)?;
+    }
+    let reset_s = t.elapsed().as_secs_f64() / resets as f64;
+    let t = Instant::now();
+    let proposals = 200;
+    for k in 0..proposals {
+        sim.reset(points[k % points.len()], 0.0, goal)?;
+        std::hint::black_box(sim.waypoints().len());
+    }
+    let waypoints_ms = (t.elapsed().as_secs_f64() / proposals as f64 - reset_s).max(0.0) * 1e3;
+    let mix = [
+        LowLevelAction::MoveForward,
+        LowLevelAction::TurnLeft,
+        LowLevelAction::TurnRight,
+    ];
+    let actions: Vec<LowLevelAction> = {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..steps).map(|_| mix[rng.random_range(0..3)]).collect()
+    };
+    // Ours: the simulator's own steps, reset every 400 (before its 500-step limit).
+    sim.reset(start, 0.0, goal)?;
+    let t = Instant::now();
+    for (i, &a) in actions.iter().enumerate() {
+        if i % 400 == 399 {
+            sim.reset(points[(i / 400) % points.len()], 0.0, goal)?;
+        }
+        sim.step(a)?;
+    }
+    let steps_per_s = steps as f64 / t.elapsed().as_secs_f64();
+    // The naive reference: the same actions, a fresh world per forward move.
+    let (mover, world) = (built.mover(), built.world());
+    let mut feet = sim.state().position;
+    let mut heading = 0.0;
+    let turn = mover.config().turn_angle;
+    let t = Instant::now();
+    for &a in &actions {
+        match a {
+            LowLevelAction::MoveForward => {
+                feet = naive_forward(mover, world, feet, heading).position
+            }
+            LowLevelAction::TurnLeft => heading -= turn,
+            _ => heading += turn,
+        }
+    }
+    let naive_steps_per_s = steps as f64 / t.elapsed().as_secs_f64();
+    // With the compass image rendered where the agent stands.
+    let compass = ObservationConfig {
+        panorama: crate::observe::observer::PanoramaKind::Compass,
+        ..ObservationConfig::default()
+    };
+    let observer = Observer::new(compass, SceneSource::Builtin)?;
+    sim.reset(start, 0.0, goal)?;
+    let camera = |p: [f64; 3]| [p[0], p[1], p[2] + HouseConfig::default().camera_height];
+    let place = |s: &ContinuousSim| AgentPlace {
+        scan: scene.id().to_string(),
+        place: None,
+        position: camera(s.state().position),
+        heading: s.state().heading,
+        candidates: Vec::new(),
+        trail: Vec::new(),
+    };
+    observer.observe(&place(&sim))?;
+    let t = Instant::now();
+    for &a in actions.iter().take(compass_steps) {
+        if sim.state().done {
+            sim.reset(start, 0.0, goal)?;
+        }
+        sim.step(a)?;
+        std::hint::black_box(observer.observe(&place(&sim))?);
+    }
+    let compass_steps_per_s = compass_steps as f64 / t.elapsed().as_secs_f64();
+    Ok(ContinuousTiming {
+        steps_per_s,
+        naive_steps_per_s,
+        compass_steps_per_s,
+        reset_s,
+        waypoints_ms,
+        scene_s,
+    })
+}

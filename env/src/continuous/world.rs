@@ -1,0 +1,241 @@
+//! A continuous split ready to simulate: its episodes (VLN-CE's form, world frame), their
+//! dense ground truth, and each scene's collision world and navigable grid, built once.
+//!
+//! The built-in split (`SpatialNav/Synthetic-R2R-CE-v0`) is the built-in procedural houses'
+//! R2R episodes carried into continuous space: the start and the goal are the floor under the
+//! first and last viewpoints of the discrete path, the reference path the floor under each of
+//! its viewpoints, the heading the same. The dense ground truth is what VLN-CE's comes from, a
+//! shortest-path follower: the oracle walked from the start, its positions as they change. An
+//! episode the oracle cannot bring within the success distance is left out, and counted.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use spatialnav_scenes::house::{self, HouseConfig};
+
+use super::motion::AgentConfig;
+use super::sim::{ContinuousScene, ContinuousSim, LowLevelAction};
+use crate::error::{EnvError, Result};
+use crate::task::metrics::continuous::{
+    score, ContinuousOutcome, ContinuousScore, SUCCESS_DISTANCE,
+};
+use crate::task::vlnce::{ContinuousEpisode, DenseTruth};
+use crate::{DiscreteConfig, Task};
+
+/// The actions the dense ground truth's oracle may take before it gives up.
+const ORACLE_LIMIT: usize = 1000;
+
+/// Episodes and scenes of one continuous split.
+#[derive(Debug)]
+pub struct ContinuousWorld {
+    name: String,
+    agent: AgentConfig,
+    episodes: Vec<ContinuousEpisode>,
+    truth: BTreeMap<String, DenseTruth>,
+    scenes: BTreeMap<String, Arc<ContinuousScene>>,
+    dropped: usize,
+}
+
+/// One finished episode of a continuous rollout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContinuousRecord {
+    /// The episode id.
+    pub episode_id: String,
+    /// The scan.
+    pub scan: String,
+    /// The agent's pose after every action, the start first: (position, heading).
+    pub poses: Vec<([f64; 3], f64)>,
+    /// The low-level actions taken.
+    pub actions: Vec<LowLevelAction>,
+    /// Whether it ended with STOP.
+    pub stopped: bool,
+    /// Its score.
+    pub score: ContinuousScore,
+}
+
+impl ContinuousWorld {
+    /// The built-in houses' R2R episodes in continuous space, for `agent` (R2R-CE or RxR-CE).
+    pub fn builtin(agent: AgentConfig) -> Result<Self> {
+        agent.validate()?;
+        let discrete =
+            crate::synthetic::house_dataset::builtin_world(Task::R2r, DiscreteConfig::default())?;
+        let config = HouseConfig::default();
+        let seeds = crate::synthetic::house_dataset::BUILTIN_SEEDS;
+        let built: Vec<(String, Arc<ContinuousScene>)> =
+            spatialnav_scenes::worker_pool::install(|| {
+                seeds
+                    .par_iter()
+                    .map(|&seed| -> Result<(String, Arc<ContinuousScene>)> {
+                        let scene = house::generate(seed, &config)?;
+                        Ok((
+                            scene.id().to_string(),
+                            Arc::new(ContinuousScene::new(&scene.mesh, &agent)?),
+                        ))
+                    })
+                    .collect::<Result<Vec<_>>>()
+            })?;
+        let scenes: BTreeMap<String, Arc<ContinuousScene>> = built.into_iter().collect();
+        let floor_of = |scan: &str, id: &str| -> Option<[f64; 3]> {
+            let g = discrete.graph(scan)?;
+            let vp = g.viewpoint(g.index_of(id)?);
+            let h = vp.height.unwrap_or(config.camera_height);
+            Some([vp.position[0], vp.position[1], vp.position[2] - h])
+        };
+        let candidates: Vec<ContinuousEpisode> = discrete
+            .episodes()
+            .iter()
+            .filter_map(|e| {
+                let reference: Vec<[f64; 3]> = e
+                    .path
+                    .iter()
+                    .map(|id| floor_of(&e.scan, id))
+                    .collect::<Option<_>>()?;
+                Some(ContinuousEpisode {
+                    episode_id: e.instr_id.clone(),
+                    trajectory_id: e.path_id.parse().ok(),
+                    scan: e.scan.clone(),
+                    start: reference[0],
+                    heading: e.heading,
+                    goal: *reference.last()?,
+                    goal_radius: SUCCESS_DISTANCE,
+                    instruction: e.instruction.clone(),
+                    language: None,
+                    reference_path: reference,
+                    geodesic_distance: None,
+                })
+            })
+            .collect();
+        let walked: Vec<Option<(ContinuousEpisode, DenseTruth)>> =
+            spatialnav_scenes::worker_pool::install(|| {
+                candidates
+                    .into_par_iter()
+                    .map(|mut e| {
+                        let scene = scenes.get(&e.scan)?.clone();
+                        let mut sim = ContinuousSim::new(scene);
+                        sim.reset(e.start, e.heading, e.goal).ok()?;
+                        e.geodesic_distance = Some(sim.distance_to_goal());
+                        let mut actions = Vec::new();
+                        while !sim.state().done && actions.len() < ORACLE_LIMIT {
+                            let a = sim.oracle_action();
+                            sim.step(a).ok()?;
+                            actions.push(match a {
+                                LowLevelAction::Stop => 0,
+                                LowLevelAction::MoveForward => 1,
+                                LowLevelAction::TurnLeft => 2,
+                                _ => 3,
+                            });
+                        }
+                        (sim.state().stopped && sim.distance_to_goal() < SUCCESS_DISTANCE).then(
+                            || {
+                                let locations = sim.state().trail.clone();
+                                let forward_steps = actions.iter().filter(|&&a| a == 1).count();
+                                (
+                                    e,
+                                    DenseTruth {
+                                        locations,
+                                        actions,
+                                        forward_steps,
+                                    },
+                                )
+                            },
+                        )
+                    })
+                    .collect()
+            });
+        let total = walked.len();
+        let kept: Vec<(ContinuousEpisode, DenseTruth)> = walked.into_iter().flatten().collect();
+        let dropped = total - kept.len();
+        let truth = kept
+            .iter()
+            .map(|(e, t)| (e.episode_id.clone(), t.clone()))
+            .collect();
+        let episodes = kept.into_iter().map(|(e, _)| e).collect();
+        Ok(Self {
+            name: "builtin".into(),
+            agent,
+            episodes,
+            truth,
+            scenes,
+            dropped,
+        })
+    }
+
+    /// The split's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &AgentConfig {
+        &self.agent
+    }
+
+    /// The episodes.
+    pub fn episodes(&self) -> &[ContinuousEpisode] {
+        &self.episodes
+    }
+
+    /// An episode's dense ground truth.
+    pub fn truth(&self, episode_id: &str) -> Option<&DenseTruth> {
+        self.truth.get(episode_id)
+    }
+
+    /// How many episodes were left out because the oracle could not walk them.
+    pub fn dropped(&self) -> usize {
+        self.dropped
+    }
+
+    /// The scene of a scan.
+    pub fn scene(&self, scan: &str) -> Option<&Arc<ContinuousScene>> {
+        self.scenes.get(scan)
+    }
+
+    /// A simulator at the start of episode `index`.
+    pub fn start(&self, index: usize) -> Result<ContinuousSim> {
+        let e = self.episodes.get(index).ok_or_else(|| {
+            EnvError::Config(format!(
+                "episode index {index} out of range ({} episodes)",
+                self.episodes.len()
+            ))
+        })?;
+        let scene = self.scenes.get(&e.scan).ok_or_else(|| {
+            EnvError::Config(format!("episode {}: no scene {}", e.episode_id, e.scan))
+        })?;
+        let mut sim = ContinuousSim::new(scene.clone());
+        sim.reset(e.start, e.heading, e.goal)?;
+        Ok(sim)
+    }
+
+    /// Scores a finished walk of episode `index`: `poses` after every action, start first.
+    pub fn score(
+        &self,
+        index: usize,
+        sim: &ContinuousSim,
+        poses: &[([f64; 3], f64)],
+    ) -> Result<ContinuousScore> {
+        let e = &self.episodes[index];
+        let scene = &self.scenes[&e.scan];
+        let field = crate::continuous::geodesic::DistanceField::new(scene.grid(), e.goal)?;
+        let positions: Vec<[f64; 3]> = poses.iter().map(|p| p.0).collect();
+        let distances: Vec<f64> = positions
+            .iter()
+            .map(|&p| field.distance(scene.grid(), p).unwrap_or(f64::INFINITY))
+            .collect();
+        let reference = self
+            .truth
+            .get(&e.episode_id)
+            .map_or(&e.reference_path, |t| &t.locations);
+        let start_distance = e.geodesic_distance.unwrap_or(distances[0]);
+        let state = sim.state();
+        Ok(score(&ContinuousOutcome {
+            trajectory: &positions,
+            goal_distances: &distances,
+            stopped: state.stopped,
+            start_distance,
+            reference,
+            collisions: state.collisions,
+            steps: state.steps,
+        }))
+    }
+}

@@ -1,0 +1,89 @@
+"""The continuous env (VLN-CE's low-level action space) as a Gymnasium env.
+
+``SpatialNav/Synthetic-R2R-CE-v0`` and ``SpatialNav/Synthetic-RxR-CE-v0`` put the agent's
+capsule in the built-in procedural houses, moved by rapier's character controller against
+their meshes (the Rust core, ``env::continuous``). Actions are VLN-CE's numbers: 0 STOP,
+1 MOVE_FORWARD (0.25 m), 2 TURN_LEFT, 3 TURN_RIGHT (15° for R2R-CE, 30° for RxR-CE), and for
+RxR-CE 4 LOOK_UP, 5 LOOK_DOWN. An episode ends at STOP (terminated) or after 500 actions
+(truncated). The reward is the decrease of the geodesic distance to the goal, plus 1 for a
+STOP within 3 m. ``info`` holds the distance, the collisions and, at the end, ``success``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from spatialnav import _core
+from spatialnav.spaces import instruction_space
+
+#: Success: STOP within this geodesic distance of the goal (m).
+SUCCESS_DISTANCE = 3.0
+
+_WORLDS: dict[str, Any] = {}
+
+
+def continuous_world(task: str):
+    """The built-in continuous world of ``task`` (``r2r-ce`` or ``rxr-ce``), built once per
+    process and shared by every env and rollout."""
+    if task not in _WORLDS:
+        _WORLDS[task] = _core.ContinuousWorld.builtin(task)
+    return _WORLDS[task]
+
+
+class ContinuousNavEnv(gym.Env):
+    """One continuous episode at a time over a :class:`spatialnav._core.ContinuousWorld`."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: str = "r2r-ce", world=None):
+        self.world = world if world is not None else continuous_world(task)
+        self._sim = _core.ContinuousEnv(self.world)
+        agent = self.world.agent()
+        self.action_space = spaces.Discrete(6 if agent["tilt_angle"] is not None else 4)
+        self.observation_space = spaces.Dict(
+            {
+                "position": spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64),
+                "heading": spaces.Box(-np.pi, np.pi, shape=(1,), dtype=np.float64),
+                "elevation": spaces.Box(-np.pi / 2, np.pi / 2, shape=(1,), dtype=np.float64),
+                "instruction": instruction_space(self.world),
+            }
+        )
+        self._index = 0
+        self._distance = 0.0
+
+    def _obs(self) -> dict[str, Any]:
+        s = self._sim.state()
+        return {
+            "position": np.asarray(s["position"], dtype=np.float64),
+            "heading": np.asarray([s["heading"]], dtype=np.float64),
+            "elevation": np.asarray([s["elevation"]], dtype=np.float64),
+            "instruction": self.world.episode(self._index)["instruction"],
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options and "episode" in options:
+            self._index = int(options["episode"])
+        else:
+            self._index = int(self.np_random.integers(len(self.world)))
+        self._sim.reset(self._index)
+        self._distance = self._sim.distance_to_goal()
+        episode = self.world.episode(self._index)
+        return self._obs(), {"episode_id": episode["episode_id"], "distance_to_goal": self._distance}
+
+    def step(self, action):
+        collided = self._sim.step(int(action))
+        distance = self._sim.distance_to_goal()
+        reward = self._distance - distance
+        self._distance = distance
+        s = self._sim.state()
+        success = s["stopped"] and distance < SUCCESS_DISTANCE
+        reward += 1.0 if success else 0.0
+        info = {"distance_to_goal": distance, "collided": collided, "collisions": s["collisions"]}
+        if s["done"]:
+            info["success"] = success
+        return self._obs(), float(reward), bool(s["stopped"]), bool(s["done"] and not s["stopped"]), info

@@ -1,0 +1,281 @@
+//! The continuous simulator from Python: a split ([`ContinuousWorld`]), one episode stepped by
+//! low-level actions or waypoints ([`ContinuousEnv`]), rollouts of the low-level baselines.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use spatialnav_env::continuous::{
+    AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction,
+};
+use spatialnav_policies::continuous::{rollout_continuous, write_continuous_run};
+
+use crate::errors::to_py;
+
+/// The agent of a task name: `"r2r-ce"` or `"rxr-ce"`.
+fn agent_of(task: &str) -> PyResult<AgentConfig> {
+    match task {
+        "r2r-ce" => Ok(AgentConfig::r2r_ce()),
+        "rxr-ce" => Ok(AgentConfig::rxr_ce()),
+        other => Err(to_py(format!(
+            "continuous task {other:?}: expected r2r-ce or rxr-ce"
+        ))),
+    }
+}
+
+/// A continuous split: episodes, dense ground truth and scenes.
+#[pyclass(module = "spatialnav._core", frozen)]
+pub struct ContinuousWorld {
+    pub(crate) inner: Arc<RustWorld>,
+    task: String,
+}
+
+#[pymethods]
+impl ContinuousWorld {
+    /// The built-in houses' R2R episodes in continuous space, for the agent of `task`
+    /// (`"r2r-ce"` or `"rxr-ce"`).
+    #[staticmethod]
+    #[pyo3(signature = (task="r2r-ce"))]
+    fn builtin(py: Python<'_>, task: &str) -> PyResult<Self> {
+        let agent = agent_of(task)?;
+        let inner = py.detach(|| RustWorld::builtin(agent)).map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(inner),
+            task: task.to_string(),
+        })
+    }
+
+    /// The number of episodes.
+    fn __len__(&self) -> usize {
+        self.inner.episodes().len()
+    }
+
+    /// Every episode's instruction, in order.
+    fn instructions(&self) -> Vec<String> {
+        self.inner
+            .episodes()
+            .iter()
+            .map(|e| e.instruction.clone())
+            .collect()
+    }
+
+    /// The task name (`r2r-ce` or `rxr-ce`).
+    #[getter]
+    fn task(&self) -> &str {
+        &self.task
+    }
+
+    /// How many built-in episodes were left out because the oracle could not walk them.
+    #[getter]
+    fn dropped(&self) -> usize {
+        self.inner.dropped()
+    }
+
+    /// The agent's settings: radius, height, forward step, turn angle, tilt angle, max steps.
+    fn agent<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let a = self.inner.agent();
+        let d = PyDict::new(py);
+        d.set_item("radius", a.radius)?;
+        d.set_item("height", a.height)?;
+        d.set_item("forward_step", a.forward_step)?;
+        d.set_item("turn_angle", a.turn_angle)?;
+        d.set_item("tilt_angle", a.tilt_angle)?;
+        d.set_item("max_steps", a.max_steps)?;
+        Ok(d)
+    }
+
+    /// Episode `index`: id, scan, instruction, start, goal (world frame, z up), heading.
+    fn episode<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        let e = self
+            .inner
+            .episodes()
+            .get(index)
+            .ok_or_else(|| to_py(format!("episode index {index} out of range")))?;
+        let d = PyDict::new(py);
+        d.set_item("episode_id", &e.episode_id)?;
+        d.set_item("scan", &e.scan)?;
+        d.set_item("instruction", &e.instruction)?;
+        d.set_item("start", e.start.to_vec())?;
+        d.set_item("goal", e.goal.to_vec())?;
+        d.set_item("heading", e.heading)?;
+        d.set_item("geodesic_distance", e.geodesic_distance)?;
+        Ok(d)
+    }
+}
+
+/// One continuous episode at a time.
+#[pyclass(module = "spatialnav._core")]
+pub struct ContinuousEnv {
+    world: Arc<RustWorld>,
+    sim: Option<ContinuousSim>,
+    index: usize,
+}
+
+/// The low-level action of its number: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT,
+/// 4 LOOK_UP, 5 LOOK_DOWN (VLN-CE's numbering).
+fn action_of(k: usize) -> PyResult<LowLevelAction> {
+    [
+        LowLevelAction::Stop,
+        LowLevelAction::MoveForward,
+        LowLevelAction::TurnLeft,
+        LowLevelAction::TurnRight,
+        LowLevelAction::LookUp,
+        LowLevelAction::LookDown,
+    ]
+    .get(k)
+    .copied()
+    .ok_or_else(|| {
+        crate::errors::InvalidActionError::new_err(format!(
+            "action {k}: expected 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT, 4 LOOK_UP or 5 LOOK_DOWN"
+        ))
+    })
+}
+
+#[pymethods]
+impl ContinuousEnv {
+    /// An env over `world`; call `reset` first.
+    #[new]
+    fn new(world: PyRef<'_, ContinuousWorld>) -> Self {
+        Self {
+            world: world.inner.clone(),
+            sim: None,
+            index: 0,
+        }
+    }
+
+    /// Starts episode `index`.
+    fn reset(&mut self, py: Python<'_>, index: usize) -> PyResult<()> {
+        let world = self.world.clone();
+        self.sim = Some(py.detach(|| world.start(index)).map_err(to_py)?);
+        self.index = index;
+        Ok(())
+    }
+
+    /// Takes a low-level action; returns whether the move collided.
+    fn step(&mut self, action: usize) -> PyResult<bool> {
+        let a = action_of(action)?;
+        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        Ok(sim.step(a).map_err(to_py)?.collided)
+    }
+
+    /// Takes waypoint `k` of the current candidates (turn, then forward steps).
+    fn step_waypoint(&mut self, k: usize) -> PyResult<bool> {
+        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        Ok(sim.step_waypoint(k).map_err(to_py)?.collided)
+    }
+
+    /// The waypoint candidates here: (relative heading, distance, position) each.
+    fn waypoints(&mut self) -> PyResult<Vec<(f64, f64, [f64; 3])>> {
+        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        Ok(sim
+            .waypoints()
+            .iter()
+            .map(|w| (w.relative_heading, w.distance, w.position))
+            .collect())
+    }
+
+    /// The state: position, heading, elevation, steps, collisions, done, stopped.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
+        let s = sim.state();
+        let d = PyDict::new(py);
+        d.set_item("position", s.position.to_vec())?;
+        d.set_item("heading", s.heading)?;
+        d.set_item("elevation", s.elevation)?;
+        d.set_item("steps", s.steps)?;
+        d.set_item("collisions", s.collisions)?;
+        d.set_item("done", s.done)?;
+        d.set_item("stopped", s.stopped)?;
+        Ok(d)
+    }
+
+    /// The geodesic distance to the goal (privileged: for rewards and metrics).
+    fn distance_to_goal(&self) -> PyResult<f64> {
+        Ok(self
+            .sim
+            .as_ref()
+            .ok_or_else(|| to_py("call reset first"))?
+            .distance_to_goal())
+    }
+
+    /// The oracle's next low-level action number (privileged).
+    fn oracle_action(&self) -> PyResult<usize> {
+        let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
+        Ok(match sim.oracle_action() {
+            LowLevelAction::Stop => 0,
+            LowLevelAction::MoveForward => 1,
+            LowLevelAction::TurnLeft => 2,
+            LowLevelAction::TurnRight => 3,
+            LowLevelAction::LookUp => 4,
+            LowLevelAction::LookDown => 5,
+        })
+    }
+}
+
+/// Runs a low-level baseline (`oracle`, `random`, `forward`) over `world` (all episodes, or a
+/// seeded sample of `episodes`) and writes the run folder `out_dir`; returns the summary.
+#[pyfunction]
+#[pyo3(signature = (world, policy, out_dir, episodes=None, seed=0, identity=None))]
+pub fn continuous_rollout<'py>(
+    py: Python<'py>,
+    world: PyRef<'_, ContinuousWorld>,
+    policy: String,
+    out_dir: PathBuf,
+    episodes: Option<usize>,
+    seed: u64,
+    identity: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let identity = match identity {
+        Some(d) => crate::llm::json_from_py(py, d.as_any())?,
+        None => serde_json::Value::Null,
+    };
+    let inner = world.inner.clone();
+    let summary = py
+        .detach(|| {
+            let records = rollout_continuous(&inner, &policy, episodes, seed)?;
+            write_continuous_run(&out_dir, &records, identity)
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    for (k, v) in summary {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+/// Times the continuous simulator on one core in built-in house `seed` (see the Rust
+/// `continuous::timing`): steps/s with and without the compass image, the naive reference's
+/// steps/s in the same run, a reset, a waypoint proposal.
+#[pyfunction]
+#[pyo3(signature = (seed=1, steps=20_000, compass_steps=60))]
+pub fn bench_continuous<'py>(
+    py: Python<'py>,
+    seed: u64,
+    steps: usize,
+    compass_steps: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let t = py
+        .detach(|| {
+            pool.install(|| {
+                spatialnav_env::continuous::timing::time_continuous(seed, steps, compass_steps)
+            })
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    for (k, v) in [
+        ("steps_per_s", t.steps_per_s),
+        ("naive_steps_per_s", t.naive_steps_per_s),
+        ("compass_steps_per_s", t.compass_steps_per_s),
+        ("reset_s", t.reset_s),
+        ("waypoints_ms", t.waypoints_ms),
+        ("scene_s", t.scene_s),
+    ] {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}

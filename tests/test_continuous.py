@@ -1,0 +1,60 @@
+"""The continuous env (VLN-CE's low-level actions) on the built-in houses: Gymnasium's checker,
+the oracle's rollout and its metrics, baselines, vectorisation and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import pytest
+import spatialnav  # noqa: F401 - registers the ids
+from gymnasium.utils.env_checker import check_env
+from spatialnav.cli import main
+
+IDS = ["SpatialNav/Synthetic-R2R-CE-v0", "SpatialNav/Synthetic-RxR-CE-v0"]
+KEYS = ["TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "collisions", "steps"]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_the_checker_passes_and_the_oracle_walks_to_the_goal(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=4)
+    assert env.observation_space.contains(obs)
+    for _ in range(600):
+        obs, reward, terminated, truncated, info = env.step(env.unwrapped._sim.oracle_action())
+        if terminated or truncated:
+            break
+    assert terminated and info["success"] and info["distance_to_goal"] < 3.0
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync")
+    vec.reset(seed=1)
+    vec.step(vec.action_space.sample())
+
+
+def test_oracle_rollout_metrics(tmp_path):
+    out = tmp_path / "oracle"
+    assert main(["rollout", "--env", IDS[0], "--policy", "oracle", "--out", str(out), "--json"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert all(k in m for k in KEYS)
+    assert m["SR"] >= 0.95 and m["nDTW"] >= 0.9, m
+    predictions = json.loads((out / "predictions.json").read_text())
+    assert len(predictions) == m["episodes"]
+    first = next(iter(predictions.values()))
+    assert first[-1]["stop"] and len(first[0]["position"]) == 3
+    random = tmp_path / "random"
+    argv = ["rollout", "--env", IDS[0], "--policy", "random", "--episodes", "30", "--out", str(random)]
+    assert main([*argv, "--json"]) == 0
+    r = json.loads((random / "metrics.json").read_text())
+    assert r["episodes"] == 30 and r["SR"] == 0.0 and r["steps"] == pytest.approx(500) and r["collisions"] > 0
+
+
+def test_bad_input_fails_clearly(tmp_path, capsys):
+    argv = ["rollout", "--env", IDS[0], "--out", str(tmp_path / "x")]
+    assert main([*argv, "--policy", "grounding"]) == 2
+    assert "does not run in continuous space" in capsys.readouterr().err
+    assert main([*argv, "--policy", "oracle", "--split", "val_unseen"]) == 2
+    assert "runs the built-in houses only" in capsys.readouterr().err
+    env = gym.make(IDS[0])
+    env.reset(seed=0)
+    with pytest.raises(spatialnav.InvalidActionError, match="action 9"):
+        env.step(9)
