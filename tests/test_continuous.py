@@ -58,3 +58,35 @@ def test_bad_input_fails_clearly(tmp_path, capsys):
     env.reset(seed=0)
     with pytest.raises(spatialnav.InvalidActionError, match="action 9"):
         env.step(9)
+
+
+def test_waypoint_agents_run_offline_and_through_an_llm(tmp_path, capsys):
+    from spatialnav.testing.openai_server import OpenAIServer
+
+    waypoint = "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"
+    env = gym.make(waypoint)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=2)
+    assert obs["candidate_mask"].sum() >= 1
+    obs, *_ = env.step(1 + int(obs["candidate_mask"].argmax()))
+    base = ["rollout", "--env", waypoint, "--episodes", "20", "--json"]
+    oracle = tmp_path / "oracle"
+    assert main([*base, "--policy", "oracle", "--out", str(oracle)]) == 0
+    assert json.loads((oracle / "metrics.json").read_text())["SR"] >= 0.7
+    grounding = tmp_path / "grounding"
+    assert main([*base, "--policy", "grounding", "--out", str(grounding)]) == 0
+    random = tmp_path / "random"
+    assert main([*base, "--policy", "random", "--out", str(random)]) == 0
+    capsys.readouterr()
+    with OpenAIServer() as server:
+        llm = ["--llm-base-url", server.base_url, "--llm-model", "loopback-model"]
+        out = tmp_path / "spatialnav"
+        argv = ["rollout", "--env", waypoint, "--episodes", "2", "--json", "--policy", "spatialnav"]
+        assert main([*argv, *llm, "--out", str(out)]) == 0
+        requests = server.chat_requests
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["episodes"] == 2 and len(requests) >= 2
+    # Every request carries the map and the compass image rendered at the agent's pose, and
+    # the waypoint ids as the legal actions.
+    body = json.dumps(requests[0])
+    assert body.count("image_url") >= 2 and '"w1"' in body

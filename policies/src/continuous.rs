@@ -170,3 +170,187 @@ pub fn write_continuous_run(
     )?;
     Ok(summary)
 }
+
+/// Decisions a waypoint episode may take before it is cut off (the low-level step limit
+/// still applies underneath).
+pub const MAX_WAYPOINT_DECISIONS: usize = 40;
+
+/// The camera above the agent's feet, where observations are rendered (m): the houses'
+/// camera height.
+const CAMERA_HEIGHT: f64 = 1.5;
+
+/// The waypoint oracle stops within this geodesic distance of the goal (m).
+const ORACLE_REACH: f64 = 1.0;
+
+fn camera(p: [f64; 3]) -> [f64; 3] {
+    [p[0], p[1], p[2] + CAMERA_HEIGHT]
+}
+
+/// Walks episode `index` of `world` in the waypoint action space with any [`Policy`]: each
+/// decision sees an [`Observation`] whose candidates are the waypoints (ids `w1`…`w5`, their
+/// direction, distance and landing place), with the components `observer` builds at the
+/// agent's exact pose, and the goal when `needs.privileged` (the oracle's waypoint: the one
+/// that brings the agent closest to the goal, or STOP within reach).
+pub fn walk_waypoints(
+    world: &ContinuousWorld,
+    index: usize,
+    policy: &mut dyn crate::policy::Policy,
+    needs: &crate::policy::Needs,
+    observer: Option<&spatialnav_env::observe::observer::Observer>,
+) -> Result<ContinuousRecord> {
+    use spatialnav_env::continuous::DistanceField;
+    use spatialnav_env::observe::observation::{
+        AgentPlace, CandidateView, HistoryStep, Observation, Privileged,
+    };
+    use spatialnav_env::{Action, Task};
+    let e = &world.episodes()[index];
+    let scene = world
+        .scene(&e.scan)
+        .ok_or_else(|| PolicyError::Setting(format!("no scene {}", e.scan)))?;
+    let field = DistanceField::new(scene.grid(), e.goal)?;
+    let mut sim = world.start(index)?;
+    let mut poses = vec![(sim.state().position, sim.state().heading)];
+    let mut actions = Vec::new();
+    let mut history: Vec<HistoryStep> = Vec::new();
+    let place_of = |p: [f64; 3]| format!("{:.2},{:.2},{:.2}", p[0], p[1], p[2]);
+    let mut decisions = 0;
+    while !sim.state().done {
+        let here = sim.state().position;
+        let waypoints = sim.waypoints().to_vec();
+        let candidates: Vec<CandidateView> = waypoints
+            .iter()
+            .enumerate()
+            .map(|(k, w)| CandidateView {
+                slot: k + 1,
+                id: format!("w{}", k + 1),
+                rel_heading: w.relative_heading,
+                rel_elevation: 0.0,
+                distance: w.distance,
+                position: camera(w.position),
+            })
+            .collect();
+        let state = sim.state().clone();
+        let components = match observer {
+            Some(o) => o.observe(&AgentPlace {
+                scan: e.scan.clone(),
+                place: None,
+                position: camera(here),
+                heading: state.heading,
+                candidates: candidates.iter().map(|c| c.position).collect(),
+                trail: state.trail.iter().map(|&p| camera(p)).collect(),
+            })?,
+            None => Default::default(),
+        };
+        let distance = sim.distance_to_goal();
+        let privileged = needs.privileged.then(|| {
+            let best = waypoints
+                .iter()
+                .enumerate()
+                .filter_map(|(k, w)| Some((k, field.distance(scene.grid(), w.position)?)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            // STOP within reach; else the waypoint closest to the goal, even one that gains
+            // nothing (round a corner the five waypoints may all lead sideways).
+            let oracle_action = match best {
+                Some((k, _)) if distance > ORACLE_REACH => Action::Move(k),
+                _ => Action::Stop { object: None },
+            };
+            Privileged {
+                oracle_action,
+                goal_distance: distance,
+            }
+        });
+        let obs = Observation {
+            task: Task::R2r,
+            instr_id: e.episode_id.clone(),
+            scan: e.scan.clone(),
+            instruction: e.instruction.clone(),
+            step: decisions,
+            max_steps: MAX_WAYPOINT_DECISIONS,
+            place: place_of(here),
+            position: camera(here),
+            heading: state.heading,
+            elevation: state.elevation,
+            history: history.clone(),
+            candidates,
+            visible_objects: Vec::new(),
+            components,
+            privileged,
+        };
+        if decisions == 0 {
+            policy.reset(&obs)?;
+        }
+        let decision = policy.act(&obs)?;
+        let chosen = match &decision.action {
+            Action::Move(k) if *k < waypoints.len() => {
+                sim.step_waypoint(*k)?;
+                format!("w{}", k + 1)
+            }
+            Action::Move(k) => {
+                return Err(PolicyError::Act {
+                    instr_id: e.episode_id.clone(),
+                    message: format!(
+                        "waypoint {} is not offered ({} here)",
+                        k + 1,
+                        waypoints.len()
+                    ),
+                })
+            }
+            _ => {
+                sim.step(LowLevelAction::Stop)?;
+                "STOP".to_string()
+            }
+        };
+        history.push(HistoryStep {
+            place: place_of(here),
+            chosen: chosen.clone(),
+        });
+        poses.push((sim.state().position, sim.state().heading));
+        actions.push(if chosen == "STOP" {
+            LowLevelAction::Stop
+        } else {
+            LowLevelAction::MoveForward
+        });
+        decisions += 1;
+        if decisions >= MAX_WAYPOINT_DECISIONS && !sim.state().done {
+            sim.step(LowLevelAction::Stop)?;
+        }
+    }
+    // Every low-level position counts for the metrics: the trail has them as they changed.
+    let trail = sim.state().trail.clone();
+    let full: Vec<([f64; 3], f64)> = trail.iter().map(|&p| (p, 0.0)).collect();
+    Ok(ContinuousRecord {
+        episode_id: e.episode_id.clone(),
+        scan: e.scan.clone(),
+        score: world.score(index, &sim, &full)?,
+        poses,
+        actions,
+        stopped: sim.state().stopped,
+    })
+}
+
+/// Runs an agent over a continuous world in the waypoint action space, `concurrency`
+/// episodes at a time (an LLM-bound run waits on its endpoint, not on the cores).
+pub fn rollout_waypoints(
+    world: &ContinuousWorld,
+    agent: &crate::policy::Agent,
+    episodes: Option<usize>,
+    seed: u64,
+    concurrency: usize,
+    scenes: Option<&spatialnav_env::observe::observer::SceneSource>,
+) -> Result<Vec<ContinuousRecord>> {
+    let chosen = select_episodes_n(world.episodes().len(), episodes, seed);
+    let observer = crate::runner::observer_for(&agent.needs, scenes)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(concurrency.max(1))
+        .build()
+        .map_err(|e| PolicyError::Setting(e.to_string()))?;
+    pool.install(|| {
+        chosen
+            .par_iter()
+            .map(|&i| {
+                let mut policy = (agent.factory)(episode_seed(seed, i))?;
+                walk_waypoints(world, i, policy.as_mut(), &agent.needs, observer.as_ref())
+            })
+            .collect()
+    })
+}

@@ -9,7 +9,9 @@ use pyo3::types::PyDict;
 use spatialnav_env::continuous::{
     AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction,
 };
-use spatialnav_policies::continuous::{rollout_continuous, write_continuous_run};
+use spatialnav_policies::continuous::{
+    rollout_continuous, rollout_waypoints, write_continuous_run,
+};
 
 use crate::errors::to_py;
 
@@ -213,10 +215,13 @@ impl ContinuousEnv {
     }
 }
 
-/// Runs a low-level baseline (`oracle`, `random`, `forward`) over `world` (all episodes, or a
-/// seeded sample of `episodes`) and writes the run folder `out_dir`; returns the summary.
+/// Runs a policy over `world` (all episodes, or a seeded sample of `episodes`) and writes the
+/// run folder `out_dir`; returns the summary. With low-level actions the policy is a baseline
+/// (`oracle`, `random`, `forward`); with `waypoints` any registered policy decides among the
+/// waypoint candidates (the LLM ones through `llm`), `concurrency` episodes at a time.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir, episodes=None, seed=0, identity=None))]
+#[pyo3(signature = (world, policy, out_dir, episodes=None, seed=0, identity=None, waypoints=false, llm=None, concurrency=2))]
+#[allow(clippy::too_many_arguments)]
 pub fn continuous_rollout<'py>(
     py: Python<'py>,
     world: PyRef<'_, ContinuousWorld>,
@@ -225,15 +230,41 @@ pub fn continuous_rollout<'py>(
     episodes: Option<usize>,
     seed: u64,
     identity: Option<&Bound<'py, PyDict>>,
+    waypoints: bool,
+    llm: Option<PyRef<'_, crate::llm::LlmClient>>,
+    concurrency: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let identity = match identity {
         Some(d) => crate::llm::json_from_py(py, d.as_any())?,
         None => serde_json::Value::Null,
     };
+    let agent = if waypoints {
+        let setup = spatialnav_policies::PolicySetup {
+            llm: llm.map(|c| c.inner.clone()),
+            ..Default::default()
+        };
+        Some(
+            spatialnav_policies::PolicyRegistry::default()
+                .build(&policy, &setup)
+                .map_err(to_py)?,
+        )
+    } else {
+        None
+    };
     let inner = world.inner.clone();
     let summary = py
         .detach(|| {
-            let records = rollout_continuous(&inner, &policy, episodes, seed)?;
+            let records = match &agent {
+                Some(agent) => rollout_waypoints(
+                    &inner,
+                    agent,
+                    episodes,
+                    seed,
+                    concurrency,
+                    Some(&spatialnav_env::observe::observer::SceneSource::Builtin),
+                )?,
+                None => rollout_continuous(&inner, &policy, episodes, seed)?,
+            };
             write_continuous_run(&out_dir, &records, identity)
         })
         .map_err(to_py)?;

@@ -405,13 +405,16 @@ impl GroundingPolicy {
             instr_id: obs.instr_id.clone(),
             message: "the grounding policy plans over the explored scene, but the observation has none (it needs scene_graph = gt or predicted)".into(),
         })?;
+        // On a graph the agent stands on a viewpoint; in continuous space it plans from the
+        // nearest viewpoint of its storey.
         let start = explored
             .graph
             .index_of(&obs.place)
+            .or_else(|| nearest_viewpoint(&explored.graph, obs.position))
             .ok_or_else(|| PolicyError::Act {
                 instr_id: obs.instr_id.clone(),
                 message: format!(
-                    "viewpoint {} is not in the explored scene of {}",
+                    "place {} is neither a viewpoint of {} nor near one",
                     obs.place,
                     explored.scan()
                 ),
@@ -423,12 +426,87 @@ impl GroundingPolicy {
     }
 }
 
+/// Within this horizontal distance (and on the same storey) a route viewpoint is reached in
+/// continuous space (m).
+const REACHED: f64 = 1.0;
+
+/// The viewpoint nearest a position on its storey (within 1 m of height).
+fn nearest_viewpoint(graph: &spatialnav_scenes::NavGraph, p: [f64; 3]) -> Option<usize> {
+    (0..graph.len())
+        .filter(|&v| (graph.viewpoint(v).position[2] - p[2]).abs() < 1.0)
+        .min_by(|&a, &b| {
+            let d = |v: usize| {
+                let q = graph.viewpoint(v).position;
+                (q[0] - p[0]).hypot(q[1] - p[1])
+            };
+            d(a).total_cmp(&d(b))
+        })
+}
+
+impl GroundingPolicy {
+    /// In continuous space the candidates are waypoints: head for the first viewpoint of the
+    /// planned route not reached yet, by the waypoint landing nearest it, and STOP once the
+    /// route's goal is reached.
+    fn follow_in_continuous_space(
+        &mut self,
+        obs: &Observation,
+        graph: &spatialnav_scenes::NavGraph,
+    ) -> Decision {
+        let p = obs.position;
+        let near = |v: usize, within: f64| {
+            let q = graph.viewpoint(v).position;
+            (q[0] - p[0]).hypot(q[1] - p[1]) < within && (q[2] - p[2]).abs() < 1.0
+        };
+        let Some(choice) = self.choice.as_ref() else {
+            return Decision::from(Action::Stop { object: None });
+        };
+        let route = &choice.route;
+        let goal = *route.last().unwrap_or(&0);
+        // The last route viewpoint already reached; the next one is the target.
+        let reached = route.iter().rposition(|&v| near(v, REACHED)).unwrap_or(0);
+        if near(goal, REACHED) || obs.candidates.is_empty() {
+            return Decision {
+                thought: Some(format!(
+                    "at the planned goal (p {:.2}): STOP",
+                    choice.probability
+                )),
+                ..Decision::from(Action::Stop {
+                    object: choice.object.clone(),
+                })
+            };
+        }
+        let target = graph
+            .viewpoint(route[(reached + 1).min(route.len() - 1)])
+            .position;
+        let gap = |c: &spatialnav_env::observe::observation::CandidateView| {
+            (c.position[0] - target[0]).hypot(c.position[1] - target[1])
+                + (c.position[2] - target[2]).abs()
+        };
+        let best = (0..obs.candidates.len())
+            .min_by(|&a, &b| gap(&obs.candidates[a]).total_cmp(&gap(&obs.candidates[b])))
+            .unwrap_or(0);
+        Decision {
+            thought: Some(format!(
+                "toward route point {} of {}",
+                reached + 2,
+                route.len()
+            )),
+            ..Decision::from(Action::Move(best))
+        }
+    }
+}
+
 impl Policy for GroundingPolicy {
     fn reset(&mut self, obs: &Observation) -> Result<()> {
         self.plan_from(obs)
     }
 
     fn act(&mut self, obs: &Observation) -> Result<Decision> {
+        if let Some(explored) = obs.components.scene.clone() {
+            if explored.graph.index_of(&obs.place).is_none() {
+                return Ok(self.follow_in_continuous_space(obs, &explored.graph));
+            }
+        }
         let next = |choice: &Option<Choice>,
                     graph: &spatialnav_scenes::NavGraph|
          -> Option<Option<String>> {

@@ -325,10 +325,25 @@ def cmd_rollout_continuous(args: argparse.Namespace) -> int:
             f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir): "
             "the real R2R-CE scans' meshes are not part of the data here"
         )
-    task = CONTINUOUS_ENV_IDS[args.env]["task"]
-    world = continuous_world(task)
+    kwargs = CONTINUOUS_ENV_IDS[args.env]
+    world = continuous_world(kwargs["task"])
     identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": "builtin"}
-    summary = _core.continuous_rollout(world, args.policy, args.out, args.episodes, args.seed, identity)
+    llm = None
+    if kwargs["waypoints"]:
+        llm = llm_client(args, required=args.policy in llm_policy_names())
+        identity["llm_model"] = llm.model if llm else None
+    with interruptible():
+        summary = _core.continuous_rollout(
+            world,
+            args.policy,
+            args.out,
+            args.episodes,
+            args.seed,
+            identity,
+            kwargs["waypoints"],
+            llm,
+            args.concurrency,
+        )
     if args.json:
         print(json.dumps(summary))
         return 0

@@ -4,7 +4,10 @@
 capsule in the built-in procedural houses, moved by rapier's character controller against
 their meshes (the Rust core, ``env::continuous``). Actions are VLN-CE's numbers: 0 STOP,
 1 MOVE_FORWARD (0.25 m), 2 TURN_LEFT, 3 TURN_RIGHT (15° for R2R-CE, 30° for RxR-CE), and for
-RxR-CE 4 LOOK_UP, 5 LOOK_DOWN. An episode ends at STOP (terminated) or after 500 actions
+RxR-CE 4 LOOK_UP, 5 LOOK_DOWN. The ``-Waypoint`` ids offer the high-level space instead:
+``Discrete(6)``, 0 STOP and ``k`` the waypoint ``k`` of ``candidates`` (turn toward it, then
+⌊d / 0.25⌋ forward steps), with ``candidates`` (relative heading, distance) and
+``candidate_mask``. An episode ends at STOP (terminated) or after 500 low-level actions
 (truncated). The reward is the decrease of the geodesic distance to the goal, plus 1 for a
 STOP within 3 m. ``info`` holds the distance, the collisions and, at the end, ``success``.
 """
@@ -23,6 +26,9 @@ from spatialnav.spaces import instruction_space
 #: Success: STOP within this geodesic distance of the goal (m).
 SUCCESS_DISTANCE = 3.0
 
+#: The most waypoints offered at once (VLN-CE's waypoint predictor).
+MAX_WAYPOINTS = 5
+
 _WORLDS: dict[str, Any] = {}
 
 
@@ -39,30 +45,47 @@ class ContinuousNavEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task: str = "r2r-ce", world=None):
+    def __init__(self, task: str = "r2r-ce", waypoints: bool = False, world=None):
         self.world = world if world is not None else continuous_world(task)
         self._sim = _core.ContinuousEnv(self.world)
+        self.waypoints = waypoints
         agent = self.world.agent()
-        self.action_space = spaces.Discrete(6 if agent["tilt_angle"] is not None else 4)
-        self.observation_space = spaces.Dict(
-            {
-                "position": spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64),
-                "heading": spaces.Box(-np.pi, np.pi, shape=(1,), dtype=np.float64),
-                "elevation": spaces.Box(-np.pi / 2, np.pi / 2, shape=(1,), dtype=np.float64),
-                "instruction": instruction_space(self.world),
-            }
-        )
+        if waypoints:
+            self.action_space = spaces.Discrete(MAX_WAYPOINTS + 1)
+        else:
+            self.action_space = spaces.Discrete(6 if agent["tilt_angle"] is not None else 4)
+        entries = {
+            "position": spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64),
+            "heading": spaces.Box(-np.pi, np.pi, shape=(1,), dtype=np.float64),
+            "elevation": spaces.Box(-np.pi / 2, np.pi / 2, shape=(1,), dtype=np.float64),
+            "instruction": instruction_space(self.world),
+        }
+        if waypoints:
+            low = np.array([[-np.pi, 0.0]] * MAX_WAYPOINTS)
+            high = np.array([[np.pi, 3.0]] * MAX_WAYPOINTS)
+            entries["candidates"] = spaces.Box(low, high, dtype=np.float64)
+            entries["candidate_mask"] = spaces.MultiBinary(MAX_WAYPOINTS)
+        self.observation_space = spaces.Dict(entries)
         self._index = 0
         self._distance = 0.0
 
     def _obs(self) -> dict[str, Any]:
         s = self._sim.state()
-        return {
+        obs = {
             "position": np.asarray(s["position"], dtype=np.float64),
             "heading": np.asarray([s["heading"]], dtype=np.float64),
             "elevation": np.asarray([s["elevation"]], dtype=np.float64),
             "instruction": self.world.episode(self._index)["instruction"],
         }
+        if self.waypoints:
+            candidates = np.zeros((MAX_WAYPOINTS, 2))
+            mask = np.zeros(MAX_WAYPOINTS, dtype=np.int8)
+            if not s["done"]:
+                for k, (heading, distance, _position) in enumerate(self._sim.waypoints()[:MAX_WAYPOINTS]):
+                    candidates[k] = (np.clip(heading, -np.pi, np.pi), np.clip(distance, 0.0, 3.0))
+                    mask[k] = 1
+            obs["candidates"], obs["candidate_mask"] = candidates, mask
+        return obs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -76,7 +99,11 @@ class ContinuousNavEnv(gym.Env):
         return self._obs(), {"episode_id": episode["episode_id"], "distance_to_goal": self._distance}
 
     def step(self, action):
-        collided = self._sim.step(int(action))
+        action = int(action)
+        if self.waypoints and action > 0:
+            collided = self._sim.step_waypoint(action - 1)
+        else:
+            collided = self._sim.step(action)
         distance = self._sim.distance_to_goal()
         reward = self._distance - distance
         self._distance = distance

@@ -36,8 +36,11 @@ ENV_IDS = {
 #: The continuous ids (VLN-CE's low-level actions) → keyword arguments of the continuous env.
 #: Only the built-in houses: the real R2R-CE scans' meshes are not part of the data here.
 CONTINUOUS_ENV_IDS = {
-    "SpatialNav/Synthetic-R2R-CE-v0": {"task": "r2r-ce"},
-    "SpatialNav/Synthetic-RxR-CE-v0": {"task": "rxr-ce"},
+    "SpatialNav/Synthetic-R2R-CE-v0": {"task": "r2r-ce", "waypoints": False},
+    "SpatialNav/Synthetic-RxR-CE-v0": {"task": "rxr-ce", "waypoints": False},
+    # The high-level space of zero-shot continuous agents: choose one of up to 5 waypoints.
+    "SpatialNav/Synthetic-R2R-CE-Waypoint-v0": {"task": "r2r-ce", "waypoints": True},
+    "SpatialNav/Synthetic-RxR-CE-Waypoint-v0": {"task": "rxr-ce", "waypoints": True},
 }
 
 
