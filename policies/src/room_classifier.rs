@@ -186,14 +186,7 @@ impl RoomPrompt {
                 m.schema
             )));
         }
-        let detail = match m.detail.as_deref() {
-            None | Some("low") => ImageDetail::Low,
-            Some("high") => ImageDetail::High,
-            Some("auto") => ImageDetail::Auto,
-            Some(other) => {
-                return Err(err(format!("detail {other:?}: expected low, high or auto")))
-            }
-        };
+        let detail = ImageDetail::from_setting(m.detail.as_deref()).map_err(err)?;
         Ok(Self {
             system: Template::parse(system, &format!("{origin}/{}", m.system))?,
             user: Template::parse(user, &format!("{origin}/{}", m.user))?,

@@ -37,3 +37,11 @@ pub fn load_all_graphs(py: Python<'_>, data_dir: Option<PathBuf>) -> PyResult<us
     py.detach(|| NavGraphSet::in_data_dir(&dir).load_all().map(|g| g.len()))
         .map_err(to_py)
 }
+
+/// A pool of `threads` workers for a benchmark's timed section (1: the one-core figures).
+pub(crate) fn bench_pool(threads: usize) -> PyResult<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+}

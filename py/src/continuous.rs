@@ -114,17 +114,20 @@ pub struct ContinuousEnv {
     index: usize,
 }
 
-/// The low-level action of its number: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT,
-/// 4 LOOK_UP, 5 LOOK_DOWN (VLN-CE's numbering).
+/// The low-level actions by VLN-CE's numbers: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT,
+/// 3 TURN_RIGHT, 4 LOOK_UP, 5 LOOK_DOWN.
+const ACTIONS: [LowLevelAction; 6] = [
+    LowLevelAction::Stop,
+    LowLevelAction::MoveForward,
+    LowLevelAction::TurnLeft,
+    LowLevelAction::TurnRight,
+    LowLevelAction::LookUp,
+    LowLevelAction::LookDown,
+];
+
+/// The low-level action of its number.
 fn action_of(k: usize) -> PyResult<LowLevelAction> {
-    [
-        LowLevelAction::Stop,
-        LowLevelAction::MoveForward,
-        LowLevelAction::TurnLeft,
-        LowLevelAction::TurnRight,
-        LowLevelAction::LookUp,
-        LowLevelAction::LookDown,
-    ]
+    ACTIONS
     .get(k)
     .copied()
     .ok_or_else(|| {
@@ -204,14 +207,8 @@ impl ContinuousEnv {
     /// The oracle's next low-level action number (privileged).
     fn oracle_action(&self) -> PyResult<usize> {
         let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
-        Ok(match sim.oracle_action() {
-            LowLevelAction::Stop => 0,
-            LowLevelAction::MoveForward => 1,
-            LowLevelAction::TurnLeft => 2,
-            LowLevelAction::TurnRight => 3,
-            LowLevelAction::LookUp => 4,
-            LowLevelAction::LookDown => 5,
-        })
+        let a = sim.oracle_action();
+        Ok(ACTIONS.iter().position(|&b| b == a).unwrap_or(0))
     }
 }
 
@@ -286,10 +283,7 @@ pub fn bench_continuous<'py>(
     steps: usize,
     compass_steps: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::bench::bench_pool(1)?;
     let t = py
         .detach(|| {
             pool.install(|| {

@@ -68,10 +68,7 @@ pub fn bench_house<'py>(
     points: usize,
     episodes: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::bench::bench_pool(1)?;
     let t = py
         .detach(|| pool.install(|| time_house(seed, floors, rooms, points, episodes)))
         .map_err(to_py)?;

@@ -197,12 +197,7 @@ pub fn bench_observations<'py>(
     steps: usize,
     threads: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pool = |n: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
-    };
+    let pool = |n: usize| crate::bench::bench_pool(n);
     let (one, many) = (pool(1)?, pool(threads)?);
     let single = py
         .detach(|| one.install(|| time_observations(seed, min_triangles, repeats, 0)))

@@ -378,10 +378,7 @@ pub fn bench_ssg<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     // Trained once per process, outside the clock.
     spatialnav_scenes::ssg::room_types::NaiveBayesRooms::default_model();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::bench::bench_pool(1)?;
     let t = py
         .detach(|| pool.install(|| time_ssg(seed, floors, rooms, points, repeats)))
         .map_err(to_py)?;

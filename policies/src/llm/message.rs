@@ -47,6 +47,17 @@ impl ImageDetail {
             ImageDetail::Auto => "auto",
         }
     }
+
+    /// The setting a prompt folder's `template.json` names (`low` when it names none); an
+    /// unknown name is an error that lists the three.
+    pub fn from_setting(name: Option<&str>) -> Result<Self, String> {
+        match name {
+            None | Some("low") => Ok(ImageDetail::Low),
+            Some("high") => Ok(ImageDetail::High),
+            Some("auto") => Ok(ImageDetail::Auto),
+            Some(other) => Err(format!("detail {other:?}: expected low, high or auto")),
+        }
+    }
 }
 
 /// One part of a message's content.
