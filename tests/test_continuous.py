@@ -90,3 +90,17 @@ def test_waypoint_agents_run_offline_and_through_an_llm(tmp_path, capsys):
     # the waypoint ids as the legal actions.
     body = json.dumps(requests[0])
     assert body.count("image_url") >= 2 and '"w1"' in body
+
+
+def test_the_ssg_observations_are_rendered_at_the_agents_pose():
+    env = gym.make("SpatialNav/Synthetic-R2R-CE-Waypoint-v0", observations="spatialnav")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert obs["spatial_map"].shape == (1024, 1024, 3) and obs["compass"].shape == (768, 768, 3)
+    # One remote-objects line per waypoint offered.
+    assert len(obs["remote_objects"].splitlines()) == int(obs["candidate_mask"].sum())
+    before = obs["compass"].copy()
+    for _ in range(3):
+        obs, *_ = env.step(env.unwrapped._sim.oracle_action() and 1)
+    assert env.observation_space.contains(obs)
+    assert (obs["compass"] != before).any(), "the views follow the agent"

@@ -177,7 +177,7 @@ pub const MAX_WAYPOINT_DECISIONS: usize = 40;
 
 /// The camera above the agent's feet, where observations are rendered (m): the houses'
 /// camera height.
-const CAMERA_HEIGHT: f64 = 1.5;
+pub const CAMERA_HEIGHT: f64 = 1.5;
 
 /// The waypoint oracle stops within this geodesic distance of the goal (m).
 const ORACLE_REACH: f64 = 1.0;
@@ -200,7 +200,7 @@ pub fn walk_waypoints(
 ) -> Result<ContinuousRecord> {
     use spatialnav_env::continuous::DistanceField;
     use spatialnav_env::observe::observation::{
-        AgentPlace, CandidateView, HistoryStep, Observation, Privileged,
+        CandidateView, HistoryStep, Observation, Privileged,
     };
     use spatialnav_env::{Action, Task};
     let e = &world.episodes()[index];
@@ -231,14 +231,7 @@ pub fn walk_waypoints(
             .collect();
         let state = sim.state().clone();
         let components = match observer {
-            Some(o) => o.observe(&AgentPlace {
-                scan: e.scan.clone(),
-                place: None,
-                position: camera(here),
-                heading: state.heading,
-                candidates: candidates.iter().map(|c| c.position).collect(),
-                trail: state.trail.iter().map(|&p| camera(p)).collect(),
-            })?,
+            Some(o) => o.observe(&sim.agent_place(&e.scan, CAMERA_HEIGHT))?,
             None => Default::default(),
         };
         let distance = sim.distance_to_goal();

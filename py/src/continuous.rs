@@ -110,8 +110,19 @@ impl ContinuousWorld {
 #[pyclass(module = "spatialnav._core")]
 pub struct ContinuousEnv {
     world: Arc<RustWorld>,
-    sim: Option<ContinuousSim>,
+    pub(crate) sim: Option<ContinuousSim>,
     index: usize,
+}
+
+impl ContinuousEnv {
+    /// Where the agent's camera stands now, for an observer.
+    pub(crate) fn agent_place(
+        &mut self,
+    ) -> PyResult<spatialnav_env::observe::observation::AgentPlace> {
+        let scan = self.world.episodes()[self.index].scan.clone();
+        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        Ok(sim.agent_place(&scan, spatialnav_policies::continuous::CAMERA_HEIGHT))
+    }
 }
 
 /// The low-level actions by VLN-CE's numbers: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT,

@@ -114,6 +114,18 @@ impl Observer {
         components_dict(py, obs)
     }
 
+    /// The observation of a continuous env at the agent's exact pose (the waypoints as the
+    /// candidates): the same dict as [`Observer::observe`].
+    fn observe_continuous<'py>(
+        &self,
+        py: Python<'py>,
+        mut env: PyRefMut<'_, crate::continuous::ContinuousEnv>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let place = env.agent_place()?;
+        let obs = py.detach(|| self.inner.observe(&place)).map_err(to_py)?;
+        components_dict(py, obs)
+    }
+
     /// The observations of every sub-env of a vector env, batched: images stacked into
     /// `(num_envs, …)` uint8 arrays, texts as tuples of strings.
     fn observe_vec<'py>(

@@ -235,6 +235,26 @@ impl ContinuousSim {
         Ok(())
     }
 
+    /// Where the agent's camera is, for the observers: `camera_height` above its feet, facing
+    /// its heading, with the current waypoints as the candidates (their landing places at the
+    /// same height) and the trail walked.
+    pub fn agent_place(
+        &mut self,
+        scan: &str,
+        camera_height: f64,
+    ) -> crate::observe::observation::AgentPlace {
+        let up = |p: [f64; 3]| [p[0], p[1], p[2] + camera_height];
+        let candidates = self.waypoints().iter().map(|w| up(w.position)).collect();
+        crate::observe::observation::AgentPlace {
+            scan: scan.to_string(),
+            place: None,
+            position: up(self.state.position),
+            heading: self.state.heading,
+            candidates,
+            trail: self.state.trail.iter().map(|&p| up(p)).collect(),
+        }
+    }
+
     /// Takes one low-level action. Fails when the episode is over (or not started) and for
     /// LOOK_UP / LOOK_DOWN when the agent has no tilt.
     pub fn step(&mut self, action: LowLevelAction) -> Result<StepOutcome> {

@@ -10,6 +10,10 @@ RxR-CE 4 LOOK_UP, 5 LOOK_DOWN. The ``-Waypoint`` ids offer the high-level space 
 ``candidate_mask``. An episode ends at STOP (terminated) or after 500 low-level actions
 (truncated). The reward is the decrease of the geodesic distance to the goal, plus 1 for a
 STOP within 3 m. ``info`` holds the distance, the collisions and, at the end, ``success``.
+
+``observations=`` takes the discrete envs' settings (a preset name or a dict): the spatial map,
+the compass image and the panorama are rendered at the agent's exact pose, and the remote
+objects are listed per waypoint.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from spatialnav import _core
-from spatialnav.spaces import instruction_space
+from spatialnav.spaces import component_spaces, instruction_space, observation_config
 
 #: Success: STOP within this geodesic distance of the goal (m).
 SUCCESS_DISTANCE = 3.0
@@ -45,7 +49,7 @@ class ContinuousNavEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task: str = "r2r-ce", waypoints: bool = False, world=None):
+    def __init__(self, task: str = "r2r-ce", waypoints: bool = False, observations=None, world=None):
         self.world = world if world is not None else continuous_world(task)
         self._sim = _core.ContinuousEnv(self.world)
         self.waypoints = waypoints
@@ -65,6 +69,11 @@ class ContinuousNavEnv(gym.Env):
             high = np.array([[np.pi, 3.0]] * MAX_WAYPOINTS)
             entries["candidates"] = spaces.Box(low, high, dtype=np.float64)
             entries["candidate_mask"] = spaces.MultiBinary(MAX_WAYPOINTS)
+        self.observation_config = observation_config(observations)
+        self._observer = None
+        if self.observation_config is not None:
+            self._observer = _core.Observer(self.observation_config, None)
+            entries.update(component_spaces(self.observation_config))
         self.observation_space = spaces.Dict(entries)
         self._index = 0
         self._distance = 0.0
@@ -85,6 +94,8 @@ class ContinuousNavEnv(gym.Env):
                     candidates[k] = (np.clip(heading, -np.pi, np.pi), np.clip(distance, 0.0, 3.0))
                     mask[k] = 1
             obs["candidates"], obs["candidate_mask"] = candidates, mask
+        if self._observer is not None:
+            obs.update(self._observer.observe_continuous(self._sim))
         return obs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
