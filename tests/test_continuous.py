@@ -104,3 +104,39 @@ def test_the_ssg_observations_are_rendered_at_the_agents_pose():
         obs, *_ = env.step(env.unwrapped._sim.oracle_action() and 1)
     assert env.observation_space.contains(obs)
     assert (obs["compass"] != before).any(), "the views follow the agent"
+
+
+def test_generate_writes_vlnce_files_that_the_data_ids_read(tmp_path, data_dir, capsys):
+    houses = tmp_path / "houses"
+    assert (
+        main(
+            [
+                "generate",
+                "--houses",
+                "4",
+                "--seed",
+                "77",
+                "--points",
+                "20000",
+                "--out",
+                str(houses),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    episodes = houses / "r2r_ce" / "R2R_VLNCE_v1-3" / "val_unseen" / "val_unseen.json.gz"
+    truth = houses / "r2r_ce" / "R2R_VLNCE_v1-3_preprocessed" / "val_unseen" / "val_unseen_gt.json.gz"
+    assert episodes.exists() and truth.exists()
+    out = tmp_path / "oracle"
+    argv = ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--data-dir", str(houses), "--split", "val_unseen"]
+    assert main([*argv, "--policy", "oracle", "--out", str(out), "--json"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["episodes"] > 0 and m["SR"] >= 0.95 and m["nDTW"] >= 0.9
+    env = gym.make("SpatialNav/R2R-CE-Waypoint-v0", data_dir=str(houses), split="val_unseen", source="data")
+    check_env(env.unwrapped, skip_render_check=True)
+    # The real R2R-CE files name Matterport3D scans whose meshes are not in the data here.
+    real = ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--data-dir", str(data_dir), "--policy", "oracle"]
+    assert main([*real, "--out", str(tmp_path / "real")]) == 2
+    assert "continuous space needs the scene's mesh" in capsys.readouterr().err

@@ -48,6 +48,46 @@ impl ContinuousWorld {
         })
     }
 
+    /// A VLN-CE split of a data directory (`r2r_ce/…` files and the scenes' meshes).
+    #[staticmethod]
+    #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
+    fn open(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
+        let agent = agent_of(task)?;
+        let inner = py
+            .detach(|| RustWorld::open(&data_dir, split, agent))
+            .map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(inner),
+            task: task.to_string(),
+        })
+    }
+
+    /// The R2R split of a dataset from `spatialnav generate` carried into continuous space
+    /// (its dense ground truth walked by the oracle).
+    #[staticmethod]
+    #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
+    fn from_dataset(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
+        let agent = agent_of(task)?;
+        let inner = py
+            .detach(|| RustWorld::from_dataset(&data_dir, split, agent))
+            .map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(inner),
+            task: task.to_string(),
+        })
+    }
+
+    /// Writes the split as VLN-CE's files under `data_dir/r2r_ce/`; returns their paths.
+    fn write_vlnce(&self, py: Python<'_>, data_dir: PathBuf, split: &str) -> PyResult<Vec<String>> {
+        let paths = py
+            .detach(|| self.inner.write_vlnce(&data_dir, split))
+            .map_err(to_py)?;
+        Ok(paths
+            .iter()
+            .map(|p| p.to_string_lossy().into_owned())
+            .collect())
+    }
+
     /// The number of episodes.
     fn __len__(&self) -> usize {
         self.inner.episodes().len()

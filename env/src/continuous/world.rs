@@ -26,6 +26,31 @@ use crate::{DiscreteConfig, Task};
 /// The actions the dense ground truth's oracle may take before it gives up.
 const ORACLE_LIMIT: usize = 1000;
 
+/// The collision world and grid of each scan's mesh in a dataset's scene folders, built in
+/// parallel.
+fn scene_meshes(
+    dir: &std::path::Path,
+    scans: &[String],
+    agent: &AgentConfig,
+) -> Result<BTreeMap<String, Arc<ContinuousScene>>> {
+    spatialnav_scenes::worker_pool::install(|| {
+        scans
+            .par_iter()
+            .map(|scan| -> Result<(String, Arc<ContinuousScene>)> {
+                let mesh = crate::synthetic::house_dataset::SceneFiles::of(dir, scan).mesh;
+                if !mesh.exists() {
+                    return Err(EnvError::Config(format!(
+                        "scan {scan}: continuous space needs the scene's mesh, and there is none at {} (the Matterport3D meshes are not in the data here; datasets from spatialnav generate have them unless written with --no-scene-files)",
+                        mesh.display()
+                    )));
+                }
+                let mesh = spatialnav_scenes::gltf::read_glb(&mesh)?;
+                Ok((scan.clone(), Arc::new(ContinuousScene::new(&mesh, agent)?)))
+            })
+            .collect()
+    })
+}
+
 /// Episodes and scenes of one continuous split.
 #[derive(Debug)]
 pub struct ContinuousWorld {
@@ -75,7 +100,49 @@ impl ContinuousWorld {
                     })
                     .collect::<Result<Vec<_>>>()
             })?;
-        let scenes: BTreeMap<String, Arc<ContinuousScene>> = built.into_iter().collect();
+        Self::from_discrete(&discrete, built.into_iter().collect(), agent, "builtin")
+    }
+
+    /// The R2R split `split` of a dataset written by `spatialnav generate` (scene folders with
+    /// their meshes) carried into continuous space.
+    pub fn from_dataset(dir: &std::path::Path, split: &str, agent: AgentConfig) -> Result<Self> {
+        agent.validate()?;
+        let discrete =
+            crate::DiscreteWorld::open(dir, Task::R2r, split, DiscreteConfig::default())?;
+        let scans: Vec<String> = discrete.episode_set().scans().into_iter().collect();
+        let scenes = scene_meshes(dir, &scans, &agent)?;
+        Self::from_discrete(&discrete, scenes, agent, split)
+    }
+
+    /// A VLN-CE split read back from a data directory (`r2r_ce/R2R_VLNCE_v1-3/<split>/…` with
+    /// its `_gt` file), its scenes' meshes from the directory's scene folders. The real R2R-CE
+    /// files name Matterport3D scans whose meshes are not in the data here: that is an error
+    /// naming the mesh.
+    pub fn open(dir: &std::path::Path, split: &str, agent: AgentConfig) -> Result<Self> {
+        agent.validate()?;
+        let set = crate::task::vlnce::ContinuousEpisodeSet::r2r_ce(dir, split)?;
+        let mut scans: Vec<String> = set.episodes.iter().map(|e| e.scan.clone()).collect();
+        scans.sort();
+        scans.dedup();
+        let scenes = scene_meshes(dir, &scans, &agent)?;
+        Ok(Self {
+            name: split.to_string(),
+            agent,
+            episodes: set.episodes,
+            truth: set.truth,
+            scenes,
+            dropped: 0,
+        })
+    }
+
+    /// The episodes of a discrete R2R split in continuous space over `scenes`.
+    fn from_discrete(
+        discrete: &crate::DiscreteWorld,
+        scenes: BTreeMap<String, Arc<ContinuousScene>>,
+        agent: AgentConfig,
+        name: &str,
+    ) -> Result<Self> {
+        let config = HouseConfig::default();
         let floor_of = |scan: &str, id: &str| -> Option<[f64; 3]> {
             let g = discrete.graph(scan)?;
             let vp = g.viewpoint(g.index_of(id)?);
@@ -152,13 +219,23 @@ impl ContinuousWorld {
             .collect();
         let episodes = kept.into_iter().map(|(e, _)| e).collect();
         Ok(Self {
-            name: "builtin".into(),
+            name: name.to_string(),
             agent,
             episodes,
             truth,
             scenes,
             dropped,
         })
+    }
+
+    /// Writes the split as VLN-CE writes it, in `dir`: `r2r_ce/R2R_VLNCE_v1-3/<split>/<split>.json.gz`
+    /// and `r2r_ce/R2R_VLNCE_v1-3_preprocessed/<split>/<split>_gt.json.gz` (habitat frame).
+    pub fn write_vlnce(
+        &self,
+        dir: &std::path::Path,
+        split: &str,
+    ) -> Result<Vec<std::path::PathBuf>> {
+        crate::task::vlnce::write_split(dir, split, &self.episodes, &self.truth)
     }
 
     /// The split's name.

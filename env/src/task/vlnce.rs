@@ -350,3 +350,81 @@ impl ContinuousEpisodeSet {
         Self::read(&episodes, truth.exists().then_some(truth.as_path()))
     }
 }
+
+/// The habitat rotation `[x, y, z, w]` of a MatterSim heading (the inverse of
+/// [`heading_of_rotation`]).
+pub fn rotation_of_heading(heading: f64) -> [f64; 4] {
+    let yaw = -heading;
+    [0.0, (yaw / 2.0).sin(), 0.0, (yaw / 2.0).cos()]
+}
+
+/// Writes episodes and their dense ground truth as VLN-CE's R2R-CE files of `split` under
+/// `dir/r2r_ce/` (habitat frame, gzipped); returns the two paths.
+pub fn write_split(
+    dir: &Path,
+    split: &str,
+    episodes: &[ContinuousEpisode],
+    truth: &BTreeMap<String, DenseTruth>,
+) -> Result<Vec<PathBuf>> {
+    use serde_json::json;
+    use std::io::Write;
+    let h = |p: &[f64; 3]| world_to_habitat(*p);
+    let list: Vec<Value> = episodes
+        .iter()
+        .map(|e| {
+            json!({
+                "episode_id": e.episode_id,
+                "trajectory_id": e.trajectory_id,
+                "scene_id": format!("spatialnav/{0}/{0}.glb", e.scan),
+                "start_position": h(&e.start),
+                "start_rotation": rotation_of_heading(e.heading),
+                "info": {"geodesic_distance": e.geodesic_distance},
+                "goals": [{"position": h(&e.goal), "radius": e.goal_radius}],
+                "instruction": {"instruction_text": e.instruction},
+                "reference_path": e.reference_path.iter().map(h).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let gt: serde_json::Map<String, Value> = truth
+        .iter()
+        .map(|(id, t)| {
+            (
+                id.clone(),
+                json!({
+                    "locations": t.locations.iter().map(h).collect::<Vec<_>>(),
+                    "actions": t.actions,
+                    "forward_steps": t.forward_steps,
+                }),
+            )
+        })
+        .collect();
+    let root = dir.join("r2r_ce");
+    let files = [
+        (
+            root.join(format!("R2R_VLNCE_v1-3/{split}/{split}.json.gz")),
+            json!({"episodes": list}),
+        ),
+        (
+            root.join(format!(
+                "R2R_VLNCE_v1-3_preprocessed/{split}/{split}_gt.json.gz"
+            )),
+            Value::Object(gt),
+        ),
+    ];
+    let mut written = Vec::new();
+    for (path, value) in files {
+        let io = |source| EnvError::Io {
+            path: path.clone(),
+            source,
+        };
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let file = std::fs::File::create(&path).map_err(io)?;
+        let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+        gz.write_all(value.to_string().as_bytes()).map_err(io)?;
+        gz.finish().map_err(io)?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -320,14 +320,24 @@ def cmd_rollout_continuous(args: argparse.Namespace) -> int:
     """``rollout`` on a continuous id: the low-level baselines over the built-in houses."""
     from spatialnav.continuous_env import continuous_world
 
-    if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
-        raise _core.SpatialNavError(
-            f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir): "
-            "the real R2R-CE scans' meshes are not part of the data here"
-        )
     kwargs = CONTINUOUS_ENV_IDS[args.env]
-    world = continuous_world(kwargs["task"])
-    identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": "builtin"}
+    if kwargs.get("source") == "data":
+        data_dir = args.data_dir or _core.default_data_dir()
+        if data_dir is None:
+            raise _core.SpatialNavError(f"{args.env} reads r2r_ce/ files: give --data-dir")
+        split = args.split or "val_unseen"
+        world = _core.ContinuousWorld.open(data_dir, split, kwargs["task"])
+        source = data_dir
+    else:
+        if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
+            data_id = args.env.replace("Synthetic-", "")
+            raise _core.SpatialNavError(
+                f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir); "
+                f"{data_id} reads a data directory"
+            )
+        world = continuous_world(kwargs["task"])
+        source = "builtin"
+    identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": source}
     llm = None
     if kwargs["waypoints"]:
         llm = llm_client(args, required=args.policy in llm_policy_names())
@@ -452,6 +462,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
         args.out, args.houses, args.seed, args.points, not args.no_scene_files, not args.quiet
     )
     if args.json:
+        if not args.no_scene_files:
+            for split, *_ in summary["records"]:
+                _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
         print(json.dumps(summary))
         return 0
     print(f"{args.houses} houses -> {summary['dir']}")
@@ -460,6 +473,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     print(f"  {'split':<12}{'R2R':>6}{'REVERIE':>9}{'RxR':>6}")
     for split, r2r, reverie, rxr in summary["records"]:
         print(f"  {split:<12}{r2r:>6}{reverie:>9}{rxr:>6}")
+    if not args.no_scene_files:
+        # The same R2R episodes in continuous space, as VLN-CE's R2R-CE files.
+        for split, *_ in summary["records"]:
+            _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
+        print("  R2R-CE files (continuous space) in r2r_ce/")
     print(
         f"use it: spatialnav rollout --env SpatialNav/R2R-v0 --data-dir {summary['dir']} --split val_unseen"
     )

@@ -49,8 +49,24 @@ class ContinuousNavEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task: str = "r2r-ce", waypoints: bool = False, observations=None, world=None):
+    def __init__(
+        self,
+        task: str = "r2r-ce",
+        waypoints: bool = False,
+        observations=None,
+        world=None,
+        source: str = "builtin",
+        data_dir: str | None = None,
+        split: str = "val_unseen",
+    ):
+        if world is None and source == "data":
+            data_dir = data_dir or _core.default_data_dir()
+            if data_dir is None:
+                raise _core.SpatialNavError("a data-directory continuous env needs data_dir=")
+            world = _core.ContinuousWorld.open(data_dir, split, task)
         self.world = world if world is not None else continuous_world(task)
+        # Observers find the scenes where the episodes came from.
+        self._scene_dir = data_dir if source == "data" else None
         self._sim = _core.ContinuousEnv(self.world)
         self.waypoints = waypoints
         agent = self.world.agent()
@@ -72,7 +88,7 @@ class ContinuousNavEnv(gym.Env):
         self.observation_config = observation_config(observations)
         self._observer = None
         if self.observation_config is not None:
-            self._observer = _core.Observer(self.observation_config, None)
+            self._observer = _core.Observer(self.observation_config, self._scene_dir)
             entries.update(component_spaces(self.observation_config))
         self.observation_space = spaces.Dict(entries)
         self._index = 0

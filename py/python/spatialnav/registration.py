@@ -33,14 +33,17 @@ ENV_IDS = {
 }
 
 
-#: The continuous ids (VLN-CE's low-level actions) → keyword arguments of the continuous env.
-#: Only the built-in houses: the real R2R-CE scans' meshes are not part of the data here.
+#: The continuous ids (VLN-CE's actions) → keyword arguments of the continuous env.
 CONTINUOUS_ENV_IDS = {
     "SpatialNav/Synthetic-R2R-CE-v0": {"task": "r2r-ce", "waypoints": False},
     "SpatialNav/Synthetic-RxR-CE-v0": {"task": "rxr-ce", "waypoints": False},
     # The high-level space of zero-shot continuous agents: choose one of up to 5 waypoints.
     "SpatialNav/Synthetic-R2R-CE-Waypoint-v0": {"task": "r2r-ce", "waypoints": True},
     "SpatialNav/Synthetic-RxR-CE-Waypoint-v0": {"task": "rxr-ce", "waypoints": True},
+    # VLN-CE files in a data directory: datasets from `spatialnav generate` (the real R2R-CE
+    # files name Matterport3D scans whose meshes are not in the data here).
+    "SpatialNav/R2R-CE-v0": {"task": "r2r-ce", "waypoints": False, "source": "data"},
+    "SpatialNav/R2R-CE-Waypoint-v0": {"task": "r2r-ce", "waypoints": True, "source": "data"},
 }
 
 
