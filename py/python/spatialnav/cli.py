@@ -461,10 +461,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     summary = _core.generate_dataset(
         args.out, args.houses, args.seed, args.points, not args.no_scene_files, not args.quiet
     )
+    if not args.no_scene_files:
+        # The same R2R episodes in continuous space, as VLN-CE's R2R-CE files.
+        for split, *_ in summary["records"]:
+            _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
     if args.json:
-        if not args.no_scene_files:
-            for split, *_ in summary["records"]:
-                _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
         print(json.dumps(summary))
         return 0
     print(f"{args.houses} houses -> {summary['dir']}")
@@ -474,9 +475,6 @@ def cmd_generate(args: argparse.Namespace) -> int:
     for split, r2r, reverie, rxr in summary["records"]:
         print(f"  {split:<12}{r2r:>6}{reverie:>9}{rxr:>6}")
     if not args.no_scene_files:
-        # The same R2R episodes in continuous space, as VLN-CE's R2R-CE files.
-        for split, *_ in summary["records"]:
-            _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
         print("  R2R-CE files (continuous space) in r2r_ce/")
     print(
         f"use it: spatialnav rollout --env SpatialNav/R2R-v0 --data-dir {summary['dir']} --split val_unseen"
