@@ -140,3 +140,23 @@ def test_generate_writes_vlnce_files_that_the_data_ids_read(tmp_path, data_dir, 
     real = ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--data-dir", str(data_dir), "--policy", "oracle"]
     assert main([*real, "--out", str(tmp_path / "real")]) == 2
     assert "continuous space needs the scene's mesh" in capsys.readouterr().err
+
+
+def test_evaluate_gives_the_low_level_runs_metrics(tmp_path, capsys):
+    out = tmp_path / "oracle"
+    argv = ["rollout", "--env", IDS[0], "--policy", "oracle", "--episodes", "40", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    capsys.readouterr()
+    ev = ["evaluate", "--env", IDS[0], "--predictions", str(out / "predictions.json"), "--json"]
+    # A sample's predictions miss the other episodes: an error that names one.
+    assert main(ev) == 2
+    assert "missing" in capsys.readouterr().err
+    full = tmp_path / "full"
+    assert main(["rollout", "--env", IDS[0], "--policy", "forward", "--out", str(full), "--json"]) == 0
+    m = json.loads((full / "metrics.json").read_text())
+    capsys.readouterr()
+    assert main(["evaluate", "--env", IDS[0], "--predictions", str(full / "predictions.json"), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
+        assert got[key] == pytest.approx(m[key], abs=1e-9), key

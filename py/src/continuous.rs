@@ -77,6 +77,19 @@ impl ContinuousWorld {
         })
     }
 
+    /// Scores VLN-CE leaderboard predictions (a `predictions.json` of a low-level run)
+    /// against this split; the summary's keys are `metrics.json`'s, without collisions.
+    fn evaluate<'py>(&self, py: Python<'py>, predictions: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+        let summary = py
+            .detach(|| self.inner.evaluate(&predictions))
+            .map_err(to_py)?;
+        let d = PyDict::new(py);
+        for (k, v) in summary {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
     /// Writes the split as VLN-CE's files under `data_dir/r2r_ce/`; returns their paths.
     fn write_vlnce(&self, py: Python<'_>, data_dir: PathBuf, split: &str) -> PyResult<Vec<String>> {
         let paths = py

@@ -291,10 +291,97 @@ impl ContinuousWorld {
         sim: &ContinuousSim,
         poses: &[([f64; 3], f64)],
     ) -> Result<ContinuousScore> {
+        let positions: Vec<[f64; 3]> = poses.iter().map(|p| p.0).collect();
+        let state = sim.state();
+        self.score_walk(
+            index,
+            &positions,
+            state.stopped,
+            state.collisions,
+            state.steps,
+        )
+    }
+
+    /// Scores VLN-CE leaderboard predictions (`{episode_id: [{"position": [x, y, z] (habitat
+    /// frame), "heading", "stop"}]}`) against this split: every episode must be predicted,
+    /// and every prediction must name one of its episodes. Collisions are not in the format,
+    /// so they are not reported; steps are the positions given.
+    pub fn evaluate(&self, path: &std::path::Path) -> Result<BTreeMap<String, f64>> {
+        use serde_json::Value;
+        let value = crate::task::vlnce::read_json_maybe_gz(path)?;
+        let bad = |record: String, message: &str| EnvError::Format {
+            path: path.to_path_buf(),
+            record,
+            message: message.to_string(),
+        };
+        let map = value
+            .as_object()
+            .ok_or_else(|| bad("top level".into(), "expected an object keyed by episode id"))?;
+        if let Some(id) = map
+            .keys()
+            .find(|id| !self.episodes.iter().any(|e| &e.episode_id == *id))
+        {
+            return Err(bad(
+                format!("episode {id}"),
+                &format!("not an episode of split {}", self.name),
+            ));
+        }
+        let mut scores = Vec::new();
+        for (index, e) in self.episodes.iter().enumerate() {
+            let record = || format!("episode {}", e.episode_id);
+            let steps = map
+                .get(&e.episode_id)
+                .and_then(Value::as_array)
+                .filter(|s| !s.is_empty())
+                .ok_or_else(|| bad(record(), "missing, or not a non-empty list of steps"))?;
+            let mut positions = Vec::with_capacity(steps.len());
+            for (k, step) in steps.iter().enumerate() {
+                let p: Vec<f64> = step
+                    .get("position")
+                    .and_then(Value::as_array)
+                    .filter(|p| p.len() == 3)
+                    .and_then(|p| p.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
+                    .filter(|p| p.iter().all(|x| x.is_finite()))
+                    .ok_or_else(|| {
+                        bad(
+                            format!("{} step {k}", record()),
+                            "`position`: expected three finite numbers",
+                        )
+                    })?;
+                positions.push(crate::task::vlnce::habitat_to_world([p[0], p[1], p[2]]));
+            }
+            let stopped = steps
+                .last()
+                .and_then(|s| s.get("stop"))
+                .and_then(Value::as_bool)
+                .unwrap_or(false);
+            scores.push(self.score_walk(index, &positions, stopped, 0, positions.len() - 1)?);
+        }
+        let n = scores.len().max(1) as f64;
+        let mut out = BTreeMap::new();
+        for s in &scores {
+            let v = serde_json::to_value(s).expect("scores serialise");
+            for (k, x) in v.as_object().into_iter().flatten() {
+                *out.entry(k.clone()).or_insert(0.0) += x.as_f64().unwrap_or(0.0) / n;
+            }
+        }
+        out.remove("collisions");
+        out.insert("episodes".into(), scores.len() as f64);
+        Ok(out)
+    }
+
+    /// Scores a walk of episode `index` given by its positions, start first.
+    fn score_walk(
+        &self,
+        index: usize,
+        positions: &[[f64; 3]],
+        stopped: bool,
+        collisions: usize,
+        steps: usize,
+    ) -> Result<ContinuousScore> {
         let e = &self.episodes[index];
         let scene = &self.scenes[&e.scan];
         let field = crate::continuous::geodesic::DistanceField::new(scene.grid(), e.goal)?;
-        let positions: Vec<[f64; 3]> = poses.iter().map(|p| p.0).collect();
         let distances: Vec<f64> = positions
             .iter()
             .map(|&p| field.distance(scene.grid(), p).unwrap_or(f64::INFINITY))
@@ -304,15 +391,14 @@ impl ContinuousWorld {
             .get(&e.episode_id)
             .map_or(&e.reference_path, |t| &t.locations);
         let start_distance = e.geodesic_distance.unwrap_or(distances[0]);
-        let state = sim.state();
         Ok(score(&ContinuousOutcome {
-            trajectory: &positions,
+            trajectory: positions,
             goal_distances: &distances,
-            stopped: state.stopped,
+            stopped,
             start_distance,
             reference,
-            collisions: state.collisions,
-            steps: state.steps,
+            collisions,
+            steps,
         }))
     }
 }

@@ -117,6 +117,21 @@ def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    if args.env in CONTINUOUS_ENV_IDS:
+        kwargs = CONTINUOUS_ENV_IDS[args.env]
+        if kwargs["waypoints"]:
+            raise _core.SpatialNavError(
+                f"{args.env}: a waypoint run's predictions hold the waypoints reached, not every step; "
+                "its metrics.json scores the full walk"
+            )
+        world = continuous_world_of(args, kwargs)
+        summary = world.evaluate(args.predictions)
+        if args.json:
+            print(json.dumps(summary))
+        else:
+            for key, value in summary.items():
+                print(f"{key:<12}{value:>10.4f}")
+        return 0
     if args.env is not None:
         if args.task is not None and args.task != env_kwargs(args.env)["task"]:
             raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
@@ -316,27 +331,30 @@ def format_llm_line(llm: dict) -> str:
     )
 
 
-def cmd_rollout_continuous(args: argparse.Namespace) -> int:
-    """``rollout`` on a continuous id: the low-level baselines over the built-in houses."""
+def continuous_world_of(args: argparse.Namespace, kwargs: dict):
+    """The continuous world a continuous id runs: the built-in houses, or a data directory's
+    R2R-CE files with their scenes' meshes."""
     from spatialnav.continuous_env import continuous_world
 
-    kwargs = CONTINUOUS_ENV_IDS[args.env]
     if kwargs.get("source") == "data":
         data_dir = args.data_dir or _core.default_data_dir()
         if data_dir is None:
             raise _core.SpatialNavError(f"{args.env} reads r2r_ce/ files: give --data-dir")
-        split = args.split or "val_unseen"
-        world = _core.ContinuousWorld.open(data_dir, split, kwargs["task"])
-        source = data_dir
-    else:
-        if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
-            data_id = args.env.replace("Synthetic-", "")
-            raise _core.SpatialNavError(
-                f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir); "
-                f"{data_id} reads a data directory"
-            )
-        world = continuous_world(kwargs["task"])
-        source = "builtin"
+        return _core.ContinuousWorld.open(data_dir, args.split or "val_unseen", kwargs["task"])
+    if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
+        data_id = args.env.replace("Synthetic-", "")
+        raise _core.SpatialNavError(
+            f"{args.env} runs the built-in houses only (split {_core.BUILTIN_SPLIT}, no --data-dir); "
+            f"{data_id} reads a data directory"
+        )
+    return continuous_world(kwargs["task"])
+
+
+def cmd_rollout_continuous(args: argparse.Namespace) -> int:
+    """``rollout`` on a continuous id: the low-level baselines, or any policy on waypoints."""
+    kwargs = CONTINUOUS_ENV_IDS[args.env]
+    world = continuous_world_of(args, kwargs)
+    source = (args.data_dir or _core.default_data_dir()) if kwargs.get("source") == "data" else "builtin"
     identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": source}
     llm = None
     if kwargs["waypoints"]:
