@@ -182,10 +182,6 @@ pub const CAMERA_HEIGHT: f64 = 1.5;
 /// The waypoint oracle stops within this geodesic distance of the goal (m).
 const ORACLE_REACH: f64 = 1.0;
 
-fn camera(p: [f64; 3]) -> [f64; 3] {
-    [p[0], p[1], p[2] + CAMERA_HEIGHT]
-}
-
 /// Walks episode `index` of `world` in the waypoint action space with any [`Policy`]: each
 /// decision sees an [`Observation`] whose candidates are the waypoints (ids `w1`…`w5`, their
 /// direction, distance and landing place), with the components `observer` builds at the
@@ -217,21 +213,24 @@ pub fn walk_waypoints(
     while !sim.state().done {
         let here = sim.state().position;
         let waypoints = sim.waypoints().to_vec();
+        // The camera's place: the agent's and the waypoints' positions at camera height.
+        let place = sim.agent_place(&e.scan, CAMERA_HEIGHT);
         let candidates: Vec<CandidateView> = waypoints
             .iter()
+            .zip(&place.candidates)
             .enumerate()
-            .map(|(k, w)| CandidateView {
+            .map(|(k, (w, &position))| CandidateView {
                 slot: k + 1,
                 id: format!("w{}", k + 1),
                 rel_heading: w.relative_heading,
                 rel_elevation: 0.0,
                 distance: w.distance,
-                position: camera(w.position),
+                position,
             })
             .collect();
         let state = sim.state().clone();
         let components = match observer {
-            Some(o) => o.observe(&sim.agent_place(&e.scan, CAMERA_HEIGHT))?,
+            Some(o) => o.observe(&place)?,
             None => Default::default(),
         };
         let distance = sim.distance_to_goal();
@@ -260,7 +259,7 @@ pub fn walk_waypoints(
             step: decisions,
             max_steps: MAX_WAYPOINT_DECISIONS,
             place: place_of(here),
-            position: camera(here),
+            position: place.position,
             heading: state.heading,
             elevation: state.elevation,
             history: history.clone(),

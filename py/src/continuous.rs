@@ -178,21 +178,10 @@ impl ContinuousEnv {
     }
 }
 
-/// The low-level actions by VLN-CE's numbers: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT,
-/// 3 TURN_RIGHT, 4 LOOK_UP, 5 LOOK_DOWN.
-const ACTIONS: [LowLevelAction; 6] = [
-    LowLevelAction::Stop,
-    LowLevelAction::MoveForward,
-    LowLevelAction::TurnLeft,
-    LowLevelAction::TurnRight,
-    LowLevelAction::LookUp,
-    LowLevelAction::LookDown,
-];
-
 /// The low-level action of its number.
 fn action_of(k: usize) -> PyResult<LowLevelAction> {
-    ACTIONS
-    .get(k)
+    LowLevelAction::ALL
+        .get(k)
     .copied()
     .ok_or_else(|| {
         crate::errors::InvalidActionError::new_err(format!(
@@ -271,8 +260,7 @@ impl ContinuousEnv {
     /// The oracle's next low-level action number (privileged).
     fn oracle_action(&self) -> PyResult<usize> {
         let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
-        let a = sim.oracle_action();
-        Ok(ACTIONS.iter().position(|&b| b == a).unwrap_or(0))
+        Ok(usize::from(sim.oracle_action().number()))
     }
 }
 

@@ -46,6 +46,22 @@ pub enum LowLevelAction {
 }
 
 impl LowLevelAction {
+    /// Every action, in VLN-CE's numbering: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT,
+    /// 3 TURN_RIGHT, 4 LOOK_UP, 5 LOOK_DOWN.
+    pub const ALL: [LowLevelAction; 6] = [
+        Self::Stop,
+        Self::MoveForward,
+        Self::TurnLeft,
+        Self::TurnRight,
+        Self::LookUp,
+        Self::LookDown,
+    ];
+
+    /// VLN-CE's number of the action (its index in [`Self::ALL`]).
+    pub fn number(self) -> u8 {
+        Self::ALL.iter().position(|&a| a == self).unwrap_or(0) as u8
+    }
+
     /// VLN-CE's name of the action (`"MOVE_FORWARD"`).
     pub fn name(self) -> &'static str {
         match self {

@@ -186,12 +186,7 @@ impl ContinuousWorld {
                         while !sim.state().done && actions.len() < ORACLE_LIMIT {
                             let a = sim.oracle_action();
                             sim.step(a).ok()?;
-                            actions.push(match a {
-                                LowLevelAction::Stop => 0,
-                                LowLevelAction::MoveForward => 1,
-                                LowLevelAction::TurnLeft => 2,
-                                _ => 3,
-                            });
+                            actions.push(a.number());
                         }
                         (sim.state().stopped && sim.distance_to_goal() < SUCCESS_DISTANCE).then(
                             || {

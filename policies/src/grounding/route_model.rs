@@ -11,6 +11,8 @@ use serde::Deserialize;
 
 use crate::error::{PolicyError, Result};
 
+use spatialnav_env::task::metrics::continuous::wrap_angle as wrap;
+
 use super::plan::{Plan, Stairs};
 
 /// The embedded weights.
@@ -79,12 +81,6 @@ pub struct PathShape {
     pub first: f64,
     /// The turns (`L`, `R`, `A` for a first move back).
     pub turns: Vec<char>,
-}
-
-/// Wraps an angle into `[−π, π)`.
-pub fn wrap(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    (a + PI).rem_euclid(TAU) - PI
 }
 
 impl PathShape {
