@@ -92,6 +92,25 @@ def test_waypoint_agents_run_offline_and_through_an_llm(tmp_path, capsys):
     assert body.count("image_url") >= 2 and '"w1"' in body
 
 
+def test_a_waypoint_run_records_every_low_level_step_and_evaluates_to_its_metrics(tmp_path, capsys):
+    waypoint = "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"
+    out = tmp_path / "random"
+    assert main(["rollout", "--env", waypoint, "--policy", "random", "--out", str(out), "--json"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    capsys.readouterr()
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    predictions = json.loads((out / "predictions.json").read_text())
+    for r in records[:20]:
+        # The decisions are waypoint ids; the actions, the turns and steps they expanded into.
+        assert r["decisions"] and all(d == "STOP" or d in {f"w{k}" for k in range(1, 6)} for d in r["decisions"])
+        assert {"TURN_LEFT", "TURN_RIGHT"} & set(r["actions"]) and "MOVE_FORWARD" in r["actions"]
+        assert len(predictions[r["episode_id"]]) == len(r["actions"]) + 1
+    assert main(["evaluate", "--env", waypoint, "--predictions", str(out / "predictions.json"), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
+        assert got[key] == pytest.approx(m[key], abs=1e-9), key
+
+
 def test_the_ssg_observations_are_rendered_at_the_agents_pose():
     env = gym.make("SpatialNav/Synthetic-R2R-CE-Waypoint-v0", observations="spatialnav")
     check_env(env.unwrapped, skip_render_check=True)

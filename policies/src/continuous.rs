@@ -82,6 +82,7 @@ pub fn walk(
         score: world.score(index, &sim, &poses)?,
         poses,
         actions,
+        decisions: Vec::new(),
         stopped: sim.state().stopped,
     })
 }
@@ -151,7 +152,11 @@ pub fn write_continuous_run(
     let mut lines = String::new();
     for r in records {
         let actions: Vec<&str> = r.actions.iter().map(|a| a.name()).collect();
-        lines.push_str(&serde_json::to_string(&json!({"episode_id": r.episode_id, "scan": r.scan, "actions": actions, "stopped": r.stopped, "score": r.score})).expect("serialises"));
+        let mut line = json!({"episode_id": r.episode_id, "scan": r.scan, "actions": actions, "stopped": r.stopped, "score": r.score});
+        if !r.decisions.is_empty() {
+            line["decisions"] = json!(r.decisions);
+        }
+        lines.push_str(&serde_json::to_string(&line).expect("serialises"));
         lines.push('\n');
     }
     write("episodes.jsonl", lines)?;
@@ -186,7 +191,9 @@ const ORACLE_REACH: f64 = 1.0;
 /// decision sees an [`Observation`] whose candidates are the waypoints (ids `w1`…`w5`, their
 /// direction, distance and landing place), with the components `observer` builds at the
 /// agent's exact pose, and the goal when `needs.privileged` (the oracle's waypoint: the one
-/// that brings the agent closest to the goal, or STOP within reach).
+/// that brings the agent closest to the goal, or STOP within reach). The record holds every
+/// low-level action and pose the waypoints expanded into (so its predictions are VLN-CE's
+/// per-step form, scored as a low-level run's), and the decisions apart.
 pub fn walk_waypoints(
     world: &ContinuousWorld,
     index: usize,
@@ -210,6 +217,7 @@ pub fn walk_waypoints(
     let mut history: Vec<HistoryStep> = Vec::new();
     let place_of = |p: [f64; 3]| format!("{:.2},{:.2},{:.2}", p[0], p[1], p[2]);
     let mut decisions = 0;
+    let mut chosen_ids = Vec::new();
     while !sim.state().done {
         let here = sim.state().position;
         let waypoints = sim.waypoints().to_vec();
@@ -272,9 +280,13 @@ pub fn walk_waypoints(
             policy.reset(&obs)?;
         }
         let decision = policy.act(&obs)?;
+        let mut record = |a: LowLevelAction, s: &spatialnav_env::continuous::AgentState| {
+            actions.push(a);
+            poses.push((s.position, s.heading));
+        };
         let chosen = match &decision.action {
             Action::Move(k) if *k < waypoints.len() => {
-                sim.step_waypoint(*k)?;
+                sim.step_waypoint_observed(*k, &mut record)?;
                 format!("w{}", k + 1)
             }
             Action::Move(k) => {
@@ -287,35 +299,27 @@ pub fn walk_waypoints(
                     ),
                 })
             }
-            _ => {
-                sim.step(LowLevelAction::Stop)?;
-                "STOP".to_string()
-            }
+            _ => "STOP".to_string(),
         };
+        decisions += 1;
+        let cut_off = decisions >= MAX_WAYPOINT_DECISIONS && !sim.state().done;
+        if chosen == "STOP" || cut_off {
+            sim.step(LowLevelAction::Stop)?;
+            record(LowLevelAction::Stop, sim.state());
+        }
         history.push(HistoryStep {
             place: place_of(here),
             chosen: chosen.clone(),
         });
-        poses.push((sim.state().position, sim.state().heading));
-        actions.push(if chosen == "STOP" {
-            LowLevelAction::Stop
-        } else {
-            LowLevelAction::MoveForward
-        });
-        decisions += 1;
-        if decisions >= MAX_WAYPOINT_DECISIONS && !sim.state().done {
-            sim.step(LowLevelAction::Stop)?;
-        }
+        chosen_ids.push(chosen);
     }
-    // Every low-level position counts for the metrics: the trail has them as they changed.
-    let trail = sim.state().trail.clone();
-    let full: Vec<([f64; 3], f64)> = trail.iter().map(|&p| (p, 0.0)).collect();
     Ok(ContinuousRecord {
         episode_id: e.episode_id.clone(),
         scan: e.scan.clone(),
-        score: world.score(index, &sim, &full)?,
+        score: world.score(index, &sim, &poses)?,
         poses,
         actions,
+        decisions: chosen_ids,
         stopped: sim.state().stopped,
     })
 }

@@ -352,6 +352,17 @@ impl ContinuousSim {
     /// Goes to waypoint `k` of [`Self::waypoints`]: its turns, then its forward steps, as
     /// low-level actions (stopping early if the episode ends).
     pub fn step_waypoint(&mut self, k: usize) -> Result<StepOutcome> {
+        self.step_waypoint_observed(k, |_, _| {})
+    }
+
+    /// [`Self::step_waypoint`], calling `on_step` after each low-level action with the action
+    /// and the state it left (what a run records: every low-level pose, as VLN-CE's
+    /// high-to-low actions produce them).
+    pub fn step_waypoint_observed(
+        &mut self,
+        k: usize,
+        mut on_step: impl FnMut(LowLevelAction, &AgentState),
+    ) -> Result<StepOutcome> {
         let count = self.waypoints().len();
         let Some(w) = self.waypoints().get(k).copied() else {
             return Err(EnvError::InvalidAction(format!(
@@ -373,6 +384,7 @@ impl ContinuousSim {
         };
         for a in plan {
             let out = self.step(a)?;
+            on_step(a, &self.state);
             total.collided |= out.collided;
             total.done = out.done;
             total.actions += 1;

@@ -73,6 +73,9 @@ pub struct ContinuousRecord {
     pub poses: Vec<([f64; 3], f64)>,
     /// The low-level actions taken.
     pub actions: Vec<LowLevelAction>,
+    /// In the waypoint action space, each decision: the waypoint chosen (`w1`…`w5`) or
+    /// `STOP`; empty for a low-level run.
+    pub decisions: Vec<String>,
     /// Whether it ended with STOP.
     pub stopped: bool,
     /// Its score.

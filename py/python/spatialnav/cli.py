@@ -118,12 +118,8 @@ def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.env in CONTINUOUS_ENV_IDS:
+        # A waypoint run's predictions hold every low-level step too: scored the same way.
         kwargs = CONTINUOUS_ENV_IDS[args.env]
-        if kwargs["waypoints"]:
-            raise _core.SpatialNavError(
-                f"{args.env}: a waypoint run's predictions hold the waypoints reached, not every step; "
-                "its metrics.json scores the full walk"
-            )
         world = continuous_world_of(args, kwargs)
         summary = world.evaluate(args.predictions)
         if args.json:
