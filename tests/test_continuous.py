@@ -155,6 +155,19 @@ def test_generate_writes_vlnce_files_that_the_data_ids_read(tmp_path, data_dir, 
     assert m["episodes"] > 0 and m["SR"] >= 0.95 and m["nDTW"] >= 0.9
     env = gym.make("SpatialNav/R2R-CE-Waypoint-v0", data_dir=str(houses), split="val_unseen", source="data")
     check_env(env.unwrapped, skip_render_check=True)
+    # The RxR guide records become RxR-CE files, read back with their languages.
+    rxr = houses / "rxr_ce" / "RxR_VLNCE_v0" / "val_unseen"
+    assert (rxr / "val_unseen_guide.json.gz").exists() and (rxr / "val_unseen_guide_gt.json.gz").exists()
+    argv = ["rollout", "--env", "SpatialNav/RxR-CE-v0", "--data-dir", str(houses), "--split", "val_unseen"]
+    out = tmp_path / "rxr-oracle"
+    assert main([*argv, "--policy", "oracle", "--out", str(out), "--json"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["episodes"] > 0 and m["SR"] >= 0.95 and m["nDTW"] >= 0.9
+    env = gym.make("SpatialNav/RxR-CE-v0", data_dir=str(houses), split="val_unseen", source="data")
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.n == 6, "RxR-CE has LOOK_UP and LOOK_DOWN"
+    env = gym.make("SpatialNav/RxR-CE-Waypoint-v0", data_dir=str(houses), split="val_unseen", source="data")
+    check_env(env.unwrapped, skip_render_check=True)
     # The real R2R-CE files name Matterport3D scans whose meshes are not in the data here.
     real = ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--data-dir", str(data_dir), "--policy", "oracle"]
     assert main([*real, "--out", str(tmp_path / "real")]) == 2

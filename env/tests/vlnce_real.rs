@@ -9,7 +9,7 @@
 //! fail, with `SPATIALNAV_REQUIRE_DATA=1`).
 
 use spatialnav_env::task::metrics::continuous::wrap_angle;
-use spatialnav_env::task::vlnce::{read_episodes, ContinuousEpisodeSet};
+use spatialnav_env::task::vlnce::{read_episodes, ContinuousEpisodeSet, VlnceDataset};
 use spatialnav_env::{EpisodeSet, Task};
 use spatialnav_scenes::{data_dir_for_test, NavGraphSet};
 
@@ -21,7 +21,7 @@ fn r2r_ce_episodes_lie_on_their_r2r_paths() {
     ) else {
         return;
     };
-    let set = ContinuousEpisodeSet::r2r_ce(&dir, "val_unseen").unwrap();
+    let set = ContinuousEpisodeSet::open(&dir, VlnceDataset::R2rCe, "val_unseen").unwrap();
     assert_eq!(set.episodes.len(), 1839);
     assert_eq!(set.truth.len(), 1839);
     let r2r = EpisodeSet::open(&dir, Task::R2r, "val_unseen").unwrap();

@@ -9,17 +9,18 @@ use pyo3::types::PyDict;
 use spatialnav_env::continuous::{
     AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction,
 };
+use spatialnav_env::task::vlnce::VlnceDataset;
 use spatialnav_policies::continuous::{
     rollout_continuous, rollout_waypoints, write_continuous_run,
 };
 
 use crate::errors::to_py;
 
-/// The agent of a task name: `"r2r-ce"` or `"rxr-ce"`.
-fn agent_of(task: &str) -> PyResult<AgentConfig> {
+/// The dataset and agent of a task name: `"r2r-ce"` or `"rxr-ce"`.
+fn agent_of(task: &str) -> PyResult<(VlnceDataset, AgentConfig)> {
     match task {
-        "r2r-ce" => Ok(AgentConfig::r2r_ce()),
-        "rxr-ce" => Ok(AgentConfig::rxr_ce()),
+        "r2r-ce" => Ok((VlnceDataset::R2rCe, AgentConfig::r2r_ce())),
+        "rxr-ce" => Ok((VlnceDataset::RxrCe, AgentConfig::rxr_ce())),
         other => Err(to_py(format!(
             "continuous task {other:?}: expected r2r-ce or rxr-ce"
         ))),
@@ -35,26 +36,14 @@ pub struct ContinuousWorld {
 
 #[pymethods]
 impl ContinuousWorld {
-    /// The built-in houses' R2R episodes in continuous space, for the agent of `task`
-    /// (`"r2r-ce"` or `"rxr-ce"`).
+    /// The built-in houses' episodes in continuous space: R2R's with the R2R-CE agent for
+    /// `"r2r-ce"`, RxR's with the RxR-CE agent for `"rxr-ce"`.
     #[staticmethod]
     #[pyo3(signature = (task="r2r-ce"))]
     fn builtin(py: Python<'_>, task: &str) -> PyResult<Self> {
-        let agent = agent_of(task)?;
-        let inner = py.detach(|| RustWorld::builtin(agent)).map_err(to_py)?;
-        Ok(Self {
-            inner: Arc::new(inner),
-            task: task.to_string(),
-        })
-    }
-
-    /// A VLN-CE split of a data directory (`r2r_ce/…` files and the scenes' meshes).
-    #[staticmethod]
-    #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
-    fn open(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
-        let agent = agent_of(task)?;
+        let (dataset, agent) = agent_of(task)?;
         let inner = py
-            .detach(|| RustWorld::open(&data_dir, split, agent))
+            .detach(|| RustWorld::builtin(dataset, agent))
             .map_err(to_py)?;
         Ok(Self {
             inner: Arc::new(inner),
@@ -62,14 +51,30 @@ impl ContinuousWorld {
         })
     }
 
-    /// The R2R split of a dataset from `spatialnav generate` carried into continuous space
-    /// (its dense ground truth walked by the oracle).
+    /// A VLN-CE split of a data directory (`r2r_ce/…` files for `"r2r-ce"`, `rxr_ce/…` for
+    /// `"rxr-ce"`, and the scenes' meshes).
+    #[staticmethod]
+    #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
+    fn open(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
+        let (dataset, agent) = agent_of(task)?;
+        let inner = py
+            .detach(|| RustWorld::open(&data_dir, dataset, split, agent))
+            .map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(inner),
+            task: task.to_string(),
+        })
+    }
+
+    /// A split of a dataset from `spatialnav generate` carried into continuous space (its R2R
+    /// episodes for `"r2r-ce"`, its RxR ones for `"rxr-ce"`; the dense ground truth walked by
+    /// the oracle).
     #[staticmethod]
     #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
     fn from_dataset(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
-        let agent = agent_of(task)?;
+        let (dataset, agent) = agent_of(task)?;
         let inner = py
-            .detach(|| RustWorld::from_dataset(&data_dir, split, agent))
+            .detach(|| RustWorld::from_dataset(&data_dir, dataset, split, agent))
             .map_err(to_py)?;
         Ok(Self {
             inner: Arc::new(inner),
@@ -90,7 +95,8 @@ impl ContinuousWorld {
         Ok(d)
     }
 
-    /// Writes the split as VLN-CE's files under `data_dir/r2r_ce/`; returns their paths.
+    /// Writes the split as VLN-CE's files under `data_dir` (`r2r_ce/…` or `rxr_ce/…`); returns
+    /// their paths.
     fn write_vlnce(&self, py: Python<'_>, data_dir: PathBuf, split: &str) -> PyResult<Vec<String>> {
         let paths = py
             .detach(|| self.inner.write_vlnce(&data_dir, split))

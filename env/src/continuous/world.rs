@@ -1,10 +1,11 @@
 //! A continuous split ready to simulate: its episodes (VLN-CE's form, world frame), their
 //! dense ground truth, and each scene's collision world and navigable grid, built once.
 //!
-//! The built-in split (`SpatialNav/Synthetic-R2R-CE-v0`) is the built-in procedural houses'
-//! R2R episodes carried into continuous space: the start and the goal are the floor under the
-//! first and last viewpoints of the discrete path, the reference path the floor under each of
-//! its viewpoints, the heading the same. The dense ground truth is what VLN-CE's comes from, a
+//! The built-in split (`SpatialNav/Synthetic-R2R-CE-v0`, `-RxR-CE-v0`) is the built-in
+//! procedural houses' R2R (or RxR) episodes carried into continuous space, and so are a
+//! generated dataset's: the start and the goal are the floor under the first and last
+//! viewpoints of the discrete path, the reference path the floor under each of its
+//! viewpoints, the heading the same. The dense ground truth is what VLN-CE's comes from, a
 //! shortest-path follower: the oracle walked from the start, its positions as they change. An
 //! episode the oracle cannot bring within the success distance is left out, and counted.
 
@@ -17,11 +18,13 @@ use spatialnav_scenes::house::{self, HouseConfig};
 use super::motion::AgentConfig;
 use super::sim::{ContinuousScene, ContinuousSim, LowLevelAction};
 use crate::error::{EnvError, Result};
+use crate::synthetic::RxrRecord;
 use crate::task::metrics::continuous::{
     score, ContinuousOutcome, ContinuousScore, SUCCESS_DISTANCE,
 };
-use crate::task::vlnce::{ContinuousEpisode, DenseTruth};
+use crate::task::vlnce::{ContinuousEpisode, DenseTruth, VlnceDataset};
 use crate::{DiscreteConfig, Task};
+use spatialnav_scenes::{NavGraph, NavGraphSet};
 
 /// The actions the dense ground truth's oracle may take before it gives up.
 const ORACLE_LIMIT: usize = 1000;
@@ -55,6 +58,7 @@ fn scene_meshes(
 #[derive(Debug)]
 pub struct ContinuousWorld {
     name: String,
+    dataset: VlnceDataset,
     agent: AgentConfig,
     episodes: Vec<ContinuousEpisode>,
     truth: BTreeMap<String, DenseTruth>,
@@ -82,12 +86,76 @@ pub struct ContinuousRecord {
     pub score: ContinuousScore,
 }
 
+/// A viewpoint path of a navigation graph to carry into continuous space (an R2R or RxR
+/// record).
+struct PathEpisode {
+    id: String,
+    path_id: Option<u64>,
+    scan: String,
+    path: Vec<String>,
+    heading: f64,
+    instruction: String,
+    language: Option<String>,
+}
+
+impl From<RxrRecord> for PathEpisode {
+    fn from(r: RxrRecord) -> Self {
+        Self {
+            id: r.instruction_id.to_string(),
+            path_id: Some(r.path_id),
+            scan: r.scan,
+            path: r.path,
+            heading: r.heading,
+            instruction: r.instruction,
+            language: Some(r.language),
+        }
+    }
+}
+
+/// The RxR guide records of `rxr_<split>_guide.jsonl` in a dataset written by
+/// `spatialnav generate`.
+fn rxr_paths(dir: &std::path::Path, split: &str) -> Result<Vec<PathEpisode>> {
+    let path = dir.join(format!("rxr_{split}_guide.jsonl"));
+    let text = std::fs::read_to_string(&path).map_err(|source| EnvError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| !line.trim().is_empty())
+        .map(|(i, line)| {
+            let r: RxrRecord = serde_json::from_str(line).map_err(|e| EnvError::Format {
+                path: path.clone(),
+                record: format!("line {}", i + 1),
+                message: e.to_string(),
+            })?;
+            Ok(PathEpisode::from(r))
+        })
+        .collect()
+}
+
+/// The R2R episodes of a discrete world as paths.
+fn r2r_paths(discrete: &crate::DiscreteWorld) -> Vec<PathEpisode> {
+    discrete
+        .episodes()
+        .iter()
+        .map(|e| PathEpisode {
+            id: e.instr_id.clone(),
+            path_id: e.path_id.parse().ok(),
+            scan: e.scan.clone(),
+            path: e.path.clone(),
+            heading: e.heading,
+            instruction: e.instruction.clone(),
+            language: None,
+        })
+        .collect()
+}
+
 impl ContinuousWorld {
-    /// The built-in houses' R2R episodes in continuous space, for `agent` (R2R-CE or RxR-CE).
-    pub fn builtin(agent: AgentConfig) -> Result<Self> {
+    /// The built-in houses' episodes in continuous space: their R2R episodes for
+    /// [`VlnceDataset::R2rCe`], their RxR ones for [`VlnceDataset::RxrCe`], for `agent`.
+    pub fn builtin(dataset: VlnceDataset, agent: AgentConfig) -> Result<Self> {
         agent.validate()?;
-        let discrete =
-            crate::synthetic::house_dataset::builtin_world(Task::R2r, DiscreteConfig::default())?;
         let config = HouseConfig::default();
         let seeds = crate::synthetic::house_dataset::BUILTIN_SEEDS;
         let built: Vec<(String, Arc<ContinuousScene>)> =
@@ -103,33 +171,87 @@ impl ContinuousWorld {
                     })
                     .collect::<Result<Vec<_>>>()
             })?;
-        Self::from_discrete(&discrete, built.into_iter().collect(), agent, "builtin")
+        let scenes = built.into_iter().collect();
+        match dataset {
+            VlnceDataset::R2rCe => {
+                let discrete = crate::synthetic::house_dataset::builtin_world(
+                    Task::R2r,
+                    DiscreteConfig::default(),
+                )?;
+                let graph = |scan: &str| discrete.graph(scan).cloned();
+                Self::from_paths(
+                    dataset,
+                    r2r_paths(&discrete),
+                    &graph,
+                    scenes,
+                    agent,
+                    "builtin",
+                )
+            }
+            VlnceDataset::RxrCe => {
+                let (records, graphs) = crate::synthetic::house_dataset::builtin_rxr()?;
+                let paths = records.into_iter().map(PathEpisode::from).collect();
+                let graph = |scan: &str| graphs.get(scan).ok();
+                Self::from_paths(dataset, paths, &graph, scenes, agent, "builtin")
+            }
+        }
     }
 
-    /// The R2R split `split` of a dataset written by `spatialnav generate` (scene folders with
-    /// their meshes) carried into continuous space.
-    pub fn from_dataset(dir: &std::path::Path, split: &str, agent: AgentConfig) -> Result<Self> {
+    /// Split `split` of a dataset written by `spatialnav generate` (scene folders with their
+    /// meshes) carried into continuous space: its R2R episodes for [`VlnceDataset::R2rCe`],
+    /// its RxR guide records for [`VlnceDataset::RxrCe`].
+    pub fn from_dataset(
+        dir: &std::path::Path,
+        dataset: VlnceDataset,
+        split: &str,
+        agent: AgentConfig,
+    ) -> Result<Self> {
         agent.validate()?;
-        let discrete =
-            crate::DiscreteWorld::open(dir, Task::R2r, split, DiscreteConfig::default())?;
-        let scans: Vec<String> = discrete.episode_set().scans().into_iter().collect();
+        let (paths, graphs): (Vec<PathEpisode>, BTreeMap<String, Arc<NavGraph>>) = match dataset {
+            VlnceDataset::R2rCe => {
+                let discrete =
+                    crate::DiscreteWorld::open(dir, Task::R2r, split, DiscreteConfig::default())?;
+                let scans: Vec<String> = discrete.episode_set().scans().into_iter().collect();
+                let graphs = scans
+                    .iter()
+                    .filter_map(|s| Some((s.clone(), discrete.graph(s)?.clone())))
+                    .collect();
+                (r2r_paths(&discrete), graphs)
+            }
+            VlnceDataset::RxrCe => {
+                let paths = rxr_paths(dir, split)?;
+                let mut scans: Vec<String> = paths.iter().map(|p| p.scan.clone()).collect();
+                scans.sort();
+                scans.dedup();
+                let loaded = NavGraphSet::in_data_dir(dir).load(&scans)?;
+                (paths, scans.into_iter().zip(loaded).collect())
+            }
+        };
+        let scans: Vec<String> = graphs.keys().cloned().collect();
         let scenes = scene_meshes(dir, &scans, &agent)?;
-        Self::from_discrete(&discrete, scenes, agent, split)
+        let graph = |scan: &str| graphs.get(scan).cloned();
+        Self::from_paths(dataset, paths, &graph, scenes, agent, split)
     }
 
-    /// A VLN-CE split read back from a data directory (`r2r_ce/R2R_VLNCE_v1-3/<split>/…` with
-    /// its `_gt` file), its scenes' meshes from the directory's scene folders. The real R2R-CE
-    /// files name Matterport3D scans whose meshes are not in the data here: that is an error
-    /// naming the mesh.
-    pub fn open(dir: &std::path::Path, split: &str, agent: AgentConfig) -> Result<Self> {
+    /// A VLN-CE split read back from a data directory (`dataset`'s files, with the dense
+    /// ground truth when there is one), its scenes' meshes from the directory's scene
+    /// folders. The real R2R-CE files name Matterport3D scans whose meshes are not in the
+    /// data here: that is an error naming the mesh.
+    pub fn open(
+        dir: &std::path::Path,
+        dataset: VlnceDataset,
+        split: &str,
+        agent: AgentConfig,
+    ) -> Result<Self> {
         agent.validate()?;
-        let set = crate::task::vlnce::ContinuousEpisodeSet::r2r_ce(dir, split)?;
+        let set = crate::task::vlnce::ContinuousEpisodeSet::open(dir, dataset, split)?;
         let mut scans: Vec<String> = set.episodes.iter().map(|e| e.scan.clone()).collect();
         scans.sort();
         scans.dedup();
         let scenes = scene_meshes(dir, &scans, &agent)?;
         Ok(Self {
             name: split.to_string(),
+            dataset,
             agent,
             episodes: set.episodes,
             truth: set.truth,
@@ -138,23 +260,25 @@ impl ContinuousWorld {
         })
     }
 
-    /// The episodes of a discrete R2R split in continuous space over `scenes`.
-    fn from_discrete(
-        discrete: &crate::DiscreteWorld,
+    /// Viewpoint paths in continuous space over `scenes`: the start and goal are the floor
+    /// under the path's first and last viewpoints, the reference path the floor under each.
+    fn from_paths(
+        dataset: VlnceDataset,
+        paths: Vec<PathEpisode>,
+        graph: &dyn Fn(&str) -> Option<Arc<NavGraph>>,
         scenes: BTreeMap<String, Arc<ContinuousScene>>,
         agent: AgentConfig,
         name: &str,
     ) -> Result<Self> {
         let config = HouseConfig::default();
         let floor_of = |scan: &str, id: &str| -> Option<[f64; 3]> {
-            let g = discrete.graph(scan)?;
+            let g = graph(scan)?;
             let vp = g.viewpoint(g.index_of(id)?);
             let h = vp.height.unwrap_or(config.camera_height);
             Some([vp.position[0], vp.position[1], vp.position[2] - h])
         };
-        let candidates: Vec<ContinuousEpisode> = discrete
-            .episodes()
-            .iter()
+        let candidates: Vec<ContinuousEpisode> = paths
+            .into_iter()
             .filter_map(|e| {
                 let reference: Vec<[f64; 3]> = e
                     .path
@@ -162,15 +286,15 @@ impl ContinuousWorld {
                     .map(|id| floor_of(&e.scan, id))
                     .collect::<Option<_>>()?;
                 Some(ContinuousEpisode {
-                    episode_id: e.instr_id.clone(),
-                    trajectory_id: e.path_id.parse().ok(),
-                    scan: e.scan.clone(),
+                    episode_id: e.id,
+                    trajectory_id: e.path_id,
+                    scan: e.scan,
                     start: reference[0],
                     heading: e.heading,
                     goal: *reference.last()?,
                     goal_radius: SUCCESS_DISTANCE,
-                    instruction: e.instruction.clone(),
-                    language: None,
+                    instruction: e.instruction,
+                    language: e.language,
                     reference_path: reference,
                     geodesic_distance: None,
                 })
@@ -218,6 +342,7 @@ impl ContinuousWorld {
         let episodes = kept.into_iter().map(|(e, _)| e).collect();
         Ok(Self {
             name: name.to_string(),
+            dataset,
             agent,
             episodes,
             truth,
@@ -226,14 +351,19 @@ impl ContinuousWorld {
         })
     }
 
-    /// Writes the split as VLN-CE writes it, in `dir`: `r2r_ce/R2R_VLNCE_v1-3/<split>/<split>.json.gz`
-    /// and `r2r_ce/R2R_VLNCE_v1-3_preprocessed/<split>/<split>_gt.json.gz` (habitat frame).
+    /// Writes the split as VLN-CE writes it, in `dir`: its dataset's episode and dense
+    /// ground-truth files ([`VlnceDataset`], habitat frame).
     pub fn write_vlnce(
         &self,
         dir: &std::path::Path,
         split: &str,
     ) -> Result<Vec<std::path::PathBuf>> {
-        crate::task::vlnce::write_split(dir, split, &self.episodes, &self.truth)
+        crate::task::vlnce::write_split(dir, self.dataset, split, &self.episodes, &self.truth)
+    }
+
+    /// The VLN-CE dataset its episodes are (R2R-CE or RxR-CE), hence the files it writes.
+    pub fn dataset(&self) -> VlnceDataset {
+        self.dataset
     }
 
     /// The split's name.

@@ -20,7 +20,7 @@ use spatialnav_scenes::{gltf, NavGraphSet, Scene};
 use crate::discrete::sim::DiscreteConfig;
 use crate::discrete::world::DiscreteWorld;
 use crate::error::{EnvError, Result};
-use crate::synthetic::{self, EpisodeCounts, HouseEpisodes};
+use crate::synthetic::{self, EpisodeCounts, HouseEpisodes, RxrRecord};
 use crate::task::episode::{EpisodeSet, Task, VisibleObjects};
 
 /// The schema tag of `dataset.json`.
@@ -336,15 +336,9 @@ pub const BUILTIN_SEEDS: [u64; 4] = [1, 2, 3, 4];
 /// The split name of the built-in episodes.
 pub const BUILTIN_SPLIT: &str = "builtin";
 
-/// The embedded default: a few houses generated in memory, with R2R- or REVERIE-style
-/// episodes, ready to simulate. Needs no file.
-pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld> {
+/// The built-in houses' episodes of `counts` and their graphs.
+fn builtin_episodes(counts: EpisodeCounts) -> Result<(HouseEpisodes, NavGraphSet)> {
     let house_config = HouseConfig::default();
-    let counts = EpisodeCounts {
-        r2r: 25,
-        reverie: 15,
-        rxr: 0,
-    };
     let graphs = NavGraphSet::new("<builtin>");
     let mut episodes = HouseEpisodes::default();
     let mut next = 0;
@@ -355,6 +349,39 @@ pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld
         episodes.extend(e);
         graphs.insert(house.scene.graph);
     }
+    Ok((episodes, graphs))
+}
+
+/// The built-in houses' RxR guide records (12 per house; their R2R and REVERIE episodes are
+/// drawn from streams of their own, so they stay as [`builtin_world`] gives them) and their
+/// graphs.
+pub fn builtin_rxr() -> Result<(Vec<RxrRecord>, NavGraphSet)> {
+    let counts = EpisodeCounts {
+        r2r: 0,
+        reverie: 0,
+        rxr: 12,
+    };
+    let (episodes, graphs) = builtin_episodes(counts)?;
+    let rxr = episodes
+        .rxr
+        .into_iter()
+        .map(|r| RxrRecord {
+            split: BUILTIN_SPLIT.to_string(),
+            ..r
+        })
+        .collect();
+    Ok((rxr, graphs))
+}
+
+/// The embedded default: a few houses generated in memory, with R2R- or REVERIE-style
+/// episodes, ready to simulate. Needs no file.
+pub fn builtin_world(task: Task, config: DiscreteConfig) -> Result<DiscreteWorld> {
+    let counts = EpisodeCounts {
+        r2r: 25,
+        reverie: 15,
+        rxr: 0,
+    };
+    let (episodes, graphs) = builtin_episodes(counts)?;
     let source = Path::new("<builtin>");
     let set = match task {
         Task::R2r => {

@@ -299,8 +299,8 @@ pub fn read_dense_truth(path: &Path) -> Result<BTreeMap<String, DenseTruth>> {
         .collect()
 }
 
-/// The episodes of a split and their dense ground truth, from a VLN-CE data folder
-/// (`R2R_VLNCE_v1-3/<split>/<split>.json.gz` and `R2R_VLNCE_v1-3_preprocessed/<split>/<split>_gt.json.gz`).
+/// The episodes of a split and their dense ground truth, from a VLN-CE data folder (the
+/// layout of [`VlnceDataset`]).
 #[derive(Debug, Clone)]
 pub struct ContinuousEpisodeSet {
     /// The episode file.
@@ -334,20 +334,71 @@ impl ContinuousEpisodeSet {
         })
     }
 
-    /// R2R-CE's files of a split in a data directory (`r2r_ce/…`).
-    pub fn r2r_ce(data_dir: &Path, split: &str) -> Result<Self> {
-        let root = data_dir.join("r2r_ce");
-        let episodes = root.join(format!("R2R_VLNCE_v1-3/{split}/{split}.json.gz"));
+    /// A dataset's files of a split in a data directory ([`VlnceDataset::episodes_file`],
+    /// with its dense ground truth when there is one).
+    pub fn open(data_dir: &Path, dataset: VlnceDataset, split: &str) -> Result<Self> {
+        let episodes = dataset.episodes_file(data_dir, split);
         if !episodes.exists() {
             return Err(EnvError::Config(format!(
-                "R2R-CE {split}: no episode file {} (VLN-CE's R2R_VLNCE_v1-3 release)",
-                episodes.display()
+                "{} {split}: no episode file {} (VLN-CE's {} release, or a dataset from spatialnav generate)",
+                dataset.name(),
+                episodes.display(),
+                dataset.release()
             )));
         }
-        let truth = root.join(format!(
-            "R2R_VLNCE_v1-3_preprocessed/{split}/{split}_gt.json.gz"
-        ));
+        let truth = dataset.truth_file(data_dir, split);
         Self::read(&episodes, truth.exists().then_some(truth.as_path()))
+    }
+}
+
+/// VLN-CE's two datasets, as their releases lay out their files under a data directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VlnceDataset {
+    /// R2R-CE: `r2r_ce/R2R_VLNCE_v1-3/<split>/<split>.json.gz`, the dense ground truth in
+    /// `r2r_ce/R2R_VLNCE_v1-3_preprocessed/<split>/<split>_gt.json.gz`.
+    R2rCe,
+    /// RxR-CE (the guide role): `rxr_ce/RxR_VLNCE_v0/<split>/<split>_guide.json.gz` and
+    /// `<split>_guide_gt.json.gz` beside it.
+    RxrCe,
+}
+
+impl VlnceDataset {
+    /// Its name (`R2R-CE`, `RxR-CE`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::R2rCe => "R2R-CE",
+            Self::RxrCe => "RxR-CE",
+        }
+    }
+
+    /// The release folder its files come in.
+    pub fn release(self) -> &'static str {
+        match self {
+            Self::R2rCe => "R2R_VLNCE_v1-3",
+            Self::RxrCe => "RxR_VLNCE_v0",
+        }
+    }
+
+    /// The episode file of `split`.
+    pub fn episodes_file(self, data_dir: &Path, split: &str) -> PathBuf {
+        match self {
+            Self::R2rCe => data_dir.join(format!("r2r_ce/R2R_VLNCE_v1-3/{split}/{split}.json.gz")),
+            Self::RxrCe => {
+                data_dir.join(format!("rxr_ce/RxR_VLNCE_v0/{split}/{split}_guide.json.gz"))
+            }
+        }
+    }
+
+    /// The dense ground-truth file of `split`.
+    pub fn truth_file(self, data_dir: &Path, split: &str) -> PathBuf {
+        match self {
+            Self::R2rCe => data_dir.join(format!(
+                "r2r_ce/R2R_VLNCE_v1-3_preprocessed/{split}/{split}_gt.json.gz"
+            )),
+            Self::RxrCe => data_dir.join(format!(
+                "rxr_ce/RxR_VLNCE_v0/{split}/{split}_guide_gt.json.gz"
+            )),
+        }
     }
 }
 
@@ -358,10 +409,11 @@ pub fn rotation_of_heading(heading: f64) -> [f64; 4] {
     [0.0, (yaw / 2.0).sin(), 0.0, (yaw / 2.0).cos()]
 }
 
-/// Writes episodes and their dense ground truth as VLN-CE's R2R-CE files of `split` under
-/// `dir/r2r_ce/` (habitat frame, gzipped); returns the two paths.
+/// Writes episodes and their dense ground truth as `dataset`'s files of `split` under `dir`
+/// (habitat frame, gzipped; see [`VlnceDataset`]); returns the two paths.
 pub fn write_split(
     dir: &Path,
+    dataset: VlnceDataset,
     split: &str,
     episodes: &[ContinuousEpisode],
     truth: &BTreeMap<String, DenseTruth>,
@@ -372,6 +424,10 @@ pub fn write_split(
     let list: Vec<Value> = episodes
         .iter()
         .map(|e| {
+            let mut instruction = json!({"instruction_text": e.instruction});
+            if let Some(language) = &e.language {
+                instruction["language"] = json!(language);
+            }
             json!({
                 "episode_id": e.episode_id,
                 "trajectory_id": e.trajectory_id,
@@ -380,7 +436,7 @@ pub fn write_split(
                 "start_rotation": rotation_of_heading(e.heading),
                 "info": {"geodesic_distance": e.geodesic_distance},
                 "goals": [{"position": h(&e.goal), "radius": e.goal_radius}],
-                "instruction": {"instruction_text": e.instruction},
+                "instruction": instruction,
                 "reference_path": e.reference_path.iter().map(h).collect::<Vec<_>>(),
             })
         })
@@ -398,18 +454,9 @@ pub fn write_split(
             )
         })
         .collect();
-    let root = dir.join("r2r_ce");
     let files = [
-        (
-            root.join(format!("R2R_VLNCE_v1-3/{split}/{split}.json.gz")),
-            json!({"episodes": list}),
-        ),
-        (
-            root.join(format!(
-                "R2R_VLNCE_v1-3_preprocessed/{split}/{split}_gt.json.gz"
-            )),
-            Value::Object(gt),
-        ),
+        (dataset.episodes_file(dir, split), json!({"episodes": list})),
+        (dataset.truth_file(dir, split), Value::Object(gt)),
     ];
     let mut written = Vec::new();
     for (path, value) in files {

@@ -329,13 +329,14 @@ def format_llm_line(llm: dict) -> str:
 
 def continuous_world_of(args: argparse.Namespace, kwargs: dict):
     """The continuous world a continuous id runs: the built-in houses, or a data directory's
-    R2R-CE files with their scenes' meshes."""
+    R2R-CE or RxR-CE files with their scenes' meshes."""
     from spatialnav.continuous_env import continuous_world
 
     if kwargs.get("source") == "data":
         data_dir = args.data_dir or _core.default_data_dir()
         if data_dir is None:
-            raise _core.SpatialNavError(f"{args.env} reads r2r_ce/ files: give --data-dir")
+            folder = kwargs["task"].replace("-", "_")
+            raise _core.SpatialNavError(f"{args.env} reads {folder}/ files: give --data-dir")
         return _core.ContinuousWorld.open(data_dir, args.split or "val_unseen", kwargs["task"])
     if args.split not in (None, _core.BUILTIN_SPLIT) or args.data_dir:
         data_id = args.env.replace("Synthetic-", "")
@@ -476,9 +477,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
         args.out, args.houses, args.seed, args.points, not args.no_scene_files, not args.quiet
     )
     if not args.no_scene_files:
-        # The same R2R episodes in continuous space, as VLN-CE's R2R-CE files.
+        # The same R2R and RxR episodes in continuous space, as VLN-CE's R2R-CE and RxR-CE files.
         for split, *_ in summary["records"]:
-            _core.ContinuousWorld.from_dataset(summary["dir"], split).write_vlnce(summary["dir"], split)
+            for task in ("r2r-ce", "rxr-ce"):
+                world = _core.ContinuousWorld.from_dataset(summary["dir"], split, task)
+                world.write_vlnce(summary["dir"], split)
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -489,7 +492,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     for split, r2r, reverie, rxr in summary["records"]:
         print(f"  {split:<12}{r2r:>6}{reverie:>9}{rxr:>6}")
     if not args.no_scene_files:
-        print("  R2R-CE files (continuous space) in r2r_ce/")
+        print("  R2R-CE and RxR-CE files (continuous space) in r2r_ce/ and rxr_ce/")
     print(
         f"use it: spatialnav rollout --env SpatialNav/R2R-v0 --data-dir {summary['dir']} --split val_unseen"
     )

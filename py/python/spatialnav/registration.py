@@ -44,6 +44,8 @@ CONTINUOUS_ENV_IDS = {
     # files name Matterport3D scans whose meshes are not in the data here).
     "SpatialNav/R2R-CE-v0": {"task": "r2r-ce", "waypoints": False, "source": "data"},
     "SpatialNav/R2R-CE-Waypoint-v0": {"task": "r2r-ce", "waypoints": True, "source": "data"},
+    "SpatialNav/RxR-CE-v0": {"task": "rxr-ce", "waypoints": False, "source": "data"},
+    "SpatialNav/RxR-CE-Waypoint-v0": {"task": "rxr-ce", "waypoints": True, "source": "data"},
 }
 
 
