@@ -102,10 +102,12 @@ def test_a_waypoint_run_records_every_low_level_step_and_evaluates_to_its_metric
     predictions = json.loads((out / "predictions.json").read_text())
     for r in records[:20]:
         # The decisions are waypoint ids; the actions, the turns and steps they expanded into.
-        assert r["decisions"] and all(d == "STOP" or d in {f"w{k}" for k in range(1, 6)} for d in r["decisions"])
+        ids = {"STOP", *(f"w{k}" for k in range(1, 6))}
+        assert r["decisions"] and set(r["decisions"]) <= ids
         assert {"TURN_LEFT", "TURN_RIGHT"} & set(r["actions"]) and "MOVE_FORWARD" in r["actions"]
         assert len(predictions[r["episode_id"]]) == len(r["actions"]) + 1
-    assert main(["evaluate", "--env", waypoint, "--predictions", str(out / "predictions.json"), "--json"]) == 0
+    ev = ["evaluate", "--env", waypoint, "--predictions", str(out / "predictions.json"), "--json"]
+    assert main(ev) == 0
     got = json.loads(capsys.readouterr().out)
     for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
         assert got[key] == pytest.approx(m[key], abs=1e-9), key
