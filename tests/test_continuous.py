@@ -194,3 +194,21 @@ def test_evaluate_gives_the_low_level_runs_metrics(tmp_path, capsys):
     got = json.loads(capsys.readouterr().out)
     for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
         assert got[key] == pytest.approx(m[key], abs=1e-9), key
+
+
+def test_generate_carries_the_procthor_houses_into_continuous_space(tmp_path, data_dir, capsys):
+    out = tmp_path / "procthor"
+    argv = ["generate", "--procthor", "--data-dir", str(data_dir), "--points", "0", "--out", str(out)]
+    assert main([*argv, "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert len(summary["train_scenes"]) + len(summary["val_unseen_scenes"]) >= 10
+    for env_id in ("SpatialNav/R2R-CE-v0", "SpatialNav/RxR-CE-v0"):
+        run = tmp_path / env_id.split("/")[1]
+        rollout = ["rollout", "--env", env_id, "--data-dir", str(out), "--split", "val_unseen"]
+        assert main([*rollout, "--policy", "oracle", "--out", str(run), "--json"]) == 0
+        m = json.loads((run / "metrics.json").read_text())
+        assert m["episodes"] > 0 and m["SR"] >= 0.95, (env_id, m)
+    capsys.readouterr()
+    # --data-dir names where ProcTHOR houses are; without --procthor it is a mistake.
+    assert main(["generate", "--houses", "2", "--data-dir", str(data_dir), "--out", str(tmp_path / "x")]) == 2
+    assert "--data-dir goes with --procthor" in capsys.readouterr().err

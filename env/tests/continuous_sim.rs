@@ -1,5 +1,6 @@
 //! The continuous simulator end to end: the oracle walks up and down every staircase, the
-//! agent walks the habitat test scenes without passing through geometry, waypoints are
+//! agent walks the habitat test scenes and the ProcTHOR houses without passing through
+//! geometry, waypoints are
 //! reachable and never behind a wall, and bad starts and goals are refused with a message.
 
 mod continuous_common;
@@ -14,6 +15,7 @@ use spatialnav_env::continuous::{
     AgentConfig, ContinuousScene, ContinuousSim, LowLevelAction, NavGrid,
 };
 use spatialnav_scenes::house::{generate, HouseConfig};
+use spatialnav_scenes::sources::habitat_stage::read_stage;
 use spatialnav_scenes::{data_dir_for_test, Scene};
 
 fn house(seed: u64, floors: usize) -> Scene {
@@ -258,6 +260,53 @@ fn bad_starts_goals_and_actions_are_refused() {
     assert!((sim.state().elevation - 60f64.to_radians()).abs() < 1e-9);
 }
 
+/// Random low-level actions from up to `episodes` starts at the most open places of a mesh
+/// (300 actions each), every pose checked by the referee; returns (episodes, steps).
+fn walk_randomly(name: &str, mesh: &spatialnav_scenes::TriMesh, episodes: usize) -> (usize, usize) {
+    let agent = AgentConfig::r2r_ce();
+    let cs = Arc::new(ContinuousScene::new(mesh, &agent).unwrap());
+    let referee = Referee::new(mesh);
+    let grid = cs.grid();
+    assert!(
+        grid.len() > 100,
+        "{name}: only {} places to stand",
+        grid.len()
+    );
+    // Start at places of the largest open area: the nodes with the most clearance.
+    let mut nodes: Vec<u32> = (0..grid.len() as u32).collect();
+    nodes.sort_by(|&a, &b| grid.clearance(b).total_cmp(&grid.clearance(a)));
+    let mut sim = ContinuousSim::new(cs.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (mut steps, mut started) = (0, 0);
+    for &n in nodes.iter().step_by(37).take(episodes) {
+        let start = grid.position(n);
+        let goal = grid.position(nodes[rng.random_range(0..nodes.len() / 4)]);
+        if sim.reset(start, rng.random_range(-3.0..3.0), goal).is_err() {
+            continue;
+        }
+        started += 1;
+        for _ in 0..300 {
+            let a = match rng.random_range(0..4) {
+                0 | 1 => LowLevelAction::MoveForward,
+                2 => LowLevelAction::TurnLeft,
+                _ => LowLevelAction::TurnRight,
+            };
+            sim.step(a).unwrap();
+            steps += 1;
+            let p = sim.state().position;
+            if let Some(fault) = referee.fault(p, agent.radius, agent.height) {
+                panic!("{name}: {fault}");
+            }
+        }
+    }
+    eprintln!(
+        "{name}: {} triangles, {} places, {started} episodes, {steps} steps",
+        mesh.len(),
+        grid.len()
+    );
+    (started, steps)
+}
+
 #[test]
 fn the_agent_walks_the_habitat_test_scenes() {
     let Some(dir) = data_dir_for_test(
@@ -267,48 +316,9 @@ fn the_agent_walks_the_habitat_test_scenes() {
         return;
     };
     for name in ["simple_room.glb", "stage_floor1.glb"] {
-        let mesh = stage(&dir.join("habitat"), name);
-        let agent = AgentConfig::r2r_ce();
-        let cs = Arc::new(ContinuousScene::new(&mesh, &agent).unwrap());
-        let referee = Referee::new(&mesh);
-        let grid = cs.grid();
-        assert!(
-            grid.len() > 100,
-            "{name}: only {} places to stand",
-            grid.len()
-        );
-        // Start at places of the largest open area: the nodes with the most clearance.
-        let mut nodes: Vec<u32> = (0..grid.len() as u32).collect();
-        nodes.sort_by(|&a, &b| grid.clearance(b).total_cmp(&grid.clearance(a)));
-        let mut sim = ContinuousSim::new(cs.clone());
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let (mut steps, mut episodes) = (0, 0);
-        for &n in nodes.iter().step_by(37).take(8) {
-            let start = grid.position(n);
-            let goal = grid.position(nodes[rng.random_range(0..nodes.len() / 4)]);
-            if sim.reset(start, rng.random_range(-3.0..3.0), goal).is_err() {
-                continue;
-            }
-            episodes += 1;
-            for _ in 0..300 {
-                let a = match rng.random_range(0..4) {
-                    0 | 1 => LowLevelAction::MoveForward,
-                    2 => LowLevelAction::TurnLeft,
-                    _ => LowLevelAction::TurnRight,
-                };
-                sim.step(a).unwrap();
-                steps += 1;
-                let p = sim.state().position;
-                if let Some(fault) = referee.fault(p, agent.radius, agent.height) {
-                    panic!("{name}: {fault}");
-                }
-            }
-        }
-        eprintln!(
-            "{name}: {} triangles, {} places, {episodes} episodes, {steps} steps",
-            mesh.len(),
-            grid.len()
-        );
+        // Placed as their stage configs say (simple_room is authored z up).
+        let mesh = read_stage(&dir.join("habitat").join(name)).unwrap();
+        let (episodes, _) = walk_randomly(name, &mesh, 8);
         assert!(
             episodes >= 3,
             "{name}: only {episodes} episodes could start"
@@ -316,41 +326,22 @@ fn the_agent_walks_the_habitat_test_scenes() {
     }
 }
 
-/// A habitat stage as its stage config places it: `read_glb` turns glTF's y up into our z up,
-/// but a stage whose config says `"up": [0, 0, 1]` (simple_room) is z up already, so that
-/// turn is undone; the config's `scale` is applied.
-fn stage(dir: &std::path::Path, name: &str) -> spatialnav_scenes::TriMesh {
-    let mut mesh = spatialnav_scenes::gltf::read_glb(&dir.join(name)).unwrap();
-    let config = dir.join(name.replace(".glb", ".stage_config.json"));
-    let json: serde_json::Value = std::fs::read_to_string(&config)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or_default();
-    let z_up = json["up"]
-        .as_array()
-        .is_some_and(|u| u.get(2).and_then(|v| v.as_f64()) == Some(1.0));
-    let scale: Vec<f32> = json["scale"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_f64())
-                .map(|v| v as f32)
-                .collect()
-        })
-        .unwrap_or_default();
-    for p in &mut mesh.positions {
-        if z_up {
-            *p = spatialnav_scenes::gltf::world_to_gltf(*p);
-        }
-        if scale.len() == 3 {
-            // The scale is along the stage's own axes: (x, y, z) there, (x, −z, y)… here.
-            let (sx, sy, sz) = if z_up {
-                (scale[0], scale[1], scale[2])
-            } else {
-                (scale[0], scale[2], scale[1])
-            };
-            *p = [p[0] * sx, p[1] * sy, p[2] * sz];
-        }
+#[test]
+fn the_agent_walks_the_procthor_houses() {
+    let Some(dir) = data_dir_for_test(
+        "continuous simulator in the ProcTHOR houses",
+        &["procthor/asset-database.json"],
+    ) else {
+        return;
+    };
+    let houses = spatialnav_scenes::sources::procthor::read_data_dir(&dir).unwrap();
+    assert!(houses.len() >= 10, "{} houses", houses.len());
+    for house in &houses {
+        let (episodes, _) = walk_randomly(house.id(), &house.mesh, 3);
+        assert!(
+            episodes >= 2,
+            "{}: only {episodes} episodes could start",
+            house.id()
+        );
     }
-    mesh
 }

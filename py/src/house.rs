@@ -4,16 +4,20 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use spatialnav_env::synthetic::house_dataset::{time_house, write_dataset, DatasetConfig};
+use spatialnav_env::synthetic::house_dataset::{
+    time_house, write_dataset_of, DatasetConfig, DatasetHouses,
+};
 use spatialnav_scenes::exploration::ExplorationConfig;
 
 use crate::errors::to_py;
 
 /// Generates `houses` houses from `seed` into `out` (train / val_seen / val_unseen splits in
 /// the R2R, REVERIE and RxR formats, meshes, point clouds of `points` points or none when 0,
-/// floor plans); returns a summary dict.
+/// floor plans); returns a summary dict. With `procthor_dir`, the houses are the ProcTHOR
+/// houses of that data directory instead (`houses` is not used).
 #[pyfunction]
-#[pyo3(signature = (out, houses, seed=0, points=200_000, scene_files=true, progress=true))]
+#[pyo3(signature = (out, houses, seed=0, points=200_000, scene_files=true, progress=true, procthor_dir=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn generate_dataset<'py>(
     py: Python<'py>,
     out: PathBuf,
@@ -22,7 +26,18 @@ pub fn generate_dataset<'py>(
     points: usize,
     scene_files: bool,
     progress: bool,
+    procthor_dir: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let source = match &procthor_dir {
+        Some(dir) => DatasetHouses::Scenes(
+            spatialnav_scenes::sources::procthor::read_data_dir(dir).map_err(to_py)?,
+        ),
+        None => DatasetHouses::Procedural,
+    };
+    let total = match &source {
+        DatasetHouses::Scenes(scenes) => scenes.len(),
+        DatasetHouses::Procedural => houses,
+    };
     let config = DatasetConfig {
         houses,
         seed,
@@ -34,7 +49,7 @@ pub fn generate_dataset<'py>(
         ..DatasetConfig::default()
     };
     let bar = if progress {
-        indicatif::ProgressBar::new(houses as u64)
+        indicatif::ProgressBar::new(total as u64)
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -45,7 +60,11 @@ pub fn generate_dataset<'py>(
         .expect("a valid template"),
     );
     let summary = py
-        .detach(|| write_dataset(&out, &config, |done, _| bar.set_position(done as u64)))
+        .detach(|| {
+            write_dataset_of(&out, source, &config, |done, _| {
+                bar.set_position(done as u64)
+            })
+        })
         .map_err(to_py)?;
     bar.finish_and_clear();
     let d = PyDict::new(py);

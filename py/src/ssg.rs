@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spatialnav_env::observe::ssg_quality::{
-    evaluate_dataset_with, evaluate_scenes_with, procthor_scenes, time_ssg, BuildInput,
-    QualityConfig, SceneClassifier,
+    evaluate_dataset_with, evaluate_scenes_with, time_ssg, BuildInput, QualityConfig,
+    SceneClassifier,
 };
 use spatialnav_policies::room_classifier::{
     LlmRoomClassifier, RoomClassifierConfig, RoomClassifierStats,
@@ -336,7 +336,12 @@ pub fn ssg_eval<'py>(
     let (summary, reports) = py
         .detach(|| {
             if procthor {
-                evaluate_scenes_with(procthor_scenes(&data_dir)?, &config, per_scene, tick)
+                evaluate_scenes_with(
+                    spatialnav_scenes::sources::procthor::read_data_dir(&data_dir)?,
+                    &config,
+                    per_scene,
+                    tick,
+                )
             } else {
                 evaluate_dataset_with(&data_dir, &split, &config, per_scene, tick)
             }

@@ -138,6 +138,58 @@ fn gltf_habitat_floor_is_converted_to_z_up() {
 }
 
 #[test]
+fn habitat_stages_are_placed_by_their_stage_configs() {
+    use spatialnav_scenes::sources::habitat_stage::read_stage;
+    let (Some(room), Some(floor)) = (
+        habitat_file("simple_room.glb"),
+        habitat_file("stage_floor1.glb"),
+    ) else {
+        return;
+    };
+    // simple_room is authored z up: its floor is flat in our z, the room about 3 m high.
+    let mesh = read_stage(&room).unwrap();
+    let (lo, hi, size) = extents(&mesh);
+    eprintln!("simple_room as a stage: {lo:?} .. {hi:?}");
+    let up = (0..mesh.len()).filter(|&i| mesh.normal(i)[2] > 0.9).count();
+    assert!(up > 0 && size[2] < size[0] && size[2] < size[1], "{size:?}");
+    // The same mesh through its config file.
+    let config = spatialnav_scenes::sources::habitat_stage::stage_config_of(&room);
+    assert_eq!(read_stage(&config).unwrap(), mesh);
+    // stage_floor1 is y up with scale 2: twice read_glb's extents.
+    let (plain, staged) = (
+        extents(&read_glb(&floor).unwrap()),
+        extents(&read_stage(&floor).unwrap()),
+    );
+    for d in 0..3 {
+        assert!(
+            (staged.2[d] - 2.0 * plain.2[d]).abs() < 1e-3,
+            "{:?} {:?}",
+            staged.2,
+            plain.2
+        );
+    }
+    // A config that names an axis we do not support, or a bad scale, fails naming the field.
+    let dir = std::env::temp_dir().join(format!("spatialnav-stage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(&floor, dir.join("s.glb")).unwrap();
+    for (body, field) in [
+        (r#"{"render_asset": "s.glb", "up": [1, 0, 0]}"#, "up"),
+        (r#"{"render_asset": "s.glb", "scale": [1, -1, 1]}"#, "scale"),
+        (r#"{"render_asset": "s.glb", "scale": "big"}"#, "scale"),
+        (r#"{"up": [0, 1, 0]}"#, "render_asset"),
+    ] {
+        let config = dir.join("s.stage_config.json");
+        std::fs::write(&config, body).unwrap();
+        let err = read_stage(&config).unwrap_err().to_string();
+        assert!(
+            err.contains(field) && err.contains("s.stage_config.json"),
+            "{err}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn meshes_cross_between_ply_and_glb() {
     let mut mesh = TriMesh::new();
     let surface = spatialnav_scenes::Surface {

@@ -247,37 +247,6 @@ fn run(
     Ok((summary, reports))
 }
 
-/// The ProcTHOR houses of a data directory (`procthor/*.json` but the asset database), read
-/// with the asset database.
-pub fn procthor_scenes(data_dir: &Path) -> Result<Vec<Scene>> {
-    use spatialnav_scenes::sources::procthor::{read_houses, ProcthorAssets};
-    let folder = data_dir.join("procthor");
-    let assets = ProcthorAssets::read(&folder.join("asset-database.json"))?;
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
-        .map_err(|source| EnvError::Io {
-            path: folder.clone(),
-            source,
-        })?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|e| e == "json")
-                && p.file_name().is_some_and(|n| n != "asset-database.json")
-        })
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        return Err(EnvError::Config(format!(
-            "{}: no ProcTHOR house file (*.json)",
-            folder.display()
-        )));
-    }
-    let mut scenes = Vec::new();
-    for f in files {
-        scenes.extend(read_houses(&f, &assets)?);
-    }
-    Ok(scenes)
-}
-
 /// What `spatialnav ssg build` builds from: a cloud, the viewpoints it was taken from (maybe
 /// none) and a scene id.
 #[derive(Debug)]

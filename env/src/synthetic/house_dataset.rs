@@ -208,17 +208,40 @@ fn io_err(path: &Path, source: std::io::Error) -> EnvError {
     }
 }
 
-/// Generates a dataset into `dir`. `progress` is called after each house with
-/// `(houses done, houses in all)`.
+/// Where a dataset's houses come from.
+#[derive(Debug)]
+pub enum DatasetHouses {
+    /// [`DatasetConfig::houses`] procedural houses from [`DatasetConfig::seed`].
+    Procedural,
+    /// Given scenes, in order (ProcTHOR's, say); `DatasetConfig::houses` and `house` are not
+    /// used, and each scene's episodes draw from the seed house `i` would have.
+    Scenes(Vec<Scene>),
+}
+
+/// Generates a dataset of procedural houses into `dir`. `progress` is called after each
+/// house with `(houses done, houses in all)`.
 pub fn write_dataset(
     dir: &Path,
     config: &DatasetConfig,
+    progress: impl FnMut(usize, usize),
+) -> Result<DatasetSummary> {
+    write_dataset_of(dir, DatasetHouses::Procedural, config, progress)
+}
+
+/// [`write_dataset`] of the houses `houses`.
+pub fn write_dataset_of(
+    dir: &Path,
+    houses: DatasetHouses,
+    config: &DatasetConfig,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<DatasetSummary> {
-    if config.houses < 2 {
+    let count = match &houses {
+        DatasetHouses::Procedural => config.houses,
+        DatasetHouses::Scenes(scenes) => scenes.len(),
+    };
+    if count < 2 {
         return Err(EnvError::Config(format!(
-            "a dataset needs at least 2 houses (train and val_unseen houses are disjoint), not {}",
-            config.houses
+            "a dataset needs at least 2 houses (train and val_unseen houses are disjoint), not {count}"
         )));
     }
     if !(0.0..1.0).contains(&config.unseen_fraction) {
@@ -233,7 +256,11 @@ pub fn write_dataset(
     }
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let connectivity = dir.join("connectivity");
-    let unseen = unseen_count(config.houses, config.unseen_fraction);
+    let unseen = unseen_count(count, config.unseen_fraction);
+    let mut given = match houses {
+        DatasetHouses::Procedural => None,
+        DatasetHouses::Scenes(scenes) => Some(scenes.into_iter()),
+    };
     let mut splits = [
         ("train", HouseEpisodes::default()),
         ("val_seen", HouseEpisodes::default()),
@@ -242,13 +269,20 @@ pub fn write_dataset(
     let mut next_path_id = 0;
     let mut train_scenes = Vec::new();
     let mut unseen_scenes = Vec::new();
-    for i in 0..config.houses {
+    for i in 0..count {
         let seed = house_seed(config.seed, i);
-        let house = generate_house(seed, &config.house)?;
+        let house = match given.as_mut().and_then(Iterator::next) {
+            Some(scene) => GeneratedHouse {
+                seed,
+                visible: sightings(&scene)?,
+                scene,
+            },
+            None => generate_house(seed, &config.house)?,
+        };
         let scene = &house.scene;
         scene.graph.write_connectivity_file(&connectivity)?;
         write_scene_files(dir, &house, config)?;
-        let is_unseen = i >= config.houses - unseen;
+        let is_unseen = i >= count - unseen;
         let jobs: Vec<(usize, EpisodeCounts)> = if is_unseen {
             unseen_scenes.push(scene.id().to_string());
             vec![(2, config.val_unseen)]
@@ -268,7 +302,7 @@ pub fn write_dataset(
             next_path_id = episodes.next_path_id;
             splits[split].1.extend(episodes);
         }
-        progress(i + 1, config.houses);
+        progress(i + 1, count);
     }
     let mut records = Vec::new();
     for (name, episodes) in &splits {
@@ -283,7 +317,7 @@ pub fn write_dataset(
     let meta = json!({
         "schema": DATASET_SCHEMA,
         "seed": config.seed,
-        "houses": config.houses,
+        "houses": count,
         "train_scenes": train_scenes,
         "val_unseen_scenes": unseen_scenes,
         "records": records.iter().map(|(s, a, b, c)| json!({"split": s, "r2r": a, "reverie": b, "rxr": c})).collect::<Vec<_>>(),

@@ -53,6 +53,7 @@ def generate_dataset(
     points: int = 200_000,
     scene_files: bool = True,
     progress: bool = True,
+    procthor_dir: str | None = None,
 ) -> dict[str, Any]: ...
 def bench_house(
     seed: int = 0, floors: int = 3, rooms: int = 12, points: int = 1_000_000, episodes: int = 30

@@ -473,8 +473,23 @@ def add_llm_options(parser: argparse.ArgumentParser, run: bool, fallback: bool =
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
+    procthor_dir = None
+    if args.procthor:
+        procthor_dir = args.data_dir or _core.default_data_dir()
+        if procthor_dir is None:
+            raise _core.SpatialNavError(
+                "--procthor reads procthor/*.json from a data directory: give --data-dir"
+            )
+    elif args.data_dir:
+        raise _core.SpatialNavError("--data-dir goes with --procthor (procedural houses need no data)")
     summary = _core.generate_dataset(
-        args.out, args.houses, args.seed, args.points, not args.no_scene_files, not args.quiet
+        args.out,
+        args.houses or 0,
+        args.seed,
+        args.points,
+        not args.no_scene_files,
+        not args.quiet,
+        procthor_dir,
     )
     if not args.no_scene_files:
         # The same R2R and RxR episodes in continuous space, as VLN-CE's R2R-CE and RxR-CE files.
@@ -485,7 +500,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
         return 0
-    print(f"{args.houses} houses -> {summary['dir']}")
+    kind = "ProcTHOR" if args.procthor else "procedural"
+    count = len(summary["train_scenes"]) + len(summary["val_unseen_scenes"])
+    print(f"{count} {kind} houses -> {summary['dir']}")
     print(f"  train/val_seen houses: {', '.join(summary['train_scenes'])}")
     print(f"  val_unseen houses:     {', '.join(summary['val_unseen_scenes'])}")
     print(f"  {'split':<12}{'R2R':>6}{'REVERIE':>9}{'RxR':>6}")
@@ -786,10 +803,19 @@ def build_parser() -> argparse.ArgumentParser:
         "generate a dataset of procedural houses and episodes",
         "Write a dataset of procedural houses (meshes, ground truth, point clouds, floor plans) "
         "with R2R, REVERIE and RxR episodes in their own formats, which SpatialNav/R2R-v0 and "
-        "SpatialNav/REVERIE-v0 read with --data-dir.",
+        "SpatialNav/REVERIE-v0 read with --data-dir, and the R2R and RxR ones in continuous space "
+        "as VLN-CE's R2R-CE and RxR-CE files (SpatialNav/R2R-CE-v0, SpatialNav/RxR-CE-v0). With "
+        "--procthor, the houses are the ProcTHOR houses of the data directory instead.",
         "spatialnav generate --houses 20 --seed 0 --out houses",
     )
-    ge.add_argument("--houses", type=positive_int, required=True, help="number of houses (at least 2)")
+    which = ge.add_mutually_exclusive_group(required=True)
+    which.add_argument("--houses", type=positive_int, help="number of procedural houses (at least 2)")
+    which.add_argument(
+        "--procthor",
+        action="store_true",
+        help="the ProcTHOR houses of the data directory (procthor/*.json) instead",
+    )
+    ge.add_argument("--data-dir", help="with --procthor: the data directory (default: the one found)")
     ge.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     ge.add_argument("--out", required=True, metavar="DIR", help="the dataset folder to write")
     ge.add_argument(

@@ -5,6 +5,7 @@
 //! [`Scene`]: crate::scene::Scene
 
 pub mod habitat_regions;
+pub mod habitat_stage;
 pub mod mp3d_annotations;
 pub mod mp3d_house;
 pub mod procthor;

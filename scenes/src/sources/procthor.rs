@@ -332,6 +332,36 @@ impl ProcthorAssets {
     }
 }
 
+/// The ProcTHOR houses of a data directory (every `procthor/*.json` but the asset database,
+/// in name order), read with its asset database `procthor/asset-database.json`.
+pub fn read_data_dir(data_dir: &Path) -> Result<Vec<Scene>> {
+    let folder = data_dir.join("procthor");
+    let assets = ProcthorAssets::read(&folder.join("asset-database.json"))?;
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(&folder)
+        .map_err(|source| SceneError::Io {
+            path: folder.clone(),
+            source,
+        })?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "json")
+                && p.file_name().is_some_and(|n| n != "asset-database.json")
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(SceneError::Invalid(format!(
+            "{}: no ProcTHOR house file (*.json)",
+            folder.display()
+        )));
+    }
+    let mut scenes = Vec::new();
+    for f in files {
+        scenes.extend(read_houses(&f, &assets)?);
+    }
+    Ok(scenes)
+}
+
 /// Reads a ProcTHOR house file: one house (scene id = the file stem) or a JSON list of houses
 /// (scene ids `<stem>_<i>`, from 0).
 pub fn read_houses(path: &Path, assets: &ProcthorAssets) -> Result<Vec<Scene>> {
