@@ -72,7 +72,7 @@ def test_waypoint_agents_run_offline_and_through_an_llm(tmp_path, capsys):
     base = ["rollout", "--env", waypoint, "--episodes", "20", "--json"]
     oracle = tmp_path / "oracle"
     assert main([*base, "--policy", "oracle", "--out", str(oracle)]) == 0
-    assert json.loads((oracle / "metrics.json").read_text())["SR"] >= 0.7
+    assert json.loads((oracle / "metrics.json").read_text())["SR"] >= 0.9
     grounding = tmp_path / "grounding"
     assert main([*base, "--policy", "grounding", "--out", str(grounding)]) == 0
     random = tmp_path / "random"

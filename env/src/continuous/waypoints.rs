@@ -8,8 +8,13 @@
 //!   grid (which is eroded by the agent's radius, so the straight line is clear of walls and
 //!   furniture for the capsule, and a place behind a wall is never reached through it). Along
 //!   each heading the cells are walked outwards until the first one that is not.
-//! - Score of a navigable cell: its openness, the node's clearance capped at 1 m, plus
-//!   0.3 × d / 3 m to prefer going further. Each heading keeps its best cell; non-maximum
+//! - Score of a navigable cell: its reach d / 3 m plus [`OPENNESS_WEIGHT`] × its openness (the
+//!   node's clearance capped at 1 m). Reach comes first so that the headings through doors and
+//!   along corridors, the peaks of the free-space profile that a trained predictor learns to
+//!   offer, beat the open middle of a room; with openness first (weights 1 and 0.3), the five
+//!   proposals round a doorway all led back into the room and the waypoint oracle reached
+//!   only 69–73 % on the synthetic train splits of seeds 7 and 8, against 97.5 % now (both
+//!   weights were chosen there, on train). Each heading keeps its best cell; non-maximum
 //!   suppression then takes headings best first, suppressing the others within 30°.
 //! - Each proposal is turned into what choosing it executes (VLN-CE's high-to-low): the
 //!   nearest whole number of turns toward it, then ⌊d / forward_step⌋ forward steps. The
@@ -21,6 +26,10 @@ use super::geodesic::SNAP_RADIUS;
 use super::motion::{AgentConfig, OFFSET};
 use super::navgrid::NavGrid;
 use crate::error::{EnvError, Result};
+
+/// The weight of a cell's openness (clearance, capped at 1 m) against its reach (d / 3 m) in
+/// its score; see the module notes.
+pub const OPENNESS_WEIGHT: f64 = 0.7;
 
 /// The predictor's output space and its decoding.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,7 +144,7 @@ pub fn propose(
             let Some(n) = grid.walk_straight(anchor, p) else {
                 break;
             };
-            let score = grid.clearance(n).min(1.0) + 0.3 * d / config.max_distance;
+            let score = OPENNESS_WEIGHT * grid.clearance(n).min(1.0) + d / config.max_distance;
             if top.is_none_or(|t| score > t.0) {
                 top = Some((score, rel, d));
             }
