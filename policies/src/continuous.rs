@@ -175,9 +175,9 @@ pub fn write_continuous_run(
 /// still applies underneath).
 pub const MAX_WAYPOINT_DECISIONS: usize = 40;
 
-/// The camera above the agent's feet, where observations are rendered (m): the houses'
-/// camera height.
-pub const CAMERA_HEIGHT: f64 = 1.5;
+/// The camera above the agent's feet, where observations are rendered (m), defined with the
+/// continuous simulator so that the depth sensor uses the same one.
+pub use spatialnav_env::continuous::CAMERA_HEIGHT;
 
 /// The waypoint oracle stops within this geodesic distance of the goal (m).
 const ORACLE_REACH: f64 = 1.0;

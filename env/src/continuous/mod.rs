@@ -13,6 +13,10 @@
 //!   that choosing it executes.
 //! - [`sim`]: [`ContinuousSim`], tying them together: reset, low-level and waypoint steps,
 //!   distance to goal and an oracle (geodesic follower).
+//! - [`depth`]: the optional depth sensor ([`DepthCamera`], VLN-CE's R2R-CE and RxR-CE
+//!   presets in [`DepthConfig`]): z depth rendered by the CPU rasteriser at the agent's exact
+//!   pose, [`CAMERA_HEIGHT`] above its feet; each scene's rasteriser is built on its first
+//!   depth image and kept.
 //! - [`frame`]: the one place where `[f64; 3]` world points become rapier's glam vectors and
 //!   headings become directions (z up, heading 0 = +y, clockwise positive).
 //!
@@ -23,6 +27,7 @@
 //!
 //! The simulator knows nothing of task formats or metrics: [`world`] joins it to them.
 
+pub mod depth;
 pub mod frame;
 pub mod geodesic;
 pub mod motion;
@@ -32,9 +37,14 @@ pub mod timing;
 pub mod waypoints;
 pub mod world;
 
+pub use depth::{DepthCamera, DepthConfig};
 pub use geodesic::DistanceField;
 pub use motion::{AgentConfig, CollisionWorld, MeshReport, MoveOutcome, Mover, RayHit};
 pub use navgrid::{NavGrid, NavGridConfig};
 pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
 pub use waypoints::{Waypoint, WaypointConfig};
 pub use world::{ContinuousRecord, ContinuousWorld};
+
+/// The camera above the agent's feet where the continuous envs' observations (compass image,
+/// panorama, depth) are rendered (m): the procedural houses' camera height.
+pub const CAMERA_HEIGHT: f64 = 1.5;

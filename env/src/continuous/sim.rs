@@ -81,6 +81,8 @@ pub struct ContinuousScene {
     world: CollisionWorld,
     mover: Mover,
     grid: NavGrid,
+    /// The mesh, rasterised on the first depth image.
+    views: super::depth::SceneViews,
 }
 
 impl ContinuousScene {
@@ -89,7 +91,13 @@ impl ContinuousScene {
         let mover = Mover::new(agent)?;
         let world = CollisionWorld::from_mesh(mesh)?;
         let grid = NavGrid::build(mesh, &NavGridConfig::for_agent(agent))?;
-        Ok(Self { world, mover, grid })
+        let views = super::depth::SceneViews::new(mesh);
+        Ok(Self {
+            world,
+            mover,
+            grid,
+            views,
+        })
     }
 
     /// The collision world.
@@ -105,6 +113,11 @@ impl ContinuousScene {
     /// The navigable grid.
     pub fn grid(&self) -> &NavGrid {
         &self.grid
+    }
+
+    /// The mesh's rasteriser, built on the first call and kept.
+    pub fn rasteriser(&self) -> Result<&crate::render::raster::Rasteriser> {
+        self.views.rasteriser()
     }
 }
 
