@@ -160,3 +160,65 @@ def test_evaluate_gives_the_low_level_runs_metrics(tmp_path, capsys):
     got = json.loads(capsys.readouterr().out)
     for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
         assert got[key] == pytest.approx(m[key], abs=1e-9), key
+
+
+DEPTH_IDS = [*IDS, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
+
+
+@pytest.mark.parametrize("env_id", DEPTH_IDS)
+def test_depth_is_an_optional_observation_the_checker_accepts(env_id):
+    import numpy as np
+
+    assert "depth" not in gym.make(env_id).observation_space.spaces
+    env = gym.make(env_id, depth=True)
+    check_env(env.unwrapped, skip_render_check=True)
+    space = env.observation_space["depth"]
+    # VLN-CE's sensors: R2R-CE 256×256, RxR-CE 640 wide and 480 high, normalised.
+    shape = (480, 640, 1) if "RxR" in env_id else (256, 256, 1)
+    assert space.shape == shape and space.dtype == np.float32
+    assert space.low.min() == 0.0 and space.high.max() == 1.0
+    obs, _ = env.reset(seed=3)
+    assert obs["depth"].shape == shape and obs["depth"].dtype == np.float32
+    assert env.observation_space.contains(obs)
+    assert np.isfinite(obs["depth"]).all() and (obs["depth"] < 1.0).any()
+
+
+def test_depth_settings_are_overridden_and_moving_toward_a_wall_brings_it_nearer():
+    import numpy as np
+
+    settings = {"width": 64, "height": 48, "max_depth": 8.0, "normalize": False}
+    env = gym.make(IDS[0], depth=settings)
+    space = env.observation_space["depth"]
+    assert space.shape == (48, 64, 1) and space.high.max() == 8.0
+    env.reset(seed=1)
+    sim = env.unwrapped._sim
+
+    def centre():
+        # Pixel (32, 24) looks within a pixel of the optical axis.
+        return float(env.unwrapped._obs()["depth"][24, 32, 0])
+
+    # Turn until a surface 1–4 m ahead is in the middle of the view.
+    for _ in range(24):
+        if 1.0 < centre() < 4.0:
+            break
+        env.step(3)
+    before, start = centre(), np.asarray(sim.state()["position"])
+    assert 1.0 < before < 4.0, before
+    obs, _, _, _, info = env.step(1)
+    assert not info["collided"]
+    moved = np.linalg.norm((np.asarray(sim.state()["position"]) - start)[:2])
+    after = float(obs["depth"][24, 32, 0])
+    # z depth along a level axis falls by exactly the distance walked along it.
+    assert after < before and after == pytest.approx(before - moved, abs=0.03), (before, after, moved)
+
+
+def test_bad_depth_settings_fail_naming_the_setting():
+    for depth, message in [
+        ({"hfov": 90}, "hfov"),
+        ({"width": 0}, "width"),
+        ({"max_depth": -1.0}, "max_depth"),
+        ({"fov": 1.5}, 'unknown setting "fov"'),
+        ("yes", "depth='yes'"),
+    ]:
+        with pytest.raises(spatialnav.SpatialNavError, match=message):
+            gym.make(IDS[0], depth=depth)

@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 
 mod bench;
 mod continuous;
+mod depth;
 mod discrete;
 mod errors;
 mod evaluate;
@@ -38,6 +39,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<llm::LlmClient>()?;
     m.add_class::<continuous::ContinuousWorld>()?;
     m.add_class::<continuous::ContinuousEnv>()?;
+    m.add_class::<depth::DepthCamera>()?;
     m.add_function(wrap_pyfunction!(continuous::continuous_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(continuous::bench_continuous, m)?)?;
     m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;

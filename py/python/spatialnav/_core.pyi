@@ -223,3 +223,14 @@ class VecEnv:
     def arrays(self) -> tuple[np.ndarray, ...]: ...
     def instructions(self) -> tuple[str, ...]: ...
     def info(self, i: int) -> dict[str, Any]: ...
+
+class DepthCamera:
+    """VLN-CE's depth sensor for the continuous envs: the preset of ``task`` (``r2r-ce`` or
+    ``rxr-ce``) with some settings replaced (``width``, ``height``, ``hfov`` in radians,
+    ``min_depth``, ``max_depth``, ``normalize``)."""
+
+    def __init__(self, task: str = "r2r-ce", overrides: dict[str, Any] | None = None) -> None: ...
+    def config(self) -> dict[str, Any]:
+        """The settings, with ``low`` and ``high``, the bounds of the values."""
+    def render(self, env: Any) -> npt.NDArray[np.float32]:
+        """The depth image at a ``ContinuousEnv``'s agent pose, ``(height, width, 1)``."""

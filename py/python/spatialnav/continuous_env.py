@@ -14,6 +14,11 @@ STOP within 3 m. ``info`` holds the distance, the collisions and, at the end, ``
 ``observations=`` takes the discrete envs' settings (a preset name or a dict): the spatial map,
 the compass image and the panorama are rendered at the agent's exact pose, and the remote
 objects are listed per waypoint.
+
+``depth=True`` adds ``obs["depth"]``, VLN-CE's depth sensor rendered at the agent's exact pose
+(the task's preset: 256×256 for R2R-CE, 640×480 for RxR-CE), ``(H, W, 1)`` float32 in [0, 1];
+a dict replaces some of its settings (``width``, ``height``, ``hfov`` in radians,
+``min_depth``, ``max_depth``, ``normalize``; unnormalised values are metres).
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ class ContinuousNavEnv(gym.Env):
         source: str = "builtin",
         data_dir: str | None = None,
         split: str = "val_unseen",
+        depth: bool | dict | None = None,
     ):
         if world is None and source == "data":
             data_dir = data_dir or _core.default_data_dir()
@@ -90,6 +96,16 @@ class ContinuousNavEnv(gym.Env):
         if self.observation_config is not None:
             self._observer = _core.Observer(self.observation_config, self._scene_dir)
             entries.update(component_spaces(self.observation_config))
+        self._depth = None
+        if depth is not None and depth is not False:
+            if depth is not True and not isinstance(depth, dict):
+                raise _core.SpatialNavError(
+                    f"depth={depth!r}: expected True, False or a dict of depth settings"
+                )
+            self._depth = _core.DepthCamera(self.world.task, depth if isinstance(depth, dict) else None)
+            c = self._depth.config()
+            shape = (c["height"], c["width"], 1)
+            entries["depth"] = spaces.Box(c["low"], c["high"], shape=shape, dtype=np.float32)
         self.observation_space = spaces.Dict(entries)
         self._index = 0
         self._distance = 0.0
@@ -112,6 +128,8 @@ class ContinuousNavEnv(gym.Env):
             obs["candidates"], obs["candidate_mask"] = candidates, mask
         if self._observer is not None:
             obs.update(self._observer.observe_continuous(self._sim))
+        if self._depth is not None:
+            obs["depth"] = self._depth.render(self._sim)
         return obs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
