@@ -136,6 +136,11 @@ def test_generate_writes_vlnce_files_that_the_data_ids_read(tmp_path, data_dir, 
     assert m["episodes"] > 0 and m["SR"] >= 0.95 and m["nDTW"] >= 0.9
     env = gym.make("SpatialNav/R2R-CE-Waypoint-v0", data_dir=str(houses), split="val_unseen", source="data")
     check_env(env.unwrapped, skip_render_check=True)
+    # Depth renders the data directory's scene meshes too.
+    data = {"data_dir": str(houses), "split": "val_unseen", "source": "data"}
+    env = gym.make("SpatialNav/R2R-CE-v0", depth=True, **data)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.reset(seed=0)[0]["depth"].shape == (256, 256, 1)
     # The real R2R-CE files name Matterport3D scans whose meshes are not in the data here.
     real = ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--data-dir", str(data_dir), "--policy", "oracle"]
     assert main([*real, "--out", str(tmp_path / "real")]) == 2
