@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use spatialnav_env::continuous::{
     AgentConfig, ContinuousScene, ContinuousSim, LowLevelAction, NavGrid,
 };
+use spatialnav_env::synthetic::house_dataset::BUILTIN_SEEDS;
 use spatialnav_scenes::house::{generate, HouseConfig};
 use spatialnav_scenes::sources::habitat_stage::read_stage;
 use spatialnav_scenes::{data_dir_for_test, Scene};
@@ -66,8 +67,17 @@ fn oracle_walk(
 
 #[test]
 fn the_oracle_walks_up_and_down_every_staircase() {
-    for (seed, floors) in [(11u64, 3usize), (12, 2)] {
-        let scene = house(seed, floors);
+    // Two houses of set storeys, and the built-in houses as generated (one of which once hung
+    // a ceiling light over its second flight, where the RxR-CE agent could not pass).
+    let houses = [(11u64, Some(3usize)), (12, Some(2))]
+        .into_iter()
+        .chain(BUILTIN_SEEDS.map(|s| (s, None)));
+    for (seed, storeys) in houses {
+        let scene = match storeys {
+            Some(n) => house(seed, n),
+            None => generate(seed, &HouseConfig::default()).unwrap(),
+        };
+        let floors = scene.ground_truth.floors.len();
         for agent in [AgentConfig::r2r_ce(), AgentConfig::rxr_ce()] {
             let mut agent = agent;
             agent.max_steps = 2000;

@@ -100,6 +100,21 @@ impl ContinuousScene {
         })
     }
 
+    /// Where the agent can stand at a floor-level point given by a dataset: the point itself,
+    /// or, when the capsule standing there overlaps the mesh (a viewpoint on a tread narrower
+    /// than the capsule, which then rests on the nosing of the step above), the point lifted
+    /// by the least whole centimetre up to one step (`max_climb`) that frees it; `None` when
+    /// none does. [`ContinuousSim::reset`] itself refuses a start inside geometry.
+    pub fn standing_point(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let climb = (self.mover.config().max_climb * 100.0).floor() as usize;
+        (0..=climb)
+            .map(|cm| [p[0], p[1], p[2] + cm as f64 / 100.0])
+            .find(|q| {
+                let feet = [q[0], q[1], q[2] + OFFSET + 0.02];
+                !self.mover.intersects(&self.world, feet)
+            })
+    }
+
     /// The collision world.
     pub fn world(&self) -> &CollisionWorld {
         &self.world
@@ -134,6 +149,8 @@ pub struct AgentState {
     pub steps: usize,
     /// Forward moves that counted as collisions.
     pub collisions: usize,
+    /// Actions since the position last changed (turns, looks and blocked moves).
+    pub still: usize,
     /// Positions visited, appended only when the position changes.
     pub trail: Vec<[f64; 3]>,
     /// Whether the episode is over (STOP, or `max_steps` reached).
@@ -184,6 +201,7 @@ impl ContinuousSim {
                 elevation: 0.0,
                 steps: 0,
                 collisions: 0,
+                still: 0,
                 trail: Vec::new(),
                 done: true,
                 stopped: false,
@@ -255,6 +273,7 @@ impl ContinuousSim {
             elevation: 0.0,
             steps: 0,
             collisions: 0,
+            still: 0,
             trail: vec![feet],
             done: false,
             stopped: false,
@@ -295,6 +314,7 @@ impl ContinuousSim {
         }
         let agent = self.scene.mover.config();
         let mut collided = false;
+        let trail_before = self.state.trail.len();
         match action {
             LowLevelAction::Stop => self.state.stopped = true,
             LowLevelAction::MoveForward => {
@@ -334,6 +354,8 @@ impl ContinuousSim {
             }
         }
         self.state.steps += 1;
+        let moved = self.state.trail.len() > trail_before;
+        self.state.still = if moved { 0 } else { self.state.still + 1 };
         if self.state.stopped || self.state.steps >= agent.max_steps {
             self.state.done = true;
         }
@@ -447,6 +469,23 @@ impl ContinuousSim {
             self.distance_from(out.position)
         };
         let ahead = forward(self.state.heading);
+        // Turned more than half round without moving (a wall the non-sliding agent cannot
+        // slide along, the rules below undoing each other): the heading of the whole circle
+        // whose move ends nearest the goal, turned to and taken. While the agent stands still
+        // that heading stays the same, so this cannot oscillate.
+        let circle = (std::f64::consts::TAU / agent.turn_angle).round().max(1.0) as usize;
+        if self.state.still > circle / 2 {
+            let best = (0..circle)
+                .map(|k| (k, forward(self.state.heading + k as f64 * agent.turn_angle)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((k, _)) = best.filter(|b| b.1 < d - 1e-3) {
+                return match k {
+                    0 => LowLevelAction::MoveForward,
+                    k if k <= circle / 2 => LowLevelAction::TurnRight,
+                    _ => LowLevelAction::TurnLeft,
+                };
+            }
+        }
         if off.abs() > agent.turn_angle + 1e-9 {
             // Far off: turn, unless moving on gains half a step and moving after the turn
             // would gain less (a riser or a corner in the way there).

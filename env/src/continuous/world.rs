@@ -6,8 +6,10 @@
 //! generated dataset's: the start and the goal are the floor under the first and last
 //! viewpoints of the discrete path, the reference path the floor under each of its
 //! viewpoints, the heading the same. The dense ground truth is what VLN-CE's comes from, a
-//! shortest-path follower: the oracle walked from the start, its positions as they change. An
-//! episode the oracle cannot bring within the success distance is left out, and counted.
+//! shortest-path follower: the oracle walked from the start, its positions as they change. A
+//! start where the capsule does not fit (on a stair tread narrower than it) is lifted onto the
+//! step's nosing, as a navmesh's ramp over the steps would place it; an episode the oracle
+//! cannot bring within the success distance is left out, and counted.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -306,6 +308,7 @@ impl ContinuousWorld {
                     .into_par_iter()
                     .map(|mut e| {
                         let scene = scenes.get(&e.scan)?.clone();
+                        e.start = scene.standing_point(e.start)?;
                         let mut sim = ContinuousSim::new(scene);
                         sim.reset(e.start, e.heading, e.goal).ok()?;
                         e.geodesic_distance = Some(sim.distance_to_goal());

@@ -723,6 +723,9 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
     for (room_id, room) in plan.rooms.iter().enumerate() {
         let pieces = wall_pieces(plan, room_id);
         let keep_out = keep_out_zones(plan, room_id);
+        // No ceiling over a flight going up (the floor above has its hole there): nothing
+        // hangs there, where it would meet the heads of those on the stairs.
+        let no_ceiling: Vec<Rect> = plan.flights_from(room.floor).map(|f| f.footprint).collect();
         let free: Vec<Rect> = room.rects.iter().map(|r| r.shrink(HALF_WALL + 1)).collect();
         let area: f64 = room
             .rects
@@ -766,6 +769,7 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
                 let ctx = Context {
                     free: &free,
                     keep_out: &keep_out,
+                    no_ceiling: &no_ceiling,
                     others: &placed[first..],
                     ceiling: ceiling_cm,
                 };
@@ -806,6 +810,7 @@ pub fn furnish(plan: &Plan, rng: &mut ChaCha8Rng, storey: f64, ceiling: f64) -> 
 struct Context<'a> {
     free: &'a [Rect],
     keep_out: &'a [(f64, f64, f64, f64)],
+    no_ceiling: &'a [Rect],
     others: &'a [Placed],
     ceiling: f64,
 }
@@ -945,7 +950,11 @@ fn place_one(
             .keep_out
             .iter()
             .any(|k| x0 < k.2 && k.0 < x1 && y0 < k.3 && k.1 < y1);
-    if blocks_passage || ctx.others.iter().any(|o| o.overlaps(&candidate)) {
+    let hangs_over_stairs = matches!(it.place, Place::Ceiling)
+        && ctx.no_ceiling.iter().any(|k| {
+            x0 < k.x1 as f64 && (k.x0 as f64) < x1 && y0 < k.y1 as f64 && (k.y0 as f64) < y1
+        });
+    if blocks_passage || hangs_over_stairs || ctx.others.iter().any(|o| o.overlaps(&candidate)) {
         return None;
     }
     Some(candidate)
