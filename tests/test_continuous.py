@@ -50,8 +50,8 @@ def test_oracle_rollout_metrics(tmp_path):
 
 def test_bad_input_fails_clearly(tmp_path, capsys):
     argv = ["rollout", "--env", IDS[0], "--out", str(tmp_path / "x")]
-    assert main([*argv, "--policy", "grounding"]) == 2
-    assert "does not run in continuous space" in capsys.readouterr().err
+    assert main([*argv, "--policy", "no-such-policy"]) == 2
+    assert "no-such-policy" in capsys.readouterr().err
     assert main([*argv, "--policy", "oracle", "--split", "val_unseen"]) == 2
     assert "runs the built-in houses only" in capsys.readouterr().err
     env = gym.make(IDS[0])
@@ -111,6 +111,22 @@ def test_a_waypoint_run_records_every_low_level_step_and_evaluates_to_its_metric
     got = json.loads(capsys.readouterr().out)
     for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "steps"):
         assert got[key] == pytest.approx(m[key], abs=1e-9), key
+
+
+def test_any_policy_runs_on_the_low_level_ids_through_its_waypoints(tmp_path, capsys):
+    # VLN-CE's high-to-low: a waypoint agent scored on the low-level task, its record the
+    # low-level actions its waypoints expanded into; the same walk as on the -Waypoint id.
+    runs = {}
+    for env_id in (IDS[0], "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"):
+        out = tmp_path / env_id.split("/")[1]
+        argv = ["rollout", "--env", env_id, "--policy", "grounding", "--episodes", "15", "--out", str(out)]
+        assert main([*argv, "--json"]) == 0
+        runs[env_id] = json.loads((out / "metrics.json").read_text())
+        records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+        assert set(records[0]["actions"]) <= {"STOP", "MOVE_FORWARD", "TURN_LEFT", "TURN_RIGHT"}
+    low, high = runs.values()
+    for key in KEYS:
+        assert low[key] == pytest.approx(high[key], abs=1e-12), key
 
 
 def test_the_ssg_observations_are_rendered_at_the_agents_pose():

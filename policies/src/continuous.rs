@@ -1,4 +1,5 @@
-//! Rollouts in continuous space with VLN-CE's low-level actions: the baselines (`oracle`, a
+//! Rollouts in continuous space with VLN-CE's low-level actions (any other policy chooses
+//! waypoints, executed as low-level actions: [`runs_low_level`]): the baselines (`oracle`, a
 //! geodesic path follower that reads the goal; `random`, uniform over MOVE_FORWARD, TURN_LEFT
 //! and TURN_RIGHT until the step limit; `forward`, MOVE_FORWARD until a move collides, then
 //! STOP), run over a [`ContinuousWorld`] in parallel, scored as VLN-CE scores them, and written
@@ -27,6 +28,13 @@ pub const LOW_LEVEL_POLICIES: [(&str, &str); 3] = [
     ),
     ("forward", "MOVE_FORWARD until a move collides, then STOP"),
 ];
+
+/// Whether `policy` runs with low-level actions: a low-level baseline on a low-level id. Every
+/// other policy runs in the waypoint space, its choices executed as low-level actions
+/// (VLN-CE's high-to-low), so on a low-level id its record is a low-level run all the same.
+pub fn runs_low_level(policy: &str, waypoint_id: bool) -> bool {
+    !waypoint_id && LOW_LEVEL_POLICIES.iter().any(|(name, _)| *name == policy)
+}
 
 /// The metrics `metrics.json` reports, in order.
 pub const CONTINUOUS_METRICS: [&str; 10] = [
@@ -332,10 +340,9 @@ pub fn rollout_waypoints(
     episodes: Option<usize>,
     seed: u64,
     concurrency: usize,
-    scenes: Option<&spatialnav_env::observe::observer::SceneSource>,
 ) -> Result<Vec<ContinuousRecord>> {
     let chosen = select_episodes_n(world.episodes().len(), episodes, seed);
-    let observer = crate::runner::observer_for(&agent.needs, scenes)?;
+    let observer = crate::runner::observer_for(&agent.needs, Some(&world.scene_source()))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(concurrency.max(1))
         .build()

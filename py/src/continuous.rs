@@ -11,7 +11,7 @@ use spatialnav_env::continuous::{
 };
 use spatialnav_env::task::vlnce::VlnceDataset;
 use spatialnav_policies::continuous::{
-    rollout_continuous, rollout_waypoints, write_continuous_run,
+    rollout_continuous, rollout_waypoints, runs_low_level, write_continuous_run,
 };
 
 use crate::errors::to_py;
@@ -271,9 +271,10 @@ impl ContinuousEnv {
 }
 
 /// Runs a policy over `world` (all episodes, or a seeded sample of `episodes`) and writes the
-/// run folder `out_dir`; returns the summary. With low-level actions the policy is a baseline
-/// (`oracle`, `random`, `forward`); with `waypoints` any registered policy decides among the
-/// waypoint candidates (the LLM ones through `llm`), `concurrency` episodes at a time.
+/// run folder `out_dir`; returns the summary. The low-level baselines (`oracle`, `random`,
+/// `forward`) take low-level actions unless `waypoints` (a `-Waypoint` id); any other
+/// registered policy decides among the waypoint candidates (the LLM ones through `llm`),
+/// executed as low-level actions, `concurrency` episodes at a time.
 #[pyfunction]
 #[pyo3(signature = (world, policy, out_dir, episodes=None, seed=0, identity=None, waypoints=false, llm=None, concurrency=2))]
 #[allow(clippy::too_many_arguments)]
@@ -293,7 +294,7 @@ pub fn continuous_rollout<'py>(
         Some(d) => crate::llm::json_from_py(py, d.as_any())?,
         None => serde_json::Value::Null,
     };
-    let agent = if waypoints {
+    let agent = if !runs_low_level(&policy, waypoints) {
         let setup = spatialnav_policies::PolicySetup {
             llm: llm.map(|c| c.inner.clone()),
             ..Default::default()
@@ -310,14 +311,7 @@ pub fn continuous_rollout<'py>(
     let summary = py
         .detach(|| {
             let records = match &agent {
-                Some(agent) => rollout_waypoints(
-                    &inner,
-                    agent,
-                    episodes,
-                    seed,
-                    concurrency,
-                    Some(&spatialnav_env::observe::observer::SceneSource::Builtin),
-                )?,
+                Some(agent) => rollout_waypoints(&inner, agent, episodes, seed, concurrency)?,
                 None => rollout_continuous(&inner, &policy, episodes, seed)?,
             };
             write_continuous_run(&out_dir, &records, identity)

@@ -61,6 +61,8 @@ fn scene_meshes(
 pub struct ContinuousWorld {
     name: String,
     dataset: VlnceDataset,
+    /// The data directory its scenes came from (`None`: the built-in houses).
+    scene_dir: Option<std::path::PathBuf>,
     agent: AgentConfig,
     episodes: Vec<ContinuousEpisode>,
     truth: BTreeMap<String, DenseTruth>,
@@ -232,7 +234,9 @@ impl ContinuousWorld {
         let scans: Vec<String> = graphs.keys().cloned().collect();
         let scenes = scene_meshes(dir, &scans, &agent)?;
         let graph = |scan: &str| graphs.get(scan).cloned();
-        Self::from_paths(dataset, paths, &graph, scenes, agent, split)
+        let mut world = Self::from_paths(dataset, paths, &graph, scenes, agent, split)?;
+        world.scene_dir = Some(dir.to_path_buf());
+        Ok(world)
     }
 
     /// A VLN-CE split read back from a data directory (`dataset`'s files, with the dense
@@ -254,6 +258,7 @@ impl ContinuousWorld {
         Ok(Self {
             name: split.to_string(),
             dataset,
+            scene_dir: Some(dir.to_path_buf()),
             agent,
             episodes: set.episodes,
             truth: set.truth,
@@ -346,6 +351,7 @@ impl ContinuousWorld {
         Ok(Self {
             name: name.to_string(),
             dataset,
+            scene_dir: None,
             agent,
             episodes,
             truth,
@@ -367,6 +373,15 @@ impl ContinuousWorld {
     /// The VLN-CE dataset its episodes are (R2R-CE or RxR-CE), hence the files it writes.
     pub fn dataset(&self) -> VlnceDataset {
         self.dataset
+    }
+
+    /// Where observers find its scenes: the built-in houses, or the data directory's scene
+    /// folders.
+    pub fn scene_source(&self) -> crate::observe::observer::SceneSource {
+        use crate::observe::observer::SceneSource;
+        self.scene_dir
+            .clone()
+            .map_or(SceneSource::Builtin, SceneSource::Dataset)
     }
 
     /// The split's name.

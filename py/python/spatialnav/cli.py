@@ -348,15 +348,14 @@ def continuous_world_of(args: argparse.Namespace, kwargs: dict):
 
 
 def cmd_rollout_continuous(args: argparse.Namespace) -> int:
-    """``rollout`` on a continuous id: the low-level baselines, or any policy on waypoints."""
+    """``rollout`` on a continuous id: the low-level baselines, or any policy choosing waypoints
+    (on a low-level id they are executed as its low-level actions, VLN-CE's high-to-low)."""
     kwargs = CONTINUOUS_ENV_IDS[args.env]
     world = continuous_world_of(args, kwargs)
     source = (args.data_dir or _core.default_data_dir()) if kwargs.get("source") == "data" else "builtin"
     identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": source}
-    llm = None
-    if kwargs["waypoints"]:
-        llm = llm_client(args, required=args.policy in llm_policy_names())
-        identity["llm_model"] = llm.model if llm else None
+    llm = llm_client(args, required=args.policy in llm_policy_names())
+    identity["llm_model"] = llm.model if llm else None
     with interruptible():
         summary = _core.continuous_rollout(
             world,
