@@ -25,6 +25,19 @@
 //!   leave the capsule at least `margin − cell / 2` of room.
 //! - The kept places are renumbered into the final graph: per column a run of nodes sorted by
 //!   height, each with its height, its clearance and its 8 links.
+//! - **Open floor**, for the simulator's fast path: per column, the heights `h` where level
+//!   floor-like triangles (corners within [`LEVEL_TOLERANCE`]) cover the whole square (their
+//!   clipped areas add up to it) and no other triangle reaches into the square between just
+//!   above `h` and the agent's height plus [`OPEN_HEADROOM`]. Unlike nodes these are not
+//!   eroded: a column beside a wall is open if the wall does not reach into it. A move is
+//!   vouched for ([`NavGrid::corridor_open`]) when every column within the capsule's reach of
+//!   its segment has the same open floor as the start, which rests on it: the controller
+//!   would touch nothing but that floor, so the move is exactly one step along the heading at
+//!   the same height. This is a scan of the few dozen columns around the move (no distance
+//!   transform: the open columns beside walls count too, and a scan needs no storage).
+//! - **Surfaces**: every floor-like height of each column is kept, so that
+//!   [`NavGrid::rise_near`] can tell whether anything around a move could be climbed (a
+//!   stair, a ramp, a threshold): where nothing can, the mover skips its retry at risers.
 //!
 //! The grid knows no storeys of a scene's ground truth: it works on any mesh (procedural
 //! houses, glTF scenes).
@@ -129,6 +142,14 @@ pub struct NavGrid {
     links: Vec<[u32; 8]>,
     /// Each node's clearance (m), capped at `max_clearance`.
     clearance: Vec<f32>,
+    /// Open floors of column `c` are `open_height[open_start[c]..open_start[c + 1]]`, by
+    /// height (see [`NavGrid::open_heights`]).
+    open_start: Vec<u32>,
+    open_height: Vec<f32>,
+    /// Every floor-like surface of column `c` (repeats within [`LEVEL_TOLERANCE`] merged) is
+    /// in `surface_height[surface_start[c]..surface_start[c + 1]]`, by height.
+    surface_start: Vec<u32>,
+    surface_height: Vec<f32>,
 }
 
 /// What a column holds while the grid is built.
@@ -138,7 +159,18 @@ struct Column {
     /// Heights of down-facing triangles over the centre (the bottoms of boxes).
     undersides: Vec<f32>,
     blockers: Vec<[f32; 2]>,
+    /// Level floor-like triangles over the square: their height and the area of their part
+    /// inside it (m²).
+    level: Vec<(f32, f32)>,
 }
+
+/// How far (m) a triangle's corners may differ in height for it to count as level, and two
+/// level heights as the same floor.
+pub const LEVEL_TOLERANCE: f64 = 1e-6;
+
+/// The free height kept above the agent's head for open floor (m): more than the controller's
+/// gap to a ceiling.
+pub const OPEN_HEADROOM: f64 = 0.05;
 
 impl NavGrid {
     /// Builds the grid of a mesh. Fails on non-finite coordinates, on a mesh with no extent,
@@ -192,12 +224,44 @@ impl NavGrid {
         }
         let climb = config.max_climb as f32;
         let top = (config.height + OFFSET) as f32;
+        let level_tol = LEVEL_TOLERANCE as f32;
+        let headroom = (config.height + OPEN_HEADROOM) as f32;
+        let full = (cell * cell * (1.0 - 1e-5)) as f32;
         // Standing places of each column.
         let mut raw_start = Vec::with_capacity(nx * ny + 1);
         let mut raw_height: Vec<f32> = Vec::new();
         raw_start.push(0u32);
+        let mut open_start = Vec::with_capacity(nx * ny + 1);
+        let mut open_height: Vec<f32> = Vec::new();
+        open_start.push(0u32);
+        let mut surface_start = Vec::with_capacity(nx * ny + 1);
+        let mut surface_height: Vec<f32> = Vec::new();
+        surface_start.push(0u32);
         for col in &mut columns {
             col.surfaces.sort_by(f32::total_cmp);
+            // Open floor: level floor covering the whole square at `h`, nothing else in the
+            // square from just above `h` to the agent's height and the headroom.
+            for (k, &h) in col.surfaces.iter().enumerate() {
+                if k > 0 && h - col.surfaces[k - 1] <= level_tol {
+                    continue;
+                }
+                surface_height.push(h);
+                let area: f32 = col
+                    .level
+                    .iter()
+                    .filter(|l| (l.0 - h).abs() <= level_tol)
+                    .map(|l| l.1)
+                    .sum();
+                let clear = col
+                    .blockers
+                    .iter()
+                    .all(|b| b[1] <= h + level_tol || b[0] >= h + headroom);
+                if area >= full && clear {
+                    open_height.push(h);
+                }
+            }
+            open_start.push(open_height.len() as u32);
+            surface_start.push(surface_height.len() as u32);
             let s = &col.surfaces;
             for (k, &h) in s.iter().enumerate() {
                 // Covered by a surface just above (within a step).
@@ -294,6 +358,10 @@ impl NavGrid {
             column,
             links,
             clearance: clear,
+            open_start,
+            open_height,
+            surface_start,
+            surface_height,
         })
     }
 
@@ -371,6 +439,111 @@ impl NavGrid {
 
     pub(crate) fn node_height(&self, node: u32) -> f64 {
         self.height[node as usize] as f64
+    }
+
+    /// The open floors of column `(i, j)`, by height: heights `h` where level floor-like
+    /// triangles cover the column's whole square and no other geometry reaches into the
+    /// square between `h` (within [`LEVEL_TOLERANCE`]) and `h` + the agent's height +
+    /// [`OPEN_HEADROOM`]. Eroded columns beside walls keep theirs (unlike nodes).
+    pub fn open_heights(&self, i: usize, j: usize) -> &[f32] {
+        if i >= self.nx || j >= self.ny {
+            return &[];
+        }
+        self.open_in(self.column_index(i, j))
+    }
+
+    /// Whether a capsule with its feet at `feet`, resting `offset` above an open floor (within
+    /// `rest_tolerance`), can move straight to `to` on that floor with nothing but the floor
+    /// within `reach` of its axis: every column whose square comes within `reach` of the
+    /// segment (conservatively: whose centre is within `reach` + half a cell's diagonal) has
+    /// the same open floor ([`Self::open_heights`]). Then the controller has nothing to hit,
+    /// climb or snap to, and the feet go exactly to `to` on that floor. Returns the floor's
+    /// height, or `None`.
+    pub fn corridor_open(
+        &self,
+        feet: [f64; 3],
+        to: [f64; 2],
+        reach: f64,
+        rest_tolerance: f64,
+    ) -> Option<f64> {
+        let (si, sj) = self.column_of(feet[0], feet[1])?;
+        let rest = feet[2] - OFFSET;
+        let &floor = self
+            .open_heights(si, sj)
+            .iter()
+            .find(|&&h| (h as f64 - rest).abs() <= rest_tolerance)?;
+        let level_tol = LEVEL_TOLERANCE as f32;
+        self.all_columns_near([feet[0], feet[1]], to, reach, |c| {
+            self.open_in(c)
+                .iter()
+                .any(|&h| (h - floor).abs() <= level_tol)
+        })
+        .then_some(floor as f64)
+    }
+
+    /// Whether a floor-like surface rises above the floor the feet rest on (by more than 5 mm
+    /// and at most `climb` + 5 cm) in a column within `reach` of the segment from `feet` to
+    /// `to`, or the segment's surroundings leave the grid: where a stair's riser or a ramp may
+    /// be climbed.
+    pub fn rise_near(&self, feet: [f64; 3], to: [f64; 2], reach: f64, climb: f64) -> bool {
+        let rest = (feet[2] - OFFSET) as f32;
+        let (lo, hi) = (rest + 0.005, rest + (climb + 0.05) as f32);
+        !self.all_columns_near([feet[0], feet[1]], to, reach, |c| {
+            let range = self.surface_start[c] as usize..self.surface_start[c + 1] as usize;
+            !self.surface_height[range]
+                .iter()
+                .any(|&h| h > lo && h <= hi)
+        })
+    }
+
+    fn open_in(&self, c: usize) -> &[f32] {
+        &self.open_height[self.open_start[c] as usize..self.open_start[c + 1] as usize]
+    }
+
+    /// Whether `f` holds for every column whose square comes within `reach` of the segment
+    /// `a`–`b` on the floor plane (conservatively: whose centre is within `reach` plus half a
+    /// cell's diagonal); false when some of them would be off the grid (or for NaN).
+    fn all_columns_near(
+        &self,
+        a: [f64; 2],
+        b: [f64; 2],
+        reach: f64,
+        mut f: impl FnMut(usize) -> bool,
+    ) -> bool {
+        let cell = self.config.cell;
+        let pad = reach + cell * std::f64::consts::FRAC_1_SQRT_2;
+        let index = |v: f64, o: f64| ((v - o) / cell).floor();
+        let (i0, i1) = (
+            index(a[0].min(b[0]) - pad, self.origin[0]),
+            index(a[0].max(b[0]) + pad, self.origin[0]),
+        );
+        let (j0, j1) = (
+            index(a[1].min(b[1]) - pad, self.origin[1]),
+            index(a[1].max(b[1]) + pad, self.origin[1]),
+        );
+        // Written so that NaN fails too.
+        if !(i0 >= 0.0 && j0 >= 0.0 && i1 < self.nx as f64 && j1 < self.ny as f64) {
+            return false;
+        }
+        let (sx, sy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = sx * sx + sy * sy;
+        for j in j0 as usize..=j1 as usize {
+            for i in i0 as usize..=i1 as usize {
+                let c = self.column_index(i, j);
+                let [cx, cy] = self.centre(c);
+                let (px, py) = (cx - a[0], cy - a[1]);
+                let t = if len2 > 0.0 {
+                    ((px * sx + py * sy) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let (ex, ey) = (px - t * sx, py - t * sy);
+                if ex * ex + ey * ey <= pad * pad && !f(c) {
+                    return false;
+                }
+            }
+        }
+        true
     }
 
     /// The node of column `(i, j)` an agent with its feet at height `z` stands on: the one
@@ -604,6 +777,11 @@ fn rasterise(
     let i1 = (((x1 - origin[0]) / cell).floor() as usize).min(nx - 1);
     let j1 = (((y1 - origin[1]) / cell).floor() as usize).min(ny - 1);
     let tri: Vec<[f64; 3]> = c.to_vec();
+    let zs = [c[0][2], c[1][2], c[2][2]];
+    let level = floor_like
+        && zs.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            - zs.iter().fold(f64::INFINITY, |a, &b| a.min(b))
+            <= LEVEL_TOLERANCE;
     for j in j0..=j1 {
         for i in i0..=i1 {
             let cx0 = origin[0] + i as f64 * cell;
@@ -619,8 +797,11 @@ fn rasterise(
                     }
                 }
             }
-            if let Some((zlo, zhi)) = clip_z_range(&tri, cx0, cy0, cx0 + cell, cy0 + cell) {
+            if let Some((zlo, zhi, area)) = clip_z_range(&tri, cx0, cy0, cx0 + cell, cy0 + cell) {
                 col.blockers.push([zlo as f32, zhi as f32]);
+                if level && area > 0.0 {
+                    col.level.push((c[0][2] as f32, area as f32));
+                }
             }
         }
     }
@@ -645,8 +826,9 @@ fn height_over(c: &[[f64; 3]; 3], x: f64, y: f64) -> Option<f64> {
 }
 
 /// The z-range of the part of a polygon over the square `[x0, x1] × [y0, y1]` (clipped with
-/// Sutherland–Hodgman), or `None` when it does not reach the square.
-fn clip_z_range(poly: &[[f64; 3]], x0: f64, y0: f64, x1: f64, y1: f64) -> Option<(f64, f64)> {
+/// Sutherland–Hodgman) and that part's area on the floor plane, or `None` when it does not
+/// reach the square.
+fn clip_z_range(poly: &[[f64; 3]], x0: f64, y0: f64, x1: f64, y1: f64) -> Option<(f64, f64, f64)> {
     let mut p: Vec<[f64; 3]> = poly.to_vec();
     // (axis, bound, keep ≥ bound?)
     for (axis, bound, keep_above) in [(0, x0, true), (0, x1, false), (1, y0, true), (1, y1, false)]
@@ -685,5 +867,11 @@ fn clip_z_range(poly: &[[f64; 3]], x0: f64, y0: f64, x1: f64, y1: f64) -> Option
     }
     let lo = p.iter().map(|q| q[2]).fold(f64::INFINITY, f64::min);
     let hi = p.iter().map(|q| q[2]).fold(f64::NEG_INFINITY, f64::max);
-    Some((lo, hi))
+    let twice: f64 = (0..p.len())
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    Some((lo, hi, twice.abs() / 2.0))
 }
