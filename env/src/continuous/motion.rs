@@ -15,14 +15,25 @@
 //!   ahead is cut back to where it first touched a wall.
 //! - A capsule that starts exactly `offset` from a stair's riser can fail to step up it (the
 //!   controller's upward test touches at once); a blocked move is retried once from 2 cm
-//!   further back, and the better of the two kept.
+//!   further back, and the better of the two kept. [`Mover::forward_on_level`] leaves the
+//!   retry out, for a caller that knows nothing around the move can be climbed (the
+//!   simulator asks its grid); the retry also helps the controller slide along some walls,
+//!   so that changes about one blocked move in six there, by up to a few cm.
+//! - The same holds for the floor: a capsule resting on it is exactly the controller's gap
+//!   above it, where the sweep counts the floor as a hit, slides along it and nudges off it,
+//!   and ends up to 3 mm short or aside of a free step (and takes more iterations). The sweep
+//!   is therefore made with the capsule lifted by [`SWEEP_LIFT`] (1 mm), out of reach of the
+//!   floor; the controller's snap to the ground and the support check below put it back.
 //! - A forward move is one `move_shape` call for the whole step (the controller sweeps the
 //!   capsule, so a long step cannot tunnel). After it, the capsule must have a walkable
 //!   surface within a step below it (a downward sweep whose contact normal is no steeper than
 //!   `max_slope`, or an edge with such a surface under the capsule's axis within a step, like
 //!   a stair's nosing; the edge of a ledge does not count, though the controller calls it
 //!   ground);
-//!   it is put down on it, and without one the move is undone: a drop higher than a step
+//!   it is put down on it (on level floor exactly `offset` above it, measured with a ray:
+//!   the shape casts stop only within about 1.5 mm of their target gap, so without this the
+//!   height would wander by that much from step to step), and without one the move is
+//!   undone: a drop higher than a step
 //!   stops the agent as a wall does, as a navmesh would (there is no falling). Last, a
 //!   safety net: if the capsule at the new place intersects the mesh (a numerical slip of the
 //!   sweep), the move is undone and counted as a collision. So the agent never ends a step
@@ -34,6 +45,11 @@
 //!   non-ground surfaces are counted separately in [`MoveOutcome::wall_contacts`].
 //! - The agent's position is the bottom of its capsule (its feet), which is `offset` above the
 //!   floor it stands on.
+//! - So on open level floor a forward move goes exactly `forward_step` along the heading and
+//!   keeps the height: what [`super::ContinuousScene::forward`]'s fast path gives without
+//!   the controller where the grid shows the whole corridor open (see [`super::navgrid`]).
+//!   [`Mover::forward`] itself never takes the fast path: it is the reference the fast path
+//!   is tested against (`tests/continuous_fast.rs`).
 //! - [`naive_forward`] is the reference of the benchmark: the controller's default settings
 //!   (but z up and autostep on, which the stairs need) and a fresh physics world, hence a fresh
 //!   broad phase and query pipeline, for every step.
@@ -51,6 +67,13 @@ use crate::error::{EnvError, Result};
 
 /// The gap the controller keeps between the capsule and every surface (m).
 pub const OFFSET: f64 = 0.01;
+
+/// How far (m) the capsule is lifted off its floor for the controller's sweep. Resting on a
+/// floor, the capsule is exactly the controller's gap above it, where the sweep counts the
+/// floor as a hit, slides along it and nudges off it, and ends up to 3 mm short or aside of a
+/// free step; lifted, a level sweep does not reach the floor, and the snap to the ground and
+/// the support check put the feet back on it.
+pub const SWEEP_LIFT: f64 = 0.001;
 
 /// The share of the step a forward move must make along the facing direction not to count as
 /// a collision.
@@ -356,6 +379,9 @@ pub struct MoveOutcome {
     /// Whether the move was undone because the capsule would have ended inside geometry or
     /// with no walkable surface within a step below it.
     pub undone: bool,
+    /// Whether the move took the open-floor fast path
+    /// ([`super::ContinuousScene::forward`]) instead of the controller.
+    pub fast_path: bool,
 }
 
 /// Moves an agent's capsule with a character controller tuned for the agent.
@@ -442,7 +468,21 @@ impl Mover {
     /// One MOVE_FORWARD from `feet` facing `heading`.
     pub fn forward(&self, world: &CollisionWorld, feet: [f64; 3], heading: f64) -> MoveOutcome {
         let q = world.query();
-        self.forward_with(&self.controller, &q, world, feet, heading)
+        self.forward_with(&self.controller, &q, world, feet, heading, true)
+    }
+
+    /// One MOVE_FORWARD where the caller knows that nothing within reach can be climbed (no
+    /// floor rises within a step above the feet around the move, as
+    /// [`super::NavGrid::rise_near`] tells): [`Self::forward`] without the retry from further
+    /// back, which only helps the controller up a riser.
+    pub fn forward_on_level(
+        &self,
+        world: &CollisionWorld,
+        feet: [f64; 3],
+        heading: f64,
+    ) -> MoveOutcome {
+        let q = world.query();
+        self.forward_with(&self.controller, &q, world, feet, heading, false)
     }
 
     fn forward_with(
@@ -452,12 +492,16 @@ impl Mover {
         world: &CollisionWorld,
         feet: [f64; 3],
         heading: f64,
+        retry: bool,
     ) -> MoveOutcome {
         let step = self.config.forward_step;
         let [dx, dy] = heading_direction(heading);
         let along_of = |t: Vector| t.x as f64 * dx + t.y as f64 * dy;
         let mut sweep = self.sweep(controller, q, feet, to_vec3([dx * step, dy * step, 0.0]));
-        if along_of(sweep.translation) < COLLISION_FRACTION * step && sweep.wall_contacts > 0 {
+        if retry
+            && along_of(sweep.translation) < COLLISION_FRACTION * step
+            && sweep.wall_contacts > 0
+        {
             // A capsule that starts exactly `offset` from a riser may fail to step up it (the
             // controller's upward test touches at once): retry from a little further back.
             let back = 2.0 * OFFSET;
@@ -526,6 +570,15 @@ impl Mover {
                 };
                 if hit.normal1.z >= cos_slope || under_axis() {
                     next[2] -= hit.time_of_impact as f64;
+                    // Resting on level floor, the feet go exactly `offset` above it: the cast
+                    // stops only within about 1.5 mm of that gap, a ray is exact.
+                    if hit.normal1.z >= 0.999 {
+                        if let Some(z) = level_floor_below(world, next) {
+                            if (z + OFFSET - next[2]).abs() <= LEVEL_SNAP {
+                                next[2] = z + OFFSET;
+                            }
+                        }
+                    }
                 } else {
                     undone = true;
                 }
@@ -544,10 +597,12 @@ impl Mover {
             collided: along < COLLISION_FRACTION * step,
             wall_contacts,
             undone,
+            fast_path: false,
         }
     }
 
-    /// One `move_shape` of the capsule with its feet at `feet`.
+    /// One `move_shape` of the capsule with its feet at `feet`, lifted by [`SWEEP_LIFT`] (the
+    /// translations returned are from `feet`).
     fn sweep(
         &self,
         controller: &KinematicCharacterController,
@@ -558,15 +613,17 @@ impl Mover {
         let cos_slope = self.config.max_slope.cos() as f32;
         let mut wall_contacts = 0;
         let mut first_wall: Option<Vector> = None;
+        let lift = Vector::new(0.0, 0.0, SWEEP_LIFT as f32);
+        let lifted = [feet[0], feet[1], feet[2] + SWEEP_LIFT];
         let movement =
-            controller.move_shape(1.0, q, &self.capsule, &self.centre(feet), desired, |c| {
+            controller.move_shape(1.0, q, &self.capsule, &self.centre(lifted), desired, |c| {
                 if c.hit.normal1.z < cos_slope {
                     wall_contacts += 1;
-                    first_wall.get_or_insert(c.translation_applied);
+                    first_wall.get_or_insert(c.translation_applied + lift);
                 }
             });
         Sweep {
-            translation: movement.translation,
+            translation: movement.translation + lift,
             wall_contacts,
             first_wall,
         }
@@ -582,6 +639,19 @@ impl Mover {
             self.config.height - 2.0 * shrink,
         )
     }
+}
+
+/// How far (m) from the support cast's height the ray's level floor may be for the feet to be
+/// put on it: more than the cast's error, less than any riser.
+const LEVEL_SNAP: f64 = 3e-3;
+
+/// The height of the floor straight below `feet` when it is level (a horizontal triangle just
+/// under the capsule's axis), computed from the ray's own single-precision origin so that
+/// the same floor always gives the same height.
+pub(crate) fn level_floor_below(world: &CollisionWorld, feet: [f64; 3]) -> Option<f64> {
+    let origin = [feet[0], feet[1], ((feet[2] + 0.02) as f32) as f64];
+    let hit = world.cast_ray(origin, [0.0, 0.0, -1.0], 0.05)?;
+    (hit.normal[2].abs() >= 1.0 - 1e-6).then(|| origin[2] - hit.distance)
 }
 
 /// What one `move_shape` did.
@@ -617,5 +687,5 @@ pub fn naive_forward(
         ..KinematicCharacterController::default()
     };
     let q = fresh.query_pipeline();
-    mover.forward_with(&controller, &q, world, feet, heading)
+    mover.forward_with(&controller, &q, world, feet, heading, true)
 }
