@@ -6,6 +6,8 @@
 //!   a step borrows a query pipeline from it and rebuilds nothing.
 //! - [`navgrid`]: where the agent can stand, per column of a grid over the floor plane, all
 //!   storeys in one graph linked through the stairs by height continuity; built once per scene.
+//!   It also knows where the floor is open and level, which lets a forward move there skip
+//!   the controller (the fast path of [`ContinuousScene::forward`]).
 //! - [`geodesic`]: a goal's distance field over that grid, computed once per episode; each
 //!   step's distance to the goal is a lookup.
 //! - [`waypoints`]: up to 5 navigable places around the agent (VLN-CE's 120 × 12 waypoint

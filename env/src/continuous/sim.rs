@@ -6,9 +6,15 @@
 //!   mover and the navigable grid. It is shared (`Arc`) by every simulator of that scene.
 //! - [`ContinuousSim`] is one episode at a time: `reset` computes the goal's distance field
 //!   once and checks the start; `step` moves or turns; `distance_to_goal` is a lookup.
-//! - Turns and tilts only change angles; MOVE_FORWARD goes through the controller; every
-//!   action, STOP included, counts a step, and the episode ends at STOP or after
-//!   `max_steps`. The trail appends a position only when it changes (as VLN-CE's nDTW does).
+//! - Turns and tilts only change angles; MOVE_FORWARD goes through
+//!   [`ContinuousScene::forward`]: on open level floor, where the grid vouches for the whole
+//!   corridor, the fast path moves the feet one step without the controller (its result to
+//!   within 1e-8 m); elsewhere the controller, without its retry at risers where the grid
+//!   shows nothing to climb. [`ContinuousSim::set_shortcuts`] turns both off
+//!   ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the same
+//!   function as the steps. Every action, STOP included, counts a step, and the episode ends
+//!   at STOP or after `max_steps`. The trail appends a position only when it changes (as
+//!   VLN-CE's nDTW does).
 //! - The oracle (a geodesic follower) reads the goal through the distance field: it aims at
 //!   the farthest point down the field's descent that it can walk to straight (up to 1.5 m);
 //!   it turns toward it when it is off by more than a turn (unless moving on gains half a
@@ -22,7 +28,7 @@ use std::sync::Arc;
 
 use super::frame::{finite3, heading_direction, heading_of, wrap_angle};
 use super::geodesic::{DistanceField, SNAP_RADIUS};
-use super::motion::{AgentConfig, CollisionWorld, Mover, OFFSET};
+use super::motion::{AgentConfig, CollisionWorld, MoveOutcome, Mover, OFFSET};
 use super::navgrid::{NavGrid, NavGridConfig, NONE};
 use super::waypoints::{propose, Waypoint, WaypointConfig};
 use crate::error::{EnvError, Result};
@@ -106,7 +112,74 @@ impl ContinuousScene {
     pub fn grid(&self) -> &NavGrid {
         &self.grid
     }
+
+    /// One MOVE_FORWARD from `feet` facing `heading`: the open-floor fast path when it applies
+    /// ([`Self::fast_forward`]), else the controller: [`Mover::forward_on_level`] (no retry)
+    /// when the grid shows nothing climbable around the move ([`NavGrid::rise_near`]), else
+    /// [`Self::forward_exact`].
+    pub fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        if let Some(out) = self.fast_forward(feet, heading) {
+            return out;
+        }
+        let agent = self.mover.config();
+        let [dx, dy] = heading_direction(heading);
+        let step = agent.forward_step;
+        let to = [feet[0] + dx * step, feet[1] + dy * step];
+        // The retry starts 2 cm back; the controller's autostep looks a radius past the
+        // capsule for room on the step.
+        let back = [feet[0] - dx * 0.02, feet[1] - dy * 0.02, feet[2]];
+        let reach = 2.0 * agent.radius + OFFSET + FAST_PATH_MARGIN;
+        if self.grid.rise_near(back, to, reach, agent.max_climb) {
+            self.forward_exact(feet, heading)
+        } else {
+            self.mover.forward_on_level(&self.world, feet, heading)
+        }
+    }
+
+    /// One MOVE_FORWARD always through the controller ([`Mover::forward`]), never the fast
+    /// path: the reference the fast path is tested against.
+    pub fn forward_exact(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        self.mover.forward(&self.world, feet, heading)
+    }
+
+    /// The open-floor fast path of a MOVE_FORWARD, when it applies: the agent rests on open
+    /// floor (its feet `offset` above it) and the move's whole corridor, the capsule's
+    /// radius, the controller's gap and [`FAST_PATH_MARGIN`] around the step, is open floor
+    /// at that height ([`NavGrid::corridor_open`]). The controller would meet nothing there
+    /// but the floor it glides over, so the feet go exactly one step along the heading,
+    /// `offset` above that floor (where the controller puts them on level floor), without a
+    /// collision. `None` where it does not apply.
+    pub fn fast_forward(&self, feet: [f64; 3], heading: f64) -> Option<MoveOutcome> {
+        if !finite3(feet) || !heading.is_finite() {
+            return None;
+        }
+        let agent = self.mover.config();
+        let [dx, dy] = heading_direction(heading);
+        let to = [
+            feet[0] + dx * agent.forward_step,
+            feet[1] + dy * agent.forward_step,
+        ];
+        let reach = agent.radius + OFFSET + FAST_PATH_MARGIN;
+        let floor = self.grid.corridor_open(feet, to, reach, REST_TOLERANCE)?;
+        Some(MoveOutcome {
+            position: [to[0], to[1], floor + OFFSET],
+            collided: false,
+            wall_contacts: 0,
+            undone: false,
+            fast_path: true,
+        })
+    }
 }
+
+/// Room (m) the fast path keeps beyond the capsule's radius and the controller's gap. (The
+/// controller's ground detection looks 6 cm around, but a wall found there cannot change a
+/// move that touches nothing: the floor already grounds the capsule.)
+pub const FAST_PATH_MARGIN: f64 = 0.02;
+
+/// How far (m) the feet may be from `offset` above an open floor for the fast path to apply:
+/// the controller's shape casts put them down only to within about 1.5e-3 m of that gap, and
+/// the fast path keeps the height they rest at.
+pub const REST_TOLERANCE: f64 = 1.5e-3;
 
 /// The agent's state in an episode.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,6 +221,13 @@ pub struct ContinuousSim {
     state: AgentState,
     field: Option<DistanceField>,
     candidates: Option<Vec<Waypoint>>,
+    /// Forward moves stepped since the simulator was made, and how many of them took the
+    /// fast path.
+    forward_moves: usize,
+    fast_moves: usize,
+    /// Whether forward moves go through [`ContinuousScene::forward`] (the grid's shortcuts)
+    /// or [`ContinuousScene::forward_exact`].
+    shortcuts: bool,
 }
 
 /// The oracle's lookahead along the field's descent (m).
@@ -177,6 +257,9 @@ impl ContinuousSim {
             },
             field: None,
             candidates: None,
+            forward_moves: 0,
+            fast_moves: 0,
+            shortcuts: true,
         })
     }
 
@@ -193,6 +276,27 @@ impl ContinuousSim {
     /// The agent's state.
     pub fn state(&self) -> &AgentState {
         &self.state
+    }
+
+    /// Whether forward moves (the steps and the oracle's look-ahead) take the grid's
+    /// shortcuts, [`ContinuousScene::forward`] (the default), or always the full controller
+    /// procedure, [`ContinuousScene::forward_exact`].
+    pub fn set_shortcuts(&mut self, on: bool) {
+        self.shortcuts = on;
+    }
+
+    fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        if self.shortcuts {
+            self.scene.forward(feet, heading)
+        } else {
+            self.scene.forward_exact(feet, heading)
+        }
+    }
+
+    /// The share of the forward moves stepped since the simulator was made (over every
+    /// episode) that took the open-floor fast path; `None` before the first.
+    pub fn fast_path_share(&self) -> Option<f64> {
+        (self.forward_moves > 0).then(|| self.fast_moves as f64 / self.forward_moves as f64)
     }
 
     /// Starts an episode: the agent stands at `start` (a floor-level point) facing `heading`;
@@ -285,11 +389,9 @@ impl ContinuousSim {
         match action {
             LowLevelAction::Stop => self.state.stopped = true,
             LowLevelAction::MoveForward => {
-                let out = self.scene.mover.forward(
-                    &self.scene.world,
-                    self.state.position,
-                    self.state.heading,
-                );
+                let out = self.forward(self.state.position, self.state.heading);
+                self.forward_moves += 1;
+                self.fast_moves += out.fast_path as usize;
                 collided = out.collided;
                 self.state.collisions += out.collided as usize;
                 if out.position != self.state.position {
@@ -418,7 +520,7 @@ impl ContinuousSim {
             LowLevelAction::TurnLeft
         };
         let forward = |h: f64| {
-            let out = self.scene.mover.forward(&self.scene.world, p, h);
+            let out = self.forward(p, h);
             self.distance_from(out.position)
         };
         let ahead = forward(self.state.heading);
