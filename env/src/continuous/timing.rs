@@ -4,6 +4,20 @@
 //! default settings and a fresh physics world and query pipeline per forward move); steps per
 //! second with the compass image rendered at the agent's exact pose; an episode reset (the
 //! goal's distance field included); the waypoint predictor.
+//!
+//! The comparison, made fair:
+//! - Both walk the same actions from the same starts: the agent is put back at a viewpoint,
+//!   facing heading 0, every 400 steps (before the 500-step limit), in the same order.
+//! - Ours is [`ContinuousSim::step`] as a user calls it: the open-floor fast path where it
+//!   applies, else the controller with this crate's settings and the query pipeline of the
+//!   scene's collision world, plus the support check, the retry at risers and the safety net.
+//!   Its resets (the goal's distance field) are not timed in `steps_per_s`: they are not
+//!   low-level steps, and `reset_s` reports them.
+//! - The naive reference is "the controller with default settings and a fresh query per
+//!   step": [`naive_forward`] (the same support check, retry and safety net, no fast path)
+//!   for each forward move; turns only change the heading; putting the agent back costs it
+//!   nothing.
+//! - `fast_path_share` is the share of ours' forward moves that took the fast path.
 
 use std::time::Instant;
 
@@ -32,6 +46,8 @@ pub struct ContinuousTiming {
     pub waypoints_ms: f64,
     /// Building the scene: collision world and navigable grid (s).
     pub scene_s: f64,
+    /// The share of ours' forward moves that took the open-floor fast path.
+    pub fast_path_share: f64,
 }
 
 /// Times the continuous simulator in built-in house `seed` over `steps` low-level steps (the
@@ -73,29 +89,41 @@ pub fn time_continuous(seed: u64, steps: usize, compass_steps: usize) -> Result<
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         (0..steps).map(|_| mix[rng.random_range(0..3)]).collect()
     };
-    // Ours: the simulator's own steps, reset every 400 (before its 500-step limit).
-    sim.reset(start, 0.0, goal)?;
-    let t = Instant::now();
-    for (i, &a) in actions.iter().enumerate() {
-        if i % 400 == 399 {
-            sim.reset(points[(i / 400) % points.len()], 0.0, goal)?;
-        }
-        sim.step(a)?;
+    // The starts, as the simulator settles them: episode `k` starts at `starts[k]`.
+    let segment = 400;
+    let mut starts = Vec::new();
+    for k in 0..steps.div_ceil(segment) {
+        sim.reset(points[k % points.len()], 0.0, goal)?;
+        starts.push(sim.state().position);
     }
-    let steps_per_s = steps as f64 / t.elapsed().as_secs_f64();
-    // The naive reference: the same actions, a fresh world per forward move.
+    // Ours: the simulator's own steps; only the steps are timed, not the resets.
+    let mut sim = ContinuousSim::new(built.clone());
+    let mut elapsed = 0.0;
+    for (k, chunk) in actions.chunks(segment).enumerate() {
+        sim.reset(points[k % points.len()], 0.0, goal)?;
+        let t = Instant::now();
+        for &a in chunk {
+            sim.step(a)?;
+        }
+        elapsed += t.elapsed().as_secs_f64();
+    }
+    let steps_per_s = steps as f64 / elapsed;
+    let fast_path_share = sim.fast_path_share().unwrap_or(0.0);
+    // The naive reference: the same actions from the same starts, a fresh world per forward
+    // move.
     let (mover, world) = (built.mover(), built.world());
-    let mut feet = sim.state().position;
-    let mut heading = 0.0;
     let turn = mover.config().turn_angle;
     let t = Instant::now();
-    for &a in &actions {
-        match a {
-            LowLevelAction::MoveForward => {
-                feet = naive_forward(mover, world, feet, heading).position
+    for (k, chunk) in actions.chunks(segment).enumerate() {
+        let (mut feet, mut heading) = (starts[k], 0.0);
+        for &a in chunk {
+            match a {
+                LowLevelAction::MoveForward => {
+                    feet = naive_forward(mover, world, feet, heading).position
+                }
+                LowLevelAction::TurnLeft => heading -= turn,
+                _ => heading += turn,
             }
-            LowLevelAction::TurnLeft => heading -= turn,
-            _ => heading += turn,
         }
     }
     let naive_steps_per_s = steps as f64 / t.elapsed().as_secs_f64();
@@ -132,5 +160,6 @@ pub fn time_continuous(seed: u64, steps: usize, compass_steps: usize) -> Result<
         reset_s,
         waypoints_ms,
         scene_s,
+        fast_path_share,
     })
 }
