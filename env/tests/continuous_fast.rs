@@ -1,9 +1,8 @@
-//! The grid's shortcuts of MOVE_FORWARD ([`ContinuousScene::forward`]) against the controller
-//! ([`ContinuousScene::forward_exact`]) from the same state, over random walks in procedural
-//! houses: wherever the open-floor fast path applies it gives the controller's place within
-//! 1e-6 m and its collision flag; skipping the retry where nothing can be climbed changes few
-//! moves, by little, and never their collision flag; and the agent walking with the shortcuts
-//! never ends inside geometry or below a floor.
+//! The open-floor fast path of MOVE_FORWARD ([`ContinuousScene::forward`]) against the
+//! controller ([`ContinuousScene::forward_exact`]) from the same state, over random walks in
+//! procedural houses: wherever it applies it gives the controller's place within 1e-6 m and
+//! its collision flag, every other move is the controller's own, and the agent walking with
+//! it never ends inside geometry or below a floor.
 
 mod continuous_common;
 
@@ -24,7 +23,6 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> (f64, f64) {
 #[test]
 fn the_fast_path_gives_the_controllers_result() {
     let (mut fast, mut total) = (0usize, 0usize);
-    let (mut level_changed, mut level_worst, mut big) = (0usize, 0f64, 0usize);
     let (mut worst, mut own) = ((0f64, 0f64), (0f64, 0f64));
     let max2 = |a: (f64, f64), b: (f64, f64)| (a.0.max(b.0), a.1.max(b.1));
     for (seed, floors, agent) in [
@@ -61,20 +59,7 @@ fn the_fast_path_gives_the_controllers_result() {
                     let out = cs.forward(feet, heading);
                     scene_total += 1;
                     if !out.fast_path {
-                        // Skipping the retry on level floor: how often, and how far, it changes
-                        // the controller's result.
-                        let exact = cs.forward_exact(feet, heading);
-                        let d = distance(out.position, exact.position);
-                        let m = d.0.max(d.1);
-                        if m > 1e-6 || out.collided != exact.collided {
-                            level_changed += 1;
-                            level_worst = level_worst.max(m);
-                            big += (m > 1e-3) as usize;
-                            assert_eq!(
-                                out.collided, exact.collided,
-                                "seed {seed}, episode {episode}, step {step}: the collision flag changed: {out:?} against {exact:?}"
-                            );
-                        }
+                        assert_eq!(out, cs.forward_exact(feet, heading));
                     }
                     if out.fast_path {
                         scene_fast += 1;
@@ -127,14 +112,6 @@ fn the_fast_path_gives_the_controllers_result() {
         worst.1,
         own.0,
         own.1
-    );
-    let others = total - fast;
-    eprintln!(
-        "without the retry where nothing can be climbed: {level_changed} of {others} other moves changed, {big} of them by more than 1 mm, by at most {level_worst:.1e} m"
-    );
-    assert!(
-        big * 20 <= others && level_worst < 0.1,
-        "skipping the retry changed {big} of {others} moves by more than 1 mm, one by {level_worst} m"
     );
     assert!(total >= 10_000, "{total} forward moves");
     // The walks start at viewpoints, in open rooms: a fast path that never applies is broken.

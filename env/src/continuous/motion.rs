@@ -15,10 +15,7 @@
 //!   ahead is cut back to where it first touched a wall.
 //! - A capsule that starts exactly `offset` from a stair's riser can fail to step up it (the
 //!   controller's upward test touches at once); a blocked move is retried once from 2 cm
-//!   further back, and the better of the two kept. [`Mover::forward_on_level`] leaves the
-//!   retry out, for a caller that knows nothing around the move can be climbed (the
-//!   simulator asks its grid); the retry also helps the controller slide along some walls,
-//!   so that changes about one blocked move in six there, by up to a few cm.
+//!   further back, and the better of the two kept.
 //! - The same holds for the floor: a capsule resting on it is exactly the controller's gap
 //!   above it, where the sweep counts the floor as a hit, slides along it and nudges off it,
 //!   and ends up to 3 mm short or aside of a free step (and takes more iterations). The sweep
@@ -468,21 +465,7 @@ impl Mover {
     /// One MOVE_FORWARD from `feet` facing `heading`.
     pub fn forward(&self, world: &CollisionWorld, feet: [f64; 3], heading: f64) -> MoveOutcome {
         let q = world.query();
-        self.forward_with(&self.controller, &q, world, feet, heading, true)
-    }
-
-    /// One MOVE_FORWARD where the caller knows that nothing within reach can be climbed (no
-    /// floor rises within a step above the feet around the move, as
-    /// [`super::NavGrid::rise_near`] tells): [`Self::forward`] without the retry from further
-    /// back, which only helps the controller up a riser.
-    pub fn forward_on_level(
-        &self,
-        world: &CollisionWorld,
-        feet: [f64; 3],
-        heading: f64,
-    ) -> MoveOutcome {
-        let q = world.query();
-        self.forward_with(&self.controller, &q, world, feet, heading, false)
+        self.forward_with(&self.controller, &q, world, feet, heading)
     }
 
     fn forward_with(
@@ -492,16 +475,12 @@ impl Mover {
         world: &CollisionWorld,
         feet: [f64; 3],
         heading: f64,
-        retry: bool,
     ) -> MoveOutcome {
         let step = self.config.forward_step;
         let [dx, dy] = heading_direction(heading);
         let along_of = |t: Vector| t.x as f64 * dx + t.y as f64 * dy;
         let mut sweep = self.sweep(controller, q, feet, to_vec3([dx * step, dy * step, 0.0]));
-        if retry
-            && along_of(sweep.translation) < COLLISION_FRACTION * step
-            && sweep.wall_contacts > 0
-        {
+        if along_of(sweep.translation) < COLLISION_FRACTION * step && sweep.wall_contacts > 0 {
             // A capsule that starts exactly `offset` from a riser may fail to step up it (the
             // controller's upward test touches at once): retry from a little further back.
             let back = 2.0 * OFFSET;
@@ -570,13 +549,13 @@ impl Mover {
                 };
                 if hit.normal1.z >= cos_slope || under_axis() {
                     next[2] -= hit.time_of_impact as f64;
-                    // Resting on level floor, the feet go exactly `offset` above it: the cast
-                    // stops only within about 1.5 mm of that gap, a ray is exact.
-                    if hit.normal1.z >= 0.999 {
-                        if let Some(z) = level_floor_below(world, next) {
-                            if (z + OFFSET - next[2]).abs() <= LEVEL_SNAP {
-                                next[2] = z + OFFSET;
-                            }
+                    // Resting on level floor (the first surface under the axis, where the cast
+                    // put the feet to within its error), the feet go exactly `offset` above
+                    // it: the cast stops only within about 1.5 mm of that gap, a ray is exact.
+                    // (The cast's contact normal is no test: near an edge it tilts a little.)
+                    if let Some(z) = level_floor_below(world, next) {
+                        if (z + OFFSET - next[2]).abs() <= LEVEL_SNAP {
+                            next[2] = z + OFFSET;
                         }
                     }
                 } else {
@@ -687,5 +666,5 @@ pub fn naive_forward(
         ..KinematicCharacterController::default()
     };
     let q = fresh.query_pipeline();
-    mover.forward_with(&controller, &q, world, feet, heading, true)
+    mover.forward_with(&controller, &q, world, feet, heading)
 }

@@ -35,9 +35,6 @@
 //!   would touch nothing but that floor, so the move is exactly one step along the heading at
 //!   the same height. This is a scan of the few dozen columns around the move (no distance
 //!   transform: the open columns beside walls count too, and a scan needs no storage).
-//! - **Surfaces**: every floor-like height of each column is kept, so that
-//!   [`NavGrid::rise_near`] can tell whether anything around a move could be climbed (a
-//!   stair, a ramp, a threshold): where nothing can, the mover skips its retry at risers.
 //!
 //! The grid knows no storeys of a scene's ground truth: it works on any mesh (procedural
 //! houses, glTF scenes).
@@ -146,10 +143,6 @@ pub struct NavGrid {
     /// height (see [`NavGrid::open_heights`]).
     open_start: Vec<u32>,
     open_height: Vec<f32>,
-    /// Every floor-like surface of column `c` (repeats within [`LEVEL_TOLERANCE`] merged) is
-    /// in `surface_height[surface_start[c]..surface_start[c + 1]]`, by height.
-    surface_start: Vec<u32>,
-    surface_height: Vec<f32>,
 }
 
 /// What a column holds while the grid is built.
@@ -234,9 +227,6 @@ impl NavGrid {
         let mut open_start = Vec::with_capacity(nx * ny + 1);
         let mut open_height: Vec<f32> = Vec::new();
         open_start.push(0u32);
-        let mut surface_start = Vec::with_capacity(nx * ny + 1);
-        let mut surface_height: Vec<f32> = Vec::new();
-        surface_start.push(0u32);
         for col in &mut columns {
             col.surfaces.sort_by(f32::total_cmp);
             // Open floor: level floor covering the whole square at `h`, nothing else in the
@@ -245,7 +235,6 @@ impl NavGrid {
                 if k > 0 && h - col.surfaces[k - 1] <= level_tol {
                     continue;
                 }
-                surface_height.push(h);
                 let area: f32 = col
                     .level
                     .iter()
@@ -261,7 +250,6 @@ impl NavGrid {
                 }
             }
             open_start.push(open_height.len() as u32);
-            surface_start.push(surface_height.len() as u32);
             let s = &col.surfaces;
             for (k, &h) in s.iter().enumerate() {
                 // Covered by a surface just above (within a step).
@@ -360,8 +348,6 @@ impl NavGrid {
             clearance: clear,
             open_start,
             open_height,
-            surface_start,
-            surface_height,
         })
     }
 
@@ -479,21 +465,6 @@ impl NavGrid {
                 .any(|&h| (h - floor).abs() <= level_tol)
         })
         .then_some(floor as f64)
-    }
-
-    /// Whether a floor-like surface rises above the floor the feet rest on (by more than 5 mm
-    /// and at most `climb` + 5 cm) in a column within `reach` of the segment from `feet` to
-    /// `to`, or the segment's surroundings leave the grid: where a stair's riser or a ramp may
-    /// be climbed.
-    pub fn rise_near(&self, feet: [f64; 3], to: [f64; 2], reach: f64, climb: f64) -> bool {
-        let rest = (feet[2] - OFFSET) as f32;
-        let (lo, hi) = (rest + 0.005, rest + (climb + 0.05) as f32);
-        !self.all_columns_near([feet[0], feet[1]], to, reach, |c| {
-            let range = self.surface_start[c] as usize..self.surface_start[c + 1] as usize;
-            !self.surface_height[range]
-                .iter()
-                .any(|&h| h > lo && h <= hi)
-        })
     }
 
     fn open_in(&self, c: usize) -> &[f32] {

@@ -9,9 +9,8 @@
 //! - Turns and tilts only change angles; MOVE_FORWARD goes through
 //!   [`ContinuousScene::forward`]: on open level floor, where the grid vouches for the whole
 //!   corridor, the fast path moves the feet one step without the controller (its result to
-//!   within 1e-8 m); elsewhere the controller, without its retry at risers where the grid
-//!   shows nothing to climb. [`ContinuousSim::set_shortcuts`] turns both off
-//!   ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the same
+//!   within 1e-8 m); elsewhere the controller. [`ContinuousSim::set_fast_path`] turns the
+//!   fast path off ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the same
 //!   function as the steps. Every action, STOP included, counts a step, and the episode ends
 //!   at STOP or after `max_steps`. The trail appends a position only when it changes (as
 //!   VLN-CE's nDTW does).
@@ -114,26 +113,11 @@ impl ContinuousScene {
     }
 
     /// One MOVE_FORWARD from `feet` facing `heading`: the open-floor fast path when it applies
-    /// ([`Self::fast_forward`]), else the controller: [`Mover::forward_on_level`] (no retry)
-    /// when the grid shows nothing climbable around the move ([`NavGrid::rise_near`]), else
-    /// [`Self::forward_exact`].
+    /// ([`Self::fast_forward`]), else the controller ([`Self::forward_exact`]). Both give the
+    /// same place (within 1e-6 m) and collision flag wherever the fast path applies.
     pub fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
-        if let Some(out) = self.fast_forward(feet, heading) {
-            return out;
-        }
-        let agent = self.mover.config();
-        let [dx, dy] = heading_direction(heading);
-        let step = agent.forward_step;
-        let to = [feet[0] + dx * step, feet[1] + dy * step];
-        // The retry starts 2 cm back; the controller's autostep looks a radius past the
-        // capsule for room on the step.
-        let back = [feet[0] - dx * 0.02, feet[1] - dy * 0.02, feet[2]];
-        let reach = 2.0 * agent.radius + OFFSET + FAST_PATH_MARGIN;
-        if self.grid.rise_near(back, to, reach, agent.max_climb) {
-            self.forward_exact(feet, heading)
-        } else {
-            self.mover.forward_on_level(&self.world, feet, heading)
-        }
+        self.fast_forward(feet, heading)
+            .unwrap_or_else(|| self.forward_exact(feet, heading))
     }
 
     /// One MOVE_FORWARD always through the controller ([`Mover::forward`]), never the fast
@@ -225,9 +209,9 @@ pub struct ContinuousSim {
     /// fast path.
     forward_moves: usize,
     fast_moves: usize,
-    /// Whether forward moves go through [`ContinuousScene::forward`] (the grid's shortcuts)
-    /// or [`ContinuousScene::forward_exact`].
-    shortcuts: bool,
+    /// Whether forward moves go through [`ContinuousScene::forward`] (with the fast path) or
+    /// [`ContinuousScene::forward_exact`].
+    fast_path: bool,
 }
 
 /// The oracle's lookahead along the field's descent (m).
@@ -259,7 +243,7 @@ impl ContinuousSim {
             candidates: None,
             forward_moves: 0,
             fast_moves: 0,
-            shortcuts: true,
+            fast_path: true,
         })
     }
 
@@ -278,15 +262,16 @@ impl ContinuousSim {
         &self.state
     }
 
-    /// Whether forward moves (the steps and the oracle's look-ahead) take the grid's
-    /// shortcuts, [`ContinuousScene::forward`] (the default), or always the full controller
-    /// procedure, [`ContinuousScene::forward_exact`].
-    pub fn set_shortcuts(&mut self, on: bool) {
-        self.shortcuts = on;
+    /// Whether forward moves (the steps and the oracle's look-ahead) may take the open-floor
+    /// fast path, [`ContinuousScene::forward`] (the default), or always go through the
+    /// controller, [`ContinuousScene::forward_exact`] (for checking the fast path, or timing
+    /// without it).
+    pub fn set_fast_path(&mut self, on: bool) {
+        self.fast_path = on;
     }
 
     fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
-        if self.shortcuts {
+        if self.fast_path {
             self.scene.forward(feet, heading)
         } else {
             self.scene.forward_exact(feet, heading)
