@@ -257,3 +257,43 @@ fn forward_cost_breakdown() {
     );
     println!("| downward ray | {ray:.1} |");
 }
+
+/// The oracle's walks (a decision and a step per action) in a 3-storey house, steps per
+/// second: the oracle judges the moves it takes, which the simulator's memo then finds.
+#[test]
+#[ignore = "a benchmark: run with --ignored --nocapture, in release"]
+fn oracle_steps_per_second() {
+    let config = HouseConfig {
+        floors: Some(3),
+        ..HouseConfig::default()
+    };
+    let scene = generate(11, &config).unwrap();
+    let cs =
+        std::sync::Arc::new(ContinuousScene::new(&scene.mesh, &AgentConfig::r2r_ce()).unwrap());
+    let points: Vec<[f64; 3]> = scene
+        .graph
+        .viewpoints()
+        .iter()
+        .map(floor_of)
+        .filter(|p| cs.grid().node_at(*p).is_some())
+        .collect();
+    let mut sim = ContinuousSim::new(cs);
+    let (mut steps, mut elapsed) = (0usize, 0.0);
+    for k in 0..30 {
+        let goal = points[(k * 7 + 3) % points.len()];
+        if sim.reset(points[k % points.len()], 0.0, goal).is_err() {
+            continue;
+        }
+        let t = Instant::now();
+        while !sim.state().done {
+            let a = sim.oracle_action();
+            sim.step(a).unwrap();
+            steps += 1;
+        }
+        elapsed += t.elapsed().as_secs_f64();
+    }
+    println!(
+        "oracle walks, house seed 11 (3 floors): {steps} steps, {:.0} steps/s",
+        steps as f64 / elapsed
+    );
+}

@@ -11,7 +11,9 @@
 //!   corridor, the fast path moves the feet one step without the controller (its result to
 //!   within 1e-8 m); elsewhere the controller. [`ContinuousSim::set_fast_path`] turns the
 //!   fast path off ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the same
-//!   function as the steps. Every action, STOP included, counts a step, and the episode ends
+//!   function as the steps. The last 8 forward moves are kept by their exact start and
+//!   heading (a move depends on nothing else): the oracle judges the very moves it then
+//!   takes, so each of its forward steps is found there. Every action, STOP included, counts a step, and the episode ends
 //!   at STOP or after `max_steps`. The trail appends a position only when it changes (as
 //!   VLN-CE's nDTW does).
 //! - The oracle (a geodesic follower) reads the goal through the distance field: it aims at
@@ -212,6 +214,44 @@ pub struct ContinuousSim {
     /// Whether forward moves go through [`ContinuousScene::forward`] (with the fast path) or
     /// [`ContinuousScene::forward_exact`].
     fast_path: bool,
+    /// The last few forward moves, by exact start and heading.
+    memo: std::sync::Mutex<MoveMemo>,
+}
+
+/// The results of the last [`MoveMemo::CAPACITY`] forward moves made, by the exact bits of
+/// their start and heading. A move is a function of those alone (the scene never changes),
+/// so a hit changes nothing but the time: the oracle judges the very move it then takes, and
+/// an agent stuck at a wall turning back and forth meets the same moves again.
+#[derive(Debug, Default)]
+struct MoveMemo {
+    entries: Vec<([u64; 4], MoveOutcome)>,
+    next: usize,
+}
+
+impl MoveMemo {
+    const CAPACITY: usize = 8;
+
+    fn key(feet: [f64; 3], heading: f64) -> [u64; 4] {
+        [
+            feet[0].to_bits(),
+            feet[1].to_bits(),
+            feet[2].to_bits(),
+            heading.to_bits(),
+        ]
+    }
+
+    fn get(&self, key: &[u64; 4]) -> Option<MoveOutcome> {
+        self.entries.iter().find(|e| &e.0 == key).map(|e| e.1)
+    }
+
+    fn put(&mut self, key: [u64; 4], out: MoveOutcome) {
+        if self.entries.len() < Self::CAPACITY {
+            self.entries.push((key, out));
+        } else {
+            self.entries[self.next] = (key, out);
+            self.next = (self.next + 1) % Self::CAPACITY;
+        }
+    }
 }
 
 /// The oracle's lookahead along the field's descent (m).
@@ -244,6 +284,7 @@ impl ContinuousSim {
             forward_moves: 0,
             fast_moves: 0,
             fast_path: true,
+            memo: Default::default(),
         })
     }
 
@@ -268,14 +309,23 @@ impl ContinuousSim {
     /// without it).
     pub fn set_fast_path(&mut self, on: bool) {
         self.fast_path = on;
+        *self.memo.lock().unwrap_or_else(|e| e.into_inner()) = MoveMemo::default();
     }
 
     fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
-        if self.fast_path {
+        let key = MoveMemo::key(feet, heading);
+        // A poisoned memo still holds only finished results.
+        let mut memo = self.memo.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(out) = memo.get(&key) {
+            return out;
+        }
+        let out = if self.fast_path {
             self.scene.forward(feet, heading)
         } else {
             self.scene.forward_exact(feet, heading)
-        }
+        };
+        memo.put(key, out);
+        out
     }
 
     /// The share of the forward moves stepped since the simulator was made (over every
@@ -504,8 +554,10 @@ impl ContinuousSim {
         } else {
             LowLevelAction::TurnLeft
         };
+        // Wrapped as a turn would wrap it, so that the move judged is the move stepped (and
+        // found in the memo).
         let forward = |h: f64| {
-            let out = self.forward(p, h);
+            let out = self.forward(p, wrap_angle(h));
             self.distance_from(out.position)
         };
         let ahead = forward(self.state.heading);

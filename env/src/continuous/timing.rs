@@ -10,7 +10,9 @@
 //!   facing heading 0, every 400 steps (before the 500-step limit), in the same order.
 //! - Ours is [`ContinuousSim::step`] as a user calls it: the open-floor fast path where it
 //!   applies, else the controller with this crate's settings and the query pipeline of the
-//!   scene's collision world, plus the support check, the retry at risers and the safety net.
+//!   scene's collision world, plus the support check, the retry at risers and the safety net;
+//!   and the memo of its last moves, which this random walk seldom meets again (about 1 % of
+//!   its forward moves; the oracle's walks find most of theirs there).
 //!   Its resets (the goal's distance field) are not timed in `steps_per_s`: they are not
 //!   low-level steps, and `reset_s` reports them.
 //! - The naive reference is "the controller with default settings and a fresh query per
