@@ -75,13 +75,17 @@ pub fn time_continuous(seed: u64, steps: usize, compass_steps: usize) -> Result<
         sim.reset(start, 0.0, goal)?;
     }
     let reset_s = t.elapsed().as_secs_f64() / resets as f64;
-    let t = Instant::now();
+    // Only the proposals are timed: subtracting a mean reset from reset-and-propose left
+    // noise, often below zero.
     let proposals = 200;
+    let mut proposing = 0.0;
     for k in 0..proposals {
         sim.reset(points[k % points.len()], 0.0, goal)?;
+        let t = Instant::now();
         std::hint::black_box(sim.waypoints().len());
+        proposing += t.elapsed().as_secs_f64();
     }
-    let waypoints_ms = (t.elapsed().as_secs_f64() / proposals as f64 - reset_s).max(0.0) * 1e3;
+    let waypoints_ms = proposing / proposals as f64 * 1e3;
     let mix = [
         LowLevelAction::MoveForward,
         LowLevelAction::TurnLeft,
