@@ -30,8 +30,8 @@
 //!   it is put down on it (on level floor exactly `offset` above it, measured with a ray:
 //!   the shape casts stop only within about 1.5 mm of their target gap, so without this the
 //!   height would wander by that much from step to step), and without one the move is
-//!   undone: a drop higher than a step
-//!   stops the agent as a wall does, as a navmesh would (there is no falling). Last, a
+//!   undone: a drop higher than a step stops the agent as a wall does, as a navmesh would
+//!   (there is no falling). Last, a
 //!   safety net: if the capsule at the new place intersects the mesh (a numerical slip of the
 //!   sweep), the move is undone and counted as a collision. So the agent never ends a step
 //!   inside geometry, whatever the controller does.

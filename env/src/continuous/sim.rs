@@ -10,12 +10,13 @@
 //!   [`ContinuousScene::forward`]: on open level floor, where the grid vouches for the whole
 //!   corridor, the fast path moves the feet one step without the controller (its result to
 //!   within 1e-8 m); elsewhere the controller. [`ContinuousSim::set_fast_path`] turns the
-//!   fast path off ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the same
-//!   function as the steps. The last 8 forward moves are kept by their exact start and
-//!   heading (a move depends on nothing else): the oracle judges the very moves it then
-//!   takes, so each of its forward steps is found there. Every action, STOP included, counts a step, and the episode ends
-//!   at STOP or after `max_steps`. The trail appends a position only when it changes (as
-//!   VLN-CE's nDTW does).
+//!   fast path off ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the
+//!   same function as the steps.
+//! - The last 8 forward moves are kept by their exact start and heading (a move depends on
+//!   nothing else): the oracle judges the very moves it then takes, so each of its forward
+//!   steps is found there.
+//! - Every action, STOP included, counts a step, and the episode ends at STOP or after
+//!   `max_steps`. The trail appends a position only when it changes (as VLN-CE's nDTW does).
 //! - The oracle (a geodesic follower) reads the goal through the distance field: it aims at
 //!   the farthest point down the field's descent that it can walk to straight (up to 1.5 m);
 //!   it turns toward it when it is off by more than a turn (unless moving on gains half a
@@ -162,9 +163,9 @@ impl ContinuousScene {
 /// move that touches nothing: the floor already grounds the capsule.)
 pub const FAST_PATH_MARGIN: f64 = 0.02;
 
-/// How far (m) the feet may be from `offset` above an open floor for the fast path to apply:
-/// the controller's shape casts put them down only to within about 1.5e-3 m of that gap, and
-/// the fast path keeps the height they rest at.
+/// How far (m) the feet may be from `offset` above an open floor for the fast path to apply
+/// (it puts them exactly there, as the controller does on level floor): a start settled by a
+/// shape cast ([`Mover::settle`]) is only within about 1.5e-3 m of that gap.
 pub const REST_TOLERANCE: f64 = 1.5e-3;
 
 /// The agent's state in an episode.
@@ -221,7 +222,7 @@ pub struct ContinuousSim {
 /// The results of the last [`MoveMemo::CAPACITY`] forward moves made, by the exact bits of
 /// their start and heading. A move is a function of those alone (the scene never changes),
 /// so a hit changes nothing but the time: the oracle judges the very move it then takes, and
-/// an agent stuck at a wall turning back and forth meets the same moves again.
+/// an agent at a wall turning back and forth may meet the same move again.
 #[derive(Debug, Default)]
 struct MoveMemo {
     entries: Vec<([u64; 4], MoveOutcome)>,
