@@ -349,6 +349,7 @@ pub fn bench_continuous<'py>(
         ("naive_steps_per_s", t.naive_steps_per_s),
         ("compass_steps_per_s", t.compass_steps_per_s),
         ("reset_s", t.reset_s),
+        ("fast_path_share", t.fast_path_share),
         ("waypoints_ms", t.waypoints_ms),
         ("scene_s", t.scene_s),
     ] {

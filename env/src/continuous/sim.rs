@@ -6,8 +6,16 @@
 //!   mover and the navigable grid. It is shared (`Arc`) by every simulator of that scene.
 //! - [`ContinuousSim`] is one episode at a time: `reset` computes the goal's distance field
 //!   once and checks the start; `step` moves or turns; `distance_to_goal` is a lookup.
-//! - Turns and tilts only change angles; MOVE_FORWARD goes through the controller; every
-//!   action, STOP included, counts a step, and the episode ends at STOP or after
+//! - Turns and tilts only change angles; MOVE_FORWARD goes through
+//!   [`ContinuousScene::forward`]: on open level floor, where the grid vouches for the whole
+//!   corridor, the fast path moves the feet one step without the controller (its result to
+//!   within 1e-8 m); elsewhere the controller. [`ContinuousSim::set_fast_path`] turns the
+//!   fast path off ([`ContinuousScene::forward_exact`]). The oracle judges its moves with the
+//!   same function as the steps.
+//! - The last 8 forward moves are kept by their exact start and heading (a move depends on
+//!   nothing else): the oracle judges the very moves it then takes, so each of its forward
+//!   steps is found there.
+//! - Every action, STOP included, counts a step, and the episode ends at STOP or after
 //!   `max_steps`. The trail appends a position only when it changes (as VLN-CE's nDTW does).
 //! - The oracle (a geodesic follower) reads the goal through the distance field: it aims at
 //!   the farthest point down the field's descent that it can walk to straight (up to 1.5 m);
@@ -22,7 +30,7 @@ use std::sync::Arc;
 
 use super::frame::{finite3, heading_direction, heading_of, wrap_angle};
 use super::geodesic::{DistanceField, SNAP_RADIUS};
-use super::motion::{AgentConfig, CollisionWorld, Mover, OFFSET};
+use super::motion::{AgentConfig, CollisionWorld, MoveOutcome, Mover, OFFSET};
 use super::navgrid::{NavGrid, NavGridConfig, NONE};
 use super::waypoints::{propose, Waypoint, WaypointConfig};
 use crate::error::{EnvError, Result};
@@ -134,7 +142,59 @@ impl ContinuousScene {
     pub fn rasteriser(&self) -> Result<&crate::render::raster::Rasteriser> {
         self.views.rasteriser()
     }
+
+    /// One MOVE_FORWARD from `feet` facing `heading`: the open-floor fast path when it applies
+    /// ([`Self::fast_forward`]), else the controller ([`Self::forward_exact`]). Both give the
+    /// same place (within 1e-6 m) and collision flag wherever the fast path applies.
+    pub fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        self.fast_forward(feet, heading)
+            .unwrap_or_else(|| self.forward_exact(feet, heading))
+    }
+
+    /// One MOVE_FORWARD always through the controller ([`Mover::forward`]), never the fast
+    /// path: the reference the fast path is tested against.
+    pub fn forward_exact(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        self.mover.forward(&self.world, feet, heading)
+    }
+
+    /// The open-floor fast path of a MOVE_FORWARD, when it applies: the agent rests on open
+    /// floor (its feet `offset` above it) and the move's whole corridor, the capsule's
+    /// radius, the controller's gap and [`FAST_PATH_MARGIN`] around the step, is open floor
+    /// at that height ([`NavGrid::corridor_open`]). The controller would meet nothing there
+    /// but the floor it glides over, so the feet go exactly one step along the heading,
+    /// `offset` above that floor (where the controller puts them on level floor), without a
+    /// collision. `None` where it does not apply.
+    pub fn fast_forward(&self, feet: [f64; 3], heading: f64) -> Option<MoveOutcome> {
+        if !finite3(feet) || !heading.is_finite() {
+            return None;
+        }
+        let agent = self.mover.config();
+        let [dx, dy] = heading_direction(heading);
+        let to = [
+            feet[0] + dx * agent.forward_step,
+            feet[1] + dy * agent.forward_step,
+        ];
+        let reach = agent.radius + OFFSET + FAST_PATH_MARGIN;
+        let floor = self.grid.corridor_open(feet, to, reach, REST_TOLERANCE)?;
+        Some(MoveOutcome {
+            position: [to[0], to[1], floor + OFFSET],
+            collided: false,
+            wall_contacts: 0,
+            undone: false,
+            fast_path: true,
+        })
+    }
 }
+
+/// Room (m) the fast path keeps beyond the capsule's radius and the controller's gap. (The
+/// controller's ground detection looks 6 cm around, but a wall found there cannot change a
+/// move that touches nothing: the floor already grounds the capsule.)
+pub const FAST_PATH_MARGIN: f64 = 0.02;
+
+/// How far (m) the feet may be from `offset` above an open floor for the fast path to apply
+/// (it puts them exactly there, as the controller does on level floor): a start settled by a
+/// shape cast ([`Mover::settle`]) is only within about 1.5e-3 m of that gap.
+pub const REST_TOLERANCE: f64 = 1.5e-3;
 
 /// The agent's state in an episode.
 #[derive(Debug, Clone, PartialEq)]
@@ -178,6 +238,51 @@ pub struct ContinuousSim {
     state: AgentState,
     field: Option<DistanceField>,
     candidates: Option<Vec<Waypoint>>,
+    /// Forward moves stepped since the simulator was made, and how many of them took the
+    /// fast path.
+    forward_moves: usize,
+    fast_moves: usize,
+    /// Whether forward moves go through [`ContinuousScene::forward`] (with the fast path) or
+    /// [`ContinuousScene::forward_exact`].
+    fast_path: bool,
+    /// The last few forward moves, by exact start and heading.
+    memo: std::sync::Mutex<MoveMemo>,
+}
+
+/// The results of the last [`MoveMemo::CAPACITY`] forward moves made, by the exact bits of
+/// their start and heading. A move is a function of those alone (the scene never changes),
+/// so a hit changes nothing but the time: the oracle judges the very move it then takes, and
+/// an agent at a wall turning back and forth may meet the same move again.
+#[derive(Debug, Default)]
+struct MoveMemo {
+    entries: Vec<([u64; 4], MoveOutcome)>,
+    next: usize,
+}
+
+impl MoveMemo {
+    const CAPACITY: usize = 8;
+
+    fn key(feet: [f64; 3], heading: f64) -> [u64; 4] {
+        [
+            feet[0].to_bits(),
+            feet[1].to_bits(),
+            feet[2].to_bits(),
+            heading.to_bits(),
+        ]
+    }
+
+    fn get(&self, key: &[u64; 4]) -> Option<MoveOutcome> {
+        self.entries.iter().find(|e| &e.0 == key).map(|e| e.1)
+    }
+
+    fn put(&mut self, key: [u64; 4], out: MoveOutcome) {
+        if self.entries.len() < Self::CAPACITY {
+            self.entries.push((key, out));
+        } else {
+            self.entries[self.next] = (key, out);
+            self.next = (self.next + 1) % Self::CAPACITY;
+        }
+    }
 }
 
 /// The oracle's lookahead along the field's descent (m).
@@ -208,6 +313,10 @@ impl ContinuousSim {
             },
             field: None,
             candidates: None,
+            forward_moves: 0,
+            fast_moves: 0,
+            fast_path: true,
+            memo: Default::default(),
         })
     }
 
@@ -224,6 +333,37 @@ impl ContinuousSim {
     /// The agent's state.
     pub fn state(&self) -> &AgentState {
         &self.state
+    }
+
+    /// Whether forward moves (the steps and the oracle's look-ahead) may take the open-floor
+    /// fast path, [`ContinuousScene::forward`] (the default), or always go through the
+    /// controller, [`ContinuousScene::forward_exact`] (for checking the fast path, or timing
+    /// without it).
+    pub fn set_fast_path(&mut self, on: bool) {
+        self.fast_path = on;
+        *self.memo.lock().unwrap_or_else(|e| e.into_inner()) = MoveMemo::default();
+    }
+
+    fn forward(&self, feet: [f64; 3], heading: f64) -> MoveOutcome {
+        let key = MoveMemo::key(feet, heading);
+        // A poisoned memo still holds only finished results.
+        let mut memo = self.memo.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(out) = memo.get(&key) {
+            return out;
+        }
+        let out = if self.fast_path {
+            self.scene.forward(feet, heading)
+        } else {
+            self.scene.forward_exact(feet, heading)
+        };
+        memo.put(key, out);
+        out
+    }
+
+    /// The share of the forward moves stepped since the simulator was made (over every
+    /// episode) that took the open-floor fast path; `None` before the first.
+    pub fn fast_path_share(&self) -> Option<f64> {
+        (self.forward_moves > 0).then(|| self.fast_moves as f64 / self.forward_moves as f64)
     }
 
     /// Starts an episode: the agent stands at `start` (a floor-level point) facing `heading`;
@@ -318,11 +458,9 @@ impl ContinuousSim {
         match action {
             LowLevelAction::Stop => self.state.stopped = true,
             LowLevelAction::MoveForward => {
-                let out = self.scene.mover.forward(
-                    &self.scene.world,
-                    self.state.position,
-                    self.state.heading,
-                );
+                let out = self.forward(self.state.position, self.state.heading);
+                self.forward_moves += 1;
+                self.fast_moves += out.fast_path as usize;
                 collided = out.collided;
                 self.state.collisions += out.collided as usize;
                 if out.position != self.state.position {
@@ -464,8 +602,10 @@ impl ContinuousSim {
         } else {
             LowLevelAction::TurnLeft
         };
+        // Wrapped as a turn would wrap it, so that the move judged is the move stepped (and
+        // found in the memo).
         let forward = |h: f64| {
-            let out = self.scene.mover.forward(&self.scene.world, p, h);
+            let out = self.forward(p, wrap_angle(h));
             self.distance_from(out.position)
         };
         let ahead = forward(self.state.heading);

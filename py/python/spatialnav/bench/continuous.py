@@ -2,8 +2,10 @@
 
 - ``steps_per_s``: low-level steps per second without images (VLN-CE's random mix of
   MOVE_FORWARD, TURN_LEFT, TURN_RIGHT); the aim is 20,000 or more;
-- ``naive_steps_per_s``: the same actions through the naive reference (the controller's
-  default settings and a fresh physics world and query pipeline per forward move);
+- ``naive_steps_per_s``: the same actions from the same starts through the naive reference
+  (the controller's default settings and a fresh physics world and query pipeline per
+  forward move);
+- ``fast_path_share``: the share of forward moves that took the open-floor fast path;
 - ``compass_steps_per_s``: with the compass image rendered at the agent's exact pose (aim 100);
 - ``reset_s``: an episode reset, the goal's distance field included;
 - ``waypoints_ms``: the waypoint predictor.
@@ -21,6 +23,7 @@ from spatialnav import _core
 ROWS = [
     ("steps_per_s", "low-level steps/s, no images (aim 20,000)", "{:,.0f}"),
     ("naive_steps_per_s", "naive reference, steps/s", "{:,.0f}"),
+    ("fast_path_share", "forward moves on the open-floor fast path", "{:.1%}"),
     ("compass_steps_per_s", "steps/s with the compass image (aim 100)", "{:,.1f}"),
     ("reset_s", "episode reset, distance field included (s)", "{:.4f}"),
     ("waypoints_ms", "waypoint predictor (ms)", "{:.2f}"),
