@@ -31,6 +31,54 @@ def test_the_checker_passes_and_the_oracle_walks_to_the_goal(env_id):
     vec.step(vec.action_space.sample())
 
 
+@pytest.mark.parametrize("env_id", [*IDS, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"])
+def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
+    import numpy as np
+
+    vec = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    assert type(vec.unwrapped).__name__ == "ContinuousNavVectorEnv"
+    obs, info = vec.reset(seed=5)
+    assert vec.observation_space.contains(obs) and len(obs["instruction"]) == 3
+    waypoints = "Waypoint" in env_id
+    first = int(info["episode_index"][0])
+    positions, ended, rewards = [obs["position"][0].copy()], np.zeros(3, dtype=bool), []
+    for _ in range(60 if waypoints else 400):
+        if waypoints:
+            # The first waypoint, and STOP once within 1 m.
+            actions = np.where(info["distance_to_goal"] < 1.0, 0, 1)
+        else:
+            actions = info["oracle_action"]
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        assert vec.observation_space.contains(obs)
+        if not ended[0]:
+            positions.append(obs["position"][0].copy())
+            rewards.append(float(reward[0]))
+        ended |= terminated | truncated
+        if ended.all():
+            break
+    assert ended.all(), "every sub-env's episode ends"
+    # Sub-env 0 walked exactly what the single env walks on its episode.
+    env = gym.make(env_id)
+    obs, single = env.reset(options={"episode": first})
+    mirrored, single_rewards = [obs["position"].copy()], []
+    for _ in range(len(positions) - 1):
+        if waypoints:
+            action = 0 if env.unwrapped._sim.distance_to_goal() < 1.0 else 1
+        else:
+            action = env.unwrapped._sim.oracle_action()
+        obs, r, *_ = env.step(action)
+        mirrored.append(obs["position"].copy())
+        single_rewards.append(r)
+    assert np.allclose(positions, mirrored) and np.allclose(rewards, single_rewards)
+    # The same seed gives the same episodes, with any number of threads.
+    one = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", threads=1)
+    assert (one.reset(seed=5)[1]["episode_index"] == vec.reset(seed=5)[1]["episode_index"]).all()
+    with pytest.raises(spatialnav.InvalidActionError, match="sub-env 1"):
+        vec.step(np.array([0, 99, 0]))
+    with pytest.raises(spatialnav.SpatialNavError, match="vectorization_mode"):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", depth=True)
+
+
 def test_oracle_rollout_metrics(tmp_path):
     out = tmp_path / "oracle"
     assert main(["rollout", "--env", IDS[0], "--policy", "oracle", "--out", str(out), "--json"]) == 0

@@ -357,3 +357,118 @@ pub fn bench_continuous<'py>(
     }
     Ok(d)
 }
+
+/// The reward of a continuous step (see the Rust `continuous::vector::reward`): the decrease
+/// of the geodesic distance to the goal, plus 1 for a STOP within the success distance.
+#[pyfunction]
+pub fn continuous_reward(before: f64, after: f64, stopped: bool) -> f64 {
+    spatialnav_env::continuous::vector::reward(before, after, stopped)
+}
+
+/// `num_envs` continuous simulators stepped together in Rust, in parallel, with the GIL
+/// released.
+#[pyclass(module = "spatialnav._core")]
+pub struct ContinuousVecEnv {
+    inner: spatialnav_env::continuous::ContinuousVecEnv,
+}
+
+#[pymethods]
+impl ContinuousVecEnv {
+    /// Sub-envs over `world`, low-level or (`waypoints`) in the waypoint space, on `threads`
+    /// threads, episodes in a seeded shuffle (or file order).
+    #[new]
+    #[pyo3(signature = (world, num_envs, waypoints=false, threads=2, shuffle=true, seed=0))]
+    fn new(
+        py: Python<'_>,
+        world: PyRef<'_, ContinuousWorld>,
+        num_envs: usize,
+        waypoints: bool,
+        threads: usize,
+        shuffle: bool,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let world = world.inner.clone();
+        let inner = py
+            .detach(|| {
+                spatialnav_env::continuous::ContinuousVecEnv::new(
+                    world, num_envs, waypoints, threads, shuffle, seed,
+                )
+            })
+            .map_err(to_py)?;
+        Ok(Self { inner })
+    }
+
+    /// The number of sub-envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    /// Restarts every sub-env (re-seeding the episode schedule when `seed` is given).
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset(seed)).map_err(to_py)
+    }
+
+    /// Steps every sub-env with its action (low-level number, or 0 = STOP and k = waypoint
+    /// k − 1).
+    fn step(&mut self, py: Python<'_>, actions: numpy::PyReadonlyArray1<'_, i64>) -> PyResult<()> {
+        let actions = actions.as_slice().map_err(to_py)?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(actions)).map_err(|e| match e {
+            spatialnav_env::EnvError::InvalidAction(m) => {
+                crate::errors::InvalidActionError::new_err(m)
+            }
+            other => to_py(other),
+        })
+    }
+
+    /// The latest results: a dict of arrays with a leading `num_envs` axis (`position`
+    /// (N, 3), `heading`, `elevation`, `candidates` (N, 5, 2) and `candidate_mask` (N, 5) in
+    /// the waypoint space, `episode`, `steps`, `collisions`, `goal_distance`,
+    /// `oracle_action`, `reward`, `terminated`, `truncated`).
+    fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        use numpy::{PyArray1, PyArrayMethods};
+        let o = self.inner.obs();
+        let n = self.inner.num_envs();
+        let k = self.inner.max_waypoints();
+        let d = PyDict::new(py);
+        d.set_item(
+            "position",
+            PyArray1::from_slice(py, &o.position).reshape([n, 3])?,
+        )?;
+        d.set_item("heading", PyArray1::from_slice(py, &o.heading))?;
+        d.set_item("elevation", PyArray1::from_slice(py, &o.elevation))?;
+        if !o.candidate_mask.is_empty() {
+            let features = spatialnav_env::continuous::vector::WAYPOINT_FEATURES;
+            d.set_item(
+                "candidates",
+                PyArray1::from_slice(py, &o.candidates).reshape([n, k, features])?,
+            )?;
+            d.set_item(
+                "candidate_mask",
+                PyArray1::from_slice(py, &o.candidate_mask).reshape([n, k])?,
+            )?;
+        }
+        d.set_item("episode", PyArray1::from_slice(py, &o.episode))?;
+        d.set_item("steps", PyArray1::from_slice(py, &o.steps))?;
+        d.set_item("collisions", PyArray1::from_slice(py, &o.collisions))?;
+        d.set_item("goal_distance", PyArray1::from_slice(py, &o.goal_distance))?;
+        d.set_item("oracle_action", PyArray1::from_slice(py, &o.oracle_action))?;
+        d.set_item("reward", PyArray1::from_slice(py, &o.reward))?;
+        d.set_item("terminated", PyArray1::from_slice(py, &o.terminated))?;
+        d.set_item("truncated", PyArray1::from_slice(py, &o.truncated))?;
+        Ok(d)
+    }
+
+    /// The instruction of every sub-env's episode, in sub-env order.
+    fn instructions(&self) -> Vec<String> {
+        let world = self.inner.world();
+        self.inner
+            .episodes()
+            .into_iter()
+            .map(|e| world.episodes()[e].instruction.clone())
+            .collect()
+    }
+}

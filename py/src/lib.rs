@@ -39,6 +39,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<llm::LlmClient>()?;
     m.add_class::<continuous::ContinuousWorld>()?;
     m.add_class::<continuous::ContinuousEnv>()?;
+    m.add_class::<continuous::ContinuousVecEnv>()?;
+    m.add_function(wrap_pyfunction!(continuous::continuous_reward, m)?)?;
     m.add_class::<depth::DepthCamera>()?;
     m.add_function(wrap_pyfunction!(continuous::continuous_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(continuous::bench_continuous, m)?)?;
@@ -69,6 +71,14 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "DEFAULT_MAX_STEPS",
         spatialnav_env::discrete::sim::DEFAULT_MAX_STEPS,
+    )?;
+    m.add(
+        "CONTINUOUS_SUCCESS_DISTANCE",
+        spatialnav_env::task::metrics::continuous::SUCCESS_DISTANCE,
+    )?;
+    m.add(
+        "MAX_WAYPOINTS",
+        spatialnav_env::continuous::WaypointConfig::default().max_waypoints,
     )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

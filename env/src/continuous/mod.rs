@@ -23,6 +23,8 @@
 //!   headings become directions (z up, heading 0 = +y, clockwise positive).
 //!
 //! - [`timing`]: what `spatialnav bench continuous` measures, with its reference.
+//! - [`vector`]: many simulators stepped together in parallel (Gymnasium's `make_vec`), their
+//!   results in flat arrays.
 //! - [`world`]: a continuous split: its episodes (`task::vlnce`), their dense ground truth and
 //!   every scene built once; the built-in split carries the procedural houses' R2R episodes
 //!   into continuous space.
@@ -36,6 +38,7 @@ pub mod motion;
 pub mod navgrid;
 pub mod sim;
 pub mod timing;
+pub mod vector;
 pub mod waypoints;
 pub mod world;
 
@@ -44,6 +47,7 @@ pub use geodesic::DistanceField;
 pub use motion::{AgentConfig, CollisionWorld, MeshReport, MoveOutcome, Mover, RayHit};
 pub use navgrid::{NavGrid, NavGridConfig};
 pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
+pub use vector::ContinuousVecEnv;
 pub use waypoints::{Waypoint, WaypointConfig};
 pub use world::{ContinuousRecord, ContinuousWorld};
 

@@ -9,6 +9,8 @@ __version__: str
 DEFAULT_MAX_CANDIDATES: int
 BUILTIN_SPLIT: str
 DEFAULT_MAX_STEPS: int
+CONTINUOUS_SUCCESS_DISTANCE: float
+MAX_WAYPOINTS: int
 
 class SpatialNavError(ValueError):
     """Bad input or a failed operation; the message names the file, record and field."""
@@ -235,3 +237,73 @@ class DepthCamera:
         """The settings, with ``low`` and ``high``, the bounds of the values."""
     def render(self, env: Any) -> npt.NDArray[np.float32]:
         """The depth image at a ``ContinuousEnv``'s agent pose, ``(height, width, 1)``."""
+
+class ContinuousWorld:
+    """A continuous split: episodes (world frame, z up), dense ground truth and scenes."""
+
+    @staticmethod
+    def builtin(task: str = "r2r-ce") -> ContinuousWorld:
+        """The built-in houses' R2R (``r2r-ce``) or RxR (``rxr-ce``) episodes."""
+    @staticmethod
+    def open(data_dir: str, split: str, task: str = "r2r-ce") -> ContinuousWorld:
+        """A VLN-CE split of a data directory (``r2r_ce/…`` or ``rxr_ce/…``)."""
+    @staticmethod
+    def from_dataset(data_dir: str, split: str, task: str = "r2r-ce") -> ContinuousWorld:
+        """A split of a dataset from ``spatialnav generate`` carried into continuous space."""
+    def evaluate(self, predictions: str) -> dict[str, float]: ...
+    def write_vlnce(self, data_dir: str, split: str) -> list[str]: ...
+    def __len__(self) -> int: ...
+    def instructions(self) -> list[str]: ...
+    @property
+    def task(self) -> str: ...
+    @property
+    def dropped(self) -> int: ...
+    def agent(self) -> dict[str, Any]: ...
+    def episode(self, index: int) -> dict[str, Any]: ...
+
+class ContinuousEnv:
+    """One continuous episode at a time over a :class:`ContinuousWorld`."""
+
+    def __init__(self, world: ContinuousWorld) -> None: ...
+    def reset(self, index: int) -> None: ...
+    def step(self, action: int) -> bool:
+        """A low-level action (VLN-CE's number); whether a forward move collided."""
+    def step_waypoint(self, k: int) -> bool: ...
+    def waypoints(self) -> list[tuple[float, float, list[float]]]:
+        """``(relative heading, distance, landing place)`` of each waypoint."""
+    def state(self) -> dict[str, Any]: ...
+    def distance_to_goal(self) -> float: ...
+    def oracle_action(self) -> int: ...
+
+class ContinuousVecEnv:
+    """``num_envs`` continuous simulators stepped together in Rust, in parallel."""
+
+    def __init__(
+        self,
+        world: ContinuousWorld,
+        num_envs: int,
+        waypoints: bool = False,
+        threads: int = 2,
+        shuffle: bool = True,
+        seed: int = 0,
+    ) -> None: ...
+    @property
+    def num_envs(self) -> int: ...
+    def reset(self, seed: int | None = None) -> None: ...
+    def step(self, actions: npt.NDArray[np.int64]) -> None: ...
+    def arrays(self) -> dict[str, np.ndarray]: ...
+    def instructions(self) -> list[str]: ...
+
+def continuous_reward(before: float, after: float, stopped: bool) -> float: ...
+def continuous_rollout(
+    world: ContinuousWorld,
+    policy: str,
+    out_dir: str,
+    episodes: int | None = None,
+    seed: int = 0,
+    identity: dict[str, Any] | None = None,
+    waypoints: bool = False,
+    llm: Any = None,
+    concurrency: int = 2,
+) -> dict[str, float]: ...
+def bench_continuous(seed: int = 1, steps: int = 20_000, compass_steps: int = 60) -> dict[str, float]: ...
