@@ -35,7 +35,7 @@ def test_the_checker_passes_and_the_oracle_walks_to_the_goal(env_id):
 def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
     import numpy as np
 
-    vec = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
+    vec = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", oracle=True)
     assert type(vec.unwrapped).__name__ == "ContinuousNavVectorEnv"
     obs, info = vec.reset(seed=5)
     assert vec.observation_space.contains(obs) and len(obs["instruction"]) == 3

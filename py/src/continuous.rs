@@ -427,7 +427,7 @@ impl ContinuousVecEnv {
     /// The latest results: a dict of arrays with a leading `num_envs` axis (`position`
     /// (N, 3), `heading`, `elevation`, `candidates` (N, 5, 2) and `candidate_mask` (N, 5) in
     /// the waypoint space, `episode`, `steps`, `collisions`, `goal_distance`,
-    /// `oracle_action`, `reward`, `terminated`, `truncated`).
+    /// `reward`, `terminated`, `truncated`).
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         use numpy::{PyArray1, PyArrayMethods};
         let o = self.inner.obs();
@@ -455,11 +455,17 @@ impl ContinuousVecEnv {
         d.set_item("steps", PyArray1::from_slice(py, &o.steps))?;
         d.set_item("collisions", PyArray1::from_slice(py, &o.collisions))?;
         d.set_item("goal_distance", PyArray1::from_slice(py, &o.goal_distance))?;
-        d.set_item("oracle_action", PyArray1::from_slice(py, &o.oracle_action))?;
         d.set_item("reward", PyArray1::from_slice(py, &o.reward))?;
         d.set_item("terminated", PyArray1::from_slice(py, &o.terminated))?;
         d.set_item("truncated", PyArray1::from_slice(py, &o.truncated))?;
         Ok(d)
+    }
+
+    /// The oracle's low-level action of every sub-env (computed now, in parallel).
+    fn oracle_actions<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<i64>> {
+        let inner = &self.inner;
+        let actions = py.detach(|| inner.oracle_actions());
+        numpy::PyArray1::from_vec(py, actions)
     }
 
     /// The instruction of every sub-env's episode, in sub-env order.

@@ -61,8 +61,6 @@ pub struct ContinuousVecObs {
     pub collisions: Vec<i64>,
     /// `(num_envs,)`: the geodesic distance to the goal (m).
     pub goal_distance: Vec<f64>,
-    /// `(num_envs,)`: the oracle's low-level action (VLN-CE's number).
-    pub oracle_action: Vec<i64>,
     /// `(num_envs,)`: the last step's reward.
     pub reward: Vec<f64>,
     /// `(num_envs,)`: whether the last step ended the episode with STOP.
@@ -175,6 +173,18 @@ impl ContinuousVecEnv {
         &self.obs
     }
 
+    /// The oracle's low-level action (VLN-CE's number) of every sub-env, computed on demand
+    /// in parallel: it simulates a few forward moves per sub-env, more than a step costs.
+    pub fn oracle_actions(&self) -> Vec<i64> {
+        let one = |slot: &Slot| i64::from(slot.sim.oracle_action().number());
+        match &self.pool {
+            Some(pool) if self.slots.len() > 1 => {
+                pool.install(|| self.slots.par_iter().map(one).collect())
+            }
+            _ => self.slots.iter().map(one).collect(),
+        }
+    }
+
     /// Restarts every sub-env on fresh episodes (the schedule re-seeded when `seed` is given).
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
         if let Some(seed) = seed {
@@ -276,7 +286,7 @@ impl ContinuousVecEnv {
             ..Default::default()
         };
         for (i, slot) in self.slots.iter_mut().enumerate() {
-            let s = slot.sim.state().clone();
+            let s = slot.sim.state();
             o.position.extend_from_slice(&s.position);
             o.heading.push(s.heading);
             o.elevation.push(s.elevation);
@@ -284,8 +294,6 @@ impl ContinuousVecEnv {
             o.steps.push(s.steps as i64);
             o.collisions.push(s.collisions as i64);
             o.goal_distance.push(slot.distance);
-            o.oracle_action
-                .push(i64::from(slot.sim.oracle_action().number()));
             o.reward.push(slot.reward);
             o.terminated.push(slot.terminated);
             o.truncated.push(slot.truncated);

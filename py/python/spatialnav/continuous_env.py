@@ -173,8 +173,8 @@ class ContinuousNavVectorEnv(VectorEnv):
     base one batched (``instruction`` a tuple of strings); the SSG components and depth are
     rendered per sub-env by the single env, so ask for them with
     ``vectorization_mode="sync"``. ``info`` holds arrays: ``episode_index``, ``steps``,
-    ``collisions``, ``distance_to_goal`` and ``oracle_action`` (the geodesic follower's
-    low-level action).
+    ``collisions``, ``distance_to_goal`` and, with ``oracle=True``, ``oracle_action`` (the
+    geodesic follower's low-level action, which costs more than a step to compute).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -193,6 +193,7 @@ class ContinuousNavVectorEnv(VectorEnv):
         seed: int = 0,
         observations=None,
         depth=None,
+        oracle: bool = False,
     ):
         if observations is not None or depth not in (None, False):
             raise _core.SpatialNavError(
@@ -203,6 +204,7 @@ class ContinuousNavVectorEnv(VectorEnv):
         self.world = single.world
         self.num_envs = num_envs
         self.waypoints = waypoints
+        self.oracle = oracle
         threads = threads if threads is not None else min(os.cpu_count() or 1, 2)
         self._core = _core.ContinuousVecEnv(self.world, num_envs, waypoints, threads, shuffle, seed)
         self.single_observation_space = single.observation_space
@@ -241,6 +243,7 @@ class ContinuousNavVectorEnv(VectorEnv):
             "steps": a["steps"],
             "collisions": a["collisions"],
             "distance_to_goal": a["goal_distance"],
-            "oracle_action": a["oracle_action"],
         }
+        if self.oracle:
+            info["oracle_action"] = self._core.oracle_actions()
         return obs, a["reward"], a["terminated"], a["truncated"], info
