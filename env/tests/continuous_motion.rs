@@ -155,6 +155,19 @@ fn bad_meshes_are_refused_or_cleaned_with_a_report() {
         "{r:?}"
     );
     assert_eq!(r.non_manifold_edges, 1, "{r:?}");
+    // What was dropped is said, in a sentence a run prints as a warning.
+    let note = r.note().expect("drops are reported");
+    assert!(
+        note.contains("2 degenerate and 2 duplicate") && note.contains("1 non-manifold"),
+        "{note}"
+    );
+    let clean = CollisionWorld::from_mesh(&{
+        let mut m = TriMesh::new();
+        m.push_quad(quad, surface());
+        m
+    })
+    .unwrap();
+    assert_eq!(clean.report().note(), None);
 }
 
 #[test]

@@ -107,6 +107,12 @@ impl ContinuousWorld {
             .collect())
     }
 
+    /// What cleaning the scenes' meshes for collision dropped, one line per scene that had
+    /// degenerate triangles.
+    fn mesh_notes(&self) -> Vec<String> {
+        self.inner.mesh_notes()
+    }
+
     /// The number of episodes.
     fn __len__(&self) -> usize {
         self.inner.episodes().len()

@@ -196,6 +196,20 @@ pub struct MeshReport {
     pub non_manifold_edges: usize,
 }
 
+impl MeshReport {
+    /// A sentence on what was dropped, or `None` when no triangle was degenerate. Duplicates
+    /// and non-manifold edges alone are ordinary (boxes sharing a face, walls meeting floors:
+    /// the procedural houses have both), so they are only mentioned beside degenerate ones.
+    pub fn note(&self) -> Option<String> {
+        (self.degenerate > 0).then(|| {
+            format!(
+                "of its {} triangles, {} degenerate and {} duplicate ones were dropped from the collision mesh ({} kept; {} non-manifold edges kept)",
+                self.triangles, self.degenerate, self.duplicates, self.kept, self.non_manifold_edges
+            )
+        })
+    }
+}
+
 /// The scene's geometry for collision: one fixed trimesh collider in a rapier world whose
 /// broad phase is filled once, plus the same trimesh for direct parry queries.
 pub struct CollisionWorld {

@@ -409,6 +409,17 @@ impl ContinuousWorld {
         self.dropped
     }
 
+    /// For each scene whose mesh had degenerate triangles, which were dropped from its
+    /// collision mesh: `scan: what was dropped` (see [`MeshReport::note`]).
+    ///
+    /// [`MeshReport::note`]: super::motion::MeshReport::note
+    pub fn mesh_notes(&self) -> Vec<String> {
+        self.scenes
+            .iter()
+            .filter_map(|(scan, s)| Some(format!("scan {scan}: {}", s.world().report().note()?)))
+            .collect()
+    }
+
     /// The scene of a scan.
     pub fn scene(&self, scan: &str) -> Option<&Arc<ContinuousScene>> {
         self.scenes.get(scan)

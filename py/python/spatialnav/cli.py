@@ -352,6 +352,8 @@ def cmd_rollout_continuous(args: argparse.Namespace) -> int:
     (on a low-level id they are executed as its low-level actions, VLN-CE's high-to-low)."""
     kwargs = CONTINUOUS_ENV_IDS[args.env]
     world = continuous_world_of(args, kwargs)
+    for note in world.mesh_notes():
+        print(f"spatialnav: warning: {note}", file=sys.stderr)
     source = (args.data_dir or _core.default_data_dir()) if kwargs.get("source") == "data" else "builtin"
     identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": source}
     llm = llm_client(args, required=args.policy in llm_policy_names())
