@@ -73,8 +73,15 @@ def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
     # The same seed gives the same episodes, with any number of threads.
     one = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", threads=1)
     assert (one.reset(seed=5)[1]["episode_index"] == vec.reset(seed=5)[1]["episode_index"]).all()
-    with pytest.raises(spatialnav.InvalidActionError, match="sub-env 1"):
+    with pytest.raises(spatialnav.InvalidActionError, match="outside the action space"):
         vec.step(np.array([0, 99, 0]))
+    if waypoints:
+        # Within the space but not offered here: the core names the sub-env.
+        vec.reset(seed=5)
+        offered = vec.unwrapped._core.arrays()["candidate_mask"].sum(axis=1)
+        if offered[1] < 5:
+            with pytest.raises(spatialnav.InvalidActionError, match="sub-env 1: waypoint"):
+                vec.step(np.array([0, offered[1] + 1, 0]))
     with pytest.raises(spatialnav.SpatialNavError, match="vectorization_mode"):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", depth=True)
 

@@ -23,14 +23,11 @@ a dict replaces some of its settings (``width``, ``height``, ``hfov`` in radians
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
 
 from spatialnav import _core
 from spatialnav.spaces import component_spaces, instruction_space, observation_config
@@ -161,89 +158,3 @@ class ContinuousNavEnv(gym.Env):
         if s["done"]:
             info["success"] = success
         return self._obs(), float(reward), bool(s["stopped"]), bool(s["done"] and not s["stopped"]), info
-
-
-class ContinuousNavVectorEnv(VectorEnv):
-    """``num_envs`` copies of :class:`ContinuousNavEnv` stepped together in Rust, in parallel
-    on ``threads`` threads with the GIL released (``gym.make_vec(id, n)``).
-
-    Episodes come from one seeded schedule (a shuffle of the split, reshuffled every pass),
-    handed out in sub-env order, so the same seed gives the same episodes with any number of
-    threads. Autoreset is Gymnasium's ``NEXT_STEP`` mode. The observation is the single env's
-    base one batched (``instruction`` a tuple of strings); the SSG components and depth are
-    rendered per sub-env by the single env, so ask for them with
-    ``vectorization_mode="sync"``. ``info`` holds arrays: ``episode_index``, ``steps``,
-    ``collisions``, ``distance_to_goal`` and, with ``oracle=True``, ``oracle_action`` (the
-    geodesic follower's low-level action, which costs more than a step to compute).
-    """
-
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
-
-    def __init__(
-        self,
-        num_envs: int = 4,
-        task: str = "r2r-ce",
-        waypoints: bool = False,
-        world=None,
-        source: str = "builtin",
-        data_dir: str | None = None,
-        split: str = "val_unseen",
-        threads: int | None = None,
-        shuffle: bool = True,
-        seed: int = 0,
-        observations=None,
-        depth=None,
-        oracle: bool = False,
-    ):
-        if observations is not None or depth not in (None, False):
-            raise _core.SpatialNavError(
-                "the Rust vector env gives the base observation only: for observations= or depth= "
-                'use gym.make_vec(id, n, vectorization_mode="sync")'
-            )
-        single = ContinuousNavEnv(task, waypoints, world=world, source=source, data_dir=data_dir, split=split)
-        self.world = single.world
-        self.num_envs = num_envs
-        self.waypoints = waypoints
-        self.oracle = oracle
-        threads = threads if threads is not None else min(os.cpu_count() or 1, 2)
-        self._core = _core.ContinuousVecEnv(self.world, num_envs, waypoints, threads, shuffle, seed)
-        self.single_observation_space = single.observation_space
-        self.single_action_space = single.action_space
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is not None and not isinstance(seed, int):
-            seed = int(np.asarray(seed).reshape(-1)[0])
-        self._core.reset(seed)
-        obs, _, _, _, info = self._collect()
-        return obs, info
-
-    def step(self, actions):
-        """Steps every sub-env with its action of ``single_action_space``."""
-        actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
-        self._core.step(np.ascontiguousarray(actions))
-        return self._collect()
-
-    def _collect(self):
-        a = self._core.arrays()
-        obs = {
-            "position": a["position"],
-            "heading": a["heading"].reshape(self.num_envs, 1),
-            "elevation": a["elevation"].reshape(self.num_envs, 1),
-            "instruction": tuple(self._core.instructions()),
-        }
-        if self.waypoints:
-            candidates = a["candidates"].copy()
-            candidates[..., 0] = np.clip(candidates[..., 0], -np.pi, np.pi)
-            candidates[..., 1] = np.clip(candidates[..., 1], 0.0, 3.0)
-            obs["candidates"], obs["candidate_mask"] = candidates, a["candidate_mask"]
-        info = {
-            "episode_index": a["episode"],
-            "steps": a["steps"],
-            "collisions": a["collisions"],
-            "distance_to_goal": a["goal_distance"],
-        }
-        if self.oracle:
-            info["oracle_action"] = self._core.oracle_actions()
-        return obs, a["reward"], a["terminated"], a["truncated"], info

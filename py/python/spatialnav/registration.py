@@ -82,7 +82,7 @@ def register_envs() -> None:
         gym.register(
             id=name,
             entry_point="spatialnav.continuous_env:ContinuousNavEnv",
-            vector_entry_point="spatialnav.continuous_env:ContinuousNavVectorEnv",
+            vector_entry_point="spatialnav.vector_env:ContinuousNavVectorEnv",
             kwargs=dict(kwargs),
             disable_env_checker=False,
         )
