@@ -225,14 +225,7 @@ impl DepthCamera {
         config.validate()?;
         Ok(Self {
             config,
-            frame: Frame {
-                width: 0,
-                height: 0,
-                rgb: Vec::new(),
-                depth: None,
-                semantic: None,
-                instance: None,
-            },
+            frame: Frame::default(),
             image: Vec::new(),
         })
     }

@@ -242,8 +242,8 @@ impl RenderOptions {
     }
 }
 
-/// One rendered picture.
-#[derive(Debug, Clone, PartialEq)]
+/// One rendered picture. `Frame::default()` is the empty one that rendering into fills.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Frame {
     /// Width in pixels.
     pub width: u32,
@@ -929,14 +929,7 @@ impl Rasteriser {
 
     /// Renders one view.
     pub fn render(&self, camera: &Camera, options: &RenderOptions) -> Result<Frame> {
-        let mut frame = Frame {
-            width: 0,
-            height: 0,
-            rgb: Vec::new(),
-            depth: None,
-            semantic: None,
-            instance: None,
-        };
+        let mut frame = Frame::default();
         self.render_into(camera, options, &mut frame)?;
         Ok(frame)
     }
@@ -1062,14 +1055,7 @@ impl Rasteriser {
         camera.validate()?;
         options.validate()?;
         let step = std::f64::consts::TAU / count as f64;
-        frames.resize_with(count, || Frame {
-            width: 0,
-            height: 0,
-            rgb: Vec::new(),
-            depth: None,
-            semantic: None,
-            instance: None,
-        });
+        frames.resize_with(count, Frame::default);
         spatialnav_scenes::worker_pool::install(|| {
             frames
                 .par_iter_mut()
