@@ -31,7 +31,9 @@ def test_the_checker_passes_and_the_oracle_walks_to_the_goal(env_id):
     vec.step(vec.action_space.sample())
 
 
-@pytest.mark.parametrize("env_id", [*IDS, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"])
+@pytest.mark.parametrize(
+    "env_id", [*IDS, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
+)
 def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
     import numpy as np
 
@@ -241,6 +243,11 @@ def test_generate_writes_vlnce_files_that_the_data_ids_read(tmp_path, data_dir, 
     assert env.action_space.n == 6, "RxR-CE has LOOK_UP and LOOK_DOWN"
     env = gym.make("SpatialNav/RxR-CE-Waypoint-v0", data_dir=str(houses), split="val_unseen", source="data")
     check_env(env.unwrapped, skip_render_check=True)
+    for env_id in ("SpatialNav/R2R-CE-Waypoint-v0", "SpatialNav/RxR-CE-v0"):
+        vec = gym.make_vec(env_id, num_envs=2, data_dir=str(houses), split="val_unseen", source="data")
+        obs, _ = vec.reset(seed=0)
+        obs, *_ = vec.step(vec.action_space.sample())
+        assert vec.observation_space.contains(obs)
     # Depth renders the data directory's scene meshes too.
     data = {"data_dir": str(houses), "split": "val_unseen", "source": "data"}
     env = gym.make("SpatialNav/R2R-CE-v0", depth=True, **data)
