@@ -540,18 +540,22 @@ impl Observer {
                 return self.scan_assets(dir, scan);
             }
         }
-        let (truth, mesh, cloud, graph) = self.load(scan)?;
-        let viewpoints = graph.positions();
         let wants_predicted = self.config.spatial_map == Annotation::Predicted
             || self.config.remote_objects == Annotation::Predicted
             || self.config.scene_graph == Annotation::Predicted;
+        // The cloud draws the map's walls and is what a predicted graph is built from; without
+        // either, it is neither read nor explored.
+        let wants_cloud = wants_predicted || self.config.spatial_map != Annotation::Off;
+        let (truth, mesh, cloud, graph) = self.load(scan, wants_cloud)?;
+        let viewpoints = graph.positions();
         let truth_ssg = Ssg::from_ground_truth(&truth);
-        let built = wants_predicted
-            .then(|| SsgBuilder::default().build(scan, &cloud, &viewpoints))
-            .transpose()?;
+        let built = match (&cloud, wants_predicted) {
+            (Some(cloud), true) => Some(SsgBuilder::default().build(scan, cloud, &viewpoints)?),
+            _ => None,
+        };
         let predicted = built
             .as_ref()
-            .map(|b| SpatialMap::with_band(b, Some(&cloud), MAP_BAND.0, MAP_BAND.1))
+            .map(|b| SpatialMap::with_band(b, cloud.as_ref(), MAP_BAND.0, MAP_BAND.1))
             .transpose()?;
         let graph = Arc::new(graph);
         let explored = match self.config.scene_graph {
@@ -564,7 +568,7 @@ impl Observer {
         }
         .map(Arc::new);
         Ok(SceneAssets {
-            truth: SpatialMap::with_band(&truth_ssg, Some(&cloud), MAP_BAND.0, MAP_BAND.1)?,
+            truth: SpatialMap::with_band(&truth_ssg, cloud.as_ref(), MAP_BAND.0, MAP_BAND.1)?,
             predicted,
             explored,
             views: SceneViews::Mesh(Rasteriser::new(&mesh)?),
@@ -632,8 +636,12 @@ impl Observer {
         })
     }
 
-    /// Ground truth, mesh, point cloud and viewpoints of a scan.
-    fn load(&self, scan: &str) -> Result<(GroundTruth, TriMesh, PointCloud, NavGraph)> {
+    /// Ground truth, mesh, point cloud (when `with_cloud`) and viewpoints of a scan.
+    fn load(
+        &self,
+        scan: &str,
+        with_cloud: bool,
+    ) -> Result<(GroundTruth, TriMesh, Option<PointCloud>, NavGraph)> {
         match &self.source {
             SceneSource::Builtin => {
                 let seed = scan
@@ -646,14 +654,18 @@ impl Observer {
                     })?;
                 let scene = house::generate(seed, &house::HouseConfig::default())?;
                 let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
-                let cloud = exploration::explore(
-                    &scene.mesh,
-                    &viewpoints,
-                    &ExplorationConfig {
-                        seed,
-                        ..ExplorationConfig::default()
-                    },
-                )?;
+                let cloud = with_cloud
+                    .then(|| {
+                        exploration::explore(
+                            &scene.mesh,
+                            &viewpoints,
+                            &ExplorationConfig {
+                                seed,
+                                ..ExplorationConfig::default()
+                            },
+                        )
+                    })
+                    .transpose()?;
                 Ok((scene.ground_truth, scene.mesh, cloud, scene.graph))
             }
             SceneSource::Dataset(dir) => {
@@ -666,7 +678,9 @@ impl Observer {
                 }
                 let truth = GroundTruth::read_json(&files.ground_truth)?;
                 let mesh = gltf::read_glb(&files.mesh)?;
-                let cloud = ply::read_point_cloud(&files.point_cloud)?;
+                let cloud = with_cloud
+                    .then(|| ply::read_point_cloud(&files.point_cloud))
+                    .transpose()?;
                 let graph = NavGraph::from_connectivity_file(scan, &files.connectivity)?;
                 Ok((truth, mesh, cloud, graph))
             }
