@@ -293,8 +293,8 @@ def test_generate_carries_the_procthor_houses_into_continuous_space(tmp_path, da
         assert m["episodes"] > 0 and m["SR"] >= 0.95, (env_id, m)
     # Grounding reads the explored scene graph only: no point cloud needed (--points 0).
     waypoint = "SpatialNav/R2R-CE-Waypoint-v0"
-    rollout = ["rollout", "--env", waypoint, "--data-dir", str(out), "--split", "val_unseen", "--episodes", "10"]
-    argv = [*rollout, "--policy", "grounding", "--out", str(tmp_path / "g"), "--json"]
+    rollout = ["rollout", "--env", waypoint, "--data-dir", str(out), "--split", "val_unseen"]
+    argv = [*rollout, "--episodes", "10", "--policy", "grounding", "--out", str(tmp_path / "g"), "--json"]
     assert main(argv) == 0
     capsys.readouterr()
     # --data-dir names where ProcTHOR houses are; without --procthor it is a mistake.
