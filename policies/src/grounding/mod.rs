@@ -389,6 +389,8 @@ impl GroundingModel {
 pub struct GroundingPolicy {
     model: Arc<GroundingModel>,
     choice: Option<Choice>,
+    /// In continuous space, the last route viewpoint reached (it only moves on).
+    progress: usize,
 }
 
 impl GroundingPolicy {
@@ -397,6 +399,7 @@ impl GroundingPolicy {
         Self {
             model,
             choice: None,
+            progress: 0,
         }
     }
 
@@ -462,8 +465,15 @@ impl GroundingPolicy {
         };
         let route = &choice.route;
         let goal = *route.last().unwrap_or(&0);
-        // The last route viewpoint already reached; the next one is the target.
-        let reached = route.iter().rposition(|&v| near(v, REACHED)).unwrap_or(0);
+        // The last route viewpoint reached so far; the next one is the target. Progress only
+        // moves on, so a viewpoint passed at a little more than `REACHED` is not gone back to
+        // once a later one is reached.
+        let reached = route
+            .iter()
+            .rposition(|&v| near(v, REACHED))
+            .unwrap_or(0)
+            .max(self.progress);
+        self.progress = reached;
         if near(goal, REACHED) || obs.candidates.is_empty() {
             return Decision {
                 thought: Some(format!(
@@ -498,6 +508,7 @@ impl GroundingPolicy {
 
 impl Policy for GroundingPolicy {
     fn reset(&mut self, obs: &Observation) -> Result<()> {
+        self.progress = 0;
         self.plan_from(obs)
     }
 
