@@ -83,14 +83,26 @@ pub fn walk(
             poses.push((sim.state().position, sim.state().heading));
         }
     }
+    finish(world, index, &sim, poses, actions, Vec::new())
+}
+
+/// The record of a finished walk of episode `index`, scored.
+fn finish(
+    world: &ContinuousWorld,
+    index: usize,
+    sim: &spatialnav_env::continuous::ContinuousSim,
+    poses: Vec<([f64; 3], f64)>,
+    actions: Vec<LowLevelAction>,
+    decisions: Vec<String>,
+) -> Result<ContinuousRecord> {
     let e = &world.episodes()[index];
     Ok(ContinuousRecord {
         episode_id: e.episode_id.clone(),
         scan: e.scan.clone(),
-        score: world.score(index, &sim, &poses)?,
+        score: world.score(index, sim, &poses)?,
         poses,
         actions,
-        decisions: Vec::new(),
+        decisions,
         stopped: sim.state().stopped,
     })
 }
@@ -224,8 +236,7 @@ pub fn walk_waypoints(
     let mut actions = Vec::new();
     let mut history: Vec<HistoryStep> = Vec::new();
     let place_of = |p: [f64; 3]| format!("{:.2},{:.2},{:.2}", p[0], p[1], p[2]);
-    let mut decisions = 0;
-    let mut chosen_ids = Vec::new();
+    // One entry per decision: the history the policy sees is also the record's decisions.
     while !sim.state().done {
         let here = sim.state().position;
         let waypoints = sim.waypoints().to_vec();
@@ -272,7 +283,7 @@ pub fn walk_waypoints(
             instr_id: e.episode_id.clone(),
             scan: e.scan.clone(),
             instruction: e.instruction.clone(),
-            step: decisions,
+            step: history.len(),
             max_steps: MAX_WAYPOINT_DECISIONS,
             place: place_of(here),
             position: place.position,
@@ -284,7 +295,7 @@ pub fn walk_waypoints(
             components,
             privileged,
         };
-        if decisions == 0 {
+        if history.is_empty() {
             policy.reset(&obs)?;
         }
         let decision = policy.act(&obs)?;
@@ -309,27 +320,18 @@ pub fn walk_waypoints(
             }
             _ => "STOP".to_string(),
         };
-        decisions += 1;
-        let cut_off = decisions >= MAX_WAYPOINT_DECISIONS && !sim.state().done;
+        let cut_off = history.len() + 1 >= MAX_WAYPOINT_DECISIONS && !sim.state().done;
         if chosen == "STOP" || cut_off {
             sim.step(LowLevelAction::Stop)?;
             record(LowLevelAction::Stop, sim.state());
         }
         history.push(HistoryStep {
             place: place_of(here),
-            chosen: chosen.clone(),
+            chosen,
         });
-        chosen_ids.push(chosen);
     }
-    Ok(ContinuousRecord {
-        episode_id: e.episode_id.clone(),
-        scan: e.scan.clone(),
-        score: world.score(index, &sim, &poses)?,
-        poses,
-        actions,
-        decisions: chosen_ids,
-        stopped: sim.state().stopped,
-    })
+    let decisions = history.into_iter().map(|h| h.chosen).collect();
+    finish(world, index, &sim, poses, actions, decisions)
 }
 
 /// Runs an agent over a continuous world in the waypoint action space, `concurrency`

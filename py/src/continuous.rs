@@ -34,6 +34,22 @@ pub struct ContinuousWorld {
     task: String,
 }
 
+impl ContinuousWorld {
+    /// The world `make` builds for the dataset and agent of `task`, the GIL released.
+    fn build(
+        py: Python<'_>,
+        task: &str,
+        make: impl FnOnce(VlnceDataset, AgentConfig) -> spatialnav_env::Result<RustWorld> + Send,
+    ) -> PyResult<Self> {
+        let (dataset, agent) = agent_of(task)?;
+        let inner = py.detach(|| make(dataset, agent)).map_err(to_py)?;
+        Ok(Self {
+            inner: Arc::new(inner),
+            task: task.to_string(),
+        })
+    }
+}
+
 #[pymethods]
 impl ContinuousWorld {
     /// The built-in houses' episodes in continuous space: R2R's with the R2R-CE agent for
@@ -41,14 +57,7 @@ impl ContinuousWorld {
     #[staticmethod]
     #[pyo3(signature = (task="r2r-ce"))]
     fn builtin(py: Python<'_>, task: &str) -> PyResult<Self> {
-        let (dataset, agent) = agent_of(task)?;
-        let inner = py
-            .detach(|| RustWorld::builtin(dataset, agent))
-            .map_err(to_py)?;
-        Ok(Self {
-            inner: Arc::new(inner),
-            task: task.to_string(),
-        })
+        Self::build(py, task, RustWorld::builtin)
     }
 
     /// A VLN-CE split of a data directory (`r2r_ce/…` files for `"r2r-ce"`, `rxr_ce/…` for
@@ -56,13 +65,8 @@ impl ContinuousWorld {
     #[staticmethod]
     #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
     fn open(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
-        let (dataset, agent) = agent_of(task)?;
-        let inner = py
-            .detach(|| RustWorld::open(&data_dir, dataset, split, agent))
-            .map_err(to_py)?;
-        Ok(Self {
-            inner: Arc::new(inner),
-            task: task.to_string(),
+        Self::build(py, task, |dataset, agent| {
+            RustWorld::open(&data_dir, dataset, split, agent)
         })
     }
 
@@ -72,13 +76,8 @@ impl ContinuousWorld {
     #[staticmethod]
     #[pyo3(signature = (data_dir, split, task="r2r-ce"))]
     fn from_dataset(py: Python<'_>, data_dir: PathBuf, split: &str, task: &str) -> PyResult<Self> {
-        let (dataset, agent) = agent_of(task)?;
-        let inner = py
-            .detach(|| RustWorld::from_dataset(&data_dir, dataset, split, agent))
-            .map_err(to_py)?;
-        Ok(Self {
-            inner: Arc::new(inner),
-            task: task.to_string(),
+        Self::build(py, task, |dataset, agent| {
+            RustWorld::from_dataset(&data_dir, dataset, split, agent)
         })
     }
 

@@ -80,6 +80,21 @@ struct Slot {
     truncated: bool,
 }
 
+impl Slot {
+    /// A sub-env at the start of `episode`.
+    fn start(world: &ContinuousWorld, episode: usize) -> Result<Self> {
+        let sim = world.start(episode)?;
+        Ok(Self {
+            distance: sim.distance_to_goal(),
+            sim,
+            episode,
+            reward: 0.0,
+            terminated: false,
+            truncated: false,
+        })
+    }
+}
+
 /// `num_envs` continuous simulators over one world.
 #[derive(Debug)]
 pub struct ContinuousVecEnv {
@@ -116,19 +131,7 @@ impl ContinuousVecEnv {
         let pool = (threads > 1).then(|| WorkerPool::new(threads));
         let mut schedule = EpisodeSchedule::new(world.episodes().len(), shuffle, seed);
         let slots = (0..num_envs)
-            .map(|_| {
-                let episode = schedule.next_index();
-                let sim = world.start(episode)?;
-                let distance = sim.distance_to_goal();
-                Ok(Slot {
-                    sim,
-                    episode,
-                    distance,
-                    reward: 0.0,
-                    terminated: false,
-                    truncated: false,
-                })
-            })
+            .map(|_| Slot::start(&world, schedule.next_index()))
             .collect::<Result<Vec<_>>>()?;
         let mut env = Self {
             world,
@@ -191,11 +194,7 @@ impl ContinuousVecEnv {
             self.schedule.reseed(seed);
         }
         for slot in &mut self.slots {
-            let episode = self.schedule.next_index();
-            slot.sim = self.world.start(episode)?;
-            slot.episode = episode;
-            slot.distance = slot.sim.distance_to_goal();
-            (slot.reward, slot.terminated, slot.truncated) = (0.0, false, false);
+            *slot = Slot::start(&self.world, self.schedule.next_index())?;
         }
         self.collect();
         Ok(())
@@ -310,7 +309,7 @@ impl ContinuousVecEnv {
     }
 }
 
-/// Steps one sub-env (or starts its `next` episode).
+/// Steps one sub-env (or starts its `next` episode), and proposes its next waypoints.
 fn step_slot(
     world: &ContinuousWorld,
     slot: &mut Slot,
@@ -319,12 +318,19 @@ fn step_slot(
     waypoints: bool,
 ) -> Result<()> {
     if let Some(episode) = next {
-        slot.sim = world.start(episode)?;
-        slot.episode = episode;
-        slot.distance = slot.sim.distance_to_goal();
-        (slot.reward, slot.terminated, slot.truncated) = (0.0, false, false);
-        return Ok(());
+        *slot = Slot::start(world, episode)?;
+    } else {
+        take_action(slot, action, waypoints)?;
     }
+    // The next proposals, here on the pool rather than in the sequential collect.
+    if waypoints && !slot.sim.state().done {
+        slot.sim.waypoints();
+    }
+    Ok(())
+}
+
+/// Steps one sub-env with its action and scores the step.
+fn take_action(slot: &mut Slot, action: i64, waypoints: bool) -> Result<()> {
     match (waypoints, action) {
         (true, 0) | (false, 0) => {
             slot.sim.step(LowLevelAction::Stop)?;

@@ -90,6 +90,12 @@ pub struct ContinuousRecord {
     pub score: ContinuousScore,
 }
 
+/// Each scan once, in order.
+fn distinct_scans<'a>(scans: impl Iterator<Item = &'a str>) -> Vec<String> {
+    let set: std::collections::BTreeSet<&str> = scans.collect();
+    set.into_iter().map(str::to_string).collect()
+}
+
 /// A viewpoint path of a navigation graph to carry into continuous space (an R2R or RxR
 /// record).
 struct PathEpisode {
@@ -224,9 +230,7 @@ impl ContinuousWorld {
             }
             VlnceDataset::RxrCe => {
                 let paths = rxr_paths(dir, split)?;
-                let mut scans: Vec<String> = paths.iter().map(|p| p.scan.clone()).collect();
-                scans.sort();
-                scans.dedup();
+                let scans = distinct_scans(paths.iter().map(|p| p.scan.as_str()));
                 let loaded = NavGraphSet::in_data_dir(dir).load(&scans)?;
                 (paths, scans.into_iter().zip(loaded).collect())
             }
@@ -251,9 +255,7 @@ impl ContinuousWorld {
     ) -> Result<Self> {
         agent.validate()?;
         let set = crate::task::vlnce::ContinuousEpisodeSet::open(dir, dataset, split)?;
-        let mut scans: Vec<String> = set.episodes.iter().map(|e| e.scan.clone()).collect();
-        scans.sort();
-        scans.dedup();
+        let scans = distinct_scans(set.episodes.iter().map(|e| e.scan.as_str()));
         let scenes = scene_meshes(dir, &scans, &agent)?;
         Ok(Self {
             name: split.to_string(),

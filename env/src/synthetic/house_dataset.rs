@@ -271,12 +271,15 @@ pub fn write_dataset_of(
     let mut unseen_scenes = Vec::new();
     for i in 0..count {
         let seed = house_seed(config.seed, i);
-        let house = match given.as_mut().and_then(Iterator::next) {
-            Some(scene) => GeneratedHouse {
-                seed,
-                visible: sightings(&scene)?,
-                scene,
-            },
+        let house = match given.as_mut() {
+            Some(scenes) => {
+                let scene = scenes.next().expect("count is the number of given scenes");
+                GeneratedHouse {
+                    seed,
+                    visible: sightings(&scene)?,
+                    scene,
+                }
+            }
             None => generate_house(seed, &config.house)?,
         };
         let scene = &house.scene;

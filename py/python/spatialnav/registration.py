@@ -70,19 +70,20 @@ def env_kwargs(name: str) -> dict:
 
 def register_envs() -> None:
     """Registers every id (again, if already registered: re-importing must not fail)."""
-    for name, kwargs in ENV_IDS.items():
-        gym.register(
-            id=name,
-            entry_point="spatialnav.discrete_env:DiscreteNavEnv",
-            vector_entry_point="spatialnav.vector_env:DiscreteNavVectorEnv",
-            kwargs=dict(kwargs),
-            disable_env_checker=False,
-        )
-    for name, kwargs in CONTINUOUS_ENV_IDS.items():
-        gym.register(
-            id=name,
-            entry_point="spatialnav.continuous_env:ContinuousNavEnv",
-            vector_entry_point="spatialnav.vector_env:ContinuousNavVectorEnv",
-            kwargs=dict(kwargs),
-            disable_env_checker=False,
-        )
+    families = [
+        (ENV_IDS, "spatialnav.discrete_env:DiscreteNavEnv", "spatialnav.vector_env:DiscreteNavVectorEnv"),
+        (
+            CONTINUOUS_ENV_IDS,
+            "spatialnav.continuous_env:ContinuousNavEnv",
+            "spatialnav.vector_env:ContinuousNavVectorEnv",
+        ),
+    ]
+    for ids, entry_point, vector_entry_point in families:
+        for name, kwargs in ids.items():
+            gym.register(
+                id=name,
+                entry_point=entry_point,
+                vector_entry_point=vector_entry_point,
+                kwargs=dict(kwargs),
+                disable_env_checker=False,
+            )
