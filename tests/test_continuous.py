@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import spatialnav  # noqa: F401 - registers the ids
 from gymnasium.utils.env_checker import check_env
@@ -78,12 +79,15 @@ def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
     with pytest.raises(spatialnav.InvalidActionError, match="outside the action space"):
         vec.step(np.array([0, 99, 0]))
     if waypoints:
-        # Within the space but not offered here: the core names the sub-env.
+        # Within the space but not offered here: the sub-env stays put for one action, as a
+        # padded slot of the discrete envs does (Gymnasium envs accept every action).
         vec.reset(seed=5)
-        offered = vec.unwrapped._core.arrays()["candidate_mask"].sum(axis=1)
-        if offered[1] < 5:
-            with pytest.raises(spatialnav.InvalidActionError, match="sub-env 1: waypoint"):
-                vec.step(np.array([0, offered[1] + 1, 0]))
+        before = vec.unwrapped._core.arrays()
+        obs, *_ = vec.step(np.array([1, 5, 1]))
+        after = vec.unwrapped._core.arrays()
+        if before["candidate_mask"][1].sum() < 5:
+            assert np.array_equal(obs["position"][1], before["position"][1])
+            assert after["steps"][1] == before["steps"][1] + 1
     with pytest.raises(spatialnav.SpatialNavError, match="vectorization_mode"):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", depth=True)
 
@@ -125,6 +129,16 @@ def test_waypoint_agents_run_offline_and_through_an_llm(tmp_path, capsys):
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=2)
     assert obs["candidate_mask"].sum() >= 1
+    # Every action of the space is accepted: a slot not offered stays put for one action.
+    for seed in range(40):
+        obs, _ = env.reset(seed=seed)
+        if obs["candidate_mask"].sum() < 5:
+            steps = env.unwrapped._sim.state()["steps"]
+            after, *_ = env.step(5)
+            assert np.array_equal(after["position"], obs["position"])
+            assert env.unwrapped._sim.state()["steps"] == steps + 1
+            break
+    obs, _ = env.reset(seed=2)
     obs, *_ = env.step(1 + int(obs["candidate_mask"].argmax()))
     base = ["rollout", "--env", waypoint, "--episodes", "20", "--json"]
     oracle = tmp_path / "oracle"

@@ -228,10 +228,16 @@ impl ContinuousEnv {
         Ok(sim.step(a).map_err(to_py)?.collided)
     }
 
-    /// Takes waypoint `k` of the current candidates (turn, then forward steps).
+    /// Takes waypoint `k` of the current candidates (turn, then forward steps); a `k` not
+    /// offered here stays put for one action (the Gymnasium env's padded slots).
     fn step_waypoint(&mut self, k: usize) -> PyResult<bool> {
         let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
-        Ok(sim.step_waypoint(k).map_err(to_py)?.collided)
+        let out = if k < sim.waypoints().len() {
+            sim.step_waypoint(k)
+        } else {
+            sim.stay()
+        };
+        Ok(out.map_err(to_py)?.collided)
     }
 
     /// The waypoint candidates here: (relative heading, distance, position) each.

@@ -507,6 +507,27 @@ impl ContinuousSim {
         })
     }
 
+    /// Stays where it is for one action: what a Gymnasium env does with a waypoint slot that
+    /// is not offered here (as the discrete env's padded candidate slots stay put). It counts
+    /// as an action, so the step limit still ends the episode. Fails when the episode is over.
+    pub fn stay(&mut self) -> Result<StepOutcome> {
+        if self.state.done {
+            return Err(EnvError::InvalidAction(
+                "stay: the episode is over (or was never started with reset)".into(),
+            ));
+        }
+        self.state.steps += 1;
+        self.state.still += 1;
+        if self.state.steps >= self.scene.mover.config().max_steps {
+            self.state.done = true;
+        }
+        Ok(StepOutcome {
+            collided: false,
+            done: self.state.done,
+            actions: 1,
+        })
+    }
+
     /// The waypoint candidates around the agent (computed once per pose).
     pub fn waypoints(&mut self) -> &[Waypoint] {
         if self.candidates.is_none() {

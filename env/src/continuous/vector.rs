@@ -202,7 +202,7 @@ impl ContinuousVecEnv {
 
     /// Steps every sub-env with its action: a low-level action's number (0 STOP, 1 FORWARD,
     /// 2 LEFT, 3 RIGHT, 4 UP, 5 DOWN) or, in the waypoint space, 0 = STOP and `k` = waypoint
-    /// `k − 1`. A sub-env whose episode ended at the previous step starts its next one instead.
+    /// `k − 1` (a slot not offered stays put for one action). A sub-env whose episode ended at the previous step starts its next one instead.
     /// A bad action fails naming the sub-env, before any sub-env moves.
     pub fn step(&mut self, actions: &[i64]) -> Result<()> {
         if actions.len() != self.slots.len() {
@@ -225,16 +225,6 @@ impl ContinuousVecEnv {
             return Err(EnvError::InvalidAction(format!(
                 "sub-env {i}: action {a} is not in 0..={limit}"
             )));
-        }
-        if self.waypoints {
-            for (i, (slot, &a)) in self.slots.iter_mut().zip(actions).enumerate() {
-                let offered = slot.sim.waypoints().len() as i64;
-                if !(slot.terminated || slot.truncated) && a > offered {
-                    return Err(EnvError::InvalidAction(format!(
-                        "sub-env {i}: waypoint {a} is not offered ({offered} here)"
-                    )));
-                }
-            }
         }
         // The schedule is drawn here, in sub-env order, so threads cannot change it.
         let mut next: Vec<Option<usize>> = vec![None; self.slots.len()];
@@ -334,6 +324,10 @@ fn take_action(slot: &mut Slot, action: i64, waypoints: bool) -> Result<()> {
     match (waypoints, action) {
         (true, 0) | (false, 0) => {
             slot.sim.step(LowLevelAction::Stop)?;
+        }
+        // A slot not offered here stays put for one action ([`ContinuousSim::stay`]).
+        (true, k) if k as usize > slot.sim.waypoints().len() => {
+            slot.sim.stay()?;
         }
         (true, k) => {
             slot.sim.step_waypoint(k as usize - 1)?;
