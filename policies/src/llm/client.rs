@@ -339,6 +339,7 @@ impl LlmClient {
                 if reply.from_cache {
                     self.cache_hits.fetch_add(1, Ordering::Relaxed);
                 }
+                super::tally::answered(&self.config.model, reply.usage, reply.from_cache);
                 self.prompt_tokens
                     .fetch_add(reply.usage.prompt_tokens, Ordering::Relaxed);
                 self.completion_tokens
@@ -346,6 +347,7 @@ impl LlmClient {
             }
             Err(_) => {
                 self.failures.fetch_add(1, Ordering::Relaxed);
+                super::tally::failed();
             }
         }
         result
@@ -490,6 +492,7 @@ impl LlmClient {
                     return Err(LlmError::Cancelled);
                 }
                 self.requests.fetch_add(1, Ordering::Relaxed);
+                super::tally::request_sent();
                 self.attempt(&url, &canonical, request.response_format.is_some())
             };
             let fault = match attempt {
@@ -529,6 +532,7 @@ impl LlmClient {
             }
             retries += 1;
             self.retries.fetch_add(1, Ordering::Relaxed);
+            super::tally::retried();
             self.sleep_unless_cancelled(self.backoff(retries, fault.retry_after));
         }
     }

@@ -26,12 +26,15 @@
 //!   `Authorization` header alone. No struct, `Debug` output, error, log or cache entry holds it;
 //!   a server message that echoes it back is redacted before it becomes an error.
 //! - **Accounting.** Every reply carries its [`Usage`]; the client sums them in [`LlmStats`], and a
-//!   [`PriceTable`] (defaults for a few models, overridable) turns usage into US dollars.
+//!   [`PriceTable`] (defaults for a few models, overridable) turns usage into US dollars. Every
+//!   client also adds to [`tally`], per process and per thread, so that a run accounts what
+//!   a plugin's own client or an abandoned episode spent.
 
 mod cache;
 mod client;
 mod error;
 mod message;
+pub mod tally;
 mod usage;
 
 pub use cache::{CacheEntry, CacheMode, ResponseCache, CACHE_SCHEMA};
