@@ -174,9 +174,10 @@ def test_a_waypoint_run_records_every_low_level_step_and_evaluates_to_its_metric
     for r in records[:20]:
         # The decisions are waypoint ids; the actions, the turns and steps they expanded into.
         ids = {"STOP", *(f"w{k}" for k in range(1, 6))}
-        assert r["decisions"] and set(r["decisions"]) <= ids
+        decisions = [s["action"] for s in r["steps"]]
+        assert decisions and set(decisions) <= ids
         assert {"TURN_LEFT", "TURN_RIGHT"} & set(r["actions"]) and "MOVE_FORWARD" in r["actions"]
-        assert len(predictions[r["episode_id"]]) == len(r["actions"]) + 1
+        assert len(predictions[r["instr_id"]]) == len(r["trajectory"]) == len(r["actions"]) + 1
     ev = ["evaluate", "--env", waypoint, "--predictions", str(out / "predictions.json"), "--json"]
     assert main(ev) == 0
     got = json.loads(capsys.readouterr().out)

@@ -17,12 +17,16 @@ from spatialnav.cli import main
 from spatialnav.testing.openai_server import OpenAIServer
 
 ENV = "SpatialNav/Synthetic-R2R-v0"
+#: The one runner serves every env family: the rollout tests run on the graph and on waypoints.
+FAMILIES = [ENV, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"]
 KEY = "FAKE-TEST-KEY-0123456789abcdef"
 
 
-def rollout_argv(server: OpenAIServer, out: Path, *extra: str, policy: str = "spatialnav") -> list[str]:
+def rollout_argv(
+    server: OpenAIServer, out: Path, *extra: str, policy: str = "spatialnav", env: str = ENV
+) -> list[str]:
     return [
-        "rollout", "--env", ENV, "--policy", policy, "--out", str(out),
+        "rollout", "--env", env, "--policy", policy, "--out", str(out),
         "--llm-base-url", server.base_url, "--llm-model", "loopback-model", *extra,
     ]  # fmt: skip
 
@@ -83,14 +87,19 @@ def test_episodes_run_concurrently_and_every_request_carries_images_and_the_enum
     assert metrics["llm"]["prompt_tokens"] == sum(s["prompt_tokens"] for s in steps)
 
 
-def test_a_rerun_reads_the_cache_and_replay_names_what_is_missing(tmp_path, capsys):
+@pytest.mark.parametrize("env", FAMILIES)
+def test_a_rerun_reads_the_cache_and_replay_names_what_is_missing(tmp_path, capsys, env):
     cache = tmp_path / "cache"
     with OpenAIServer() as server:
-        first = rollout_argv(server, tmp_path / "a", "--episodes", "6", "--cache", str(cache), "--json")
+        first = rollout_argv(
+            server, tmp_path / "a", "--episodes", "6", "--cache", str(cache), "--json", env=env
+        )
         assert main(first) == 0
         made = len(server.chat_requests)
         server.reset_log()
-        again = rollout_argv(server, tmp_path / "b", "--episodes", "6", "--cache", str(cache), "--json")
+        again = rollout_argv(
+            server, tmp_path / "b", "--episodes", "6", "--cache", str(cache), "--json", env=env
+        )
         assert main(again) == 0
         # Not one request, not even the endpoint check.
         assert server.requests == []
@@ -104,7 +113,7 @@ def test_a_rerun_reads_the_cache_and_replay_names_what_is_missing(tmp_path, caps
     # Replay with an empty cache: no call, and the first miss named.
     with OpenAIServer() as server:
         argv = rollout_argv(
-            server, tmp_path / "c", "--episodes", "2", "--cache", str(tmp_path / "empty"), "--replay"
+            server, tmp_path / "c", "--episodes", "2", "--cache", str(tmp_path / "empty"), "--replay", env=env
         )
         assert main(argv) == 2
         assert server.requests == []
@@ -113,12 +122,15 @@ def test_a_rerun_reads_the_cache_and_replay_names_what_is_missing(tmp_path, caps
     assert "Traceback" not in err
 
 
-def test_the_key_is_sent_but_written_nowhere(tmp_path):
-    env = {**os.environ, "OPENAI_API_KEY": KEY}
+@pytest.mark.parametrize("env", FAMILIES)
+def test_the_key_is_sent_but_written_nowhere(tmp_path, env):
+    environ = {**os.environ, "OPENAI_API_KEY": KEY}
     with OpenAIServer(api_key=KEY) as server:
-        argv = rollout_argv(server, tmp_path / "run", "--episodes", "3", "--cache", str(tmp_path / "cache"))
+        argv = rollout_argv(
+            server, tmp_path / "run", "--episodes", "3", "--cache", str(tmp_path / "cache"), env=env
+        )
         done = subprocess.run(
-            [sys.executable, "-m", "spatialnav.cli", *argv], env=env, capture_output=True, text=True
+            [sys.executable, "-m", "spatialnav.cli", *argv], env=environ, capture_output=True, text=True
         )
         assert done.returncode == 0, done.stderr
         sent = [{k.lower(): v for k, v in r["headers"].items()} for r in server.chat_requests]
@@ -130,7 +142,8 @@ def test_the_key_is_sent_but_written_nowhere(tmp_path):
         assert KEY.encode() not in path.read_bytes(), path
 
 
-def test_injected_faults_are_recorded_and_retry_after_is_honoured(tmp_path, capsys):
+@pytest.mark.parametrize("env", FAMILIES)
+def test_injected_faults_are_recorded_and_retry_after_is_honoured(tmp_path, capsys, env):
     pattern = [
         "429",
         None,
@@ -149,7 +162,7 @@ def test_injected_faults_are_recorded_and_retry_after_is_honoured(tmp_path, caps
     faults = lambda index, body: pattern[index % len(pattern)] if index < 3 * len(pattern) else None  # noqa: E731
     with OpenAIServer(faults=faults, retry_after_s=1, slow_s=3.0) as server:
         argv = rollout_argv(
-            server, tmp_path / "run", "--episodes", "8", "--concurrency", "4", "--llm-timeout", "1"
+            server, tmp_path / "run", "--episodes", "8", "--concurrency", "4", "--llm-timeout", "1", env=env
         )
         assert main([*argv, "--json"]) == 0
         log = server.chat_requests
@@ -174,14 +187,15 @@ def test_injected_faults_are_recorded_and_retry_after_is_honoured(tmp_path, caps
             assert later and min(x["t_start"] for x in later) >= r["t_end"] + 1.0 - 0.01
 
 
-def test_a_killed_run_resumes_with_every_episode_once(tmp_path):
+@pytest.mark.parametrize("env", FAMILIES)
+def test_a_killed_run_resumes_with_every_episode_once(tmp_path, env):
     out = tmp_path / "run"
     with OpenAIServer(latency_s=0.3) as server:
         argv = [
             sys.executable,
             "-m",
             "spatialnav.cli",
-            *rollout_argv(server, out, "--episodes", "20", "--concurrency", "4"),
+            *rollout_argv(server, out, "--episodes", "20", "--concurrency", "4", env=env),
         ]
         proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + 60
@@ -375,11 +389,17 @@ def test_an_edited_prompt_folder_replaces_the_template(tmp_path, capsys):
     assert "takes only template_dir=DIR" in capsys.readouterr().err
 
 
-def test_ctrl_c_does_not_wait_through_retry_backoffs(tmp_path):
+@pytest.mark.parametrize("env", FAMILIES)
+def test_ctrl_c_does_not_wait_through_retry_backoffs(tmp_path, env):
     out = tmp_path / "run"
     # Every request fails: the client backs off for up to a minute between retries.
     with OpenAIServer(faults=lambda index, body: "500") as server:
-        argv = [sys.executable, "-m", "spatialnav.cli", *rollout_argv(server, out, "--episodes", "4")]
+        argv = [
+            sys.executable,
+            "-m",
+            "spatialnav.cli",
+            *rollout_argv(server, out, "--episodes", "4", env=env),
+        ]
         proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
         while len(server.chat_requests) < 3:

@@ -1,23 +1,30 @@
-//! Rollouts in continuous space with VLN-CE's low-level actions (any other policy chooses
-//! waypoints, executed as low-level actions: [`runs_low_level`]): the baselines (`oracle`, a
-//! geodesic path follower that reads the goal; `random`, uniform over MOVE_FORWARD, TURN_LEFT
-//! and TURN_RIGHT until the step limit; `forward`, MOVE_FORWARD until a move collides, then
-//! STOP), run over a [`ContinuousWorld`] in parallel, scored as VLN-CE scores them, and written
-//! as a run folder: `predictions.json` (VLN-CE's leaderboard form, habitat frame:
-//! `{episode_id: [{"position", "heading", "stop"}]}`), `episodes.jsonl` and `metrics.json`.
+//! The continuous family of the runner: episodes in continuous space with VLN-CE's low-level
+//! actions, or in the waypoint action space, as a [`RolloutWorld`] ([`ContinuousEpisodes`]).
+//!
+//! Design: on a `-Waypoint` id every policy chooses among the waypoints through the same
+//! [`Observation`](spatialnav_env::observe::observation::Observation) as on the graph, and on
+//! a low-level id every policy but the three low-level baselines does too, its choices executed
+//! as low-level actions (VLN-CE's high-to-low, [`runs_low_level`]). The baselines walk with
+//! low-level actions: `oracle`, a geodesic path follower that reads the goal; `random`, uniform
+//! over MOVE_FORWARD, TURN_LEFT and TURN_RIGHT until the step limit; `forward`, MOVE_FORWARD
+//! until a move collides, then STOP. Either way the record holds every low-level action and
+//! pose (so predictions are VLN-CE's per-step form, `{episode_id: [{"position", "heading",
+//! "stop"}]}` in habitat's frame) and the policy's decisions apart, and the runner gives the
+//! continuous runs everything it gives the graph: streaming, resume, Ctrl-C, accounting.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde_json::{json, Value};
-use spatialnav_env::continuous::{ContinuousRecord, ContinuousWorld, LowLevelAction};
+use spatialnav_env::continuous::{ContinuousSim, ContinuousWorld, LowLevelAction};
+use spatialnav_env::observe::observer::{Observer, SceneSource};
+use spatialnav_env::task::metrics::continuous::ContinuousScore;
 use spatialnav_env::task::vlnce::world_to_habitat;
 
 use crate::error::{PolicyError, Result};
-use crate::runner::{episode_seed, select_episodes_n};
+use crate::policy::{Decision, Needs, Policy};
+use crate::runner::{EpisodeRecord, RolloutWorld, Score, StepRecord, StoredEpisode, Trajectory};
 
 /// The low-level baselines.
 pub const LOW_LEVEL_POLICIES: [(&str, &str); 3] = [
@@ -36,32 +43,22 @@ pub fn runs_low_level(policy: &str, waypoint_id: bool) -> bool {
     !waypoint_id && LOW_LEVEL_POLICIES.iter().any(|(name, _)| *name == policy)
 }
 
-/// The metrics `metrics.json` reports, in order.
-pub const CONTINUOUS_METRICS: [&str; 10] = [
-    "TL",
-    "NE",
-    "OSR",
-    "SR",
-    "SPL",
-    "nDTW",
-    "SDTW",
-    "nDTW_exact",
-    "collisions",
-    "steps",
-];
-
-/// Walks episode `index` with a baseline.
-pub fn walk(
+/// The low-level baseline `policy` walking episode `index`, with `seed` for `random`;
+/// `None` when `should_stop` turned true between two actions.
+fn walk_low_level(
     world: &ContinuousWorld,
     index: usize,
     policy: &str,
     seed: u64,
-) -> Result<ContinuousRecord> {
+    should_stop: &dyn Fn() -> bool,
+) -> Result<Option<EpisodeRecord>> {
     let mut sim = world.start(index)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut poses = vec![(sim.state().position, sim.state().heading)];
-    let mut actions = Vec::new();
+    let mut walk = Walk::new(&sim);
     while !sim.state().done {
+        if should_stop() {
+            return Ok(None);
+        }
         let action = match policy {
             "oracle" => sim.oracle_action(),
             "random" => [LowLevelAction::MoveForward, LowLevelAction::TurnLeft, LowLevelAction::TurnRight]
@@ -75,125 +72,78 @@ pub fn walk(
             }
         };
         let outcome = sim.step(action)?;
-        actions.push(action);
-        poses.push((sim.state().position, sim.state().heading));
+        walk.push(action, &sim);
         if policy == "forward" && outcome.collided && !sim.state().done {
             sim.step(LowLevelAction::Stop)?;
-            actions.push(LowLevelAction::Stop);
-            poses.push((sim.state().position, sim.state().heading));
+            walk.push(LowLevelAction::Stop, &sim);
         }
     }
-    finish(world, index, &sim, poses, actions, Vec::new())
+    walk.finish(world, index, &sim, Vec::new()).map(Some)
 }
 
-/// The record of a finished walk of episode `index`, scored.
-fn finish(
-    world: &ContinuousWorld,
-    index: usize,
-    sim: &spatialnav_env::continuous::ContinuousSim,
-    poses: Vec<([f64; 3], f64)>,
-    actions: Vec<LowLevelAction>,
-    decisions: Vec<String>,
-) -> Result<ContinuousRecord> {
-    let e = &world.episodes()[index];
-    Ok(ContinuousRecord {
-        episode_id: e.episode_id.clone(),
-        scan: e.scan.clone(),
-        score: world.score(index, sim, &poses)?,
-        poses,
-        actions,
-        decisions,
-        stopped: sim.state().stopped,
-    })
+/// The poses and low-level actions of a walk so far.
+struct Walk {
+    poses: Vec<[f64; 4]>,
+    actions: Vec<String>,
 }
 
-/// Walks the selected episodes (all, or a seeded sample of `episodes`) on the worker pool.
-pub fn rollout_continuous(
-    world: &ContinuousWorld,
-    policy: &str,
-    episodes: Option<usize>,
-    seed: u64,
-) -> Result<Vec<ContinuousRecord>> {
-    let chosen = select_episodes_n(world.episodes().len(), episodes, seed);
-    spatialnav_scenes::worker_pool::install(|| {
-        chosen
-            .par_iter()
-            .map(|&i| walk(world, i, policy, episode_seed(seed, i)))
-            .collect()
-    })
-}
-
-/// The mean of every metric over the records, with `episodes`.
-pub fn summarize_continuous(records: &[ContinuousRecord]) -> BTreeMap<String, f64> {
-    let n = records.len().max(1) as f64;
-    let mut out = BTreeMap::new();
-    for r in records {
-        let v = serde_json::to_value(&r.score).expect("scores serialise");
-        for (k, x) in v.as_object().into_iter().flatten() {
-            *out.entry(k.clone()).or_insert(0.0) += x.as_f64().unwrap_or(0.0) / n;
-        }
+impl Walk {
+    fn new(sim: &ContinuousSim) -> Self {
+        let mut walk = Self {
+            poses: Vec::new(),
+            actions: Vec::new(),
+        };
+        walk.poses.push(pose_of(sim.state()));
+        walk
     }
-    out.insert("episodes".into(), records.len() as f64);
-    out
-}
 
-/// Writes a run folder (created; an existing one is refused): predictions, records, metrics.
-pub fn write_continuous_run(
-    dir: &Path,
-    records: &[ContinuousRecord],
-    identity: Value,
-) -> Result<BTreeMap<String, f64>> {
-    let io = |e: std::io::Error| PolicyError::Setting(format!("{}: {e}", dir.display()));
-    if dir.exists() && std::fs::read_dir(dir).map_err(io)?.next().is_some() {
-        return Err(PolicyError::Setting(format!(
-            "{}: the folder exists and is not empty (a continuous run is written whole)",
-            dir.display()
-        )));
+    fn push(&mut self, action: LowLevelAction, sim: &ContinuousSim) {
+        self.push_state(action, sim.state());
     }
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let predictions: serde_json::Map<String, Value> = records
-        .iter()
-        .map(|r| {
-            let n = r.poses.len();
-            let steps: Vec<Value> = r
-                .poses
-                .iter()
-                .enumerate()
-                .map(|(k, (p, h))| json!({"position": world_to_habitat(*p), "heading": h, "stop": r.stopped && k + 1 == n}))
-                .collect();
-            (r.episode_id.clone(), Value::Array(steps))
+
+    fn push_state(
+        &mut self,
+        action: LowLevelAction,
+        state: &spatialnav_env::continuous::AgentState,
+    ) {
+        self.actions.push(action.name().to_string());
+        self.poses.push(pose_of(state));
+    }
+
+    /// The record of the finished walk of episode `index`, scored.
+    fn finish(
+        self,
+        world: &ContinuousWorld,
+        index: usize,
+        sim: &ContinuousSim,
+        steps: Vec<StepRecord>,
+    ) -> Result<EpisodeRecord> {
+        let e = &world.episodes()[index];
+        let positions: Vec<[f64; 3]> = self.poses.iter().map(|p| [p[0], p[1], p[2]]).collect();
+        let state = sim.state();
+        let score = world.score_walk(
+            index,
+            &positions,
+            state.stopped,
+            state.collisions,
+            state.steps,
+        )?;
+        Ok(EpisodeRecord {
+            instr_id: e.episode_id.clone(),
+            scan: e.scan.clone(),
+            instruction: e.instruction.clone(),
+            trajectory: Trajectory::Continuous(self.poses),
+            actions: self.actions,
+            pred_obj_id: None,
+            stopped: state.stopped,
+            steps,
+            score: Score::Continuous(score),
         })
-        .collect();
-    let write = |name: &str, text: String| std::fs::write(dir.join(name), text).map_err(io);
-    write(
-        "predictions.json",
-        serde_json::to_string(&predictions).expect("serialises"),
-    )?;
-    let mut lines = String::new();
-    for r in records {
-        let actions: Vec<&str> = r.actions.iter().map(|a| a.name()).collect();
-        let mut line = json!({"episode_id": r.episode_id, "scan": r.scan, "actions": actions, "stopped": r.stopped, "score": r.score});
-        if !r.decisions.is_empty() {
-            line["decisions"] = json!(r.decisions);
-        }
-        lines.push_str(&serde_json::to_string(&line).expect("serialises"));
-        lines.push('\n');
     }
-    write("episodes.jsonl", lines)?;
-    let summary = summarize_continuous(records);
-    let mut metrics = serde_json::Map::new();
-    for k in CONTINUOUS_METRICS {
-        metrics.insert(k.into(), json!(summary.get(k).copied().unwrap_or(0.0)));
-    }
-    metrics.insert("episodes".into(), json!(records.len()));
-    if let Value::Object(extra) = identity {
-        metrics.extend(extra);
-    }
-    write(
-        "metrics.json",
-        serde_json::to_string_pretty(&metrics).expect("serialises"),
-    )?;
-    Ok(summary)
+}
+
+fn pose_of(s: &spatialnav_env::continuous::AgentState) -> [f64; 4] {
+    [s.position[0], s.position[1], s.position[2], s.heading]
 }
 
 /// Decisions a waypoint episode may take before it is cut off (the low-level step limit
@@ -208,19 +158,22 @@ pub use spatialnav_env::continuous::CAMERA_HEIGHT;
 const ORACLE_REACH: f64 = 1.0;
 
 /// Walks episode `index` of `world` in the waypoint action space with any [`Policy`]: each
-/// decision sees an [`Observation`] whose candidates are the waypoints (ids `w1`…`w5`, their
-/// direction, distance and landing place), with the components `observer` builds at the
-/// agent's exact pose, and the goal when `needs.privileged` (the oracle's waypoint: the one
-/// that brings the agent closest to the goal, or STOP within reach). The record holds every
-/// low-level action and pose the waypoints expanded into (so its predictions are VLN-CE's
-/// per-step form, scored as a low-level run's), and the decisions apart.
+/// decision sees an [`Observation`](spatialnav_env::observe::observation::Observation) whose
+/// candidates are the waypoints (ids `w1`…`w5`, their direction, distance and landing place),
+/// with the components `observer` builds at the agent's exact pose, and the goal when
+/// `needs.privileged` (the oracle's waypoint: the one that brings the agent closest to the
+/// goal, or STOP within reach). The record holds every low-level action and pose the waypoints
+/// expanded into (so its predictions are VLN-CE's per-step form, scored as a low-level run's),
+/// and each decision as a step with its thought and telemetry. `None` when `should_stop`
+/// turned true between two decisions.
 pub fn walk_waypoints(
     world: &ContinuousWorld,
     index: usize,
-    policy: &mut dyn crate::policy::Policy,
-    needs: &crate::policy::Needs,
-    observer: Option<&spatialnav_env::observe::observer::Observer>,
-) -> Result<ContinuousRecord> {
+    policy: &mut dyn Policy,
+    needs: &Needs,
+    observer: Option<&Observer>,
+    should_stop: &dyn Fn() -> bool,
+) -> Result<Option<EpisodeRecord>> {
     use spatialnav_env::continuous::DistanceField;
     use spatialnav_env::observe::observation::{
         CandidateView, HistoryStep, Observation, Privileged,
@@ -232,12 +185,14 @@ pub fn walk_waypoints(
         .ok_or_else(|| PolicyError::Setting(format!("no scene {}", e.scan)))?;
     let field = DistanceField::new(scene.grid(), e.goal)?;
     let mut sim = world.start(index)?;
-    let mut poses = vec![(sim.state().position, sim.state().heading)];
-    let mut actions = Vec::new();
+    let mut walk = Walk::new(&sim);
     let mut history: Vec<HistoryStep> = Vec::new();
+    let mut steps: Vec<StepRecord> = Vec::new();
     let place_of = |p: [f64; 3]| format!("{:.2},{:.2},{:.2}", p[0], p[1], p[2]);
-    // One entry per decision: the history the policy sees is also the record's decisions.
     while !sim.state().done {
+        if should_stop() {
+            return Ok(None);
+        }
         let here = sim.state().position;
         let waypoints = sim.waypoints().to_vec();
         // The camera's place: the agent's and the waypoints' positions at camera height.
@@ -289,23 +244,26 @@ pub fn walk_waypoints(
             position: place.position,
             heading: state.heading,
             elevation: state.elevation,
-            history: history.clone(),
+            // The history moves into the observation and back: each step costs the same
+            // however long the episode is.
+            history: std::mem::take(&mut history),
             candidates,
             visible_objects: Vec::new(),
             components,
             privileged,
         };
-        if history.is_empty() {
+        if obs.history.is_empty() {
             policy.reset(&obs)?;
         }
-        let decision = policy.act(&obs)?;
-        let mut record = |a: LowLevelAction, s: &spatialnav_env::continuous::AgentState| {
-            actions.push(a);
-            poses.push((s.position, s.heading));
-        };
-        let chosen = match &decision.action {
+        let Decision {
+            action,
+            thought,
+            telemetry,
+        } = policy.act(&obs)?;
+        history = obs.history;
+        let chosen = match &action {
             Action::Move(k) if *k < waypoints.len() => {
-                sim.step_waypoint_observed(*k, &mut record)?;
+                sim.step_waypoint_observed(*k, |a, s| walk.push_state(a, s))?;
                 format!("w{}", k + 1)
             }
             Action::Move(k) => {
@@ -323,39 +281,166 @@ pub fn walk_waypoints(
         let cut_off = history.len() + 1 >= MAX_WAYPOINT_DECISIONS && !sim.state().done;
         if chosen == "STOP" || cut_off {
             sim.step(LowLevelAction::Stop)?;
-            record(LowLevelAction::Stop, sim.state());
+            walk.push(LowLevelAction::Stop, &sim);
         }
+        steps.push(StepRecord {
+            action: chosen.clone(),
+            object: None,
+            thought,
+            telemetry,
+        });
         history.push(HistoryStep {
             place: place_of(here),
             chosen,
         });
     }
-    let decisions = history.into_iter().map(|h| h.chosen).collect();
-    finish(world, index, &sim, poses, actions, decisions)
+    walk.finish(world, index, &sim, steps).map(Some)
 }
 
-/// Runs an agent over a continuous world in the waypoint action space, `concurrency`
-/// episodes at a time (an LLM-bound run waits on its endpoint, not on the cores).
-pub fn rollout_waypoints(
-    world: &ContinuousWorld,
-    agent: &crate::policy::Agent,
-    episodes: Option<usize>,
-    seed: u64,
-    concurrency: usize,
-) -> Result<Vec<ContinuousRecord>> {
-    let chosen = select_episodes_n(world.episodes().len(), episodes, seed);
-    let observer = crate::runner::observer_for(&agent.needs, Some(&world.scene_source()))?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(concurrency.max(1))
-        .build()
-        .map_err(|e| PolicyError::Setting(e.to_string()))?;
-    pool.install(|| {
-        chosen
-            .par_iter()
-            .map(|&i| {
-                let mut policy = (agent.factory)(episode_seed(seed, i))?;
-                walk_waypoints(world, i, policy.as_mut(), &agent.needs, observer.as_ref())
+/// A continuous split as the runner runs it: its episodes walked in the waypoint action space,
+/// or, for a low-level baseline on a low-level id, with low-level actions.
+#[derive(Debug, Clone, Copy)]
+pub struct ContinuousEpisodes<'a> {
+    /// The split.
+    pub world: &'a ContinuousWorld,
+    /// The low-level baseline that walks every episode (see [`runs_low_level`]); `None`: the
+    /// run's policy chooses waypoints.
+    pub low_level: Option<&'a str>,
+}
+
+impl<'a> ContinuousEpisodes<'a> {
+    /// The episodes of `world` as `policy` runs them: with low-level actions when it is a
+    /// low-level baseline on a low-level id (`waypoint_id` false), else through waypoints.
+    pub fn new(world: &'a ContinuousWorld, policy: &'a str, waypoint_id: bool) -> Self {
+        Self {
+            world,
+            low_level: runs_low_level(policy, waypoint_id).then_some(policy),
+        }
+    }
+}
+
+impl RolloutWorld for ContinuousEpisodes<'_> {
+    fn episode_count(&self) -> usize {
+        self.world.episodes().len()
+    }
+
+    fn episode_id(&self, index: usize) -> &str {
+        &self.world.episodes()[index].episode_id
+    }
+
+    fn index_of(&self, id: &str) -> Option<usize> {
+        self.world
+            .episodes()
+            .iter()
+            .position(|e| e.episode_id == id)
+    }
+
+    fn label(&self) -> String {
+        format!("{} {}", self.world.dataset().name(), self.world.name())
+    }
+
+    fn scenes(&self) -> Option<SceneSource> {
+        Some(self.world.scene_source())
+    }
+
+    fn run_episode(
+        &self,
+        index: usize,
+        seed: u64,
+        policy: &mut dyn Policy,
+        needs: &Needs,
+        observer: Option<&Observer>,
+        should_stop: &dyn Fn() -> bool,
+    ) -> Result<Option<(EpisodeRecord, usize)>> {
+        let record = match self.low_level {
+            Some(baseline) => walk_low_level(self.world, index, baseline, seed, should_stop)?,
+            None => walk_waypoints(self.world, index, policy, needs, observer, should_stop)?,
+        };
+        Ok(record.map(|r| {
+            let decisions = if r.steps.is_empty() {
+                r.actions.len()
+            } else {
+                r.steps.len()
+            };
+            (r, decisions)
+        }))
+    }
+
+    fn rescore(
+        &self,
+        index: usize,
+        stored: StoredEpisode,
+    ) -> std::result::Result<EpisodeRecord, String> {
+        let e = &self.world.episodes()[index];
+        let poses: Vec<[f64; 4]> = serde_json::from_value(stored.trajectory)
+            .map_err(|err| format!("`trajectory`: expected [x, y, z, heading] poses ({err})"))?;
+        if poses.is_empty() || poses.iter().flatten().any(|x| !x.is_finite()) {
+            return Err("`trajectory`: expected a non-empty list of finite poses".into());
+        }
+        // The poses cannot tell the collisions: they are read from the score as written.
+        let collisions = stored
+            .score
+            .get("collisions")
+            .and_then(Value::as_f64)
+            .unwrap_or(0.0) as usize;
+        let positions: Vec<[f64; 3]> = poses.iter().map(|p| [p[0], p[1], p[2]]).collect();
+        let score = self
+            .world
+            .score_walk(
+                index,
+                &positions,
+                stored.stopped,
+                collisions,
+                stored.actions.len(),
+            )
+            .map_err(|err| err.to_string())?;
+        Ok(EpisodeRecord {
+            instr_id: stored.instr_id,
+            scan: e.scan.clone(),
+            instruction: e.instruction.clone(),
+            trajectory: Trajectory::Continuous(poses),
+            actions: stored.actions,
+            pred_obj_id: None,
+            stopped: stored.stopped,
+            steps: stored.steps,
+            score: Score::Continuous(score),
+        })
+    }
+
+    fn summarize(&self, records: &[EpisodeRecord]) -> BTreeMap<String, f64> {
+        let scores: Vec<ContinuousScore> = records
+            .iter()
+            .filter_map(|r| match &r.score {
+                Score::Continuous(s) => Some(s.clone()),
+                Score::Graph(_) => None,
             })
-            .collect()
-    })
+            .collect();
+        spatialnav_env::continuous::mean_scores(&scores)
+    }
+
+    fn predictions(&self, records: &[EpisodeRecord]) -> Value {
+        let map: serde_json::Map<String, Value> = records
+            .iter()
+            .map(|r| {
+                let poses = match &r.trajectory {
+                    Trajectory::Continuous(p) => p.as_slice(),
+                    Trajectory::Graph(_) => &[],
+                };
+                let n = poses.len();
+                let steps: Vec<Value> = poses
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| {
+                        json!({
+                            "position": world_to_habitat([p[0], p[1], p[2]]),
+                            "heading": p[3],
+                            "stop": r.stopped && k + 1 == n,
+                        })
+                    })
+                    .collect();
+                (r.instr_id.clone(), Value::Array(steps))
+            })
+            .collect();
+        Value::Object(map)
+    }
 }

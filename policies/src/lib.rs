@@ -16,6 +16,7 @@ pub mod room_classifier;
 pub mod runner;
 
 pub use baselines::{ForwardPolicy, OraclePolicy, RandomPolicy, StopPolicy};
+pub use continuous::ContinuousEpisodes;
 pub use error::{PolicyError, Result};
 pub use grounding::{GroundingModel, GroundingPolicy};
 pub use llm::{
@@ -31,5 +32,5 @@ pub use room_classifier::{
 };
 pub use runner::{
     rollout, rollout_resuming, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult,
-    RolloutWriter, StepRecord, StopSignal,
+    RolloutWorld, RolloutWriter, Score, StepRecord, StopSignal, Trajectory,
 };

@@ -125,7 +125,7 @@ fn grounding_plans_over_the_real_scans() {
             concurrency: 2,
             scenes: Some(SceneSource::Dataset(dir)),
         };
-        let r = rollout(&w, &agent, &config, &|_| {}, &StopSignal::default()).unwrap();
+        let r = rollout(w.as_ref(), &agent, &config, &|_| {}, &StopSignal::default()).unwrap();
         println!("{} grounding on 400 episodes: {:?}", task.name(), r.summary);
         assert!(r.summary["SR"] >= least, "{:?}", r.summary);
         assert!(r.records.iter().all(|x| x.stopped));

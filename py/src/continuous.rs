@@ -1,5 +1,6 @@
 //! The continuous simulator from Python: a split ([`ContinuousWorld`]), one episode stepped by
-//! low-level actions or waypoints ([`ContinuousEnv`]), rollouts of the low-level baselines.
+//! low-level actions or waypoints ([`ContinuousEnv`]), many stepped together
+//! ([`ContinuousVecEnv`]). Rollouts go through the one runner (`rollout.rs`).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -10,9 +11,6 @@ use spatialnav_env::continuous::{
     AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction,
 };
 use spatialnav_env::task::vlnce::VlnceDataset;
-use spatialnav_policies::continuous::{
-    rollout_continuous, rollout_waypoints, runs_low_level, write_continuous_run,
-};
 
 use crate::errors::to_py;
 
@@ -81,17 +79,42 @@ impl ContinuousWorld {
         })
     }
 
-    /// Scores VLN-CE leaderboard predictions (a `predictions.json` of a low-level run)
-    /// against this split; the summary's keys are `metrics.json`'s, without collisions.
-    fn evaluate<'py>(&self, py: Python<'py>, predictions: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-        let summary = py
-            .detach(|| self.inner.evaluate(&predictions))
+    /// Scores VLN-CE leaderboard predictions (a run's `predictions.json`) against this split:
+    /// `{"summary": {metric: mean}, "episodes": N, "warnings": []}`, the summary's keys those
+    /// of `metrics.json` without collisions. With `subset`, only the episodes predicted are
+    /// scored (a run of `--episodes N`); otherwise every episode must be predicted.
+    #[pyo3(signature = (predictions, subset=false))]
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        predictions: PathBuf,
+        subset: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (summary, episodes) = py
+            .detach(|| self.inner.evaluate(&predictions, subset))
             .map_err(to_py)?;
         let d = PyDict::new(py);
-        for (k, v) in summary {
-            d.set_item(k, v)?;
-        }
+        d.set_item("summary", summary)?;
+        d.set_item("episodes", episodes)?;
+        d.set_item("warnings", pyo3::types::PyList::empty(py))?;
         Ok(d)
+    }
+
+    /// The split's name (`builtin` for the built-in houses).
+    #[getter]
+    fn split(&self) -> &str {
+        self.inner.name()
+    }
+
+    /// Where the scenes come from: `"builtin"` or the data directory.
+    #[getter]
+    fn data_source(&self) -> String {
+        match self.inner.scene_source() {
+            spatialnav_env::observe::observer::SceneSource::Dataset(dir) => {
+                dir.to_string_lossy().into_owned()
+            }
+            _ => "builtin".into(),
+        }
     }
 
     /// Writes the split as VLN-CE's files under `data_dir` (`r2r_ce/…` or `rxr_ce/…`); returns
@@ -279,60 +302,6 @@ impl ContinuousEnv {
         let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
         Ok(usize::from(sim.oracle_action().number()))
     }
-}
-
-/// Runs a policy over `world` (all episodes, or a seeded sample of `episodes`) and writes the
-/// run folder `out_dir`; returns the summary. The low-level baselines (`oracle`, `random`,
-/// `forward`) take low-level actions unless `waypoints` (a `-Waypoint` id); any other
-/// registered policy decides among the waypoint candidates (the LLM ones through `llm`),
-/// executed as low-level actions, `concurrency` episodes at a time.
-#[pyfunction]
-#[pyo3(signature = (world, policy, out_dir, episodes=None, seed=0, identity=None, waypoints=false, llm=None, concurrency=2))]
-#[allow(clippy::too_many_arguments)]
-pub fn continuous_rollout<'py>(
-    py: Python<'py>,
-    world: PyRef<'_, ContinuousWorld>,
-    policy: String,
-    out_dir: PathBuf,
-    episodes: Option<usize>,
-    seed: u64,
-    identity: Option<&Bound<'py, PyDict>>,
-    waypoints: bool,
-    llm: Option<PyRef<'_, crate::llm::LlmClient>>,
-    concurrency: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let identity = match identity {
-        Some(d) => crate::llm::json_from_py(py, d.as_any())?,
-        None => serde_json::Value::Null,
-    };
-    let agent = if !runs_low_level(&policy, waypoints) {
-        let setup = spatialnav_policies::PolicySetup {
-            llm: llm.map(|c| c.inner.clone()),
-            ..Default::default()
-        };
-        Some(
-            spatialnav_policies::PolicyRegistry::default()
-                .build(&policy, &setup)
-                .map_err(to_py)?,
-        )
-    } else {
-        None
-    };
-    let inner = world.inner.clone();
-    let summary = py
-        .detach(|| {
-            let records = match &agent {
-                Some(agent) => rollout_waypoints(&inner, agent, episodes, seed, concurrency)?,
-                None => rollout_continuous(&inner, &policy, episodes, seed)?,
-            };
-            write_continuous_run(&out_dir, &records, identity)
-        })
-        .map_err(to_py)?;
-    let d = PyDict::new(py);
-    for (k, v) in summary {
-        d.set_item(k, v)?;
-    }
-    Ok(d)
 }
 
 /// Times the continuous simulator on one core in built-in house `seed` (see the Rust

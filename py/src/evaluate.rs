@@ -89,3 +89,16 @@ fn report_dict<'py>(py: Python<'py>, report: &EvalReport) -> PyResult<Bound<'py,
     d.set_item("warnings", &report.warnings)?;
     Ok(d)
 }
+
+/// The summary metrics of a task in report order, each with how it is shown (`"m"` lengths,
+/// `""` counts, `"%"` ratios): `"r2r"`, `"reverie"`, or a continuous task (`"r2r-ce"`,
+/// `"rxr-ce"`).
+#[pyfunction]
+pub fn metric_names(task: &str) -> PyResult<Vec<(&'static str, &'static str)>> {
+    use spatialnav_env::task::metrics::{continuous::CONTINUOUS_METRICS, metric_unit};
+    let names: &[&str] = match task {
+        "r2r-ce" | "rxr-ce" => &CONTINUOUS_METRICS,
+        other => spatialnav_env::task::metrics::metric_names(Task::parse(other).map_err(to_py)?),
+    };
+    Ok(names.iter().map(|n| (*n, metric_unit(n))).collect())
+}

@@ -29,6 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_data_dir, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate_world, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::metric_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_observation, m)?)?;
@@ -42,7 +43,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<continuous::ContinuousVecEnv>()?;
     m.add_function(wrap_pyfunction!(continuous::continuous_reward, m)?)?;
     m.add_class::<depth::DepthCamera>()?;
-    m.add_function(wrap_pyfunction!(continuous::continuous_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(continuous::bench_continuous, m)?)?;
     m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;
     m.add_function(wrap_pyfunction!(bench::load_all_graphs, m)?)?;

@@ -17,10 +17,13 @@ use spatialnav_env::observe::observation::Observation;
 use spatialnav_env::observe::observer::{ObservationConfig, SceneSource};
 use spatialnav_env::Action;
 use spatialnav_policies::{
-    Agent, Decision, Fallback, Needs, Policy, PolicyError, PolicyRegistry, PolicySetup, PriceTable,
-    RolloutConfig, RolloutResult, StopSignal, Telemetry,
+    Agent, ContinuousEpisodes, Decision, Fallback, Needs, Policy, PolicyError, PolicyRegistry,
+    PolicySetup, PriceTable, RolloutConfig, RolloutResult, RolloutWorld, StopSignal, Telemetry,
 };
 
+use spatialnav_policies::llm::tally;
+
+use crate::continuous::ContinuousWorld;
 use crate::discrete::World;
 use crate::errors::to_py;
 use crate::llm::{json_from_py, LlmClient};
@@ -107,6 +110,22 @@ fn action_dict<'py>(
         }
     }
     Ok(d)
+}
+
+/// The world of a rollout, by env family.
+enum Family {
+    /// The navigation graph.
+    Graph {
+        world: std::sync::Arc<spatialnav_env::DiscreteWorld>,
+        scenes: SceneSource,
+        source: String,
+        episodes_file: String,
+    },
+    /// Continuous space, in the waypoint action space or (`waypoints` false) a low-level id.
+    Continuous {
+        world: std::sync::Arc<spatialnav_env::continuous::ContinuousWorld>,
+        waypoints: bool,
+    },
 }
 
 /// A Python policy instance, seen as a Rust policy.
@@ -264,7 +283,10 @@ impl Policy for PyPolicy {
     }
 
     fn act(&mut self, obs: &Observation) -> spatialnav_policies::Result<Decision> {
-        Python::attach(|py| {
+        // A plugin's own `spatialnav.LlmClient` runs on this thread: what it spent here is
+        // this decision's, when the plugin reports nothing itself.
+        let before = tally::thread();
+        let mut decision = Python::attach(|py| {
             let d = observation_dict(py, obs).map_err(|e| fail(obs, py, e))?;
             let out = self
                 .object
@@ -274,7 +296,18 @@ impl Policy for PyPolicy {
                 instr_id: obs.instr_id.clone(),
                 message: format!("act() returned {}: {message}", out.bind(py)),
             })
-        })
+        })?;
+        let spent = tally::thread().since(&before);
+        let t = &mut decision.telemetry;
+        if t.requests == 0 && t.cache_hits == 0 && !spent.is_empty() {
+            t.requests = spent.requests as u32;
+            t.cache_hits = spent.cache_hits as u32;
+            t.retries = spent.retries as u32;
+            t.prompt_tokens = spent.prompt_tokens;
+            t.completion_tokens = spent.completion_tokens;
+            t.cost_usd = spent.cost_usd;
+        }
+        Ok(decision)
     }
 }
 
@@ -374,19 +407,22 @@ pub fn policy_observation<'py>(
 }
 
 /// Runs `policy` (a registered name, or a Python policy class with `act(obs)` and optionally
-/// `reset(obs)`) over the episodes of `world`, `concurrency` at once. LLM policies ask
-/// through `llm` (an `LlmClient`). With `out_dir`, streams `episodes.jsonl` there with a
-/// progress bar, resumes a run that stopped there before (`identity` must match), and writes
-/// `predictions.json` and `metrics.json` (plus `extra`). `template_dir` replaces an LLM
-/// policy's prompt template with a folder of the same layout. Returns `{"summary", "episodes",
-/// "planned", "resumed", "decisions", "elapsed_s", "llm"}`. Ctrl-C stops the run: the finished
-/// episodes are written, marked partial, and KeyboardInterrupt is raised.
+/// `reset(obs)`) over the episodes of `world`, `concurrency` at once: a discrete `World`, or a
+/// `ContinuousWorld` (then `waypoints` says whether the env id is a `-Waypoint` one; on a
+/// low-level id the low-level baselines walk with low-level actions and every other policy
+/// through waypoints). LLM policies ask through `llm` (an `LlmClient`). With `out_dir`,
+/// streams `episodes.jsonl` there with a progress bar, resumes a run that stopped there before
+/// (`identity` must match), and writes `predictions.json` and `metrics.json` (plus `extra`).
+/// `template_dir` replaces an LLM policy's prompt template with a folder of the same layout.
+/// Returns `{"summary", "episodes", "planned", "resumed", "decisions", "elapsed_s", "llm"}`.
+/// Ctrl-C stops the run: the finished episodes are written, marked partial, and
+/// KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
-    world: &World,
+    world: &Bound<'py, PyAny>,
     policy: &Bound<'py, PyAny>,
     out_dir: Option<PathBuf>,
     episodes: Option<usize>,
@@ -397,17 +433,33 @@ pub fn rollout<'py>(
     identity: Option<&Bound<'py, PyDict>>,
     extra: Option<&Bound<'py, PyDict>>,
     template_dir: Option<PathBuf>,
+    waypoints: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
     }
-    let source = world.data_source();
-    let episodes_file = world.episodes_file();
-    let scenes = match &world.data_dir {
-        None => SceneSource::Builtin,
-        Some(dir) => SceneSource::Dataset(dir.clone()),
+    let family = if let Ok(w) = world.cast::<World>() {
+        let w = w.get();
+        Family::Graph {
+            scenes: match &w.data_dir {
+                None => SceneSource::Builtin,
+                Some(dir) => SceneSource::Dataset(dir.clone()),
+            },
+            source: w.data_source(),
+            episodes_file: w.episodes_file(),
+            world: w.inner.clone(),
+        }
+    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
+        Family::Continuous {
+            world: w.get().inner.clone(),
+            waypoints,
+        }
+    } else {
+        return Err(to_py(format!(
+            "world: expected a World or a ContinuousWorld, not {}",
+            world.get_type().name()?
+        )));
     };
-    let world = world.inner.clone();
     let agent = match policy.extract::<String>() {
         Ok(name) => {
             let setup = PolicySetup {
@@ -434,10 +486,6 @@ pub fn rollout<'py>(
     identity
         .entry("policy".into())
         .or_insert(agent.name.clone().into());
-    identity.insert("task".into(), world.task().name().into());
-    identity.insert("split".into(), world.episode_set().split.clone().into());
-    identity.insert("data_source".into(), source.into());
-    identity.insert("episodes_file".into(), episodes_file.into());
     identity.insert("seed".into(), seed.into());
     identity.insert(
         "episodes_requested".into(),
@@ -445,16 +493,38 @@ pub fn rollout<'py>(
     );
     let mut extra_json = to_json(extra)?;
     extra_json.insert("concurrency".into(), concurrency.into());
+    let continuous;
+    let (run_world, scenes): (&dyn RolloutWorld, Option<SceneSource>) = match &family {
+        Family::Graph {
+            world,
+            scenes,
+            source,
+            episodes_file,
+        } => {
+            identity.insert("task".into(), world.task().name().into());
+            identity.insert("split".into(), world.episode_set().split.clone().into());
+            identity.insert("data_source".into(), source.clone().into());
+            identity.insert("episodes_file".into(), episodes_file.clone().into());
+            (world.as_ref(), Some(scenes.clone()))
+        }
+        Family::Continuous { world, waypoints } => {
+            continuous = ContinuousEpisodes::new(world, &agent.name, *waypoints);
+            identity.insert("task".into(), world.dataset().name().into());
+            identity.insert("split".into(), world.name().into());
+            identity.insert("waypoints".into(), (*waypoints).into());
+            (&continuous, None)
+        }
+    };
     let config = RolloutConfig {
         episodes,
         seed,
         concurrency,
-        scenes: Some(scenes),
+        scenes,
     };
     let stop = StopSignal::default();
     let run = || match &out_dir {
         Some(dir) => spatialnav_policies::rollout_to_dir(
-            &world,
+            run_world,
             &agent,
             &config,
             dir,
@@ -462,7 +532,7 @@ pub fn rollout<'py>(
             &extra_json,
             &stop,
         ),
-        None => spatialnav_policies::rollout(&world, &agent, &config, &|_| {}, &stop),
+        None => spatialnav_policies::rollout(run_world, &agent, &config, &|_| {}, &stop),
     };
     let client = llm.map(|c| c.inner.clone());
     let on_signal = || {

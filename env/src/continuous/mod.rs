@@ -49,7 +49,7 @@ pub use navgrid::{NavGrid, NavGridConfig};
 pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
 pub use vector::ContinuousVecEnv;
 pub use waypoints::{Waypoint, WaypointConfig};
-pub use world::{ContinuousRecord, ContinuousWorld};
+pub use world::{mean_scores, ContinuousWorld};
 
 /// The camera above the agent's feet where the continuous envs' observations (compass image,
 /// panorama, depth) are rendered (m): the procedural houses' camera height.

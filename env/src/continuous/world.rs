@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use spatialnav_scenes::house::{self, HouseConfig};
 
 use super::motion::AgentConfig;
-use super::sim::{ContinuousScene, ContinuousSim, LowLevelAction};
+use super::sim::{ContinuousScene, ContinuousSim};
 use crate::error::{EnvError, Result};
 use crate::synthetic::RxrRecord;
 use crate::task::metrics::continuous::{
@@ -68,26 +68,6 @@ pub struct ContinuousWorld {
     truth: BTreeMap<String, DenseTruth>,
     scenes: BTreeMap<String, Arc<ContinuousScene>>,
     dropped: usize,
-}
-
-/// One finished episode of a continuous rollout.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ContinuousRecord {
-    /// The episode id.
-    pub episode_id: String,
-    /// The scan.
-    pub scan: String,
-    /// The agent's pose after every action, the start first: (position, heading).
-    pub poses: Vec<([f64; 3], f64)>,
-    /// The low-level actions taken.
-    pub actions: Vec<LowLevelAction>,
-    /// In the waypoint action space, each decision: the waypoint chosen (`w1`…`w5`) or
-    /// `STOP`; empty for a low-level run.
-    pub decisions: Vec<String>,
-    /// Whether it ended with STOP.
-    pub stopped: bool,
-    /// Its score.
-    pub score: ContinuousScore,
 }
 
 /// Each scan once, in order.
@@ -462,10 +442,16 @@ impl ContinuousWorld {
     }
 
     /// Scores VLN-CE leaderboard predictions (`{episode_id: [{"position": [x, y, z] (habitat
-    /// frame), "heading", "stop"}]}`) against this split: every episode must be predicted,
-    /// and every prediction must name one of its episodes. Collisions are not in the format,
-    /// so they are not reported; steps are the positions given.
-    pub fn evaluate(&self, path: &std::path::Path) -> Result<BTreeMap<String, f64>> {
+    /// frame), "heading", "stop"}]}`) against this split: every prediction must name one of
+    /// its episodes, and every episode must be predicted unless `subset` asks to score only
+    /// the episodes given (as a run of `--episodes N` predicts). Collisions are not in the
+    /// format, so they are not reported; steps are the positions given. Returns the mean of
+    /// each metric and the number of episodes scored.
+    pub fn evaluate(
+        &self,
+        path: &std::path::Path,
+        subset: bool,
+    ) -> Result<(BTreeMap<String, f64>, usize)> {
         use serde_json::Value;
         let value = crate::task::vlnce::read_json_maybe_gz(path)?;
         let bad = |record: String, message: &str| EnvError::Format {
@@ -488,11 +474,19 @@ impl ContinuousWorld {
         let mut scores = Vec::new();
         for (index, e) in self.episodes.iter().enumerate() {
             let record = || format!("episode {}", e.episode_id);
+            if subset && !map.contains_key(&e.episode_id) {
+                continue;
+            }
             let steps = map
                 .get(&e.episode_id)
                 .and_then(Value::as_array)
                 .filter(|s| !s.is_empty())
-                .ok_or_else(|| bad(record(), "missing, or not a non-empty list of steps"))?;
+                .ok_or_else(|| {
+                    bad(
+                        record(),
+                        "missing, or not a non-empty list of steps (to score only the episodes given, as a run of --episodes N predicts, ask for a subset)",
+                    )
+                })?;
             let mut positions = Vec::with_capacity(steps.len());
             for (k, step) in steps.iter().enumerate() {
                 let p: Vec<f64> = step
@@ -516,21 +510,14 @@ impl ContinuousWorld {
                 .unwrap_or(false);
             scores.push(self.score_walk(index, &positions, stopped, 0, positions.len() - 1)?);
         }
-        let n = scores.len().max(1) as f64;
-        let mut out = BTreeMap::new();
-        for s in &scores {
-            let v = serde_json::to_value(s).expect("scores serialise");
-            for (k, x) in v.as_object().into_iter().flatten() {
-                *out.entry(k.clone()).or_insert(0.0) += x.as_f64().unwrap_or(0.0) / n;
-            }
-        }
+        let mut out = mean_scores(&scores);
         out.remove("collisions");
-        out.insert("episodes".into(), scores.len() as f64);
-        Ok(out)
+        Ok((out, scores.len()))
     }
 
-    /// Scores a walk of episode `index` given by its positions, start first.
-    fn score_walk(
+    /// Scores a walk of episode `index` given by its positions, start first, with the
+    /// collisions and low-level steps the simulator counted.
+    pub fn score_walk(
         &self,
         index: usize,
         positions: &[[f64; 3]],
@@ -560,4 +547,18 @@ impl ContinuousWorld {
             steps,
         }))
     }
+}
+
+/// The mean of each metric over `scores` (sums divided once, so that equal scores give their
+/// value exactly).
+pub fn mean_scores(scores: &[ContinuousScore]) -> BTreeMap<String, f64> {
+    let mut sums: BTreeMap<String, f64> = BTreeMap::new();
+    for s in scores {
+        let v = serde_json::to_value(s).expect("scores serialise");
+        for (k, x) in v.as_object().into_iter().flatten() {
+            *sums.entry(k.clone()).or_insert(0.0) += x.as_f64().unwrap_or(0.0);
+        }
+    }
+    let n = scores.len().max(1) as f64;
+    sums.into_iter().map(|(k, v)| (k, v / n)).collect()
 }

@@ -1,5 +1,11 @@
-//! The rollout runner: a policy over many episodes, many in flight at once, scored as it goes,
-//! streamed to disk and resumable.
+//! The rollout runner: a policy over many episodes of any env family, many in flight at once,
+//! scored as it goes, streamed to disk and resumable.
+//!
+//! Design: one runner serves every family. What differs between the discrete graph and
+//! continuous space (how an episode is walked, scored, summarised and written as predictions)
+//! is a [`RolloutWorld`]; everything a run promises is here, once: the seeded episode draw,
+//! the worker threads, Ctrl-C, streaming `episodes.jsonl`, resume, partial files and the LLM
+//! accounting. A family that implements the trait gets all of it.
 //!
 //! Episodes run on `concurrency` worker threads, one policy instance per episode, seeded from
 //! the rollout seed and the episode index, so that the trajectories and metrics do not depend
@@ -13,11 +19,16 @@
 //! marked interrupted, so that a stopped run still leaves predictions and metrics to read. A
 //! failing policy stops the other workers the same way instead of letting the run go on. A
 //! killed run resumes from its `episodes.jsonl` (see [`RolloutWriter::open`]).
+//!
+//! The LLM totals come from two places, reported apart: the records (what the finished
+//! episodes stand for, kept ones included) and the process-wide [`tally`] of every client,
+//! whose change over the run is what this run sent, abandoned episodes and plugins' own
+//! clients included.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
-use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+mod graph;
+mod writer;
+
+use std::collections::{BTreeMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -26,13 +37,16 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use spatialnav_env::observe::observation::{HistoryStep, Observation};
 use spatialnav_env::observe::observer::{Observer, SceneSource};
-use spatialnav_env::task::metrics::{score_episode, summarize};
-use spatialnav_env::{Action, DiscreteSim, DiscreteWorld, EpisodeScore};
+use spatialnav_env::task::metrics::continuous::ContinuousScore;
+use spatialnav_env::EpisodeScore;
 
 use crate::error::{PolicyError, Result};
-use crate::policy::{Agent, Decision, Needs, Policy, Telemetry};
+use crate::llm::tally::{self, Tally};
+use crate::policy::{Agent, Needs, Policy, Telemetry};
+
+pub use graph::{observe, run_episode};
+pub use writer::{RolloutWriter, RUN_SCHEMA};
 
 /// Which episodes a rollout runs, and how.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -44,7 +58,7 @@ pub struct RolloutConfig {
     /// Episodes in flight at once (1 = one after another on the calling thread).
     pub concurrency: usize,
     /// Where the scenes of the observations are (needed when the policy asks for any
-    /// scene-graph component).
+    /// scene-graph component; a world that knows its own scenes ignores it).
     pub scenes: Option<SceneSource>,
 }
 
@@ -91,38 +105,141 @@ pub struct StepRecord {
     pub telemetry: Telemetry,
 }
 
+/// The way an episode went, in its family's terms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Trajectory {
+    /// On the navigation graph: `[viewpoint, heading, elevation]` per pose, the start first.
+    Graph(Vec<(String, f64, f64)>),
+    /// In continuous space: `[x, y, z, heading]` (world frame) after every low-level action,
+    /// the start first.
+    Continuous(Vec<[f64; 4]>),
+}
+
+impl Trajectory {
+    /// The poses, the start included.
+    pub fn len(&self) -> usize {
+        match self {
+            Trajectory::Graph(t) => t.len(),
+            Trajectory::Continuous(t) => t.len(),
+        }
+    }
+
+    /// Whether there is no pose at all.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// An episode's metrics, in its family's terms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Score {
+    /// The official R2R and REVERIE metrics.
+    Graph(EpisodeScore),
+    /// VLN-CE's metrics.
+    Continuous(ContinuousScore),
+}
+
 /// One finished episode: what the agent did and how it scored.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EpisodeRecord {
-    /// The instruction id.
+    /// The instruction id (the episode id in continuous space).
     pub instr_id: String,
     /// The scan.
     pub scan: String,
     /// The instruction.
     pub instruction: String,
-    /// The poses visited, start first: `[viewpoint, heading, elevation]`.
-    pub trajectory: Vec<(String, f64, f64)>,
+    /// The poses visited.
+    pub trajectory: Trajectory,
+    /// In continuous space, the low-level actions taken (VLN-CE's names), which a waypoint
+    /// decision expands into; empty on the graph.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub actions: Vec<String>,
     /// The object named at STOP (REVERIE).
     #[serde(rename = "predObjId", skip_serializing_if = "Option::is_none")]
     pub pred_obj_id: Option<String>,
     /// Whether the agent called STOP (else the step limit ended the episode).
     pub stopped: bool,
-    /// Every decision, in order.
+    /// Every decision of the policy, in order (none for a low-level baseline, whose decisions
+    /// are its `actions`).
     pub steps: Vec<StepRecord>,
     /// The metrics of the episode.
-    pub score: EpisodeScore,
+    pub score: Score,
 }
 
-/// An [`EpisodeRecord`] as read back from `episodes.jsonl` (its score is computed again).
+/// An [`EpisodeRecord`] as read back from `episodes.jsonl`, before its world scores it again.
 #[derive(Debug, Deserialize)]
-struct StoredEpisode {
-    instr_id: String,
-    trajectory: Vec<(String, f64, f64)>,
-    #[serde(rename = "predObjId", default)]
-    pred_obj_id: Option<String>,
-    stopped: bool,
+pub struct StoredEpisode {
+    /// The instruction id.
+    pub instr_id: String,
+    /// The poses, in the family's form (see [`Trajectory`]).
+    pub trajectory: serde_json::Value,
+    /// The low-level actions (continuous space).
     #[serde(default)]
-    steps: Vec<StepRecord>,
+    pub actions: Vec<String>,
+    /// The object named at STOP.
+    #[serde(rename = "predObjId", default)]
+    pub pred_obj_id: Option<String>,
+    /// Whether the agent called STOP.
+    pub stopped: bool,
+    /// The decisions.
+    #[serde(default)]
+    pub steps: Vec<StepRecord>,
+    /// The score as written (a world reads from it what the poses cannot tell, such as
+    /// collisions).
+    #[serde(default)]
+    pub score: serde_json::Value,
+}
+
+/// What the runner needs of a world: its episodes, how a policy walks one, and how records
+/// are scored, summarised and written as predictions. The discrete graph
+/// ([`spatialnav_env::DiscreteWorld`]) and continuous space
+/// ([`crate::continuous::ContinuousEpisodes`]) implement it.
+pub trait RolloutWorld: Sync {
+    /// How many episodes the split has.
+    fn episode_count(&self) -> usize;
+
+    /// The id of episode `index`, as records and predictions name it.
+    fn episode_id(&self, index: usize) -> &str;
+
+    /// The index of the episode with this id.
+    fn index_of(&self, id: &str) -> Option<usize>;
+
+    /// What the progress bar names: the task and the split.
+    fn label(&self) -> String;
+
+    /// The scenes the observer renders from, when the world knows them itself.
+    fn scenes(&self) -> Option<SceneSource> {
+        None
+    }
+
+    /// Walks episode `index` with `policy` to its end and scores it; `None` when
+    /// `should_stop` turned true between two decisions (the episode is abandoned). `seed` is
+    /// the episode's seed, the one its policy was made with. Returns the record and the
+    /// decisions taken.
+    fn run_episode(
+        &self,
+        index: usize,
+        seed: u64,
+        policy: &mut dyn Policy,
+        needs: &Needs,
+        observer: Option<&Observer>,
+        should_stop: &dyn Fn() -> bool,
+    ) -> Result<Option<(EpisodeRecord, usize)>>;
+
+    /// The record of a stored episode, scored again on this world (a resume).
+    fn rescore(
+        &self,
+        index: usize,
+        stored: StoredEpisode,
+    ) -> std::result::Result<EpisodeRecord, String>;
+
+    /// The mean of each metric over `records`.
+    fn summarize(&self, records: &[EpisodeRecord]) -> BTreeMap<String, f64>;
+
+    /// `predictions.json`: the family's leaderboard form.
+    fn predictions(&self, records: &[EpisodeRecord]) -> serde_json::Value;
 }
 
 /// All episodes of a rollout and their mean metrics.
@@ -143,13 +260,30 @@ pub struct RolloutResult {
     pub decisions: usize,
     /// Wall-clock seconds of this run.
     pub elapsed_s: f64,
+    /// What every LLM client of this process sent while the run ran: the episodes that
+    /// finished, the abandoned ones and plugins' own clients alike.
+    pub sent: Tally,
+    /// The LLM totals of the episodes kept from an earlier run (as [`llm_totals`] counts them).
+    pub kept: serde_json::Value,
 }
 
 impl RolloutResult {
-    /// The LLM totals over every step: `requests`, `cache_hits`, `retries`, `faults`,
-    /// `prompt_tokens`, `completion_tokens`, `cost_usd`, and the faults by kind.
+    /// The LLM totals: over every step of `records` (`requests`, `cache_hits`, `retries`,
+    /// `faults`, `prompt_tokens`, `completion_tokens`, `cost_usd`, `faults_by_kind`), then
+    /// apart what this run `sent` and what the episodes `kept` from an earlier run stand for.
     pub fn llm_totals(&self) -> serde_json::Value {
-        llm_totals(self.records.iter())
+        let mut totals = llm_totals(self.records.iter());
+        totals["kept"] = self.kept.clone();
+        totals["sent"] = serde_json::json!({
+            "requests": self.sent.requests,
+            "retries": self.sent.retries,
+            "cache_hits": self.sent.cache_hits,
+            "failures": self.sent.failures,
+            "prompt_tokens": self.sent.sent_prompt_tokens,
+            "completion_tokens": self.sent.sent_completion_tokens,
+            "cost_usd": self.sent.sent_cost_usd,
+        });
+        totals
     }
 }
 
@@ -176,21 +310,23 @@ fn llm_totals<'a>(records: impl Iterator<Item = &'a EpisodeRecord>) -> serde_jso
     })
 }
 
-/// The episode indices a rollout runs, in the split's order.
-pub fn select_episodes(world: &DiscreteWorld, episodes: Option<usize>, seed: u64) -> Vec<usize> {
-    select_episodes_n(world.len(), episodes, seed)
-}
-
-/// [`select_episodes`] over `len` episodes of any world: all, or a seeded sample of
-/// `episodes` in file order (the paper's 100 R2R-CE and 200 RxR-CE subsets).
-pub fn select_episodes_n(len: usize, episodes: Option<usize>, seed: u64) -> Vec<usize> {
+/// The episode indices a rollout runs, in the split's order: all, or a seeded sample of
+/// `episodes` (the paper's 100 R2R-CE and 200 RxR-CE subsets). Asking for more episodes than
+/// the split has is an error, so that a run never silently runs fewer than it was asked to.
+pub fn select_episodes(len: usize, episodes: Option<usize>, seed: u64) -> Result<Vec<usize>> {
     let mut all: Vec<usize> = (0..len).collect();
-    if let Some(n) = episodes.filter(|&n| n < len) {
-        all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
-        all.truncate(n);
-        all.sort_unstable();
+    match episodes {
+        Some(n) if n > len => Err(PolicyError::Setting(format!(
+            "{n} episodes were asked for, but the split has only {len}: ask for at most {len}, or leave the count out to run them all"
+        ))),
+        Some(n) if n < len => {
+            all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+            all.truncate(n);
+            all.sort_unstable();
+            Ok(all)
+        }
+        _ => Ok(all),
     }
-    all
 }
 
 /// The seed of episode `index`'s policy: a SplitMix64 step over the rollout seed and the index.
@@ -214,108 +350,6 @@ pub fn observer_for(needs: &Needs, scenes: Option<&SceneSource>) -> Result<Optio
     Ok(Some(Observer::new(needs.observation, scenes.clone())?))
 }
 
-/// What the policy sees in `sim` now, with `history` the way walked so far: the components
-/// `observer` builds, and the goal when `needs` says so.
-pub fn observe(
-    sim: &DiscreteSim,
-    observer: Option<&Observer>,
-    needs: &Needs,
-    history: Vec<HistoryStep>,
-) -> Result<Observation> {
-    let components = match observer {
-        Some(o) => o.observe(&sim.place())?,
-        None => Default::default(),
-    };
-    Ok(sim.observation_with_history(components, needs.privileged, history))
-}
-
-/// The action string of a decision in `sim` (before it is taken).
-fn action_string(sim: &DiscreteSim, action: &Action) -> String {
-    match action {
-        Action::Stop { .. } => "STOP".into(),
-        Action::Stay => "STAY".into(),
-        Action::Move(k) => sim
-            .candidates()
-            .get(*k)
-            .map(|c| sim.graph().viewpoint(c.viewpoint).id.clone())
-            .unwrap_or_else(|| format!("#{k}")),
-    }
-}
-
-fn record_of(sim: &DiscreteSim, steps: Vec<StepRecord>, stopped: bool) -> Result<EpisodeRecord> {
-    let ids = sim.trajectory_ids();
-    let score = score_episode(sim.episode(), sim.graph(), &ids, sim.predicted_object())?;
-    let trajectory = ids
-        .into_iter()
-        .zip(sim.trajectory())
-        .map(|(id, s)| (id, s.heading, s.elevation))
-        .collect();
-    let e = sim.episode();
-    Ok(EpisodeRecord {
-        instr_id: e.instr_id.clone(),
-        scan: e.scan.clone(),
-        instruction: e.instruction.clone(),
-        trajectory,
-        pred_obj_id: sim.predicted_object().map(str::to_string),
-        stopped,
-        steps,
-        score,
-    })
-}
-
-/// Runs one episode of `world` with `policy` to its end and scores it; `None` when
-/// `should_stop` turned true between two decisions (the episode is abandoned).
-pub fn run_episode(
-    world: &DiscreteWorld,
-    index: usize,
-    policy: &mut dyn Policy,
-    needs: &Needs,
-    observer: Option<&Observer>,
-    should_stop: &dyn Fn() -> bool,
-) -> Result<Option<(EpisodeRecord, usize)>> {
-    let mut sim = world.start(index)?;
-    let mut obs = observe(&sim, observer, needs, Vec::new())?;
-    policy.reset(&obs)?;
-    let mut stopped = false;
-    let mut steps = Vec::new();
-    while !sim.is_done() {
-        if should_stop() {
-            return Ok(None);
-        }
-        let Decision {
-            action,
-            thought,
-            telemetry,
-        } = policy.act(&obs)?;
-        let step = StepRecord {
-            action: action_string(&sim, &action),
-            object: match &action {
-                Action::Stop { object } => object.clone(),
-                _ => None,
-            },
-            thought,
-            telemetry,
-        };
-        let before = sim.trajectory().len();
-        let outcome = sim.step(&action).map_err(|e| PolicyError::Act {
-            instr_id: sim.episode().instr_id.clone(),
-            message: e.to_string(),
-        })?;
-        if sim.trajectory().len() > before {
-            obs.history.extend(sim.history_step());
-        }
-        steps.push(step);
-        if !sim.is_done() {
-            // The history moves from one observation to the next: each step costs the same
-            // however long the episode is.
-            obs = observe(&sim, observer, needs, std::mem::take(&mut obs.history))?;
-        }
-        stopped = matches!(action, Action::Stop { .. }) && outcome.terminated;
-    }
-    let decisions = steps.len();
-    Ok(Some((record_of(&sim, steps, stopped)?, decisions)))
-}
-
 /// Runs an agent over the episodes of a world, skipping those in `done` (kept from an
 /// earlier run, in the result). `on_record` is called as each episode finishes, from the
 /// worker that ran it. When `stop` is requested (or a policy reports
@@ -323,7 +357,7 @@ pub fn run_episode(
 /// finished ones, with `interrupted` set. The first failure stops the other workers and is
 /// returned.
 pub fn rollout_resuming(
-    world: &DiscreteWorld,
+    world: &dyn RolloutWorld,
     agent: &Agent,
     config: &RolloutConfig,
     done: Vec<EpisodeRecord>,
@@ -331,14 +365,16 @@ pub fn rollout_resuming(
     stop: &StopSignal,
 ) -> Result<RolloutResult> {
     let start = Instant::now();
-    let planned = select_episodes(world, config.episodes, config.seed);
+    let sent_before = tally::process();
+    let planned = select_episodes(world.episode_count(), config.episodes, config.seed)?;
     let kept: HashSet<&str> = done.iter().map(|r| r.instr_id.as_str()).collect();
     let todo: Vec<usize> = planned
         .iter()
         .copied()
-        .filter(|&i| !kept.contains(world.episodes()[i].instr_id.as_str()))
+        .filter(|&i| !kept.contains(world.episode_id(i)))
         .collect();
-    let observer = observer_for(&agent.needs, config.scenes.as_ref())?;
+    let scenes = world.scenes().or_else(|| config.scenes.clone());
+    let observer = observer_for(&agent.needs, scenes.as_ref())?;
     let failed = AtomicBool::new(false);
     let first_error: Mutex<Option<PolicyError>> = Mutex::new(None);
     let finished: Mutex<Vec<(usize, EpisodeRecord, usize)>> = Mutex::new(Vec::new());
@@ -348,18 +384,17 @@ pub fn rollout_resuming(
         while !should_stop() {
             let k = next.fetch_add(1, Ordering::Relaxed);
             let Some(&index) = todo.get(k) else { break };
-            let outcome = agent
-                .make(episode_seed(config.seed, index))
-                .and_then(|mut policy| {
-                    run_episode(
-                        world,
-                        index,
-                        policy.as_mut(),
-                        &agent.needs,
-                        observer.as_ref(),
-                        &should_stop,
-                    )
-                });
+            let seed = episode_seed(config.seed, index);
+            let outcome = agent.make(seed).and_then(|mut policy| {
+                world.run_episode(
+                    index,
+                    seed,
+                    policy.as_mut(),
+                    &agent.needs,
+                    observer.as_ref(),
+                    &should_stop,
+                )
+            });
             match outcome {
                 Ok(Some((record, n))) => {
                     on_record(&record);
@@ -396,8 +431,9 @@ pub fn rollout_resuming(
     let mut fresh = finished.into_inner().expect("finished episodes poisoned");
     fresh.sort_by_key(|(i, _, _)| *i);
     let decisions: usize = fresh.iter().map(|(_, _, n)| n).sum::<usize>()
-        + done.iter().map(|r| r.steps.len()).sum::<usize>();
+        + done.iter().map(decisions_of).sum::<usize>();
     let resumed = done.len();
+    let kept_llm = llm_totals(done.iter());
     let mut records: Vec<(usize, EpisodeRecord)> = done
         .into_iter()
         .filter_map(|r| world.index_of(&r.instr_id).map(|i| (i, r)))
@@ -405,21 +441,31 @@ pub fn rollout_resuming(
         .collect();
     records.sort_by_key(|(i, _)| *i);
     let records: Vec<EpisodeRecord> = records.into_iter().map(|(_, r)| r).collect();
-    let scores: Vec<EpisodeScore> = records.iter().map(|r| r.score.clone()).collect();
     Ok(RolloutResult {
-        summary: summarize(world.task(), &scores),
+        summary: world.summarize(&records),
         planned: planned.len(),
         resumed,
         interrupted: records.len() < planned.len(),
         records,
         decisions,
         elapsed_s: start.elapsed().as_secs_f64(),
+        sent: tally::process().since(&sent_before),
+        kept: kept_llm,
     })
+}
+
+/// The decisions a record holds: its policy's steps, or a low-level baseline's actions.
+fn decisions_of(r: &EpisodeRecord) -> usize {
+    if r.steps.is_empty() {
+        r.actions.len()
+    } else {
+        r.steps.len()
+    }
 }
 
 /// [`rollout_resuming`] with nothing kept: every planned episode runs.
 pub fn rollout(
-    world: &DiscreteWorld,
+    world: &dyn RolloutWorld,
     agent: &Agent,
     config: &RolloutConfig,
     on_record: &(dyn Fn(&EpisodeRecord) + Sync),
@@ -428,270 +474,21 @@ pub fn rollout(
     rollout_resuming(world, agent, config, Vec::new(), on_record, stop)
 }
 
-/// Streams a rollout to a folder: `episodes.jsonl` (one record per line, as episodes finish),
-/// then `predictions.json` (leaderboard format) and `metrics.json`.
-#[derive(Debug)]
-pub struct RolloutWriter {
-    dir: PathBuf,
-    episodes: Mutex<BufWriter<File>>,
-    /// The folder's lock, held while the writer lives.
-    _lock: Option<File>,
-}
-
-/// The schema of `run.json`, the identity of a run that a resume must match.
-pub const RUN_SCHEMA: &str = "spatialnav.run/1";
-
-fn out_err(path: &Path, e: impl std::fmt::Display) -> PolicyError {
-    PolicyError::Output {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
-
-impl RolloutWriter {
-    /// Creates the folder and a new, empty `episodes.jsonl`.
-    pub fn create(dir: &Path) -> Result<Self> {
-        std::fs::create_dir_all(dir).map_err(|e| out_err(dir, e))?;
-        let path = dir.join("episodes.jsonl");
-        let file = File::create(&path).map_err(|e| out_err(&path, e))?;
-        Ok(Self {
-            dir: dir.to_path_buf(),
-            episodes: Mutex::new(BufWriter::new(file)),
-            _lock: None,
-        })
-    }
-
-    /// Opens `dir` for the run `identity` (what must be equal for a resume: the env, split,
-    /// policy, seed, episode count, …), written to `run.json`. When `dir` already holds that
-    /// run, its finished episodes are kept and returned (scored again on `world`): a torn last
-    /// line, left by a kill mid-write, is dropped, and new episodes are appended after the
-    /// kept ones. A folder of another run is an error that says what differs.
-    pub fn open(
-        dir: &Path,
-        world: &DiscreteWorld,
-        planned: &[usize],
-        identity: &BTreeMap<String, serde_json::Value>,
-    ) -> Result<(Self, Vec<EpisodeRecord>)> {
-        std::fs::create_dir_all(dir).map_err(|e| out_err(dir, e))?;
-        let run_path = dir.join("run.json");
-        let episodes_path = dir.join("episodes.jsonl");
-        let mut identity = identity.clone();
-        identity.insert("schema".into(), RUN_SCHEMA.into());
-        // Only the complete lines count: a kill mid-write leaves a torn last line, which may
-        // end inside a multi-byte character, so the file is cut at its last newline before
-        // it is decoded.
-        let previous_text = match std::fs::read(&episodes_path) {
-            Ok(bytes) => {
-                let good = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-                String::from_utf8(bytes[..good].to_vec()).map_err(|e| {
-                    out_err(
-                        &episodes_path,
-                        format!("not UTF-8 text before its last line ({e})"),
-                    )
-                })?
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-            Err(e) => return Err(out_err(&episodes_path, e)),
-        };
-        // One run per folder at a time: a second one would interleave its lines with ours.
-        let lock_path = dir.join(".lock");
-        let lock = File::create(&lock_path).map_err(|e| out_err(&lock_path, e))?;
-        if let Err(e) = lock.try_lock() {
-            return Err(PolicyError::Setting(format!(
-                "{} is in use by another run ({e}); wait for it, or use another --out",
-                dir.display()
-            )));
-        }
-        if run_path.exists() {
-            let text = std::fs::read_to_string(&run_path).map_err(|e| out_err(&run_path, e))?;
-            let old: BTreeMap<String, serde_json::Value> =
-                serde_json::from_str(&text).map_err(|e| out_err(&run_path, e))?;
-            let differs = identity
-                .keys()
-                .chain(old.keys())
-                .find(|k| identity.get(*k) != old.get(*k));
-            if let Some(key) = differs {
-                let show = |v: Option<&serde_json::Value>| {
-                    v.map_or("(none)".to_string(), |v| v.to_string())
-                };
-                return Err(PolicyError::Setting(format!(
-                    "{} holds a run of another setup ({key} was {}, is now {}): a run resumes only with the same command; use another --out or remove that folder",
-                    dir.display(),
-                    show(old.get(key)),
-                    show(identity.get(key)),
-                )));
-            }
-        } else if !previous_text.trim().is_empty() {
-            return Err(PolicyError::Setting(format!(
-                "{} holds episodes.jsonl but no run.json, so it cannot be resumed; use another --out or remove that folder",
-                dir.display()
-            )));
-        }
-        let text = serde_json::to_string_pretty(&identity).expect("json serialises") + "\n";
-        std::fs::write(&run_path, text).map_err(|e| out_err(&run_path, e))?;
-        let (kept, good_len) = Self::kept_episodes(&episodes_path, &previous_text, world, planned)?;
-        // Drop a torn last line, then append after the kept ones.
-        OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&episodes_path)
-            .and_then(|f| f.set_len(good_len as u64))
-            .map_err(|e| out_err(&episodes_path, e))?;
-        let file = OpenOptions::new()
-            .append(true)
-            .open(&episodes_path)
-            .map_err(|e| out_err(&episodes_path, e))?;
-        Ok((
-            Self {
-                dir: dir.to_path_buf(),
-                episodes: Mutex::new(BufWriter::new(file)),
-                _lock: Some(lock),
-            },
-            kept,
-        ))
-    }
-
-    /// The episodes of an earlier run's `episodes.jsonl` and the length of its complete
-    /// lines.
-    fn kept_episodes(
-        path: &Path,
-        text: &str,
-        world: &DiscreteWorld,
-        planned: &[usize],
-    ) -> Result<(Vec<EpisodeRecord>, usize)> {
-        let good_len = text.rfind('\n').map_or(0, |i| i + 1);
-        let planned: HashSet<usize> = planned.iter().copied().collect();
-        let mut seen: HashMap<String, usize> = HashMap::new();
-        let mut kept = Vec::new();
-        for (n, line) in text[..good_len].lines().enumerate() {
-            let at = |message: String| out_err(path, format!("line {}: {message}", n + 1));
-            if line.trim().is_empty() {
-                continue;
-            }
-            let stored: StoredEpisode = serde_json::from_str(line)
-                .map_err(|e| at(format!("not an episode record ({e})")))?;
-            let index = world
-                .index_of(&stored.instr_id)
-                .filter(|i| planned.contains(i))
-                .ok_or_else(|| {
-                    at(format!(
-                        "episode {} is not one this run plans",
-                        stored.instr_id
-                    ))
-                })?;
-            if let Some(first) = seen.insert(stored.instr_id.clone(), n + 1) {
-                return Err(at(format!(
-                    "episode {} again (first on line {first})",
-                    stored.instr_id
-                )));
-            }
-            let episode = &world.episodes()[index];
-            let graph = world
-                .graph(&episode.scan)
-                .ok_or_else(|| at(format!("scan {} has no graph", episode.scan)))?;
-            let ids: Vec<String> = stored
-                .trajectory
-                .iter()
-                .map(|(v, _, _)| v.clone())
-                .collect();
-            let score = score_episode(episode, graph, &ids, stored.pred_obj_id.as_deref())
-                .map_err(|e| at(e.to_string()))?;
-            kept.push(EpisodeRecord {
-                instr_id: stored.instr_id,
-                scan: episode.scan.clone(),
-                instruction: episode.instruction.clone(),
-                trajectory: stored.trajectory,
-                pred_obj_id: stored.pred_obj_id,
-                stopped: stored.stopped,
-                steps: stored.steps,
-                score,
-            });
-        }
-        Ok((kept, good_len))
-    }
-
-    /// Appends one episode record to `episodes.jsonl` and flushes it, so that a crashed or
-    /// interrupted run keeps every finished episode.
-    pub fn write_episode(&self, record: &EpisodeRecord) -> Result<()> {
-        let line = serde_json::to_string(record).expect("records serialise");
-        let mut f = self.episodes.lock().expect("episode writer poisoned");
-        writeln!(f, "{line}")
-            .and_then(|_| f.flush())
-            .map_err(|e| PolicyError::Output {
-                path: self.dir.join("episodes.jsonl"),
-                message: e.to_string(),
-            })
-    }
-
-    /// Writes `predictions.json` and `metrics.json` (the summary plus `extra` fields).
-    pub fn finish(
-        &self,
-        result: &RolloutResult,
-        extra: &BTreeMap<String, serde_json::Value>,
-    ) -> Result<()> {
-        let predictions: Vec<serde_json::Value> = result
-            .records
-            .iter()
-            .map(|r| {
-                let mut p = serde_json::json!({
-                    "instr_id": r.instr_id,
-                    "trajectory": r.trajectory.iter().map(|(v, h, e)| serde_json::json!([v, h, e])).collect::<Vec<_>>(),
-                });
-                if let Some(o) = &r.pred_obj_id {
-                    // REVERIE object ids are integers in the official files.
-                    p["predObjId"] = o.parse::<i64>().map(serde_json::Value::from).unwrap_or_else(|_| o.clone().into());
-                }
-                p
-            })
-            .collect();
-        let mut metrics: BTreeMap<String, serde_json::Value> = result
-            .summary
-            .iter()
-            .map(|(k, v)| (k.clone(), (*v).into()))
-            .collect();
-        metrics.insert("episodes".into(), result.records.len().into());
-        // A stopped run says so, so that nobody reads its metrics as the whole split's.
-        metrics.insert("partial".into(), result.interrupted.into());
-        metrics.insert("episodes_planned".into(), result.planned.into());
-        metrics.insert("episodes_resumed".into(), result.resumed.into());
-        metrics.insert("decisions".into(), result.decisions.into());
-        metrics.insert("llm".into(), result.llm_totals());
-        metrics.insert("elapsed_s".into(), result.elapsed_s.into());
-        metrics.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
-        for (name, value) in [
-            ("predictions.json", serde_json::Value::from(predictions)),
-            (
-                "metrics.json",
-                serde_json::to_value(metrics).expect("metrics serialise"),
-            ),
-        ] {
-            let path = self.dir.join(name);
-            let text = serde_json::to_string_pretty(&value).expect("json serialises");
-            std::fs::write(&path, text + "\n").map_err(|e| PolicyError::Output {
-                path,
-                message: e.to_string(),
-            })?;
-        }
-        Ok(())
-    }
-}
-
 /// Runs a rollout, streaming it into `dir` with a progress bar on stderr (hidden when stderr is
 /// not a terminal: ETA, tokens and cost), and writes the final files (also when `stop` ended
 /// it early: then they hold the finished episodes and `metrics.json` says `"partial": true`).
 /// The same call on the same `dir` resumes a killed run (see [`RolloutWriter::open`]);
 /// `identity` is what must match for that, and goes into `metrics.json` with `extra`.
 pub fn rollout_to_dir(
-    world: &DiscreteWorld,
+    world: &dyn RolloutWorld,
     agent: &Agent,
     config: &RolloutConfig,
-    dir: &Path,
+    dir: &std::path::Path,
     identity: &BTreeMap<String, serde_json::Value>,
     extra: &BTreeMap<String, serde_json::Value>,
     stop: &StopSignal,
 ) -> Result<RolloutResult> {
-    let planned = select_episodes(world, config.episodes, config.seed);
+    let planned = select_episodes(world.episode_count(), config.episodes, config.seed)?;
     let (writer, kept) = RolloutWriter::open(dir, world, &planned, identity)?;
     let bar = indicatif::ProgressBar::new(planned.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
@@ -699,12 +496,7 @@ pub fn rollout_to_dir(
         )
         .expect("valid template"),
     );
-    bar.set_prefix(format!(
-        "{} {} {}",
-        agent.name,
-        world.task().name(),
-        world.episode_set().split
-    ));
+    bar.set_prefix(format!("{} {}", agent.name, world.label()));
     bar.set_position(kept.len() as u64);
     bar.reset_eta();
     let usage = Mutex::new(llm_counts(kept.iter()));
@@ -736,7 +528,7 @@ pub fn rollout_to_dir(
     let result = result?;
     let mut extra = extra.clone();
     extra.extend(identity.iter().map(|(k, v)| (k.clone(), v.clone())));
-    writer.finish(&result, &extra)?;
+    writer.finish(world, &result, &extra)?;
     Ok(result)
 }
 
@@ -760,5 +552,16 @@ mod tests {
         assert_eq!(episode_seed(3, 7), episode_seed(3, 7));
         assert_ne!(episode_seed(3, 7), episode_seed(3, 8));
         assert_ne!(episode_seed(3, 7), episode_seed(4, 7));
+    }
+
+    #[test]
+    fn a_sample_larger_than_the_split_is_refused() {
+        assert_eq!(select_episodes(5, None, 0).unwrap(), vec![0, 1, 2, 3, 4]);
+        assert_eq!(select_episodes(5, Some(5), 0).unwrap().len(), 5);
+        assert_eq!(select_episodes(5, Some(2), 0).unwrap().len(), 2);
+        let e = select_episodes(300, Some(100_000), 0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("100000") && e.contains("only 300"), "{e}");
     }
 }

@@ -33,17 +33,25 @@ def evaluate_world(
     """Score a prediction file against a loaded world's episodes (the built-in houses too)."""
 
 def rollout(
-    world: World,
+    world: World | ContinuousWorld,
     policy: str | Any,
     out_dir: str | None = None,
     episodes: int | None = None,
     seed: int = 0,
-    threads: int = 1,
-    max_candidates: int = 16,
-    extra: dict[str, str] | None = None,
+    concurrency: int = 1,
+    llm: Any = None,
+    fallback: str = "nearest-heading",
+    identity: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
+    template_dir: str | None = None,
+    waypoints: bool = False,
 ) -> dict[str, Any]:
-    """Run a policy over a world; Ctrl-C writes the finished episodes (partial) and raises
-    KeyboardInterrupt. A Python policy has ``reset(info)`` and ``act(obs)`` or ``act(obs, info)``."""
+    """Run a policy over a world of any env family (``waypoints``: a continuous ``-Waypoint``
+    id); Ctrl-C writes the finished episodes (partial) and raises KeyboardInterrupt. A Python
+    policy has ``act(obs)`` and optionally ``reset(obs)``."""
+
+def metric_names(task: str) -> list[tuple[str, str]]:
+    """The summary metrics of a task in report order, each with its unit (``m``, ``%`` or ``""``)."""
 
 def policy_names() -> list[tuple[str, str]]: ...
 def bench_vec_steps(world: World, num_envs: int, threads: int, seconds: float = 1.0) -> float: ...
@@ -250,7 +258,12 @@ class ContinuousWorld:
     @staticmethod
     def from_dataset(data_dir: str, split: str, task: str = "r2r-ce") -> ContinuousWorld:
         """A split of a dataset from ``spatialnav generate`` carried into continuous space."""
-    def evaluate(self, predictions: str) -> dict[str, float]: ...
+    def evaluate(self, predictions: str, subset: bool = False) -> dict[str, Any]:
+        """``{"summary", "episodes", "warnings"}``; ``subset`` scores only the episodes given."""
+    @property
+    def split(self) -> str: ...
+    @property
+    def data_source(self) -> str: ...
     def write_vlnce(self, data_dir: str, split: str) -> list[str]: ...
     def mesh_notes(self) -> list[str]:
         """What cleaning each scene's mesh dropped, for the scenes with degenerate triangles."""
@@ -298,15 +311,4 @@ class ContinuousVecEnv:
     def instructions(self) -> list[str]: ...
 
 def continuous_reward(before: float, after: float, stopped: bool) -> float: ...
-def continuous_rollout(
-    world: ContinuousWorld,
-    policy: str,
-    out_dir: str,
-    episodes: int | None = None,
-    seed: int = 0,
-    identity: dict[str, Any] | None = None,
-    waypoints: bool = False,
-    llm: Any = None,
-    concurrency: int = 2,
-) -> dict[str, float]: ...
 def bench_continuous(seed: int = 1, steps: int = 20_000, compass_steps: int = 60) -> dict[str, float]: ...

@@ -60,23 +60,24 @@ DATA_HELP = (
     "REVERIE BBox files"
 )
 
-METRIC_ORDER = {
-    "r2r": ["TL", "NE", "OE", "OSR", "SR", "SPL", "nDTW", "SDTW", "CLS"],
-    "reverie": ["TL", "OSR", "SR", "SPL", "RGS", "RGSPL"],
-}
-
 
 def format_table(title: str, summary: dict, task: str, episodes: int) -> str:
-    """A readable metrics table: lengths in metres, ratios in percent."""
-    lines = [title, f"{'metric':<8}{'value':>10}"]
-    for key in METRIC_ORDER[task]:
+    """A readable metrics table in the task's report order (from Rust): lengths in metres,
+    counts as they are, ratios in percent."""
+    lines = [title, f"{'metric':<12}{'value':>10}"]
+    for key, unit in _core.metric_names(task):
         if key not in summary:
             continue
         value = summary[key]
-        shown = f"{value:10.2f}" if key in ("TL", "NE", "OE") else f"{100 * value:9.2f}%"
-        lines.append(f"{key:<8}{shown}")
-    lines.append(f"{'episodes':<8}{episodes:>10d}")
+        shown = f"{100 * value:9.2f}%" if unit == "%" else f"{value:10.2f}"
+        lines.append(f"{key:<12}{shown}")
+    lines.append(f"{'episodes':<12}{episodes:>10d}")
     return "\n".join(lines)
+
+
+def summary_json(summary: dict, task: str) -> dict:
+    """The summary in the task's report order, as ``--json`` prints it."""
+    return {key: summary[key] for key, _ in _core.metric_names(task) if key in summary}
 
 
 def int_at_least(minimum: int):
@@ -121,28 +122,25 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         # A waypoint run's predictions hold every low-level step too: scored the same way.
         kwargs = CONTINUOUS_ENV_IDS[args.env]
         world = continuous_world_of(args, kwargs)
-        summary = world.evaluate(args.predictions)
-        if args.json:
-            print(json.dumps(summary))
-        else:
-            for key, value in summary.items():
-                print(f"{key:<12}{value:>10.4f}")
-        return 0
-    if args.env is not None:
-        if args.task is not None and args.task != env_kwargs(args.env)["task"]:
-            raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
-        world, task = open_env_world(args.env, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
-    elif args.task is None or args.split is None:
-        raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
+        task = kwargs["task"]
+        report = world.evaluate(args.predictions, args.subset)
+        split = args.split or ("val_unseen" if kwargs.get("source") == "data" else _core.BUILTIN_SPLIT)
     else:
-        # open_world's own rule: split builtin without a data directory is the built-in houses.
-        task = args.task
-        world = open_world(None, task, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
-    split = world.split
-    report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
+        if args.env is not None:
+            if args.task is not None and args.task != env_kwargs(args.env)["task"]:
+                raise _core.SpatialNavError(f"--task {args.task} disagrees with --env {args.env}")
+            world, task = open_env_world(args.env, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
+        elif args.task is None or args.split is None:
+            raise _core.SpatialNavError("give --env (any id rollout runs), or --task with --split")
+        else:
+            # open_world's own rule: split builtin without a data directory is the built-in houses.
+            task = args.task
+            world = open_world(None, task, args.split, args.data_dir, _core.DEFAULT_MAX_STEPS)
+        split = world.split
+        report = _core.evaluate_world(world, args.predictions, args.subset, args.per_episode)
     for warning in report["warnings"]:
         print(f"spatialnav: warning: {warning}", file=sys.stderr)
-    summary = {k: report["summary"][k] for k in METRIC_ORDER[task] if k in report["summary"]}
+    summary = summary_json(report["summary"], task)
     if args.json:
         print(json.dumps({**summary, "episodes": report["episodes"]}))
     else:
@@ -318,15 +316,6 @@ def observation_is_needed(policy) -> bool:
     return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects"))
 
 
-def format_llm_line(llm: dict) -> str:
-    faults = ", ".join(f"{k} {v}" for k, v in llm["faults_by_kind"].items()) or "none"
-    return (
-        f"LLM: {llm['requests']} requests, {llm['cache_hits']} cache hits, {llm['retries']} retries, "
-        f"{llm['prompt_tokens']:,} prompt + {llm['completion_tokens']:,} completion tokens, "
-        f"${llm['cost_usd']:.4f}; faults: {faults}"
-    )
-
-
 def continuous_world_of(args: argparse.Namespace, kwargs: dict):
     """The continuous world a continuous id runs: the built-in houses, or a data directory's
     R2R-CE or RxR-CE files with their scenes' meshes."""
@@ -347,60 +336,56 @@ def continuous_world_of(args: argparse.Namespace, kwargs: dict):
     return continuous_world(kwargs["task"])
 
 
-def cmd_rollout_continuous(args: argparse.Namespace) -> int:
-    """``rollout`` on a continuous id: the low-level baselines, or any policy choosing waypoints
-    (on a low-level id they are executed as its low-level actions, VLN-CE's high-to-low)."""
-    kwargs = CONTINUOUS_ENV_IDS[args.env]
-    world = continuous_world_of(args, kwargs)
-    for note in world.mesh_notes():
-        print(f"spatialnav: warning: {note}", file=sys.stderr)
-    source = (args.data_dir or _core.default_data_dir()) if kwargs.get("source") == "data" else "builtin"
-    identity = {"env": args.env, "policy": args.policy, "seed": args.seed, "data_source": source}
-    llm = llm_client(args, required=args.policy in llm_policy_names())
-    identity["llm_model"] = llm.model if llm else None
-    with interruptible():
-        summary = _core.continuous_rollout(
-            world,
-            args.policy,
-            args.out,
-            args.episodes,
-            args.seed,
-            identity,
-            kwargs["waypoints"],
-            llm,
-            args.concurrency,
+def format_llm_line(llm: dict) -> str:
+    """The summary's LLM line: what this run sent, and what its episodes stand for (a resumed
+    run's kept episodes were paid for by an earlier run). A report without a ``sent`` part
+    (the scene-graph commands') was all sent now."""
+    sent = llm.get("sent", llm)
+    faults = ", ".join(f"{k} {v}" for k, v in llm["faults_by_kind"].items()) or "none"
+    line = (
+        f"LLM: {sent['requests']} requests sent by this run ({sent['retries']} retries), "
+        f"{sent['prompt_tokens']:,} prompt + {sent['completion_tokens']:,} completion tokens, "
+        f"${sent['cost_usd']:.4f}; {llm['cache_hits']} cache hits; faults: {faults}"
+    )
+    kept = llm.get("kept")
+    if kept and (kept["requests"] or kept["cache_hits"]):
+        line += (
+            f"\n     the episodes kept from the earlier run stand for {kept['requests']} more "
+            f"requests, {kept['prompt_tokens']:,} + {kept['completion_tokens']:,} tokens, "
+            f"${kept['cost_usd']:.4f}"
         )
-    if args.json:
-        print(json.dumps(summary))
-        return 0
-    print(f"{args.env} builtin, policy {args.policy}, seed {args.seed} -> {args.out}")
-    print(f"{'metric':<12}{'value':>8}")
-    for key in ("TL", "NE", "OSR", "SR", "SPL", "nDTW", "SDTW", "collisions", "steps"):
-        value = summary[key]
-        shown = f"{100 * value:.2f}%" if key in ("OSR", "SR", "SPL", "nDTW", "SDTW") else f"{value:.2f}"
-        print(f"{key:<12}{shown:>8}")
-    print(f"{'episodes':<12}{int(summary['episodes']):>8}")
-    return 0
+    return line
 
 
 def cmd_rollout(args: argparse.Namespace) -> int:
-    if args.env in CONTINUOUS_ENV_IDS:
-        return cmd_rollout_continuous(args)
-    world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
+    """``rollout`` on any env id: the one runner streams, resumes, stops on Ctrl-C and accounts
+    every family alike; the family only decides the world (and, in continuous space, whether
+    the id is a ``-Waypoint`` one)."""
     config = parse_policy_config(args.policy_config)
     policy = load_policy(args.policy, config)
-    if observation_is_needed(policy):
-        check_scenes(world, f"--policy {args.policy}", _core.policy_observation(policy))
+    continuous = CONTINUOUS_ENV_IDS.get(args.env)
+    if continuous is not None:
+        world = continuous_world_of(args, continuous)
+        for note in world.mesh_notes():
+            print(f"spatialnav: warning: {note}", file=sys.stderr)
+        task, split, source = continuous["task"], world.split, world.data_source
+    else:
+        world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
+        if observation_is_needed(policy):
+            check_scenes(world, f"--policy {args.policy}", _core.policy_observation(policy))
+        split = world.split
     llm = llm_client(args, required=isinstance(policy, str) and policy in llm_policy_names())
     identity = {
         "env": args.env,
         "policy": args.policy,
         "policy_config": config,
-        "max_steps": args.max_steps,
+        "max_steps": args.max_steps if continuous is None else None,
         "llm_model": llm.model if llm else None,
         "llm_max_tokens": args.llm_max_tokens,
         "fallback": args.fallback,
     }
+    if continuous is not None:
+        identity["data_source"] = source
     if isinstance(policy, str) and config.get("template_dir"):
         # An edited prompt folder is a different run: its contents are part of the identity.
         identity["template_sha256"] = folder_sha256(config["template_dir"])
@@ -417,16 +402,18 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             identity,
             None,
             config.get("template_dir") if isinstance(policy, str) else None,
+            bool(continuous and continuous["waypoints"]),
         )
     if args.json:
-        print(json.dumps({**result["summary"], "episodes": result["episodes"], "llm": result["llm"]}))
+        summary = summary_json(result["summary"], task)
+        print(json.dumps({**summary, "episodes": result["episodes"], "llm": result["llm"]}))
     else:
         rate = result["decisions"] / max(result["elapsed_s"], 1e-9)
-        title = f"{args.env} {world.split}, policy {args.policy}, seed {args.seed} -> {args.out}"
+        title = f"{args.env} {split}, policy {args.policy}, seed {args.seed} -> {args.out}"
         print(format_table(title, result["summary"], task, result["episodes"]))
         resumed = f"; {result['resumed']} kept from the earlier run" if result["resumed"] else ""
         print(f"{result['decisions']} decisions in {result['elapsed_s']:.2f} s ({rate:,.0f}/s){resumed}")
-        if llm is not None:
+        if llm is not None or result["llm"]["sent"]["requests"] or result["llm"]["requests"]:
             print(format_llm_line(result["llm"]))
     return 0
 
@@ -750,7 +737,7 @@ def build_parser() -> argparse.ArgumentParser:
         "spatialnav evaluate --env SpatialNav/Synthetic-R2R-v0 --predictions runs/oracle/predictions.json",
     )
     ev.add_argument("--env", help=ENV_HELP)
-    ev.add_argument("--task", choices=sorted(METRIC_ORDER), help="the task, when --env is not given")
+    ev.add_argument("--task", choices=["r2r", "reverie"], help="the task, when --env is not given")
     ev.add_argument("--split", help=SPLIT_HELP)
     ev.add_argument("--predictions", required=True, help='[{"instr_id", "trajectory", "predObjId"?}]')
     ev.add_argument("--data-dir", help=DATA_HELP)

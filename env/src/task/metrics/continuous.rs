@@ -172,6 +172,20 @@ pub fn changed_positions(trajectory: &[[f64; 3]]) -> Vec<[f64; 3]> {
     out
 }
 
+/// The summary keys of a continuous run, in report order.
+pub const CONTINUOUS_METRICS: [&str; 10] = [
+    "TL",
+    "NE",
+    "OSR",
+    "SR",
+    "SPL",
+    "nDTW",
+    "SDTW",
+    "nDTW_exact",
+    "collisions",
+    "steps",
+];
+
 /// What one continuous episode scores.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ContinuousScore {

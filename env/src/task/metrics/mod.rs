@@ -54,6 +54,16 @@ pub fn metric_names(task: Task) -> &'static [&'static str] {
     }
 }
 
+/// How metric `name` is reported: `"m"` for lengths, `""` for counts, `"%"` for ratios
+/// (stored in 0–1, shown in percent).
+pub fn metric_unit(name: &str) -> &'static str {
+    match name {
+        "TL" | "NE" | "OE" => "m",
+        "collisions" | "steps" => "",
+        _ => "%",
+    }
+}
+
 /// The metrics of one episode, by task.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
