@@ -104,7 +104,8 @@ impl Episode {
 pub struct VisibleObject {
     /// The object id within its scan.
     pub obj_id: String,
-    /// The object's name, as annotated.
+    /// The object's name as an agent reads it: the annotated one with Matterport3D's `#`
+    /// word separators as spaces (`ceiling light`, not the file's `ceiling#light`).
     pub name: String,
 }
 
@@ -145,7 +146,7 @@ impl VisibleObjects {
                         .or_default()
                         .push(VisibleObject {
                             obj_id: o.id.clone(),
-                            name: o.raw_name.clone(),
+                            name: o.name.clone(),
                         });
                     if !s.views.is_empty() {
                         out.by_object
@@ -531,5 +532,19 @@ mod tests {
         let p = write(&dir, "R2R_bad3.json", r#"{"a":1}"#);
         let e = EpisodeSet::read_r2r(&p, "bad3").unwrap_err().to_string();
         assert!(e.contains("top level"), "{e}");
+    }
+
+    #[test]
+    fn visible_objects_are_named_with_spaces_not_matterports_hashes() {
+        let file = serde_json::json!({
+            "s_vp1": {"vp1": {"3": {"name": "ceiling#light", "visible_pos": [12], "bbox2d": [[0, 0, 4, 4]]}}}
+        });
+        let visible = VisibleObjects::from_json(Path::new("BBox.json"), &file).unwrap();
+        let names: Vec<&str> = visible
+            .at("s", "vp1")
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect();
+        assert_eq!(names, ["ceiling light"]);
     }
 }
