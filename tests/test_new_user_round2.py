@@ -8,7 +8,97 @@ import json
 import re
 
 import gymnasium as gym
+import numpy as np
+import pytest
+import spatialnav
 from spatialnav.cli import main
+
+CONTINUOUS = ["SpatialNav/Synthetic-R2R-CE-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
+
+
+# -- Gymnasium: rendering on the continuous ids, max_steps ------------------------------------
+
+
+@pytest.mark.parametrize("env_id", CONTINUOUS)
+def test_continuous_rgb_array_renders_a_frame_with_the_default_settings(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    with pytest.raises(gym.error.ResetNeeded):
+        env.unwrapped.render()
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
+    env.step(1)
+    assert env.render().shape == frame.shape
+
+
+def test_continuous_rendering_shows_what_the_settings_observe():
+    env_id = CONTINUOUS[0]
+    compass = gym.make(env_id, render_mode="rgb_array", observations={"panorama": "compass"})
+    obs, _ = compass.reset(seed=0)
+    assert np.array_equal(compass.render(), obs["compass"])
+    both = gym.make(env_id, render_mode="rgb_array", observations="spatialnav", depth=True)
+    obs, _ = both.reset(seed=0)
+    assert np.array_equal(both.render(), obs["spatial_map"])
+    depth = gym.make(env_id, render_mode="rgb_array", depth=True)
+    obs, _ = depth.reset(seed=0)
+    frame = depth.render()
+    h, w, _ = obs["depth"].shape
+    assert frame.shape == (h, w, 3) and frame.dtype == np.uint8
+    # Grey: the three channels agree, and nearer is darker.
+    assert (frame[..., 0] == frame[..., 2]).all()
+    d = obs["depth"][..., 0]
+    assert frame[..., 0][d == d.min()].mean() < frame[..., 0][d == d.max()].mean()
+    with pytest.raises(ValueError, match="render_mode='ansi'"):
+        gym.make(env_id, render_mode="ansi")
+
+
+@pytest.mark.parametrize("env_id", CONTINUOUS)
+def test_continuous_rendering_passes_the_gymnasium_checker(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make(env_id, render_mode="rgb_array").unwrapped)
+    # Without a render mode, the checker makes one of each declared mode through the spec.
+    check_env(gym.make(env_id).unwrapped)
+
+
+def test_record_video_writes_a_continuous_episode(tmp_path):
+    pytest.importorskip("moviepy", reason="RecordVideo needs moviepy (pip install spatialnav[video])")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make("SpatialNav/Synthetic-R2R-CE-Waypoint-v0", render_mode="rgb_array"),
+        str(tmp_path),
+        episode_trigger=lambda _: True,
+    )
+    env.reset(seed=0)
+    for _ in range(8):
+        *_, terminated, truncated, _ = env.step(1)
+        if terminated or truncated:
+            break
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1_000
+
+
+@pytest.mark.parametrize(
+    "env_id", ["SpatialNav/Synthetic-R2R-v0", "SpatialNav/Synthetic-REVERIE-v0", *CONTINUOUS]
+)
+@pytest.mark.parametrize("max_steps", [-1, 0, 2.5])
+def test_a_bad_max_steps_is_named(env_id, max_steps):
+    with pytest.raises(spatialnav.SpatialNavError, match=r"max_steps=.*expected"):
+        gym.make(env_id, max_steps=max_steps)
+
+
+def test_max_steps_on_the_vector_env_and_the_continuous_limit():
+    with pytest.raises(spatialnav.SpatialNavError, match="max_steps=-1"):
+        gym.make_vec("SpatialNav/Synthetic-R2R-v0", 2, vectorization_mode="vector_entry_point", max_steps=-1)
+    env = gym.make(CONTINUOUS[0])
+    limit = env.unwrapped.world.agent()["max_steps"]
+    gym.make(CONTINUOUS[0], max_steps=limit)  # the task's own limit is accepted
+    with pytest.raises(spatialnav.SpatialNavError, match="max_episode_steps"):
+        gym.make(CONTINUOUS[0], max_steps=limit - 1)
+    assert gym.make("SpatialNav/Synthetic-R2R-v0", max_steps=3).unwrapped.world.max_steps == 3
+
 
 # -- observation text -----------------------------------------------------------------------
 

@@ -19,6 +19,15 @@ objects are listed per waypoint.
 (the task's preset: 256×256 for R2R-CE, 640×480 for RxR-CE), ``(H, W, 1)`` float32 in [0, 1];
 a dict replaces some of its settings (``width``, ``height``, ``hfov`` in radians,
 ``min_depth``, ``max_depth``, ``normalize``; unnormalised values are metres).
+
+``render_mode="rgb_array"`` makes ``render()`` return an ``(H, W, 3)`` uint8 frame at the
+agent's exact pose, the first of: the spatial map when the observations have one, the compass
+image when they have it, the depth image as grey (near dark, far light) when ``depth`` is on,
+else a ground-truth spatial map of its own (a 2-D drawing, cheap), so that the default settings
+give a frame too (``RecordVideo``, Gymnasium's checker).
+
+``max_steps`` is the task's (500 low-level actions, VLN-CE's): it may be given only as that
+value; ``gym.make(id, max_episode_steps=N)`` (Gymnasium's ``TimeLimit``) ends episodes sooner.
 """
 
 from __future__ import annotations
@@ -30,7 +39,13 @@ import numpy as np
 from gymnasium import spaces
 
 from spatialnav import _core
-from spatialnav.spaces import component_spaces, instruction_space, observation_config
+from spatialnav.spaces import (
+    check_render_mode,
+    component_spaces,
+    instruction_space,
+    observation_config,
+    render_source,
+)
 
 #: Success: STOP within this geodesic distance of the goal (m), the Rust core's.
 SUCCESS_DISTANCE = _core.CONTINUOUS_SUCCESS_DISTANCE
@@ -39,6 +54,26 @@ SUCCESS_DISTANCE = _core.CONTINUOUS_SUCCESS_DISTANCE
 MAX_WAYPOINTS = _core.MAX_WAYPOINTS
 
 _WORLDS: dict[str, Any] = {}
+
+
+def check_task_max_steps(max_steps, task_max_steps: int) -> None:
+    """Accepts ``max_steps`` only as the task's own limit, with an error that names it and
+    says what is expected otherwise (the limit is the world's agent setting, not the env's)."""
+    if isinstance(max_steps, bool) or max_steps != task_max_steps:
+        raise _core.SpatialNavError(
+            f"max_steps={max_steps!r}: a continuous episode ends after {task_max_steps} low-level "
+            f"actions, the task's limit (VLN-CE's), which is not a setting: expected {task_max_steps} "
+            "or no max_steps; to end episodes sooner use gym.make(id, max_episode_steps=N), "
+            "Gymnasium's TimeLimit"
+        )
+
+
+def depth_frame(depth: np.ndarray, config: dict) -> np.ndarray:
+    """A depth image ``(H, W, 1)`` in ``[config["low"], config["high"]]`` as an ``(H, W, 3)``
+    uint8 grey picture: near dark, far light."""
+    low, high = config["low"], config["high"]
+    grey = np.clip((depth[..., 0] - low) / max(high - low, 1e-9), 0.0, 1.0)
+    return np.repeat(np.round(grey * 255).astype(np.uint8)[..., None], 3, axis=2)
 
 
 def continuous_world(task: str):
@@ -52,7 +87,7 @@ def continuous_world(task: str):
 class ContinuousNavEnv(gym.Env):
     """One continuous episode at a time over a :class:`spatialnav._core.ContinuousWorld`."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(
         self,
@@ -64,6 +99,8 @@ class ContinuousNavEnv(gym.Env):
         data_dir: str | None = None,
         split: str = "val_unseen",
         depth: bool | dict | None = None,
+        render_mode: str | None = None,
+        max_steps: int | None = None,
     ):
         if world is None and source == "data":
             data_dir = data_dir or _core.default_data_dir()
@@ -76,6 +113,9 @@ class ContinuousNavEnv(gym.Env):
         self._sim = _core.ContinuousEnv(self.world)
         self.waypoints = waypoints
         agent = self.world.agent()
+        if max_steps is not None:
+            check_task_max_steps(max_steps, agent["max_steps"])
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         if waypoints:
             self.action_space = spaces.Discrete(MAX_WAYPOINTS + 1)
         else:
@@ -109,6 +149,32 @@ class ContinuousNavEnv(gym.Env):
         self.observation_space = spaces.Dict(entries)
         self._index = 0
         self._distance = 0.0
+        self._last_obs: dict | None = None
+        self._frame_key, self._render_observer = None, None
+        if self.render_mode is not None:
+            self._frame_key, render_config = render_source(self.observation_config)
+            if render_config is not None and self._depth is not None:
+                self._frame_key, render_config = "depth", None
+            if render_config is not None:
+                self._render_observer = _core.Observer(render_config, self._scene_dir)
+
+    def render(self):
+        """The current frame as an ``(H, W, 3)`` uint8 array (``render_mode="rgb_array"``): the
+        spatial map, the compass image or the depth as grey, as the settings have them, else a
+        ground-truth spatial map of its own (see the module's notes)."""
+        if self.render_mode is None:
+            raise gym.error.Error(
+                "render() needs render_mode='rgb_array' at construction, e.g. "
+                "gym.make('SpatialNav/Synthetic-R2R-CE-v0', render_mode='rgb_array')"
+            )
+        if self._last_obs is None:
+            raise gym.error.ResetNeeded("render() before reset(): call reset() first")
+        if self._render_observer is not None:
+            return self._render_observer.observe_continuous(self._sim)[self._frame_key]
+        frame = self._last_obs[self._frame_key]
+        if self._frame_key == "depth":
+            return depth_frame(frame, self._depth.config())
+        return frame
 
     def _obs(self) -> dict[str, Any]:
         s = self._sim.state()
@@ -130,6 +196,7 @@ class ContinuousNavEnv(gym.Env):
             obs.update(self._observer.observe_continuous(self._sim))
         if self._depth is not None:
             obs["depth"] = self._depth.render(self._sim)
+        self._last_obs = obs
         return obs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

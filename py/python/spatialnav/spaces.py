@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 import string
 
 import numpy as np
@@ -11,6 +12,21 @@ from spatialnav import _core
 from spatialnav.registration import BUILTIN, BUILTIN_SPLIT, DATA, DEFAULT_DATA_SPLIT, env_id
 
 _BUILTIN_WORLDS: dict = {}
+
+
+def check_max_steps(max_steps) -> int:
+    """``max_steps`` as a whole number of at least 1, or a ``SpatialNavError`` that names it
+    (the core takes an unsigned count: a negative one would be a bare ``OverflowError``)."""
+    try:
+        steps = None if isinstance(max_steps, bool) else operator.index(max_steps)
+    except TypeError:
+        steps = None
+    if steps is None or steps < 1:
+        raise _core.SpatialNavError(
+            f"max_steps={max_steps!r}: expected a whole number of at least 1, the decisions an "
+            f"episode may take before it truncates (default {_core.DEFAULT_MAX_STEPS})"
+        )
+    return steps
 
 
 def open_world(
@@ -28,6 +44,7 @@ def open_world(
     data directory mean the built-in houses. A split or directory that the source does not
     have is an error that says which id runs it.
     """
+    max_steps = check_max_steps(max_steps)
     if world is not None:
         if world.max_steps != max_steps:
             raise ValueError(f"max_steps={max_steps} but the given world was loaded with {world.max_steps}")
