@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +15,80 @@ import spatialnav
 from spatialnav.cli import main
 
 CONTINUOUS = ["SpatialNav/Synthetic-R2R-CE-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
+
+
+# -- generate over an existing folder ---------------------------------------------------------
+
+
+def generate(out: Path, houses: int, *extra: str) -> int:
+    argv = ["generate", "--houses", str(houses), "--points", "0", "--no-scene-files", "--quiet"]
+    return main([*argv, "--out", str(out), *extra])
+
+
+def test_generate_refuses_a_non_empty_folder_unless_forced(tmp_path, capsys):
+    out = tmp_path / "houses"
+    assert generate(out, 4) == 0
+    before = (out / "dataset.json").read_text()
+    capsys.readouterr()
+    assert generate(out, 2) == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and "--force" in err and "not empty" in err
+    assert (out / "dataset.json").read_text() == before
+    # --force replaces it whole: no house of the old dataset stays beside the new one.
+    assert generate(out, 2, "--force") == 0
+    meta = json.loads((out / "dataset.json").read_text())
+    assert meta["houses"] == 2
+    scenes = {p.name for p in (out / "scenes").iterdir()}
+    assert scenes == set(meta["train_scenes"] + meta["val_unseen_scenes"])
+    assert not list(tmp_path.glob(".houses.generating-*"))
+    capsys.readouterr()
+    run = ["rollout", "--env", "SpatialNav/R2R-v0", "--data-dir", str(out), "--split", "val_unseen"]
+    assert main([*run, "--policy", "oracle", "--out", str(tmp_path / "run"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["SR"] == 1.0
+
+
+def test_a_failed_forced_generate_keeps_the_old_dataset(tmp_path, capsys):
+    out = tmp_path / "houses"
+    assert generate(out, 3) == 0
+    before = (out / "dataset.json").read_text()
+    # The core refuses one house only after the folder was checked: the old dataset stays.
+    assert generate(out, 1, "--force") == 2
+    assert "at least 2 houses" in capsys.readouterr().err
+    assert (out / "dataset.json").read_text() == before
+    assert not list(tmp_path.glob(".houses.generating-*"))
+
+
+def test_generate_force_clears_only_a_dataset(tmp_path, capsys, monkeypatch):
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "thesis.tex").write_text("keep me")
+    assert generate(notes, 2, "--force") == 2
+    err = capsys.readouterr().err
+    assert "no dataset.json" in err and str(notes) in err
+    assert (notes / "thesis.tex").read_text() == "keep me"
+    # Not the current directory, nor one that holds it.
+    out = tmp_path / "houses"
+    assert generate(out, 2) == 0
+    (out / "work").mkdir()
+    monkeypatch.chdir(out / "work")
+    assert generate(out, 2, "--force") == 2
+    assert "current directory" in capsys.readouterr().err
+    assert (out / "dataset.json").exists() and (out / "work").is_dir()
+    # An empty folder needs no --force.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert generate(empty, 2) == 0
+
+
+def test_generate_procthor_refuses_a_non_empty_folder_too(tmp_path, capsys):
+    out = tmp_path / "houses"
+    out.mkdir()
+    (out / "dataset.json").write_text("{}")
+    argv = ["generate", "--procthor", "--data-dir", str(tmp_path), "--out", str(out), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and "--force" in err
+    assert (out / "dataset.json").read_text() == "{}"
 
 
 # -- Gymnasium: rendering on the continuous ids, max_steps ------------------------------------

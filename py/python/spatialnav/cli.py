@@ -12,6 +12,7 @@ import json
 import os
 import pathlib
 import re
+import shutil
 import signal
 import sys
 from collections.abc import Iterator, Sequence
@@ -473,6 +474,41 @@ def add_llm_options(parser: argparse.ArgumentParser, run: bool, fallback: bool =
     )
 
 
+def dataset_staging(out: str, force: bool) -> pathlib.Path | None:
+    """Where ``generate --out`` writes, checked before anything is: ``None`` (``out`` itself)
+    for a new or empty folder; with ``--force``, for a folder that holds a dataset, a fresh
+    sibling folder that replaces it once the new dataset is whole. Anything else is refused,
+    naming the folder: a dataset written over another one mixes the two (the old houses'
+    folders stay beside the new dataset.json)."""
+    folder = pathlib.Path(out)
+    if not folder.exists():
+        return None
+    if not folder.is_dir():
+        raise _core.SpatialNavError(f"--out {out}: this is a file, not a folder")
+    if not any(folder.iterdir()):
+        return None
+    if not force:
+        raise _core.SpatialNavError(
+            f"--out {out}: the folder exists and is not empty; give --force to replace the dataset "
+            "in it, or another --out"
+        )
+    real, cwd = folder.resolve(), pathlib.Path.cwd().resolve()
+    if real == cwd or real in cwd.parents:
+        raise _core.SpatialNavError(
+            f"--out {out} --force: will not clear {real}, which is the current directory or holds it"
+        )
+    if not (real / "dataset.json").is_file():
+        raise _core.SpatialNavError(
+            f"--out {out} --force: {real} holds no dataset.json, so it is not a spatialnav dataset "
+            "and is left alone; empty it yourself, or give another --out"
+        )
+    # Beside it, so that the swap is a rename on one file system.
+    staging = real.parent / f".{real.name}.generating-{os.getpid()}"
+    if staging.exists():
+        shutil.rmtree(staging)
+    return staging
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     procthor_dir = None
     if args.procthor:
@@ -483,21 +519,35 @@ def cmd_generate(args: argparse.Namespace) -> int:
             )
     elif args.data_dir:
         raise _core.SpatialNavError("--data-dir goes with --procthor (procedural houses need no data)")
-    summary = _core.generate_dataset(
-        args.out,
-        args.houses or 0,
-        args.seed,
-        args.points,
-        not args.no_scene_files,
-        not args.quiet,
-        procthor_dir,
-    )
-    if not args.no_scene_files:
-        # The same R2R and RxR episodes in continuous space, as VLN-CE's R2R-CE and RxR-CE files.
-        for split, *_ in summary["records"]:
-            for task in ("r2r-ce", "rxr-ce"):
-                world = _core.ContinuousWorld.from_dataset(summary["dir"], split, task)
-                world.write_vlnce(summary["dir"], split)
+    staging = dataset_staging(args.out, args.force)
+    # With --force the old dataset is removed only once the new one is whole: a failed or
+    # interrupted run (bad arguments found by the core, Ctrl-C) leaves it as it was.
+    folder = str(staging) if staging is not None else args.out
+    try:
+        summary = _core.generate_dataset(
+            folder,
+            args.houses or 0,
+            args.seed,
+            args.points,
+            not args.no_scene_files,
+            not args.quiet,
+            procthor_dir,
+        )
+        if not args.no_scene_files:
+            # The same R2R and RxR episodes in continuous space, as VLN-CE's R2R-CE and RxR-CE files.
+            for split, *_ in summary["records"]:
+                for task in ("r2r-ce", "rxr-ce"):
+                    world = _core.ContinuousWorld.from_dataset(folder, split, task)
+                    world.write_vlnce(folder, split)
+    except BaseException:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        raise
+    if staging is not None:
+        real = pathlib.Path(args.out).resolve()
+        shutil.rmtree(real)
+        os.replace(staging, real)
+    summary["dir"] = args.out
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -818,7 +868,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ge.add_argument("--data-dir", help="with --procthor: the data directory (default: the one found)")
     ge.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
-    ge.add_argument("--out", required=True, metavar="DIR", help="the dataset folder to write")
+    ge.add_argument(
+        "--out", required=True, metavar="DIR", help="the dataset folder to write: new, empty, or with --force"
+    )
+    ge.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the dataset in --out (a folder with a dataset.json), once the new one is written",
+    )
     ge.add_argument(
         "--points", type=non_negative_int, default=200_000, help="point-cloud points per house (0: none)"
     )
