@@ -1,6 +1,6 @@
 """A short PPO run on R2R with Stable-Baselines3 (graph only: no images).
 
-    pip install spatialnav stable-baselines3
+    pip install "spatialnav[rl]"
     SPATIALNAV_DATA=/path/to/data python examples/ppo_r2r.py --timesteps 2048 --n-envs 4
 
 Stable-Baselines3 has no ``Text`` space, so ``spatialnav.NumericObservation`` turns the
@@ -12,11 +12,19 @@ only shows the plumbing.
 """
 
 import argparse
+import sys
 
 import gymnasium as gym
 import spatialnav
-from stable_baselines3 import PPO
-from stable_baselines3.common.env_util import make_vec_env
+
+try:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+except ModuleNotFoundError as e:
+    # Stable-Baselines3 (with PyTorch) is the `rl` extra, not a dependency of spatialnav.
+    if e.name is None or e.name.split(".")[0] not in ("stable_baselines3", "torch"):
+        raise
+    sys.exit(f'ppo_r2r.py needs Stable-Baselines3 (no module {e.name!r}): pip install "spatialnav[rl]"')
 
 
 def main() -> None:
