@@ -6,14 +6,18 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import spatialnav
+from spatialnav import _core
 from spatialnav.cli import main
 
+REPO = Path(__file__).resolve().parent.parent
 CONTINUOUS = ["SpatialNav/Synthetic-R2R-CE-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
 
 
@@ -175,7 +179,103 @@ def test_max_steps_on_the_vector_env_and_the_continuous_limit():
     assert gym.make("SpatialNav/Synthetic-R2R-v0", max_steps=3).unwrapped.world.max_steps == 3
 
 
-# -- observation text -----------------------------------------------------------------------
+# -- errors and output of the command line ----------------------------------------------------
+
+
+def test_a_closed_stdout_ends_the_command_quietly(tmp_path):
+    # `spatialnav prompt … | head -3`: the reader is gone before the command writes.
+    argv = ["prompt", "--env", "SpatialNav/Synthetic-R2R-v0", "--episode", "0", "--policy", "spatialnav"]
+    for command in ([*argv, "--out", str(tmp_path / "p")], ["policies"]):
+        p = subprocess.Popen(
+            [sys.executable, "-m", "spatialnav.cli", *command],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        p.stdout.close()
+        err = p.stderr.read().decode()
+        assert p.wait(timeout=120) == 1, err
+        assert "Traceback" not in err and "BrokenPipeError" not in err and "Exception ignored" not in err
+
+
+def test_a_missing_template_dir_names_the_option(tmp_path, capsys):
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    (cache / "any.json").write_text("{}")  # a filled cache: no endpoint is checked
+    missing = tmp_path / "nonexistent"
+    argv = ["rollout", "--env", "SpatialNav/Synthetic-R2R-v0", "--policy", "spatialnav"]
+    argv += ["--policy-config", f"template_dir={missing}", "--llm-model", "fake", "--cache", str(cache)]
+    assert main([*argv, "--replay", "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "--policy-config template_dir" in err and str(missing) in err and "Errno" not in err
+    argv = ["prompt", "--env", "SpatialNav/Synthetic-R2R-v0", "--episode", "0", "--policy", "spatialnav"]
+    assert main([*argv, "--template-dir", str(missing), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "--template-dir" in err and str(missing) in err and "Errno" not in err
+
+
+DATA_DIR_COMMANDS = [
+    ["evaluate", "--env", "SpatialNav/R2R-v0", "--predictions", "p.json"],
+    ["rollout", "--env", "SpatialNav/R2R-v0", "--policy", "oracle", "--out", "run"],
+    ["rollout", "--env", "SpatialNav/R2R-CE-v0", "--policy", "oracle", "--out", "run"],
+    ["generate", "--procthor", "--out", "houses"],
+    ["ssg", "build", "mp3d:QUCTc6BB5sX", "--split", "val_unseen", "--out", "ssg.json"],
+    ["ssg", "eval"],
+    ["render", "--env", "SpatialNav/R2R-v0", "--episode", "0", "--out", "frames"],
+    ["prompt", "--env", "SpatialNav/R2R-v0", "--episode", "0", "--policy", "spatialnav", "--out", "p"],
+]
+
+
+@pytest.mark.parametrize("argv", DATA_DIR_COMMANDS, ids=lambda a: " ".join(a[:2]))
+def test_a_missing_data_dir_says_the_folder_does_not_exist(argv, tmp_path, capsys):
+    missing = tmp_path / "nonexistent"
+    with pytest.raises(SystemExit) as e:
+        main([*argv, "--data-dir", str(missing)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert f"the folder {missing} does not exist" in err and "splits there" not in err
+
+
+@pytest.mark.parametrize("command", [["ssg", "build", "house00001", "--out", "ssg.json"], ["ssg", "eval"]])
+@pytest.mark.parametrize(
+    "option, value, expected",
+    [
+        ("--noise", "-1", "expected a number >= 0"),
+        ("--noise", "nan", "expected a number >= 0"),
+        ("--label-noise", "1.5", "expected a number from 0 to 1"),
+        ("--label-noise", "-0.1", "expected a number from 0 to 1"),
+        ("--points", "0", "expected a number >= 1"),
+    ],
+)
+def test_ssg_refuses_bad_noise_and_points(command, option, value, expected, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*command, option, value])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {option}: {expected}" in err
+
+
+def test_the_ppo_example_names_the_extra_to_install():
+    # As if Stable-Baselines3 were not installed: a None entry makes its import fail.
+    code = (
+        "import runpy, sys; sys.modules['stable_baselines3'] = None; "
+        f"sys.argv = ['ppo_r2r.py']; runpy.run_path({str(REPO / 'examples' / 'ppo_r2r.py')!r}, "
+        "run_name='__main__')"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1
+    assert 'pip install "spatialnav[rl]"' in p.stderr and "Traceback" not in p.stderr
+
+
+def test_policies_prints_aligned_columns(capsys):
+    assert main(["policies"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    policies = _core.policy_names()
+    assert len(lines) == len(policies)
+    rows = list(zip(lines, policies, strict=True))
+    starts = {line.index(description) for line, (_, description, _) in rows}
+    assert len(starts) == 1, lines
+    marks = {line[: min(starts)].split()[-1] for line, (_, _, llm) in rows if llm}
+    assert marks == {"LLM"}
 
 
 def test_visible_objects_read_with_spaces_not_hashes(tmp_path):
@@ -200,3 +300,22 @@ def test_visible_objects_read_with_spaces_not_hashes(tmp_path):
         if not isinstance(part, dict) or part.get("type") == "text"
     ]
     assert not re.search(r"\w#\w", "\n".join(texts))
+
+
+def test_counts_of_one_are_singular(tmp_path, capsys):
+    out = tmp_path / "houses"
+    assert main(["generate", "--houses", "2", "--points", "5000", "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "2 procedural houses" in printed
+    # A 2-house dataset holds out one house: its val_unseen split is one house.
+    assert main(["ssg", "eval", "--data-dir", str(out), "--split", "val_unseen", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "over 1 house\n" in printed and "1 houses" not in printed
+    meta = json.loads((out / "dataset.json").read_text())
+    for scene in meta["train_scenes"] + meta["val_unseen_scenes"]:
+        argv = ["ssg", "build", str(out / "scenes" / scene), "--out", str(tmp_path / f"{scene}.json")]
+        assert main(argv) == 0
+        printed = capsys.readouterr().out
+        assert not re.search(r"\b1 (floors|rooms|objects|connections)\b", printed), printed
+        floors = len(json.loads((tmp_path / f"{scene}.json").read_text())["floors"])
+        assert (f" {floors} floor," if floors == 1 else f" {floors} floors,") in printed

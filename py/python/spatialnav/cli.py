@@ -12,6 +12,7 @@ import json
 import os
 import pathlib
 import re
+import select
 import shutil
 import signal
 import sys
@@ -111,6 +112,43 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    """An argparse type: a finite number of at least 0 (a noise, in metres)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (0 <= value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """An argparse type: a number from 0 to 1 (a share of labels, say)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (0 <= value <= 1):
+        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text}")
+    return value
+
+
+def existing_folder(text: str) -> str:
+    """An argparse type: a folder that exists (every loader behind --data-dir would otherwise
+    report what it did not find inside it, not that the folder itself is missing)."""
+    if not os.path.exists(text):
+        raise argparse.ArgumentTypeError(f"the folder {text} does not exist")
+    if not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder")
+    return text
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 floor``, ``2 floors``: the counts the commands print (their nouns take an s)."""
+    return f"{count} {noun}" if count == 1 else f"{count} {noun}s"
+
+
 def open_env_world(env: str, split: str | None, data_dir: str | None, max_steps: int):
     """The world an env id runs, with the task it runs."""
     kwargs = env_kwargs(env)
@@ -178,6 +216,15 @@ def parse_policy_config(items: Sequence[str] | None) -> dict:
     return config
 
 
+def check_template_dir(option: str, folder) -> None:
+    """Fails, naming ``option``, unless ``folder`` is a folder (of prompt templates)."""
+    what = "a folder of prompt templates (a copy of policies/prompts/<policy>/<version>/)"
+    if not isinstance(folder, str) or not os.path.isdir(folder):
+        missing = isinstance(folder, str) and not os.path.exists(folder)
+        state = "does not exist" if missing else "is not a folder"
+        raise _core.SpatialNavError(f"{option}={folder}: {folder} {state}; expected {what}")
+
+
 def llm_policy_names() -> list[str]:
     """The registered policies that ask an LLM."""
     return [name for name, _, needs_llm in _core.policy_names() if needs_llm]
@@ -203,6 +250,8 @@ def load_policy(spec: str, config: dict | None = None):
                 f"--policy {spec} {takes} (got {', '.join(unknown)}); "
                 "--policy-config is for module:Class policies"
             )
+        if "template_dir" in config:
+            check_template_dir("--policy-config template_dir", config["template_dir"])
         return spec
     module_name, _, attr = spec.partition(":")
     cwd = os.getcwd()
@@ -442,6 +491,8 @@ def cmd_prompt(args: argparse.Namespace) -> int:
     index = int(args.episode) if args.episode.isdigit() else world.index_of(args.episode)
     if index is None:
         raise _core.SpatialNavError(f"--episode {args.episode}: no such episode index or instr_id")
+    if args.template_dir is not None:
+        check_template_dir("--template-dir", args.template_dir)
     client = llm_client(args, required=True, preview=True)
     out = _core.write_prompt(world, args.policy, index, args.step, args.out, client, args.template_dir)
     print(f"{out['template']} at decision {args.step} of episode {args.episode} -> {args.out}")
@@ -553,7 +604,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         return 0
     kind = "ProcTHOR" if args.procthor else "procedural"
     count = len(summary["train_scenes"]) + len(summary["val_unseen_scenes"])
-    print(f"{count} {kind} houses -> {summary['dir']}")
+    print(f"{plural(count, kind + ' house')} -> {summary['dir']}")
     print(f"  train/val_seen houses: {', '.join(summary['train_scenes'])}")
     print(f"  val_unseen houses:     {', '.join(summary['val_unseen_scenes'])}")
     print(f"  {'split':<12}{'R2R':>6}{'REVERIE':>9}{'RxR':>6}")
@@ -581,7 +632,7 @@ SSG_METRICS = [
 
 
 def format_ssg_table(result: dict) -> str:
-    lines = [f"scene-graph quality over {result['houses']} houses", f"{'metric':<40}{'value':>8}"]
+    lines = [f"scene-graph quality over {plural(result['houses'], 'house')}", f"{'metric':<40}{'value':>8}"]
     lines += [f"{label:<40}{result[key]:>8.3f}" for key, label in SSG_METRICS]
     lines.append(f"{'largest floor height error (m)':<40}{result['max_floor_height_error']:>8.3f}")
     lines.append("")
@@ -593,9 +644,10 @@ def format_ssg_table(result: dict) -> str:
 
 def _print_scan_graph(r: dict) -> None:
     print(
-        f"{r['scene']}: {r['viewpoints']} viewpoints -> {r['floors']} floors, {r['rooms']} rooms, "
-        f"{r['objects']} objects ({r['objects_triangulated']} triangulated from two viewpoints or more), "
-        f"{r['connections']} connections in {r['build_s']:.2f} s -> {r['out']}"
+        f"{r['scene']}: {plural(r['viewpoints'], 'viewpoint')} -> {plural(r['floors'], 'floor')}, "
+        f"{plural(r['rooms'], 'room')}, {plural(r['objects'], 'object')} ({r['objects_triangulated']} "
+        f"triangulated from two viewpoints or more), {plural(r['connections'], 'connection')} in "
+        f"{r['build_s']:.2f} s -> {r['out']}"
     )
     q = r["quality"]
     if q is None:
@@ -612,7 +664,7 @@ def _print_scan_graph(r: dict) -> None:
         ("lone-bearing", q["objects_bearing"], q["median_error_bearing"]),
     ):
         if n:
-            print(f"  {kind} objects: {n} with an annotated box, median error {err:.2f} m")
+            print(f"  {plural(n, kind + ' object')} with an annotated box, median error {err:.2f} m")
 
 
 def cmd_ssg_build(args: argparse.Namespace) -> int:
@@ -642,8 +694,9 @@ def cmd_ssg_build(args: argparse.Namespace) -> int:
         print(json.dumps(r))
         return 0
     print(
-        f"{r['scene']}: {r['points']:,} points -> {r['floors']} floors, {r['rooms']} rooms, "
-        f"{r['objects']} objects, {r['connections']} connections in {r['build_s']:.2f} s -> {r['out']}"
+        f"{r['scene']}: {r['points']:,} points -> {plural(r['floors'], 'floor')}, "
+        f"{plural(r['rooms'], 'room')}, {plural(r['objects'], 'object')}, "
+        f"{plural(r['connections'], 'connection')} in {r['build_s']:.2f} s -> {r['out']}"
     )
     return 0
 
@@ -734,8 +787,11 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_policies(_args: argparse.Namespace) -> int:
-    for name, description, needs_llm in _core.policy_names():
-        print(f"{name:<12} {'LLM ' if needs_llm else '    '}{description}")
+    policies = _core.policy_names()
+    # As wide as the longest name, so that every description starts in one column.
+    width = max(len(name) for name, _, _ in policies)
+    for name, description, needs_llm in policies:
+        print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}")
     return 0
 
 
@@ -803,7 +859,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--task", choices=sorted(METRIC_ORDER), help="the task, when --env is not given")
     ev.add_argument("--split", help=SPLIT_HELP)
     ev.add_argument("--predictions", required=True, help='[{"instr_id", "trajectory", "predObjId"?}]')
-    ev.add_argument("--data-dir", help=DATA_HELP)
+    ev.add_argument("--data-dir", type=existing_folder, help=DATA_HELP)
     ev.add_argument("--subset", action="store_true", help="score only the instr_ids the file gives")
     ev.add_argument("--per-episode", metavar="OUT.jsonl", help="write each episode's metrics here")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
@@ -844,7 +900,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--concurrency", type=positive_int, default=2, metavar="N", help=CONCURRENCY_HELP)
     add_llm_options(ro, run=True)
     ro.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
-    ro.add_argument("--data-dir", help=DATA_HELP)
+    ro.add_argument("--data-dir", type=existing_folder, help=DATA_HELP)
     ro.add_argument("--json", action="store_true", help="print one JSON object")
     ro.set_defaults(run=cmd_rollout)
 
@@ -866,7 +922,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the ProcTHOR houses of the data directory (procthor/*.json) instead",
     )
-    ge.add_argument("--data-dir", help="with --procthor: the data directory (default: the one found)")
+    ge.add_argument(
+        "--data-dir",
+        type=existing_folder,
+        help="with --procthor: the data directory (default: the one found)",
+    )
     ge.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     ge.add_argument(
         "--out", required=True, metavar="DIR", help="the dataset folder to write: new, empty, or with --force"
@@ -909,16 +969,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="a .ply cloud, a dataset scene folder, houseNNNNN, or mp3d:<scan>",
     )
     sb.add_argument("--split", help="mp3d:<scan> only: the split whose object boxes to read")
-    sb.add_argument("--data-dir", help="mp3d:<scan> only: the data directory (default: SPATIALNAV_DATA)")
+    sb.add_argument(
+        "--data-dir",
+        type=existing_folder,
+        help="mp3d:<scan> only: the data directory (default: SPATIALNAV_DATA)",
+    )
     add_room_classifier_option(
         sb, "mp3d:<scan> only: how each viewpoint's room type is decided from the objects it sees"
     )
     sb.add_argument("--out", required=True, metavar="SSG.json", help="the scene-graph file to write")
     sb.add_argument(
-        "--points", type=non_negative_int, default=200_000, help="points when exploring a procedural house"
+        "--points", type=positive_int, default=200_000, help="points when exploring a procedural house"
     )
-    sb.add_argument("--noise", type=float, default=0.01, help="position noise (m) when exploring")
-    sb.add_argument("--label-noise", type=float, default=0.0, help="wrong-label fraction when exploring")
+    sb.add_argument(
+        "--noise", type=non_negative_float, default=0.01, help="position noise (m) when exploring"
+    )
+    sb.add_argument(
+        "--label-noise", type=fraction, default=0.0, help="wrong-label fraction (0 to 1) when exploring"
+    )
     sb.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     sb.add_argument("--objects", metavar="LAYOUT.txt", help="take the objects from a SpatialLM layout file")
     sb.add_argument("--json", action="store_true", help="print one JSON object")
@@ -943,15 +1011,21 @@ def build_parser() -> argparse.ArgumentParser:
         "spatialnav ssg eval --data-dir houses --split val_unseen --report pictures",
     )
     se.add_argument(
-        "--data-dir", help="a dataset from spatialnav generate (or, with --procthor, the data directory)"
+        "--data-dir",
+        type=existing_folder,
+        help="a dataset from spatialnav generate (or, with --procthor, the data directory)",
     )
     se.add_argument("--split", default="val_unseen", help="the split (default val_unseen)")
     se.add_argument(
         "--procthor", action="store_true", help="the ProcTHOR houses of the data directory instead"
     )
-    se.add_argument("--noise", type=float, help="re-explore each house with this position noise (m)")
-    se.add_argument("--label-noise", type=float, help="re-explore with this fraction of wrong labels")
-    se.add_argument("--points", type=non_negative_int, help="points per re-explored house (default 200000)")
+    se.add_argument(
+        "--noise", type=non_negative_float, help="re-explore each house with this position noise (m)"
+    )
+    se.add_argument(
+        "--label-noise", type=fraction, help="re-explore with this fraction (0 to 1) of wrong labels"
+    )
+    se.add_argument("--points", type=positive_int, help="points per re-explored house (default 200000)")
     se.add_argument("--seed", type=non_negative_int, default=0, help=SEED_HELP)
     se.add_argument("--report", metavar="DIR", help="write a comparison PNG per floor here")
     se.add_argument("--per-house", action="store_true", help="with --json, include each house's report")
@@ -973,7 +1047,9 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--episode", required=True, help="an episode index or instr_id")
     rd.add_argument("--out", required=True, metavar="DIR", help="the folder for the frames")
     rd.add_argument("--split", help=SPLIT_HELP)
-    rd.add_argument("--data-dir", help="a dataset from spatialnav generate (scenes/ with meshes)")
+    rd.add_argument(
+        "--data-dir", type=existing_folder, help="a dataset from spatialnav generate (scenes/ with meshes)"
+    )
     rd.add_argument("--radius", type=float, default=7.68, help="spatial map radius in metres")
     rd.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     rd.set_defaults(run=cmd_render)
@@ -1005,7 +1081,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--policy", required=True, help="an LLM policy (spatialnav policies marks them)")
     pr.add_argument("--out", required=True, metavar="DIR", help="the folder for the request")
     pr.add_argument("--split", help=SPLIT_HELP)
-    pr.add_argument("--data-dir", help=DATA_HELP)
+    pr.add_argument("--data-dir", type=existing_folder, help=DATA_HELP)
     pr.add_argument("--template-dir", metavar="DIR", help="a prompt template folder to use instead")
     pr.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     add_llm_options(pr, run=False)
@@ -1024,10 +1100,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def stdout_is_closed() -> bool:
+    """Whether standard output is a pipe whose reader has gone (``spatialnav … | head``): its
+    write end then polls as an error. Where poll() is missing (Windows), any broken pipe is
+    taken for it."""
+    if not hasattr(select, "poll"):
+        return True
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, ValueError, OSError):
+        return False  # not a file (captured): the broken pipe was another one
+    poller = select.poll()
+    poller.register(fd, select.POLLOUT)
+    return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        code = args.run(args)
+        # Here, not at exit, so that a closed pipe is caught below like one met mid-output.
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        if not stdout_is_closed():
+            raise  # another pipe (a plugin's socket, say): not the reader of our output
+        # Python's documented way (the signal module's "Note on SIGPIPE"): point stdout at
+        # devnull, so that the flush at exit does not fail again, and leave quietly.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except KeyboardInterrupt as e:
         print(f"spatialnav: {str(e) or 'interrupted'}", file=sys.stderr)
         return 130
