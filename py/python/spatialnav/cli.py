@@ -242,9 +242,21 @@ def load_policy(spec: str, config: dict | None = None):
 def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
     """The LLM client of a run from the --llm-* options and the environment, checked before
     any episode starts: the endpoint answers (unless every reply may come from the cache) and
-    takes the key. ``None`` when the policy asks no LLM and no option was given."""
-    given = any(getattr(args, k, None) for k in ("llm_base_url", "llm_model", "cache", "llm_api_key_env"))
-    if not required and not given:
+    takes the key. ``None`` when the policy asks no LLM: a registered
+    policy that asks none gets no client (the options given are named in one warning, and
+    nothing touches the network); a ``module:Class`` policy gets one when an option was
+    given, since it may use the run's client settings."""
+    client_options = ("llm_base_url", "llm_model", "llm_api_key_env", "cache")
+    options = (*client_options[:3], "llm_timeout", "llm_max_tokens", "cache", "replay")
+    given = [f"--{k.replace('_', '-')}" for k in options if getattr(args, k, None)]
+    if not required and ":" not in getattr(args, "policy", ""):
+        if given:
+            print(
+                f"spatialnav: warning: --policy {args.policy} asks no LLM: {', '.join(given)} ignored",
+                file=sys.stderr,
+            )
+        return None
+    if not required and not any(getattr(args, k, None) for k in client_options):
         return None
     model = args.llm_model or os.environ.get("SPATIALNAV_LLM_MODEL")
     if not model:
