@@ -26,7 +26,7 @@
 //!   else the one room type they name). Every request goes through the run's [`LlmClient`]
 //!   (cache, retries, replay, the key never written).
 //! - **Faults.** A reply that cannot be used (a type outside the vocabulary, no type, a
-//!   refusal) is answered once with `correction.txt`; if the second reply cannot be used
+//!   refusal, a reply cut by the prompt's completion cap) is answered once with `correction.txt`; if the second reply cannot be used
 //!   either, or the endpoint keeps failing transiently, the room gets the offline
 //!   [`NaiveBayesRooms`] guess (with that model's own confidence) and the fault is counted
 //!   ([`RoomClassifierStats`]). An error no retry mends (the endpoint unreachable, a replay
@@ -50,6 +50,7 @@ use spatialnav_scenes::{Category, RoomType, SceneError, TriMesh};
 
 use crate::error::{PolicyError, Result};
 use crate::llm::{ChatReply, ContentPart, ImageDetail, LlmClient, LlmError, Message, Role};
+use crate::llm_policy::catalogue::checked_cap;
 use crate::llm_policy::reply::json_object_in;
 use crate::llm_policy::template::{Template, Variables};
 use crate::llm_policy::{FormatLadder, ReplyFormat};
@@ -93,6 +94,8 @@ struct Manifest {
     description: String,
     #[serde(default)]
     detail: Option<String>,
+    #[serde(default)]
+    max_completion_tokens: Option<Value>,
     system: String,
     user: String,
     correction: String,
@@ -115,6 +118,8 @@ pub struct RoomPrompt {
     pub description: String,
     /// How closely the model looks at the pictures.
     pub detail: ImageDetail,
+    /// The completion cap of its requests, unless the client's settings set one.
+    pub max_completion_tokens: u32,
     /// The system message.
     pub system: Template,
     /// The message asking for one room's type.
@@ -187,6 +192,7 @@ impl RoomPrompt {
             )));
         }
         let detail = ImageDetail::from_setting(m.detail.as_deref()).map_err(err)?;
+        let max_completion_tokens = checked_cap(m.max_completion_tokens.as_ref()).map_err(err)?;
         Ok(Self {
             system: Template::parse(system, &format!("{origin}/{}", m.system))?,
             user: Template::parse(user, &format!("{origin}/{}", m.user))?,
@@ -195,6 +201,7 @@ impl RoomPrompt {
             version: m.version,
             description: m.description,
             detail,
+            max_completion_tokens,
         })
     }
 }
@@ -259,8 +266,8 @@ pub struct RoomClassifierStats {
     pub prompt_tokens: u64,
     /// Completion tokens of the replies, cached ones included.
     pub completion_tokens: u64,
-    /// Faults by kind: `invalid_room_type`, `parse`, `refusal`, `request_failed`,
-    /// `format_refused:<format>`, `fallback:naive-bayes`.
+    /// Faults by kind: `invalid_room_type`, `parse`, `refusal`, `truncated`,
+    /// `prompt_dropped`, `request_failed`, `format_refused:<format>`, `fallback:naive-bayes`.
     pub faults: BTreeMap<String, u64>,
 }
 
@@ -311,6 +318,8 @@ pub enum RoomProblem {
     Parse(String),
     /// It named a type outside the vocabulary.
     NotInVocabulary(String),
+    /// The completion cap cut it after this many tokens.
+    Truncated(u64),
 }
 
 impl RoomProblem {
@@ -320,6 +329,7 @@ impl RoomProblem {
             Self::Refusal => "refusal",
             Self::Parse(_) => "parse",
             Self::NotInVocabulary(_) => "invalid_room_type",
+            Self::Truncated(_) => "truncated",
         }
     }
 
@@ -329,6 +339,9 @@ impl RoomProblem {
             Self::Refusal => "you declined to answer; this is a room of a simulated house".into(),
             Self::Parse(what) => format!("no room type could be read from it ({what})"),
             Self::NotInVocabulary(t) => format!("{t:?} is not one of the room types"),
+            Self::Truncated(n) => format!(
+                "it was cut off after {n} tokens, the most a reply may have; answer with the JSON object alone"
+            ),
         }
     }
 }
@@ -646,7 +659,12 @@ impl LlmRoomClassifier {
                 Some(r) => r,
                 None => break,
             };
-            match read_room_type(&reply.content, reply.refused, &shared.config.vocabulary) {
+            let read = if reply.truncated() {
+                Err(RoomProblem::Truncated(reply.usage.completion_tokens))
+            } else {
+                read_room_type(&reply.content, reply.refused, &shared.config.vocabulary)
+            };
+            match read {
                 Ok(t) => {
                     outcome = Asked::Type(t);
                     break;
@@ -684,11 +702,15 @@ impl LlmRoomClassifier {
             shared.count(|s| s.requests += 1);
             shared.fault(&format!("format_refused:{format:?}"));
         };
+        let cap = Some(shared.config.prompt.max_completion_tokens);
         match shared
             .format
-            .chat(&shared.client, conversation, &shared.schema, refused)
+            .chat(&shared.client, conversation, &shared.schema, cap, refused)
         {
             Ok(reply) => {
+                if reply.prompt_dropped {
+                    shared.fault("prompt_dropped");
+                }
                 shared.count(|s| {
                     if reply.from_cache {
                         s.cache_hits += 1;

@@ -37,6 +37,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(observe::observation_shapes, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_presets, m)?)?;
     m.add_class::<llm::LlmClient>()?;
+    m.add_function(wrap_pyfunction!(llm::policy_max_tokens, m)?)?;
     m.add_class::<continuous::ContinuousWorld>()?;
     m.add_class::<continuous::ContinuousEnv>()?;
     m.add_class::<continuous::ContinuousVecEnv>()?;

@@ -134,8 +134,9 @@ impl LlmClient {
         self.inner.is_replay()
     }
 
-    /// Checks with one `GET <base>/models` that an OpenAI-compatible server answers and takes
-    /// the key; raises with the URL otherwise. Spends no tokens.
+    /// Checks that an OpenAI-compatible server answers, takes the key and serves the model:
+    /// `GET <base>/models`, or where it has none, one chat request of at most 1 token; raises
+    /// with the URL otherwise ("model not found" names the models it serves).
     fn check(&self, py: Python<'_>) -> PyResult<()> {
         py.detach(|| self.inner.check_endpoint()).map_err(to_py)
     }
@@ -144,7 +145,10 @@ impl LlmClient {
     /// list of parts: strings, `{"type": "text", "text"}`, PNG `bytes`, `(H, W, 3)` uint8
     /// arrays, or `{"type": "image", "png": bytes, "detail": "low"|"high"|"auto"}`.
     /// `response_format` is sent as given (a dict). Returns `{"content", "refused",
-    /// "prompt_tokens", "completion_tokens", "from_cache", "retries", "latency_s"}`.
+    /// "prompt_tokens", "completion_tokens", "from_cache", "retries", "latency_s",
+    /// "finish_reason", "prompt_dropped"}` (`finish_reason` is `"length"` when the cap cut
+    /// the reply, `None` when the server did not say; `prompt_dropped`: the server reported
+    /// far fewer prompt tokens than the prompt has).
     #[pyo3(signature = (messages, response_format=None))]
     fn chat<'py>(
         &self,
@@ -170,6 +174,8 @@ impl LlmClient {
         d.set_item("from_cache", reply.from_cache)?;
         d.set_item("retries", reply.retries)?;
         d.set_item("latency_s", reply.latency_s)?;
+        d.set_item("finish_reason", reply.finish_reason)?;
+        d.set_item("prompt_dropped", reply.prompt_dropped)?;
         Ok(d)
     }
 
@@ -282,4 +288,34 @@ fn part_from_py(p: &Bound<'_, PyAny>) -> PyResult<ContentPart> {
             "message part type {other:?}: expected text or image"
         ))),
     }
+}
+
+/// The completion cap a run of `policy` sends: `None` for a registered policy that asks no
+/// LLM; for an LLM policy `override_cap` (what `--llm-max-tokens` sets) when given, else its
+/// prompt template's `max_completion_tokens` (the folder `template_dir` when given); for a
+/// Python policy class, `override_cap`.
+#[pyfunction]
+#[pyo3(signature = (policy, override_cap=None, template_dir=None))]
+pub fn policy_max_tokens(
+    policy: &Bound<'_, PyAny>,
+    override_cap: Option<u32>,
+    template_dir: Option<PathBuf>,
+) -> PyResult<Option<u32>> {
+    let Ok(name) = policy.extract::<String>() else {
+        return Ok(override_cap);
+    };
+    let Some(embedded) = spatialnav_policies::PromptTemplate::embedded(&name) else {
+        spatialnav_policies::PolicyRegistry::default()
+            .needs_llm(&name)
+            .map_err(to_py)?;
+        return Ok(None);
+    };
+    if override_cap.is_some() {
+        return Ok(override_cap);
+    }
+    let template = match template_dir {
+        Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
+        None => embedded,
+    };
+    Ok(Some(template.max_completion_tokens))
 }

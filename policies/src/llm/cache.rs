@@ -48,6 +48,10 @@ pub struct CacheEntry {
     /// Whether the model refused (then `content` is its refusal message).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub refused: bool,
+    /// Why the model stopped (`"stop"`, `"length"` for a reply cut by the cap), when the
+    /// server said; entries written before it was kept have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finish_reason: Option<String>,
 }
 
 /// A folder of cached replies, keyed by request.
@@ -121,6 +125,7 @@ impl ResponseCache {
         content: &str,
         usage: Usage,
         refused: bool,
+        finish_reason: Option<&str>,
     ) -> LlmResult<()> {
         if self.mode != CacheMode::ReadWrite {
             return Ok(());
@@ -135,6 +140,7 @@ impl ResponseCache {
             content: content.to_string(),
             usage,
             refused,
+            finish_reason: finish_reason.map(str::to_string),
         };
         let text = serde_json::to_string(&entry).map_err(|e| LlmError::Cache {
             path: path.clone(),
@@ -182,9 +188,10 @@ mod tests {
             prompt_tokens: 3,
             completion_tokens: 4,
         };
-        c.put(&key, "m", "hello", u, false).unwrap();
+        c.put(&key, "m", "hello", u, false, Some("length")).unwrap();
         let e = c.get(&key).unwrap().unwrap();
         assert_eq!((e.content.as_str(), e.usage), ("hello", u));
+        assert_eq!(e.finish_reason.as_deref(), Some("length"));
         assert!(c.entry_path(&key).starts_with(dir.join("ab")));
         let files: Vec<_> = fs::read_dir(dir.join("ab")).unwrap().collect();
         assert_eq!(files.len(), 1);
@@ -213,8 +220,25 @@ mod tests {
         fs::create_dir_all(&shard).unwrap();
         fs::write(shard.join(format!(".{key}.1.0.tmp")), "{\"schema\":\"spa").unwrap();
         assert_eq!(c.get(&key).unwrap(), None);
-        c.put(&key, "m", "ok", Usage::default(), false).unwrap();
+        c.put(&key, "m", "ok", Usage::default(), false, None)
+            .unwrap();
         assert_eq!(c.get(&key).unwrap().unwrap().content, "ok");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_entry_written_before_finish_reason_was_kept_still_reads() {
+        let dir = temp_dir("old");
+        let c = ResponseCache::new(&dir, CacheMode::ReadWrite);
+        let key = "aa".repeat(32);
+        let p = c.entry_path(&key);
+        fs::create_dir_all(p.parent().unwrap()).unwrap();
+        let old = format!(
+            r#"{{"schema":"{CACHE_SCHEMA}","key":"{key}","model":"m","content":"hi","usage":{{"prompt_tokens":1,"completion_tokens":2}}}}"#
+        );
+        fs::write(&p, old).unwrap();
+        let e = c.get(&key).unwrap().unwrap();
+        assert_eq!((e.content.as_str(), e.finish_reason), ("hi", None));
         let _ = fs::remove_dir_all(&dir);
     }
 
@@ -223,7 +247,8 @@ mod tests {
         let dir = temp_dir("nowrite");
         for mode in [CacheMode::Replay, CacheMode::Off] {
             let c = ResponseCache::new(&dir, mode);
-            c.put("ef", "m", "x", Usage::default(), false).unwrap();
+            c.put("ef", "m", "x", Usage::default(), false, None)
+                .unwrap();
         }
         assert!(!dir.exists());
     }

@@ -2,7 +2,7 @@
 //! and accounting. See the [module note](super) for the design.
 
 use std::fmt;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 use super::cache::{CacheMode, ResponseCache};
-use super::error::{LlmError, LlmResult};
+use super::error::{served_models, LlmError, LlmResult};
 use super::message::{canonical_json, ChatRequest};
 use super::usage::Usage;
 
@@ -146,7 +146,33 @@ impl LlmConfig {
     pub fn endpoint(&self) -> String {
         format!("{}/chat/completions", self.base_url.trim_end_matches('/'))
     }
+
+    /// The hint of a [`LlmError::NotCompatible`]: that the base URL usually ends in `/v1`,
+    /// given only when this one does not.
+    pub fn v1_hint(&self) -> &'static str {
+        if self.base_url.trim_end_matches('/').ends_with("/v1") {
+            ""
+        } else {
+            " (the base URL usually ends in /v1)"
+        }
+    }
+
+    /// The cap a request is sent with: the settings' own when they set one (the override),
+    /// else the request's [`ChatRequest::default_max_tokens`], as `(max_completion_tokens,
+    /// max_tokens)`.
+    pub fn caps(&self, request: &ChatRequest) -> (Option<u32>, Option<u32>) {
+        if self.max_completion_tokens.is_some() || self.max_tokens.is_some() {
+            (self.max_completion_tokens, self.max_tokens)
+        } else {
+            (request.default_max_tokens, request.default_max_tokens)
+        }
+    }
 }
+
+/// A reported prompt below this share of [`ChatRequest::estimated_prompt_tokens`] means the
+/// server dropped part of the prompt. Tokenisers differ (a JSON id may take more tokens than
+/// its characters / 4, an image fewer or more than OpenAI's count), but by far less than 3×.
+pub const PROMPT_SHORTFALL: f64 = 1.0 / 3.0;
 
 /// One answer of the model.
 #[derive(Debug, Clone, PartialEq)]
@@ -163,6 +189,21 @@ pub struct ChatReply {
     pub retries: u32,
     /// Seconds from the call to the reply, backoff included.
     pub latency_s: f64,
+    /// Why the model stopped, as the server said (`"stop"`; `"length"` when the completion
+    /// cap cut the reply); `None` when it did not say, or for an entry cached before it was
+    /// kept.
+    pub finish_reason: Option<String>,
+    /// Whether the server reported far fewer prompt tokens than the prompt has (below
+    /// [`PROMPT_SHORTFALL`] of the estimate): it dropped part of the prompt, and the reply
+    /// answers what was left.
+    pub prompt_dropped: bool,
+}
+
+impl ChatReply {
+    /// Whether the completion cap cut the reply (`finish_reason` `"length"`).
+    pub fn truncated(&self) -> bool {
+        self.finish_reason.as_deref() == Some("length")
+    }
 }
 
 /// What a client has done so far.
@@ -195,7 +236,9 @@ pub struct LlmClient {
     prompt_tokens: AtomicU64,
     completion_tokens: AtomicU64,
     /// Set by [`LlmClient::cancel`]: no new attempt starts, backoffs end at once.
-    cancelled: std::sync::atomic::AtomicBool,
+    cancelled: AtomicBool,
+    /// Set once the client has warned that the endpoint dropped part of a prompt.
+    warned_prompt: AtomicBool,
 }
 
 impl fmt::Debug for LlmClient {
@@ -218,11 +261,28 @@ struct Fault {
     connection: bool,
 }
 
+/// A reply as the server sent it.
+#[derive(Debug)]
+struct Answer {
+    content: String,
+    usage: Usage,
+    refused: bool,
+    finish_reason: Option<String>,
+}
+
 /// How one attempt ended.
 enum Attempt {
-    Done(String, Usage, bool),
+    Done(Answer),
     Retry(Fault),
     Fail(LlmError),
+}
+
+/// `s` with the key replaced by `[redacted]`, should a server echo it back.
+fn redact_key(s: String, key: Option<&str>) -> String {
+    match key {
+        Some(k) => s.replace(k, "[redacted]"),
+        None => s,
+    }
 }
 
 /// TLS through *ring*. rustls 0.23.48 deprecates it for lacking post-quantum key exchange,
@@ -259,7 +319,8 @@ impl LlmClient {
             failures: AtomicU64::new(0),
             prompt_tokens: AtomicU64::new(0),
             completion_tokens: AtomicU64::new(0),
-            cancelled: std::sync::atomic::AtomicBool::new(false),
+            cancelled: AtomicBool::new(false),
+            warned_prompt: AtomicBool::new(false),
         })
     }
 
@@ -289,7 +350,8 @@ impl LlmClient {
     }
 
     /// The JSON body that `request` is sent as: model, messages, temperature, and the optional
-    /// seed, `max_completion_tokens`, `max_tokens`, `reasoning_effort` and `response_format`.
+    /// seed, `max_completion_tokens`, `max_tokens` (see [`LlmConfig::caps`]),
+    /// `reasoning_effort` and `response_format`.
     pub fn request_body(&self, request: &ChatRequest) -> Value {
         let c = &self.config;
         let mut body = json!({
@@ -301,10 +363,11 @@ impl LlmClient {
         if let Some(seed) = c.seed {
             fields.insert("seed".into(), json!(seed));
         }
-        if let Some(n) = c.max_completion_tokens {
+        let (max_completion_tokens, max_tokens) = c.caps(request);
+        if let Some(n) = max_completion_tokens {
             fields.insert("max_completion_tokens".into(), json!(n));
         }
-        if let Some(n) = c.max_tokens {
+        if let Some(n) = max_tokens {
             fields.insert("max_tokens".into(), json!(n));
         }
         if let Some(effort) = &c.reasoning_effort {
@@ -359,31 +422,95 @@ impl LlmClient {
         };
         let key = self.request_key(request);
         Ok(cache.get(&key)?.map(|entry| ChatReply {
+            prompt_dropped: self.dropped(request, entry.usage),
             content: entry.content,
             usage: entry.usage,
             refused: entry.refused,
             from_cache: true,
             retries: 0,
             latency_s: 0.0,
+            finish_reason: entry.finish_reason,
         }))
     }
 
-    /// Checks, with one `GET <base>/models`, that an OpenAI-compatible server answers at the
-    /// base URL and takes the key: unreachable, not compatible (a 404, or a reply without
-    /// `data`) and a refused or missing key are errors that name the URL. Spends no tokens.
+    /// The reply of `answer` to `request`; warns once per client, on stderr, when the server
+    /// reported far fewer prompt tokens than the prompt has.
+    fn reply(
+        &self,
+        request: &ChatRequest,
+        answer: Answer,
+        from_cache: bool,
+        retries: u32,
+        start: Instant,
+    ) -> ChatReply {
+        let prompt_dropped = self.dropped(request, answer.usage);
+        if prompt_dropped && !self.warned_prompt.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "spatialnav: WARNING: {}",
+                self.dropped_prompt_warning(request, answer.usage, from_cache)
+            );
+        }
+        ChatReply {
+            content: answer.content,
+            usage: answer.usage,
+            refused: answer.refused,
+            from_cache,
+            retries,
+            latency_s: start.elapsed().as_secs_f64(),
+            finish_reason: answer.finish_reason,
+            prompt_dropped,
+        }
+    }
+
+    /// Whether `usage` reports far fewer prompt tokens than `request` has (a server that
+    /// reports none, 0, is not judged).
+    fn dropped(&self, request: &ChatRequest, usage: Usage) -> bool {
+        let estimate = request.estimated_prompt_tokens() as f64;
+        usage.prompt_tokens > 0 && (usage.prompt_tokens as f64) < PROMPT_SHORTFALL * estimate
+    }
+
+    /// The warning of a dropped prompt: what was reported against the estimate, the likely
+    /// cause, and the observation presets that send no image.
+    pub fn dropped_prompt_warning(
+        &self,
+        request: &ChatRequest,
+        usage: Usage,
+        cached: bool,
+    ) -> String {
+        let presets = spatialnav_env::observe::settings::PRESETS
+            .iter()
+            .map(|(name, _)| *name)
+            .filter(|name| {
+                spatialnav_env::observe::observer::ObservationConfig::preset(name)
+                    .is_ok_and(|c| c.any() && c.image_shapes().is_empty())
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
+        format!(
+            "the endpoint at {} reported {} prompt tokens for a prompt of about {}{}: it dropped \
+             part of the prompt (images or system messages; llama.cpp's chat templates keep only \
+             string contents), and its replies answer what was left; try a text-only preset: {presets}",
+            self.config.base_url,
+            usage.prompt_tokens,
+            request.estimated_prompt_tokens(),
+            if cached { " (a cached reply)" } else { "" },
+        )
+    }
+
+    /// Checks, before a run, that an OpenAI-compatible server answers at the base URL, takes
+    /// the key and serves the model: `GET <base>/models`, and where the server has no such
+    /// route (404, 405) or lists no model, one chat request of at most 1 token. Unreachable,
+    /// not compatible, a refused or missing key and [`LlmError::ModelNotFound`] (naming up to
+    /// ten of the models served) are errors that name the URL. The probe is not cached and
+    /// not counted in [`Self::stats`]: it is the check's, not the run's.
     pub fn check_endpoint(&self) -> LlmResult<()> {
         let url = format!("{}/models", self.config.base_url.trim_end_matches('/'));
-        let key = std::env::var(&self.config.api_key_env)
-            .ok()
-            .filter(|k| !k.is_empty());
+        let key = self.api_key();
         let mut req = self.agent.get(&url).header("Accept", "application/json");
         if let Some(k) = &key {
             req = req.header("Authorization", format!("Bearer {k}"));
         }
-        let redact = |s: String| match &key {
-            Some(k) => s.replace(k.as_str(), "[redacted]"),
-            None => s,
-        };
+        let redact = |s: String| redact_key(s, key.as_deref());
         let mut response = req.call().map_err(|e| LlmError::Unreachable {
             url: url.clone(),
             message: redact(e.to_string()),
@@ -392,36 +519,79 @@ impl LlmClient {
         let text = response.body_mut().read_to_string().unwrap_or_default();
         match status {
             200..=299 => {
-                let ok = serde_json::from_str::<Value>(&text)
-                    .ok()
-                    .is_some_and(|v| v.get("data").is_some_and(Value::is_array));
-                if ok {
-                    Ok(())
-                } else {
-                    Err(LlmError::NotCompatible {
+                let listed = serde_json::from_str::<Value>(&text).ok().and_then(|v| {
+                    let ids = v.get("data")?.as_array()?.iter();
+                    Some(
+                        ids.filter_map(|m| m.get("id").and_then(Value::as_str))
+                            .map(str::to_string)
+                            .collect::<Vec<_>>(),
+                    )
+                });
+                match listed {
+                    None => Err(LlmError::NotCompatible {
                         url,
                         message: "the reply has no \"data\" list of models".into(),
-                    })
+                        hint: self.config.v1_hint(),
+                    }),
+                    // Some servers list nothing (or serve one model whatever the name): ask.
+                    Some(ids) if ids.is_empty() => self.probe_model(),
+                    Some(ids) if ids.contains(&self.config.model) => Ok(()),
+                    Some(ids) => Err(LlmError::ModelNotFound {
+                        url,
+                        model: self.config.model.clone(),
+                        detail: served_models(&ids),
+                    }),
                 }
             }
-            401 | 403 => {
-                let mut message = redact(server_message(&text));
-                message.push_str(&match key {
-                    None => format!(
-                        " (no API key was sent: set the environment variable {})",
-                        self.config.api_key_env
-                    ),
-                    Some(_) => format!(" (the key in {} was refused)", self.config.api_key_env),
-                });
-                Err(LlmError::Status {
-                    url,
-                    status,
-                    message,
-                })
-            }
+            401 | 403 => Err(self.refused_key(url, status, &text, key.is_some(), redact)),
+            404 | 405 => self.probe_model(),
+            _ => Err(LlmError::Status {
+                url,
+                status,
+                message: redact(server_message(&text)),
+            }),
+        }
+    }
+
+    /// The check of a server without `/models`: one chat request of at most 1 token. A 404
+    /// or a message that the model does not exist is [`LlmError::ModelNotFound`]; another
+    /// 404 or 405 (no chat route either) is not compatible; 429 and 5xx pass, since the
+    /// server is there and the run's retries deal with a busy one.
+    fn probe_model(&self) -> LlmResult<()> {
+        let url = self.config.endpoint();
+        let key = self.api_key();
+        let body = json!({
+            "model": self.config.model,
+            "messages": [{"role": "user", "content": "Say OK."}],
+            "max_tokens": 1,
+        });
+        let mut req = self
+            .agent
+            .post(&url)
+            .header("Content-Type", "application/json")
+            .header("Accept", "application/json");
+        if let Some(k) = &key {
+            req = req.header("Authorization", format!("Bearer {k}"));
+        }
+        let redact = |s: String| redact_key(s, key.as_deref());
+        let mut response = req
+            .send(body.to_string())
+            .map_err(|e| LlmError::Unreachable {
+                url: url.clone(),
+                message: redact(e.to_string()),
+            })?;
+        let status = response.status().as_u16();
+        let text = response.body_mut().read_to_string().unwrap_or_default();
+        if let Some(e) = self.model_missing(&url, status, &text, &redact) {
+            return Err(e);
+        }
+        match status {
+            200..=299 | 429 | 500.. => Ok(()),
+            401 | 403 => Err(self.refused_key(url, status, &text, key.is_some(), redact)),
             404 | 405 => Err(LlmError::NotCompatible {
                 url,
                 message: format!("HTTP {status}: {}", redact(server_message(&text))),
+                hint: self.config.v1_hint(),
             }),
             _ => Err(LlmError::Status {
                 url,
@@ -429,6 +599,66 @@ impl LlmClient {
                 message: redact(server_message(&text)),
             }),
         }
+    }
+
+    /// [`LlmError::ModelNotFound`] when an error reply says the model does not exist: a 4xx
+    /// whose message speaks of the model and says it "does not exist" (vLLM, OpenAI) or is
+    /// "not found" (Ollama).
+    fn model_missing(
+        &self,
+        url: &str,
+        status: u16,
+        text: &str,
+        redact: &dyn Fn(String) -> String,
+    ) -> Option<LlmError> {
+        if !(400..500).contains(&status) || status == 429 || status == 401 || status == 403 {
+            return None;
+        }
+        let message = redact(server_message(text));
+        let lower = message.to_lowercase();
+        // Not the model's name itself: a short one is in any message ("Not Found" has an "o").
+        let names_model = lower.contains("model");
+        let missing = lower.contains("does not exist")
+            || lower.contains("not found")
+            || lower.contains("no such model")
+            || lower.contains("unknown model");
+        (names_model && missing).then(|| LlmError::ModelNotFound {
+            url: url.to_string(),
+            model: self.config.model.clone(),
+            detail: format!(" (it answered HTTP {status}: {message})"),
+        })
+    }
+
+    /// The error of a 401 or 403: the server's message, and whether a key was sent.
+    fn refused_key(
+        &self,
+        url: String,
+        status: u16,
+        text: &str,
+        sent: bool,
+        redact: impl Fn(String) -> String,
+    ) -> LlmError {
+        let mut message = redact(server_message(text));
+        message.push_str(&if sent {
+            format!(" (the key in {} was refused)", self.config.api_key_env)
+        } else {
+            format!(
+                " (no API key was sent: set the environment variable {})",
+                self.config.api_key_env
+            )
+        });
+        LlmError::Status {
+            url,
+            status,
+            message,
+        }
+    }
+
+    /// The key, read now from its variable (`None` when it is unset or empty).
+    fn api_key(&self) -> Option<String> {
+        std::env::var(&self.config.api_key_env)
+            .ok()
+            .filter(|k| !k.is_empty())
     }
 
     /// Stops the client: requests waiting for a slot or a retry end with
@@ -465,14 +695,13 @@ impl LlmClient {
         let (canonical, key) = self.wire_body_and_key(request);
         if let Some(cache) = &self.cache {
             if let Some(entry) = cache.get(&key)? {
-                return Ok(ChatReply {
+                let answer = Answer {
                     content: entry.content,
                     usage: entry.usage,
                     refused: entry.refused,
-                    from_cache: true,
-                    retries: 0,
-                    latency_s: start.elapsed().as_secs_f64(),
-                });
+                    finish_reason: entry.finish_reason,
+                };
+                return Ok(self.reply(request, answer, true, 0, start));
             }
             if cache.mode() == CacheMode::Replay {
                 return Err(LlmError::ReplayMiss { key });
@@ -493,18 +722,12 @@ impl LlmClient {
                 self.attempt(&url, &canonical, request.response_format.is_some())
             };
             let fault = match attempt {
-                Attempt::Done(content, usage, refused) => {
+                Attempt::Done(a) => {
                     if let Some(cache) = &self.cache {
-                        cache.put(&key, &self.config.model, &content, usage, refused)?;
+                        let (model, reason) = (&self.config.model, a.finish_reason.as_deref());
+                        cache.put(&key, model, &a.content, a.usage, a.refused, reason)?;
                     }
-                    return Ok(ChatReply {
-                        content,
-                        usage,
-                        refused,
-                        from_cache: false,
-                        retries,
-                        latency_s: start.elapsed().as_secs_f64(),
-                    });
+                    return Ok(self.reply(request, a, false, retries, start));
                 }
                 Attempt::Fail(e) => return Err(e),
                 Attempt::Retry(fault) => fault,
@@ -600,10 +823,14 @@ impl LlmClient {
                 connection: false,
             });
         }
+        if let Some(e) = self.model_missing(url, status, &text, &redact) {
+            return Attempt::Fail(e);
+        }
         if status == 404 || status == 405 {
             return Attempt::Fail(LlmError::NotCompatible {
                 url: url.to_string(),
                 message: format!("HTTP {status}: {}", redact(server_message(&text))),
+                hint: self.config.v1_hint(),
             });
         }
         if !(200..300).contains(&status) {
@@ -621,7 +848,7 @@ impl LlmClient {
             });
         }
         match parse_reply(&text) {
-            Ok((content, usage, refused)) => Attempt::Done(content, usage, refused),
+            Ok(answer) => Attempt::Done(answer),
             Err(what) => Attempt::Retry(Fault {
                 what: redact(format!("HTTP {status}: malformed reply: {what}")),
                 retry_after: None,
@@ -694,12 +921,12 @@ fn server_message(text: &str) -> String {
     })
 }
 
-/// `choices[0].message.content` (or, for a refusal, `choices[0].message.refusal`) and `usage`.
-fn parse_reply(text: &str) -> Result<(String, Usage, bool), String> {
+/// `choices[0].message.content` (or, for a refusal, `choices[0].message.refusal`),
+/// `choices[0].finish_reason` and `usage`.
+fn parse_reply(text: &str) -> Result<Answer, String> {
     let v: Value = serde_json::from_str(text).map_err(|e| format!("not JSON ({e})"))?;
-    let message = v
-        .get("choices")
-        .and_then(|c| c.get(0))
+    let choice = v.get("choices").and_then(|c| c.get(0));
+    let message = choice
         .and_then(|c| c.get("message"))
         .ok_or_else(|| match v.get("error") {
             Some(_) => format!("an error instead of choices: {}", server_message(text)),
@@ -722,7 +949,16 @@ fn parse_reply(text: &str) -> Result<(String, Usage, bool), String> {
         prompt_tokens: count("prompt_tokens"),
         completion_tokens: count("completion_tokens"),
     };
-    Ok((content, usage, refused))
+    let finish_reason = choice
+        .and_then(|c| c.get("finish_reason"))
+        .and_then(Value::as_str)
+        .map(str::to_string);
+    Ok(Answer {
+        content,
+        usage,
+        refused,
+        finish_reason,
+    })
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
@@ -799,15 +1035,24 @@ mod tests {
 
     #[test]
     fn replies_parse_content_usage_and_refusals() {
-        let ok = r#"{"choices":[{"message":{"content":"hi"}}],"usage":{"prompt_tokens":5,"completion_tokens":2}}"#;
-        let (c, u, refused) = parse_reply(ok).unwrap();
+        let ok = r#"{"choices":[{"message":{"content":"hi"},"finish_reason":"length"}],"usage":{"prompt_tokens":5,"completion_tokens":2}}"#;
+        let a = parse_reply(ok).unwrap();
         assert_eq!(
-            (c.as_str(), u.prompt_tokens, u.completion_tokens, refused),
+            (
+                a.content.as_str(),
+                a.usage.prompt_tokens,
+                a.usage.completion_tokens,
+                a.refused
+            ),
             ("hi", 5, 2, false)
         );
+        assert_eq!(a.finish_reason.as_deref(), Some("length"));
         let refusal = r#"{"choices":[{"message":{"content":null,"refusal":"no"}}]}"#;
-        let (c, _, refused) = parse_reply(refusal).unwrap();
-        assert_eq!((c.as_str(), refused), ("no", true));
+        let a = parse_reply(refusal).unwrap();
+        assert_eq!(
+            (a.content.as_str(), a.refused, a.finish_reason),
+            ("no", true, None)
+        );
         assert!(parse_reply(r#"{"choices":[{"mess"#).is_err());
         assert!(parse_reply(r#"{"error":{"message":"boom"}}"#)
             .unwrap_err()
@@ -875,6 +1120,68 @@ mod tests {
             .clone()
             .with_response_format(json!({"type": "json_object"}));
         assert_ne!(key(&base, &formatted), k, "response_format");
+    }
+
+    #[test]
+    fn a_requests_own_cap_is_sent_unless_the_settings_set_one() {
+        let base = LlmConfig {
+            model: "m".into(),
+            ..LlmConfig::default()
+        };
+        let r = ChatRequest::new(vec![crate::llm::Message::user("x")])
+            .with_default_max_tokens(Some(256));
+        let body = |c: &LlmConfig| LlmClient::new(c.clone()).unwrap().request_body(&r);
+        let b = body(&base);
+        assert_eq!(
+            (b["max_completion_tokens"].clone(), b["max_tokens"].clone()),
+            (json!(256), json!(256))
+        );
+        let b = body(&LlmConfig {
+            max_completion_tokens: Some(9),
+            max_tokens: Some(9),
+            ..base.clone()
+        });
+        assert_eq!(
+            (b["max_completion_tokens"].clone(), b["max_tokens"].clone()),
+            (json!(9), json!(9))
+        );
+        let none = LlmClient::new(base)
+            .unwrap()
+            .request_body(&ChatRequest::new(vec![]));
+        assert!(none.get("max_tokens").is_none() && none.get("max_completion_tokens").is_none());
+    }
+
+    #[test]
+    fn the_v1_hint_is_given_only_when_the_url_lacks_it() {
+        let hint = |url: &str| {
+            LlmConfig {
+                base_url: url.into(),
+                ..LlmConfig::default()
+            }
+            .v1_hint()
+        };
+        assert_eq!(hint("http://127.0.0.1:8000/v1"), "");
+        assert_eq!(hint("http://127.0.0.1:8000/v1/"), "");
+        assert!(hint("http://127.0.0.1:8000").contains("/v1"));
+    }
+
+    #[test]
+    fn model_not_found_names_the_model_and_what_is_served() {
+        let ids: Vec<String> = (0..12).map(|k| format!("m{k}")).collect();
+        let e = LlmError::ModelNotFound {
+            url: "http://h/v1/models".into(),
+            model: "fake".into(),
+            detail: served_models(&ids),
+        };
+        let text = e.to_string();
+        assert!(
+            text.starts_with("model not found: http://h/v1/models has no model \"fake\""),
+            "{text}"
+        );
+        assert!(
+            text.ends_with("it serves m0, m1, m2, m3, m4, m5, m6, m7, m8, m9 (and 2 more)"),
+            "{text}"
+        );
     }
 
     #[test]

@@ -64,14 +64,26 @@ pub enum LlmError {
         message: String,
     },
     /// The endpoint answers, but not as an OpenAI-compatible server does.
-    #[error(
-        "{url} is not an OpenAI-compatible endpoint: {message} (the base URL usually ends in /v1)"
-    )]
+    #[error("{url} is not an OpenAI-compatible endpoint: {message}{hint}")]
     NotCompatible {
         /// The URL that was called.
         url: String,
         /// What it answered.
         message: String,
+        /// ` (the base URL usually ends in /v1)` when the base URL does not, else empty: a
+        /// hint that is wrong is worse than none.
+        hint: &'static str,
+    },
+    /// The endpoint does not serve the model asked for.
+    #[error("model not found: {url} has no model {model:?}{detail}")]
+    ModelNotFound {
+        /// The URL that said so (`…/models`, or `…/chat/completions`).
+        url: String,
+        /// The model asked for.
+        model: String,
+        /// `; it serves a, b (and 3 more)` from `/models` (see [`served_models`]), or what the
+        /// server answered a request.
+        detail: String,
     },
     /// The endpoint refused the request's `response_format` (llama.cpp's Python server answers
     /// `json_schema` with HTTP 500): the caller may ask again in a simpler format.
@@ -101,6 +113,22 @@ pub enum LlmError {
         /// What went wrong.
         message: String,
     },
+}
+
+/// How many of the models a server lists a [`LlmError::ModelNotFound`] names.
+pub const MODELS_NAMED: usize = 10;
+
+/// The detail of a [`LlmError::ModelNotFound`] from the ids `/models` listed: `; it serves
+/// a, b, c (and 7 more)`, the first [`MODELS_NAMED`] named.
+pub fn served_models(ids: &[String]) -> String {
+    let named = ids.iter().take(MODELS_NAMED).cloned().collect::<Vec<_>>();
+    let more = ids.len() - named.len();
+    let tail = if more > 0 {
+        format!(" (and {more} more)")
+    } else {
+        String::new()
+    };
+    format!("; it serves {}{tail}", named.join(", "))
 }
 
 /// The result type of the LLM client.

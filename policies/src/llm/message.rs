@@ -48,6 +48,21 @@ impl ImageDetail {
         }
     }
 
+    /// The visual tokens an image of `width` × `height` pixels costs at this detail, by
+    /// OpenAI's published rule: 85 at `low`; else 85 plus 170 per 512-pixel tile after fitting
+    /// the image in 2048² and its short side in 768 (`auto` counts as `high`, the dearer).
+    pub fn visual_tokens(self, width: u32, height: u32) -> u64 {
+        if self == ImageDetail::Low {
+            return 85;
+        }
+        let (mut w, mut h) = (f64::from(width.max(1)), f64::from(height.max(1)));
+        let fit = (2048.0 / w.max(h)).min(1.0);
+        (w, h) = (w * fit, h * fit);
+        let short = (768.0 / w.min(h)).min(1.0);
+        (w, h) = (w * short, h * short);
+        85 + 170 * ((w / 512.0).ceil() as u64) * ((h / 512.0).ceil() as u64)
+    }
+
     /// The setting a prompt folder's `template.json` names (`low` when it names none); an
     /// unknown name is an error that lists the three.
     pub fn from_setting(name: Option<&str>) -> Result<Self, String> {
@@ -134,14 +149,19 @@ pub struct ChatRequest {
     pub messages: Vec<Message>,
     /// The `response_format` value sent as is (for example `{"type": "json_schema", …}`).
     pub response_format: Option<Value>,
+    /// The completion cap this request asks for (a prompt template's), sent as both
+    /// `max_completion_tokens` and `max_tokens` unless the client's settings set a cap,
+    /// which then overrides it.
+    pub default_max_tokens: Option<u32>,
 }
 
 impl ChatRequest {
-    /// A request of these messages with no `response_format`.
+    /// A request of these messages with no `response_format` and no cap of its own.
     pub fn new(messages: Vec<Message>) -> Self {
         Self {
             messages,
             response_format: None,
+            default_max_tokens: None,
         }
     }
 
@@ -150,6 +170,43 @@ impl ChatRequest {
         self.response_format = Some(format);
         self
     }
+
+    /// The same request with a completion cap of its own (see [`Self::default_max_tokens`]).
+    pub fn with_default_max_tokens(mut self, cap: Option<u32>) -> Self {
+        self.default_max_tokens = cap;
+        self
+    }
+
+    /// A rough count of the prompt's tokens: the characters of its text parts / 4, plus
+    /// [`ImageDetail::visual_tokens`] of each image (its size read from the PNG header; 85 when
+    /// that cannot be read). What a server reports should not be far below it: when it is,
+    /// the server dropped part of the prompt.
+    pub fn estimated_prompt_tokens(&self) -> u64 {
+        let mut chars = 0u64;
+        let mut images = 0u64;
+        for part in self.messages.iter().flat_map(|m| &m.content) {
+            match part {
+                ContentPart::Text(t) => chars += t.chars().count() as u64,
+                ContentPart::Image { png, detail } => {
+                    images += match png_size(png) {
+                        Some((w, h)) => detail.visual_tokens(w, h),
+                        None => 85,
+                    }
+                }
+            }
+        }
+        chars / 4 + images
+    }
+}
+
+/// The width and height in a PNG's header (its `IHDR` chunk), `None` for anything else.
+fn png_size(png: &[u8]) -> Option<(u32, u32)> {
+    const SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+    if png.len() < 24 || &png[..8] != SIGNATURE || &png[12..16] != b"IHDR" {
+        return None;
+    }
+    let word = |at: usize| u32::from_be_bytes([png[at], png[at + 1], png[at + 2], png[at + 3]]);
+    Some((word(16), word(20)))
 }
 
 /// Writes `value` as JSON with every object's keys sorted, whatever order the map type keeps, so
@@ -224,5 +281,38 @@ mod tests {
         );
         assert_eq!(w["content"][1]["image_url"]["detail"], "high");
         assert_eq!(Message::system("hi").to_wire()["content"], "hi");
+    }
+
+    #[test]
+    fn visual_tokens_follow_the_published_rule() {
+        assert_eq!(ImageDetail::Low.visual_tokens(768, 768), 85);
+        // 768² stays 768², 2×2 tiles.
+        assert_eq!(ImageDetail::High.visual_tokens(768, 768), 85 + 170 * 4);
+        // 1024² → 768², 2×2 tiles; 256² is one tile.
+        assert_eq!(ImageDetail::High.visual_tokens(1024, 1024), 765);
+        assert_eq!(ImageDetail::High.visual_tokens(256, 256), 255);
+        // 2048×4096 → 1024×2048 → 768×1536: 2×3 tiles (OpenAI's own example).
+        assert_eq!(ImageDetail::High.visual_tokens(2048, 4096), 1105);
+    }
+
+    #[test]
+    fn the_prompt_estimate_counts_text_and_images_by_their_header() {
+        // A 1024 × 1024 PNG header (the chunk's length and CRC do not matter here).
+        let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR".to_vec();
+        png.extend(1024u32.to_be_bytes());
+        png.extend(1024u32.to_be_bytes());
+        let image = |png: Vec<u8>, detail| ContentPart::Image { png, detail };
+        let r = ChatRequest::new(vec![
+            Message::system("x".repeat(400)),
+            Message {
+                role: Role::User,
+                content: vec![
+                    ContentPart::Text("y".repeat(40)),
+                    image(png.clone(), ImageDetail::High),
+                    image(vec![1, 2, 3], ImageDetail::High),
+                ],
+            },
+        ]);
+        assert_eq!(r.estimated_prompt_tokens(), 110 + 765 + 85);
     }
 }

@@ -21,6 +21,14 @@
 //!   key are not in it, so the same evaluation against a mirror of the same model hits the cache.
 //!   An entry keeps the reply's original usage, so a cached or replayed run still reports the
 //!   tokens and cost it stands for. [`CacheMode::Replay`] never calls the endpoint.
+//! - **What a server gets wrong, caught.** The pre-flight check
+//!   ([`LlmClient::check_endpoint`]) lists `/models` (or, without it, sends one request of 1
+//!   token) and fails with "model not found" for a model the server lacks. A request carries
+//!   its own completion cap (a prompt template's) unless the settings set one; a reply's
+//!   `finish_reason` is kept (and cached), so a reply cut by the cap can be told apart. A
+//!   server that reports far fewer prompt tokens than the prompt has (below
+//!   [`PROMPT_SHORTFALL`] of [`ChatRequest::estimated_prompt_tokens`]) dropped part
+//!   of it: the reply says so, and the client warns once on stderr.
 //! - **A key that is never written anywhere.** The client holds only the *name* of the
 //!   environment variable ([`LlmConfig::api_key_env`]) and reads the key at call time, for the
 //!   `Authorization` header alone. No struct, `Debug` output, error, log or cache entry holds it;
@@ -35,7 +43,7 @@ mod message;
 mod usage;
 
 pub use cache::{CacheEntry, CacheMode, ResponseCache, CACHE_SCHEMA};
-pub use client::{ChatReply, LlmClient, LlmConfig, LlmStats};
+pub use client::{ChatReply, LlmClient, LlmConfig, LlmStats, PROMPT_SHORTFALL};
 pub use error::{LlmError, LlmResult};
 pub(crate) use message::canonical_json;
 pub use message::{ChatRequest, ContentPart, ImageDetail, Message, Role};

@@ -2,8 +2,9 @@
 //! or a folder of the same layout read at run time.
 //!
 //! Design: a policy is a template plus an observation setting. `template.json` names the
-//! policy, its version, its description and the observation setting; the three prompt files
-//! hold the text. Adding a baseline is adding a folder to [`EMBEDDED`], not writing code.
+//! policy, its version, its description, the observation setting and the completion cap
+//! (what a reply in the template's format needs, so that a model that does not stop cannot
+//! generate to the end of its context); the three prompt files hold the text. Adding a baseline is adding a folder to [`EMBEDDED`], not writing code.
 
 use std::path::Path;
 
@@ -58,6 +59,9 @@ struct Manifest {
     observation: serde_json::Value,
     #[serde(default)]
     detail: Option<String>,
+    /// Read by [`checked_cap`], which names the field when it is missing or wrong.
+    #[serde(default)]
+    max_completion_tokens: Option<serde_json::Value>,
     system: String,
     user: String,
     correction: String,
@@ -76,6 +80,9 @@ pub struct PromptTemplate {
     pub observation: ObservationConfig,
     /// How closely the model looks at the images.
     pub detail: ImageDetail,
+    /// The completion cap its requests are sent with (as `max_completion_tokens` and
+    /// `max_tokens`), unless the client's settings set one.
+    pub max_completion_tokens: u32,
     /// The system message.
     pub system: Template,
     /// The message of each step.
@@ -151,6 +158,7 @@ impl PromptTemplate {
         let observation = ObservationConfig::from_settings(&m.observation)
             .map_err(|e| err(format!("observation: {e}")))?;
         let detail = ImageDetail::from_setting(m.detail.as_deref()).map_err(err)?;
+        let max_completion_tokens = checked_cap(m.max_completion_tokens.as_ref()).map_err(err)?;
         Ok(Self {
             system: Template::parse(system, &format!("{origin}/{}", m.system))?,
             user: Template::parse(user, &format!("{origin}/{}", m.user))?,
@@ -160,7 +168,21 @@ impl PromptTemplate {
             description: m.description,
             observation,
             detail,
+            max_completion_tokens,
         })
+    }
+}
+
+/// A template's `max_completion_tokens`: a whole number of at least 1.
+pub(crate) fn checked_cap(cap: Option<&serde_json::Value>) -> std::result::Result<u32, String> {
+    let expected = "expected the completion cap, a whole number of tokens of at least 1 (e.g. 256)";
+    match cap {
+        None => Err(format!("max_completion_tokens is missing: {expected}")),
+        Some(v) => v
+            .as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .filter(|&n| n >= 1)
+            .ok_or_else(|| format!("max_completion_tokens {v}: {expected}")),
     }
 }
 
@@ -193,6 +215,10 @@ mod tests {
         }
         let full = PromptTemplate::embedded("spatialnav").unwrap();
         assert_eq!(full.observation, ObservationConfig::spatialnav());
+        // A reply is a thought of one or two sentences and an id: a few hundred tokens.
+        assert!(all
+            .iter()
+            .all(|t| (64..=512).contains(&t.max_completion_tokens)));
     }
 
     #[test]
@@ -225,6 +251,21 @@ mod tests {
             e.contains("template.json") && e.contains("observation"),
             "{e}"
         );
+        for (cap, expected) in [
+            ("0", "max_completion_tokens 0: expected the completion cap"),
+            ("\"many\"", "max_completion_tokens \"many\""),
+        ] {
+            std::fs::write(
+                dir.join("template.json"),
+                f.manifest.replace(
+                    "\"max_completion_tokens\": 256",
+                    &format!("\"max_completion_tokens\": {cap}"),
+                ),
+            )
+            .unwrap();
+            let e = PromptTemplate::load(&dir).unwrap_err().to_string();
+            assert!(e.contains("template.json") && e.contains(expected), "{e}");
+        }
         std::fs::remove_file(dir.join("system.txt")).unwrap();
         std::fs::write(dir.join("template.json"), f.manifest).unwrap();
         let e = PromptTemplate::load(&dir).unwrap_err().to_string();

@@ -37,18 +37,10 @@ pub fn view_index(rel_heading: f64) -> usize {
     ((rel_heading / (PI / 4.0)).round() as i64).rem_euclid(8) as usize
 }
 
-/// The visual tokens an image costs by OpenAI's published rule: 85 at `low`; else 85 plus
-/// 170 per 512-pixel tile after fitting the image in 2048² and its short side in 768.
+/// The visual tokens an image costs by OpenAI's published rule (see
+/// [`ImageDetail::visual_tokens`], where the client's estimate of a prompt reads it too).
 pub fn visual_tokens(width: u32, height: u32, detail: ImageDetail) -> u64 {
-    if detail == ImageDetail::Low {
-        return 85;
-    }
-    let (mut w, mut h) = (f64::from(width), f64::from(height));
-    let fit = (2048.0 / w.max(h)).min(1.0);
-    (w, h) = (w * fit, h * fit);
-    let short = (768.0 / w.min(h)).min(1.0);
-    (w, h) = (w * short, h * short);
-    85 + 170 * ((w / 512.0).ceil() as u64) * ((h / 512.0).ceil() as u64)
+    detail.visual_tokens(width, height)
 }
 
 /// What the images of one step cost.
@@ -299,17 +291,5 @@ mod tests {
         assert_eq!(sector(PI), "rear");
         assert_eq!(sector(-PI / 2.0), "left");
         assert_eq!(sector(-PI / 4.0 - 0.1), "front-left");
-    }
-
-    #[test]
-    fn visual_tokens_follow_the_published_rule() {
-        assert_eq!(visual_tokens(768, 768, ImageDetail::Low), 85);
-        // 768² stays 768², 2×2 tiles.
-        assert_eq!(visual_tokens(768, 768, ImageDetail::High), 85 + 170 * 4);
-        // 1024² → 768², 2×2 tiles; 256² is one tile.
-        assert_eq!(visual_tokens(1024, 1024, ImageDetail::High), 765);
-        assert_eq!(visual_tokens(256, 256, ImageDetail::High), 255);
-        // 2048×4096 → 1024×2048 → 768×1536: 2×3 tiles (OpenAI's own example).
-        assert_eq!(visual_tokens(2048, 4096, ImageDetail::High), 1105);
     }
 }

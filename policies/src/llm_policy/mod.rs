@@ -7,7 +7,10 @@
 //! [`template`]. A reply that cannot be used is answered once with the legal actions
 //! (`correction.txt`); after that the configured [`Fallback`] is taken and recorded as a
 //! fault, so that a run never crashes on a model's answer and never turns one silently into
-//! STOP. A server that refuses `json_schema` moves the whole run to the next looser
+//! STOP. A reply cut by the template's completion cap is such an unusable reply (`truncated`),
+//! corrected once like the others: the correction asks for the short answer the format
+//! needs. A reply to a prompt the server partly dropped is used, and recorded as the fault
+//! `prompt_dropped` (the client warns once). A server that refuses `json_schema` moves the whole run to the next looser
 //! [`ReplyFormat`], once.
 
 pub mod catalogue;
@@ -29,7 +32,9 @@ use crate::policy::{Agent, Decision, Needs, Policy, PolicySetup, Telemetry};
 
 pub use catalogue::PromptTemplate;
 pub use context::{StepContext, NO_OBJECT, STOP};
-pub use reply::{decision_schema, read_reply, Choice, FormatLadder, Problem, ReplyFormat};
+pub use reply::{
+    decision_schema, read_chat_reply, read_reply, Choice, FormatLadder, Problem, ReplyFormat,
+};
 
 /// What an LLM policy does when a reply stays unusable after its correction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -139,6 +144,7 @@ impl LlmPolicy {
         Ok(ChatRequest {
             messages,
             response_format: self.shared.format.current().response_format(&schema),
+            default_max_tokens: Some(self.shared.template.max_completion_tokens),
         })
     }
 
@@ -190,8 +196,15 @@ impl LlmPolicy {
             tele.requests += 1;
             tele.faults.push(format!("format_refused:{format:?}"));
         };
-        match shared.format.chat(client, conversation, schema, refused) {
+        let cap = Some(shared.template.max_completion_tokens);
+        match shared
+            .format
+            .chat(client, conversation, schema, cap, refused)
+        {
             Ok(reply) => {
+                if reply.prompt_dropped {
+                    tele.faults.push("prompt_dropped".into());
+                }
                 if reply.from_cache {
                     tele.cache_hits += 1;
                 } else {
@@ -258,7 +271,7 @@ impl Policy for LlmPolicy {
                     break;
                 }
             };
-            match read_reply(&reply.content, reply.refused, &actions, objects.as_deref()) {
+            match read_chat_reply(&reply, &actions, objects.as_deref()) {
                 Ok(c) => {
                     choice = Some(c);
                     break;

@@ -83,20 +83,23 @@ impl FormatLadder {
         self.index.fetch_max(format.index(), Ordering::Relaxed);
     }
 
-    /// One reply to `messages` under `schema`, in the loosest format the endpoint needs. A
-    /// looser format's cached reply counts as the answer (a run that fell back, read again);
-    /// a [`LlmError::FormatRefused`] moves the ladder one step looser and asks again, after
-    /// `refused` is told the format that was refused. Other errors are the caller's.
+    /// One reply to `messages` under `schema`, with the completion cap `cap` (the
+    /// template's, unless the client's settings set one), in the loosest format the endpoint
+    /// needs. A looser format's cached reply counts as the answer (a run that fell back, read
+    /// again); a [`LlmError::FormatRefused`] moves the ladder one step looser and asks again,
+    /// after `refused` is told the format that was refused. Other errors are the caller's.
     pub fn chat(
         &self,
         client: &LlmClient,
         messages: &[Message],
         schema: &Value,
+        cap: Option<u32>,
         mut refused: impl FnMut(ReplyFormat),
     ) -> LlmResult<ChatReply> {
         let request_in = |f: ReplyFormat| ChatRequest {
             messages: messages.to_vec(),
             response_format: f.response_format(schema),
+            default_max_tokens: cap,
         };
         let cached = |f: ReplyFormat| client.lookup(&request_in(f)).map(|r| r.is_some());
         let current = self.current();
@@ -165,6 +168,9 @@ pub enum Problem {
     InvalidAction(String),
     /// It named an object that is not visible here.
     InvalidObject(String),
+    /// The completion cap cut it (`finish_reason: "length"`) after this many tokens: even
+    /// when a part of it could be read, the model did not finish its answer.
+    Truncated(u64),
 }
 
 impl Problem {
@@ -175,6 +181,7 @@ impl Problem {
             Problem::Parse(_) => "parse",
             Problem::InvalidAction(_) => "invalid_id",
             Problem::InvalidObject(_) => "invalid_object",
+            Problem::Truncated(_) => "truncated",
         }
     }
 
@@ -187,8 +194,24 @@ impl Problem {
             Problem::Parse(what) => format!("no action could be read from it ({what})"),
             Problem::InvalidAction(a) => format!("{a:?} is not one of the legal actions"),
             Problem::InvalidObject(o) => format!("{o:?} is not one of the visible objects"),
+            Problem::Truncated(n) => format!(
+                "it was cut off after {n} tokens, the most a reply may have; keep the thought to one sentence"
+            ),
         }
     }
+}
+
+/// Reads a reply against the legal actions and, for REVERIE, objects: a reply the cap cut
+/// is [`Problem::Truncated`], else its content is read by [`read_reply`].
+pub fn read_chat_reply(
+    reply: &ChatReply,
+    actions: &[String],
+    objects: Option<&[String]>,
+) -> Result<Choice, Problem> {
+    if reply.truncated() {
+        return Err(Problem::Truncated(reply.usage.completion_tokens));
+    }
+    read_reply(&reply.content, reply.refused, actions, objects)
 }
 
 /// Reads a reply's content (`refused`: the model refused) against the legal actions and,
@@ -383,6 +406,36 @@ mod tests {
         assert_eq!(read("a1b2 or c3d4?").unwrap_err().fault(), "parse");
         assert_eq!(read(r#"{"thought": "x"}"#).unwrap_err().fault(), "parse");
         assert_eq!(read_reply("no", true, &a, None), Err(Problem::Refusal));
+    }
+
+    #[test]
+    fn a_reply_cut_by_the_cap_is_truncated_even_when_it_reads() {
+        let a = actions();
+        let reply = |finish_reason: Option<&str>| ChatReply {
+            content: r#"{"thought": "x", "action": "a1b2"}"#.into(),
+            usage: crate::llm::Usage {
+                prompt_tokens: 9,
+                completion_tokens: 256,
+            },
+            refused: false,
+            from_cache: false,
+            retries: 0,
+            latency_s: 0.0,
+            finish_reason: finish_reason.map(str::to_string),
+            prompt_dropped: false,
+        };
+        let cut = read_chat_reply(&reply(Some("length")), &a, None).unwrap_err();
+        assert_eq!(
+            (cut.fault(), cut.clone()),
+            ("truncated", Problem::Truncated(256))
+        );
+        assert!(cut.explain().contains("256 tokens"));
+        for finished in [Some("stop"), None] {
+            assert_eq!(
+                read_chat_reply(&reply(finished), &a, None).unwrap().action,
+                "a1b2"
+            );
+        }
     }
 
     #[test]

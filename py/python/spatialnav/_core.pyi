@@ -46,6 +46,13 @@ def rollout(
     KeyboardInterrupt. A Python policy has ``reset(info)`` and ``act(obs)`` or ``act(obs, info)``."""
 
 def policy_names() -> list[tuple[str, str]]: ...
+def policy_max_tokens(
+    policy: str | Any, override_cap: int | None = None, template_dir: str | None = None
+) -> int | None:
+    """The completion cap a run of ``policy`` sends: None for a registered policy that asks no
+    LLM; ``override_cap`` (``--llm-max-tokens``) when given; else the prompt template's
+    ``max_completion_tokens``."""
+
 def bench_vec_steps(world: World, num_envs: int, threads: int, seconds: float = 1.0) -> float: ...
 def load_all_graphs(data_dir: str | None = None) -> int: ...
 def generate_dataset(

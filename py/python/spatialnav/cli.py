@@ -47,8 +47,10 @@ LLM_HELP = {
     "api_key_env": "the environment variable that holds the API key (default OPENAI_API_KEY); the key "
     "is never written anywhere",
     "timeout": "seconds a request may take before it is retried (default 120)",
-    "max_tokens": "cap the reply's tokens: sent as max_completion_tokens and, for servers that only "
-    "read the older field (llama.cpp's), as max_tokens",
+    "max_tokens": "cap the reply's tokens, overriding the prompt template's cap (its "
+    "max_completion_tokens, a few hundred: a reply is a short thought and an id); sent as "
+    "max_completion_tokens and, for servers that only read the older field (llama.cpp's), as "
+    "max_tokens. Raise it for a reasoning model, whose reasoning counts against the cap",
     "cache": "a folder of cached replies: a rerun of the same evaluation makes no request",
     "replay": "answer only from --cache, never call the endpoint; a missing reply is an error",
 }
@@ -241,8 +243,8 @@ def load_policy(spec: str, config: dict | None = None):
 
 def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
     """The LLM client of a run from the --llm-* options and the environment, checked before
-    any episode starts: the endpoint answers (unless every reply may come from the cache) and
-    takes the key. ``None`` when the policy asks no LLM: a registered
+    any episode starts: the endpoint answers (unless every reply may come from the cache),
+    takes the key and serves the model. ``None`` when the policy asks no LLM: a registered
     policy that asks none gets no client (the options given are named in one warning, and
     nothing touches the network); a ``module:Class`` policy gets one when an option was
     given, since it may use the run's client settings."""
@@ -410,7 +412,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         "policy_config": config,
         "max_steps": args.max_steps,
         "llm_model": llm.model if llm else None,
-        "llm_max_tokens": args.llm_max_tokens,
+        "llm_max_tokens": _core.policy_max_tokens(policy, args.llm_max_tokens, config.get("template_dir")),
         "fallback": args.fallback,
     }
     if isinstance(policy, str) and config.get("template_dir"):

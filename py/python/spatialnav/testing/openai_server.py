@@ -16,6 +16,10 @@ Design, briefly:
   ``Legal actions: a, b, c`` line in the last user message (:func:`default_reply`).
 - Fault injection by chat-request arrival order (a list) or by a callable, for the client's
   retry, timeout and parse-failure paths (:data:`FAULT_NAMES`).
+- Modes of real servers that went wrong: a model list, strict about the model asked
+  (``models``, ``strict_models``) or absent (``list_models``); replies that never stop
+  (``cut_replies``: every reply is cut by the cap it was sent); a prompt reported far too
+  short (``reported_prompt_tokens``, as llama.cpp's chat templates dropped list contents).
 - A request log (:attr:`OpenAIServer.requests`) for assertions on what the client sent and when.
 """
 
@@ -53,6 +57,10 @@ WRONG_ID = "not-a-candidate"
 
 REFUSAL_TEXT = "I can't help with that."
 """The ``refusal`` of the ``refusal`` fault (its ``content`` is null)."""
+
+UNCAPPED_TOKENS = 8185
+"""The ``completion_tokens`` of a ``cut_replies`` reply to a request without a cap (what
+llama.cpp's server generated, up to its context, for such a request)."""
 
 LEGAL_PREFIX = "Legal actions:"
 """The line prefix, in plain-text mode, after which the comma-separated legal ids follow."""
@@ -242,10 +250,9 @@ class _Handler(BaseHTTPRequestHandler):
                 entry["body"] = json.loads(raw)
             except ValueError:
                 pass
-        if self.command == "GET" and route == "/v1/models":
-            return self._send(
-                entry, 200, {"object": "list", "data": [{"id": owner.model, "object": "model"}]}
-            )
+        if self.command == "GET" and route == "/v1/models" and owner.list_models:
+            data = [{"id": m, "object": "model"} for m in owner.models]
+            return self._send(entry, 200, {"object": "list", "data": data})
         self._send(entry, 404, _error(f"no route {self.command} {path}", "not_found"))
 
     def _chat(self, entry: JSON, raw: bytes) -> None:
@@ -257,6 +264,9 @@ class _Handler(BaseHTTPRequestHandler):
         entry["body"] = body
         if not isinstance(body, dict) or not isinstance(body.get("messages"), list):
             return self._send(entry, 400, _error("'messages' must be a list", "invalid_request_error"))
+        if owner.strict_models and body.get("model") not in owner.models:
+            message = f"The model '{body.get('model')}' does not exist."
+            return self._send(entry, 404, _error(message, "not_found_error"))
         with owner._lock:
             index = entry["index"] = owner._chat_count
             owner._chat_count += 1
@@ -289,13 +299,21 @@ class _Handler(BaseHTTPRequestHandler):
             traceback.print_exc()
             return self._send(entry, 500, _error(f"loopback server error: {exc!r}", "server_error"))
         p = prompt_tokens(body["messages"])
+        if owner.reported_prompt_tokens is not None:
+            p = owner.reported_prompt_tokens
         c = len(reply["content"] or reply.get("refusal") or "") // 4 + 1
+        finish = "stop"
+        if owner.cut_replies and reply["content"] is not None:
+            # Cut by the cap: the first half of the answer, never a whole JSON object.
+            reply["content"] = reply["content"][: max(len(reply["content"]) // 2, 1)]
+            cap = body.get("max_completion_tokens") or body.get("max_tokens")
+            c, finish = (cap if isinstance(cap, int) and cap > 0 else UNCAPPED_TOKENS), "length"
         completion = {
             "id": f"chatcmpl-loopback-{index}",
             "object": "chat.completion",
             "created": int(time.time()),
             "model": owner.model,
-            "choices": [{"index": 0, "message": reply, "finish_reason": "stop"}],
+            "choices": [{"index": 0, "message": reply, "finish_reason": finish}],
             "usage": {"prompt_tokens": p, "completion_tokens": c, "total_tokens": p + c},
         }
         self._send(entry, 200, completion, torn=fault == "torn")
@@ -314,7 +332,19 @@ class OpenAIServer:
             llama-cpp-python's server (``json_object`` with a ``schema`` still works).
         reply: computes the content from the parsed body instead of :func:`default_reply`
             (the ``prose``, ``wrong_id`` and ``refusal`` faults still override it).
-        model: the model id of ``/v1/models`` and of every completion.
+        model: the model id of every completion, and what ``/v1/models`` lists when
+            ``models`` is not given.
+        models: the model ids ``/v1/models`` lists (default ``[model]``). Chat requests for
+            any model are answered unless ``strict_models``.
+        strict_models: answer a chat request for a model not in ``models`` with 404 ``The model
+            'X' does not exist.``, as vLLM and OpenAI do.
+        list_models: with False, ``GET /v1/models`` is a 404, as on servers without the route.
+        cut_replies: never stop a reply: every reply is cut (its first half), with
+            ``finish_reason: "length"`` and ``completion_tokens`` equal to the cap the request
+            sent (``max_completion_tokens``, else ``max_tokens``, else :data:`UNCAPPED_TOKENS`).
+        reported_prompt_tokens: report this ``prompt_tokens`` for every reply instead of the
+            estimate of :func:`prompt_tokens` (llama.cpp's server reported 7 for a prompt whose
+            list contents its chat template dropped).
         retry_after_s: the ``Retry-After`` seconds of the ``429`` fault.
         slow_s: the extra seconds the ``slow`` fault sleeps before answering normally.
     """
@@ -328,6 +358,11 @@ class OpenAIServer:
         reply: ReplyFn | None = None,
         *,
         model: str = "loopback-model",
+        models: Sequence[str] | None = None,
+        strict_models: bool = False,
+        list_models: bool = True,
+        cut_replies: bool = False,
+        reported_prompt_tokens: int | None = None,
         retry_after_s: int = 1,
         slow_s: float = 5.0,
     ) -> None:
@@ -342,6 +377,11 @@ class OpenAIServer:
         self.refuse_json_schema = refuse_json_schema
         self.reply = reply
         self.model = model
+        self.models = [model] if models is None else list(models)
+        self.strict_models = strict_models
+        self.list_models = list_models
+        self.cut_replies = cut_replies
+        self.reported_prompt_tokens = reported_prompt_tokens
         self.retry_after_s = int(retry_after_s)
         self.slow_s = slow_s
         self.requests: list[JSON] = []
