@@ -54,6 +54,13 @@ def metric_names(task: str) -> list[tuple[str, str]]:
     """The summary metrics of a task in report order, each with its unit (``m``, ``%`` or ``""``)."""
 
 def policy_names() -> list[tuple[str, str]]: ...
+def policy_max_tokens(
+    policy: str | Any, override_cap: int | None = None, template_dir: str | None = None
+) -> int | None:
+    """The completion cap a run of ``policy`` sends: None for a registered policy that asks no
+    LLM; ``override_cap`` (``--llm-max-tokens``) when given; else the prompt template's
+    ``max_completion_tokens``."""
+
 def bench_vec_steps(world: World, num_envs: int, threads: int, seconds: float = 1.0) -> float: ...
 def load_all_graphs(data_dir: str | None = None) -> int: ...
 def generate_dataset(
