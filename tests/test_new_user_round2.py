@@ -319,3 +319,16 @@ def test_counts_of_one_are_singular(tmp_path, capsys):
         assert not re.search(r"\b1 (floors|rooms|objects|connections)\b", printed), printed
         floors = len(json.loads((tmp_path / f"{scene}.json").read_text())["floors"])
         assert (f" {floors} floor," if floors == 1 else f" {floors} floors,") in printed
+
+
+def test_the_continuous_vector_env_names_a_bad_max_steps():
+    with pytest.raises(spatialnav.SpatialNavError, match="max_steps=-1"):
+        gym.make_vec("SpatialNav/Synthetic-R2R-CE-v0", 2, max_steps=-1)
+
+
+@pytest.mark.parametrize("env_id", ["SpatialNav/R2R-v0", "SpatialNav/R2R-CE-v0"])
+def test_gym_make_with_a_missing_data_dir_says_the_folder_does_not_exist(env_id, tmp_path):
+    missing = tmp_path / "nowhere"
+    with pytest.raises(spatialnav.SpatialNavError, match="does not exist") as e:
+        gym.make(env_id, data_dir=str(missing))
+    assert str(missing) in str(e.value) and "splits there are" not in str(e.value)

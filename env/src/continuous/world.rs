@@ -234,6 +234,12 @@ impl ContinuousWorld {
         agent: AgentConfig,
     ) -> Result<Self> {
         agent.validate()?;
+        if !dir.is_dir() {
+            return Err(EnvError::Config(format!(
+                "the data directory {} does not exist (or is not a folder)",
+                dir.display()
+            )));
+        }
         let set = crate::task::vlnce::ContinuousEpisodeSet::open(dir, dataset, split)?;
         let scans = distinct_scans(set.episodes.iter().map(|e| e.scan.as_str()));
         let scenes = scene_meshes(dir, &scans, &agent)?;

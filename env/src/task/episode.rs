@@ -297,6 +297,13 @@ impl EpisodeSet {
         if path.exists() {
             return Ok(path);
         }
+        if !data_dir.is_dir() {
+            // Not a split missing from a folder: there is no folder.
+            return Err(EnvError::Config(format!(
+                "the data directory {} does not exist (or is not a folder)",
+                data_dir.display()
+            )));
+        }
         Err(EnvError::UnknownSplit {
             task: prefix.to_string(),
             split: split.to_string(),

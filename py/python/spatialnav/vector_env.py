@@ -175,13 +175,16 @@ class ContinuousNavVectorEnv(RustVectorEnv):
         observations=None,
         depth=None,
         oracle: bool = False,
+        max_steps: int | None = None,
     ):
         if observations is not None or depth not in (None, False):
             raise _core.SpatialNavError(
                 "the Rust vector env gives the base observation only: for observations= or depth= "
                 'use gym.make_vec(id, n, vectorization_mode="sync")'
             )
-        single = ContinuousNavEnv(task, waypoints, world=world, source=source, data_dir=data_dir, split=split)
+        single = ContinuousNavEnv(
+            task, waypoints, world=world, source=source, data_dir=data_dir, split=split, max_steps=max_steps
+        )
         self.world = single.world
         self.num_envs = num_envs
         self.waypoints = waypoints
