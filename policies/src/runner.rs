@@ -214,6 +214,22 @@ pub fn observer_for(needs: &Needs, scenes: Option<&SceneSource>) -> Result<Optio
     Ok(Some(Observer::new(needs.observation, scenes.clone())?))
 }
 
+/// [`observer_for`], checked against every scan of `world`: observations its scans cannot
+/// give (a predicted graph or rendered views of a real scan) fail here, before an episode runs
+/// or a file is written, naming the policy.
+fn checked_observer(
+    world: &DiscreteWorld,
+    agent: &Agent,
+    config: &RolloutConfig,
+) -> Result<Option<Observer>> {
+    let observer = observer_for(&agent.needs, config.scenes.as_ref())?;
+    if let Some(o) = &observer {
+        o.check(&world.episode_set().scans())
+            .map_err(|e| PolicyError::Setting(format!("policy {}: {e}", agent.name)))?;
+    }
+    Ok(observer)
+}
+
 /// What the policy sees in `sim` now, with `history` the way walked so far: the components
 /// `observer` builds, and the goal when `needs` says so.
 pub fn observe(
@@ -338,7 +354,7 @@ pub fn rollout_resuming(
         .copied()
         .filter(|&i| !kept.contains(world.episodes()[i].instr_id.as_str()))
         .collect();
-    let observer = observer_for(&agent.needs, config.scenes.as_ref())?;
+    let observer = checked_observer(world, agent, config)?;
     let failed = AtomicBool::new(false);
     let first_error: Mutex<Option<PolicyError>> = Mutex::new(None);
     let finished: Mutex<Vec<(usize, EpisodeRecord, usize)>> = Mutex::new(Vec::new());
@@ -692,6 +708,7 @@ pub fn rollout_to_dir(
     stop: &StopSignal,
 ) -> Result<RolloutResult> {
     let planned = select_episodes(world, config.episodes, config.seed);
+    checked_observer(world, agent, config)?;
     let (writer, kept) = RolloutWriter::open(dir, world, &planned, identity)?;
     let bar = indicatif::ProgressBar::new(planned.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(

@@ -15,6 +15,12 @@
 //!   the graph places in the viewpoint's room within [`SEEN_RANGE`] (the room's walls stand
 //!   for the line of sight).
 //!
+//! A predicted graph's object ids are its own, not the env's, so a REVERIE answer cannot be
+//! one of them: [`ExploredScene::answer`] names a detection as the env's visible object it
+//! is, the way a REVERIE agent points at a box and the env says which object is there. Only
+//! the objects visible from where the agent stands can be named, and only through that call
+//! does the ground truth reach a predicted scene.
+//!
 //! Nothing in it depends on the episode: no goal, no reference path.
 
 use std::sync::Arc;
@@ -25,6 +31,12 @@ use spatialnav_scenes::NavGraph;
 /// On a scene with geometry, a viewpoint sees the objects of its room whose box lies within
 /// this distance of its camera (REVERIE's visibility range).
 pub const SEEN_RANGE: f64 = 3.0;
+
+/// A detection names a visible object whose box lies within this distance (m) of the
+/// detection's box centre: about a box's half width, so that a detection of the object beside
+/// (the lamp on the nightstand) is not taken for it, while the centre of a box fitted to an
+/// object's visible points still falls within reach of its true box.
+pub const ANSWER_RANGE: f64 = 0.5;
 
 /// One scan as explored before the episode.
 #[derive(Debug, Clone)]
@@ -46,6 +58,9 @@ pub struct ExploredScene {
     /// Whether objects are known at all: false for a real scan without object boxes here,
     /// whose explored scene is its navigation graph alone.
     pub has_objects: bool,
+    /// For a predicted graph, the ground truth whose objects the env's ids name (`None`: the
+    /// graph's own ids are the env's). Private: it is read only by [`ExploredScene::answer`].
+    truth: Option<Arc<Ssg>>,
 }
 
 impl PartialEq for ExploredScene {
@@ -57,6 +72,7 @@ impl PartialEq for ExploredScene {
             && self.room == o.room
             && self.rooms_from_objects == o.rooms_from_objects
             && self.has_objects == o.has_objects
+            && self.truth == o.truth
     }
 }
 
@@ -106,7 +122,46 @@ impl ExploredScene {
             room,
             rooms_from_objects: false,
             has_objects: true,
+            truth: None,
         }
+    }
+
+    /// The explored scene of a predicted graph whose detections are named, at STOP, as the
+    /// objects of the ground truth `truth` (whose ids are the env's; see
+    /// [`ExploredScene::answer`]).
+    pub fn answered_by(mut self, truth: Arc<Ssg>) -> Self {
+        self.truth = Some(truth);
+        self
+    }
+
+    /// The env's id of object `i` of the graph (an index into `ssg.objects`), for a STOP that
+    /// names it from where the env says the objects `visible` (ids) are visible.
+    ///
+    /// On a graph whose ids are the env's (ground truth), that is the object's own id. On a
+    /// predicted graph, it is the visible object the detection is: among the visible objects
+    /// whose box lies within [`ANSWER_RANGE`] of the detection's box centre, one of the
+    /// detection's category if there is one, else any (the label may be wrong where the box
+    /// is right), nearest first; `None` when no visible object is there, or `i` is no object.
+    pub fn answer<'a>(
+        &self,
+        i: usize,
+        visible: impl IntoIterator<Item = &'a str>,
+    ) -> Option<String> {
+        let detection = self.ssg.objects.get(i)?;
+        let Some(truth) = &self.truth else {
+            return Some(detection.id.to_string());
+        };
+        let at = detection.obb.center;
+        visible
+            .into_iter()
+            .filter_map(|id| {
+                let n = id.parse::<u32>().ok()?;
+                let o = truth.objects.iter().find(|o| o.id == n)?;
+                let d = o.obb.distance_to(at);
+                (d <= ANSWER_RANGE).then_some((o.category != detection.category, d, n, id))
+            })
+            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
+            .map(|(_, _, _, id)| id.to_string())
     }
 
     /// The explored scene of a ground-truth graph whose viewpoints saw objects by line of

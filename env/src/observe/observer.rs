@@ -141,6 +141,11 @@ impl ObservationConfig {
             ..Self::default()
         }
     }
+
+    /// Whether any component reads the graph built from the point cloud.
+    pub fn wants_predicted(&self) -> bool {
+        [self.spatial_map, self.remote_objects, self.scene_graph].contains(&Annotation::Predicted)
+    }
 }
 
 /// Where the scenes' files are.
@@ -323,7 +328,7 @@ fn no_scene(dir: &std::path::Path, scan: &str, e: &dyn std::fmt::Display) -> Env
 /// The error of a predicted graph on a real scan, which has no point cloud here.
 fn no_point_cloud(scan: &str) -> EnvError {
     EnvError::Config(format!(
-        "scan {scan}: no predicted scene graph: a real Matterport3D scan has no point cloud here to build one from; \"gt\" is its graph built from the Matterport3D object boxes"
+        "scan {scan}: no predicted scene graph (\"predicted\" spatial_map, remote_objects or scene_graph): this real Matterport3D scan has no point cloud or mesh here to build one from (no scenes/{scan}/); \"gt\" is its graph built from REVERIE's object boxes"
     ))
 }
 
@@ -375,7 +380,7 @@ impl Observer {
             if matches!(c.panorama, PanoramaKind::Compass | PanoramaKind::Seq) {
                 return Err(no_mesh(scan, c.panorama));
             }
-            if c.spatial_map == Annotation::Predicted || c.remote_objects == Annotation::Predicted {
+            if c.wants_predicted() {
                 return Err(no_point_cloud(scan));
             }
             if !c.only_scene_graph() {
@@ -540,9 +545,7 @@ impl Observer {
                 return self.scan_assets(dir, scan);
             }
         }
-        let wants_predicted = self.config.spatial_map == Annotation::Predicted
-            || self.config.remote_objects == Annotation::Predicted
-            || self.config.scene_graph == Annotation::Predicted;
+        let wants_predicted = self.config.wants_predicted();
         // The cloud draws the map's walls and is what a predicted graph is built from; without
         // either, it is neither read nor explored.
         let wants_cloud = wants_predicted || self.config.spatial_map != Annotation::Off;
@@ -564,7 +567,11 @@ impl Observer {
                 let seen = crate::synthetic::house_dataset::sightings_in(&mesh, &viewpoints)?;
                 Some(ExploredScene::new(graph, Arc::new(truth_ssg.clone())).with_sightings(&seen))
             }
-            Annotation::Predicted => built.map(|ssg| ExploredScene::new(graph, Arc::new(ssg))),
+            // The detections' ids are the builder's own: REVERIE answers name the env's
+            // objects, so the scene names a detection through the ground truth at STOP.
+            Annotation::Predicted => built.map(|ssg| {
+                ExploredScene::new(graph, Arc::new(ssg)).answered_by(Arc::new(truth_ssg.clone()))
+            }),
         }
         .map(Arc::new);
         Ok(SceneAssets {
@@ -581,6 +588,11 @@ impl Observer {
     /// navigation graph's edges and the objects as dots where a point cloud would show walls
     /// and furniture.
     fn scan_assets(&self, dir: &std::path::Path, scan: &str) -> Result<SceneAssets> {
+        // No component may fall back to the boxes' graph when a predicted one was asked for:
+        // the run would give the ground truth's results under the predicted graph's name.
+        if self.config.wants_predicted() {
+            return Err(no_point_cloud(scan));
+        }
         // The explored scene alone can do without objects: the navigation graph is knowledge
         // enough for a graph-only plan (the splits whose scans have no boxes here).
         let sightings = match Sightings::covering(dir, scan) {
