@@ -16,6 +16,7 @@
 use std::sync::Arc;
 
 use spatialnav_env::observe::explored::ExploredScene;
+use spatialnav_scenes::Category;
 
 use super::lexicon::Lexicon;
 
@@ -64,10 +65,26 @@ impl Default for HitRates {
 /// One object a viewpoint saw.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeenObject {
-    /// Its id (what a REVERIE prediction names).
+    /// Its id in the explored scene's graph (a predicted graph's ids are its own: a REVERIE
+    /// STOP names the object through [`ExploredScene::answer`]).
     pub id: String,
+    /// Its index in the explored scene's objects.
+    pub index: usize,
     /// Its concepts, head first.
     pub concepts: Vec<String>,
+    /// Its mpcat40 category when that is all that is known of it (no name of its own: a
+    /// detection of a graph built from geometry, whose coarse category, `appliances`, may be
+    /// the stove or the refrigerator an instruction names).
+    pub category: Option<Category>,
+}
+
+impl SeenObject {
+    /// How well it matches the instruction's `concept`: by its concepts, or, when only its
+    /// category is known, by the concepts that category holds.
+    pub fn matches(&self, lx: &Lexicon, concept: &str) -> f64 {
+        let by_category = self.category.map_or(0.0, |c| lx.category_match(concept, c));
+        lx.concept_match(concept, &self.concepts).max(by_category)
+    }
 }
 
 /// One scan in the lexicon's terms.
@@ -104,7 +121,7 @@ impl SceneIndex {
         let mut direct = vec![vec![0.0; lx.rooms.len()]; n];
         for (v, evidence) in direct.iter_mut().enumerate() {
             let mut here = Vec::new();
-            for o in explored.seen_at(v) {
+            for (&index, o) in explored.seen[v].iter().zip(explored.seen_at(v)) {
                 let name = o.display_name().to_string();
                 let (concepts, room_words) = names
                     .entry(name.clone())
@@ -120,7 +137,9 @@ impl SceneIndex {
                 }
                 here.push(SeenObject {
                     id: o.id.to_string(),
+                    index,
                     concepts,
+                    category: o.name.is_none().then_some(o.category),
                 });
             }
             if !explored.rooms_from_objects {
@@ -176,7 +195,7 @@ impl SceneIndex {
         let on_stairs = f64::from(u8::from(concept == STAIRS && self.stairs[v]));
         let best = self.seen[v]
             .iter()
-            .map(|o| lx.concept_match(concept, &o.concepts))
+            .map(|o| o.matches(lx, concept))
             .fold(on_stairs, f64::max);
         if best >= MATCH_MIN {
             best
@@ -190,7 +209,7 @@ impl SceneIndex {
         let mut ids: Vec<&str> = path
             .iter()
             .flat_map(|&v| &self.seen[v])
-            .filter(|o| lx.concept_match(concept, &o.concepts) >= MATCH_MIN)
+            .filter(|o| o.matches(lx, concept) >= MATCH_MIN)
             .map(|o| o.id.as_str())
             .collect();
         ids.sort_unstable();

@@ -10,6 +10,7 @@
 use std::collections::{BTreeMap, HashMap};
 
 use serde::Deserialize;
+use spatialnav_scenes::Category;
 
 use crate::error::{PolicyError, Result};
 
@@ -96,6 +97,10 @@ pub struct Lexicon {
     pub level_nouns: Vec<String>,
     irregular: HashMap<String, String>,
     scores: MatchScores,
+    /// Per concept, the mpcat40 categories its name and phrases fall under (by the scenes'
+    /// raw-name table, structural, `objects` and `misc` left out): what a detection known only
+    /// by its category may be.
+    categories: HashMap<String, Vec<Category>>,
 }
 
 impl Lexicon {
@@ -121,6 +126,24 @@ impl Lexicon {
         };
         let mut phrases = HashMap::new();
         let mut parent = HashMap::new();
+        let vague = [
+            Category::MISC,
+            Category::from_name("objects").unwrap_or(Category::MISC),
+        ];
+        let categories = file
+            .objects
+            .iter()
+            .map(|(concept, entry)| {
+                let mut cats: Vec<Category> = std::iter::once(concept.replace('_', " "))
+                    .chain(entry.phrases.iter().cloned())
+                    .map(|p| Category::from_raw_name(&p))
+                    .filter(|c| !c.is_structural() && !vague.contains(c))
+                    .collect();
+                cats.sort_unstable();
+                cats.dedup();
+                (concept.clone(), cats)
+            })
+            .collect();
         for (concept, entry) in &file.objects {
             if let Some(p) = &entry.parent {
                 parent.insert(concept.clone(), p.clone());
@@ -178,6 +201,7 @@ impl Lexicon {
             level_nouns: file.level_nouns,
             irregular,
             scores: file.match_scores,
+            categories,
         })
     }
 
@@ -309,6 +333,22 @@ impl Lexicon {
         best
     }
 
+    /// How well an object known only by its mpcat40 `category` (a detection of a graph built
+    /// from geometry) matches the instruction's `concept`: as an object that is the
+    /// instruction's parent (a detected `cabinet` for "the tv stand") when the concept falls
+    /// under that category; 0 otherwise.
+    pub fn category_match(&self, concept: &str, category: Category) -> f64 {
+        let under = self
+            .categories
+            .get(concept)
+            .is_some_and(|c| c.contains(&category));
+        if under {
+            self.scores.obj_parent
+        } else {
+            0.0
+        }
+    }
+
     /// The rooms an object concept suggests, with weights in `[0, 1]`.
     pub fn room_evidence(&self, concept: &str) -> &[(usize, f64)] {
         self.room_evidence.get(concept).map_or(&[], Vec::as_slice)
@@ -389,6 +429,13 @@ mod tests {
         assert_eq!(lx.concept_match("table", &["coffee_table".into()]), 0.8);
         assert_eq!(lx.concept_match("coffee_table", &["table".into()]), 0.6);
         assert_eq!(lx.concept_match("sofa", &["bed".into()]), 0.0);
+        // A detection known only by its category: an `appliances` may be the stove.
+        let cat = |n| Category::from_name(n).expect("an mpcat40 name");
+        assert_eq!(lx.category_match("stove", cat("appliances")), 0.6);
+        assert_eq!(lx.category_match("lamp", cat("lighting")), 0.6);
+        assert_eq!(lx.category_match("stove", cat("cabinet")), 0.0);
+        // Structural categories are never what an object concept falls under.
+        assert_eq!(lx.category_match("ceiling_light", cat("ceiling")), 0.0);
         assert_eq!(lx.room_named("living room"), lx.room_index("living_room"));
     }
 }

@@ -88,8 +88,12 @@ impl Default for GroundingModel {
 pub struct Choice {
     /// The viewpoints to walk, start first, goal last.
     pub route: Vec<usize>,
-    /// The object to name at STOP (REVERIE).
-    pub object: Option<String>,
+    /// The object to name at STOP (REVERIE): an index into the explored scene's objects,
+    /// named in the env's terms at STOP ([`ExploredScene::answer`]).
+    pub object: Option<usize>,
+    /// The concept of the object to find (REVERIE), which names a visible object at STOP
+    /// when the chosen one is not among them.
+    pub concept: Option<String>,
     /// The probability the model gives the goal.
     pub probability: f64,
 }
@@ -197,6 +201,7 @@ impl GroundingModel {
         Some(Choice {
             route: paths[best].clone(),
             object: None,
+            concept: None,
             probability: p[best],
         })
     }
@@ -353,11 +358,7 @@ impl GroundingModel {
             let seen = &scene.seen[u];
             let matches: Vec<f64> = seen
                 .iter()
-                .map(|o| {
-                    concept
-                        .map_or(0.0, |c| lx.concept_match(c, &o.concepts))
-                        .max(OBJECT_FLOOR)
-                })
+                .map(|o| concept.map_or(0.0, |c| o.matches(lx, c)).max(OBJECT_FLOOR))
                 .collect();
             let total: f64 = matches.iter().sum();
             for (o, m) in seen.iter().zip(matches) {
@@ -375,10 +376,11 @@ impl GroundingModel {
         let object = scene.seen[goals[best]]
             .iter()
             .max_by(|a, b| posterior[a.id.as_str()].total_cmp(&posterior[b.id.as_str()]))
-            .map(|o| o.id.clone());
+            .map(|o| o.index);
         Some(Choice {
             route: paths[best].clone(),
             object,
+            concept: concept.map(str::to_string),
             probability: p[best],
         })
     }
@@ -429,6 +431,73 @@ impl GroundingPolicy {
     }
 }
 
+/// STOP at the planned goal, naming an object visible from here by the env's id (REVERIE):
+/// the chosen object of the graph as the visible object it is ([`ExploredScene::answer`]: on a
+/// predicted graph, the visible object where the detection is) when that object's name
+/// matches the object to find; else the visible object whose name matches it best (the
+/// detection may have been missed, merged or labelled coarsely, while the env names what is
+/// in view); else the chosen object as it is, if it is in view. The thought says which.
+fn stop_at_goal(
+    lx: &Lexicon,
+    explored: &ExploredScene,
+    choice: &Choice,
+    obs: &Observation,
+) -> Decision {
+    let mut thought = format!("at the planned goal (p {:.2}): STOP", choice.probability);
+    let visible = &obs.visible_objects;
+    let fit = |name: &str| {
+        choice
+            .concept
+            .as_deref()
+            .map_or(0.0, |c| lx.concept_match(c, &lx.name_concepts(name).0))
+    };
+    let chosen = choice.object.and_then(|i| {
+        let id = explored.answer(i, visible.iter().map(|v| v.id.as_str()))?;
+        let name = visible.iter().find(|v| v.id == id).map(|v| v.name.as_str());
+        Some((i, id, name))
+    });
+    let best = visible
+        .iter()
+        .map(|v| (fit(&v.name), v))
+        .filter(|(m, _)| *m >= evidence::MATCH_MIN)
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    let object = match (&chosen, best) {
+        (Some((i, id, name)), best)
+            if best.is_none() || name.is_some_and(|n| fit(n) >= best.map_or(0.0, |b| b.0)) =>
+        {
+            let o = &explored.ssg.objects[*i];
+            thought.push_str(&if *id == o.id.to_string() {
+                format!(", naming the {} {id}", o.display_name())
+            } else {
+                format!(
+                    ", naming the {} {} of the graph as object {id}",
+                    o.display_name(),
+                    o.id
+                )
+            });
+            Some(id.clone())
+        }
+        (_, Some((_, v))) => {
+            thought.push_str(&format!(", naming the {} {} in view", v.name, v.id));
+            Some(v.id.clone())
+        }
+        _ => {
+            if let Some(o) = choice.object.map(|i| &explored.ssg.objects[i]) {
+                thought.push_str(&format!(
+                    ", naming nothing: no object in view is the {} {} of the graph or what the instruction names",
+                    o.display_name(),
+                    o.id
+                ));
+            }
+            None
+        }
+    };
+    Decision {
+        thought: Some(thought),
+        ..Decision::from(Action::Stop { object })
+    }
+}
+
 /// Within this horizontal distance (and on the same storey) a route viewpoint is reached in
 /// continuous space (m).
 const REACHED: f64 = 1.0;
@@ -453,8 +522,9 @@ impl GroundingPolicy {
     fn follow_in_continuous_space(
         &mut self,
         obs: &Observation,
-        graph: &spatialnav_scenes::NavGraph,
+        explored: &ExploredScene,
     ) -> Decision {
+        let graph = &explored.graph;
         let p = obs.position;
         let near = |v: usize, within: f64| {
             let q = graph.viewpoint(v).position;
@@ -475,15 +545,7 @@ impl GroundingPolicy {
             .max(self.progress);
         self.progress = reached;
         if near(goal, REACHED) || obs.candidates.is_empty() {
-            return Decision {
-                thought: Some(format!(
-                    "at the planned goal (p {:.2}): STOP",
-                    choice.probability
-                )),
-                ..Decision::from(Action::Stop {
-                    object: choice.object.clone(),
-                })
-            };
+            return stop_at_goal(self.model.lexicon, explored, choice, obs);
         }
         let target = graph
             .viewpoint(route[(reached + 1).min(route.len() - 1)])
@@ -515,7 +577,7 @@ impl Policy for GroundingPolicy {
     fn act(&mut self, obs: &Observation) -> Result<Decision> {
         if let Some(explored) = obs.components.scene.clone() {
             if explored.graph.index_of(&obs.place).is_none() {
-                return Ok(self.follow_in_continuous_space(obs, &explored.graph));
+                return Ok(self.follow_in_continuous_space(obs, &explored));
             }
         }
         let next = |choice: &Option<Choice>,
@@ -555,14 +617,13 @@ impl Policy for GroundingPolicy {
                     "no planned move is offered: STOP".to_string(),
                 ),
             },
-            None => {
-                let object = self.choice.as_ref().and_then(|c| c.object.clone());
-                let p = self.choice.as_ref().map_or(0.0, |c| c.probability);
-                (
-                    Action::Stop { object },
-                    format!("at the planned goal (p {p:.2}): STOP"),
-                )
-            }
+            None => match &self.choice {
+                Some(c) => return Ok(stop_at_goal(self.model.lexicon, &explored, c, obs)),
+                None => (
+                    Action::Stop { object: None },
+                    "no goal to plan for: STOP".to_string(),
+                ),
+            },
         };
         Ok(Decision {
             thought: Some(thought),
