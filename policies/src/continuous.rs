@@ -339,6 +339,16 @@ impl RolloutWorld for ContinuousEpisodes<'_> {
         format!("{} {}", self.world.dataset().name(), self.world.name())
     }
 
+    fn scans(&self) -> Vec<String> {
+        let scans: std::collections::BTreeSet<&str> = self
+            .world
+            .episodes()
+            .iter()
+            .map(|e| e.scan.as_str())
+            .collect();
+        scans.into_iter().map(str::to_string).collect()
+    }
+
     fn scenes(&self) -> Option<SceneSource> {
         Some(self.world.scene_source())
     }

@@ -132,6 +132,10 @@ impl RolloutWorld for DiscreteWorld {
         format!("{} {}", self.task().name(), self.episode_set().split)
     }
 
+    fn scans(&self) -> Vec<String> {
+        self.episode_set().scans()
+    }
+
     fn run_episode(
         &self,
         index: usize,

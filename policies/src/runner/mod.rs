@@ -209,6 +209,9 @@ pub trait RolloutWorld: Sync {
     /// What the progress bar names: the task and the split.
     fn label(&self) -> String;
 
+    /// Every scan the split's episodes are in, once each.
+    fn scans(&self) -> Vec<String>;
+
     /// The scenes the observer renders from, when the world knows them itself.
     fn scenes(&self) -> Option<SceneSource> {
         None
@@ -350,6 +353,23 @@ pub fn observer_for(needs: &Needs, scenes: Option<&SceneSource>) -> Result<Optio
     Ok(Some(Observer::new(needs.observation, scenes.clone())?))
 }
 
+/// [`observer_for`] the world's scenes, checked against every scan of `world`: observations
+/// its scans cannot give (a predicted graph or rendered views of a real scan) fail here,
+/// before an episode runs or a file is written, naming the policy.
+fn checked_observer(
+    world: &dyn RolloutWorld,
+    agent: &Agent,
+    config: &RolloutConfig,
+) -> Result<Option<Observer>> {
+    let scenes = world.scenes().or_else(|| config.scenes.clone());
+    let observer = observer_for(&agent.needs, scenes.as_ref())?;
+    if let Some(o) = &observer {
+        o.check(&world.scans())
+            .map_err(|e| PolicyError::Setting(format!("policy {}: {e}", agent.name)))?;
+    }
+    Ok(observer)
+}
+
 /// Runs an agent over the episodes of a world, skipping those in `done` (kept from an
 /// earlier run, in the result). `on_record` is called as each episode finishes, from the
 /// worker that ran it. When `stop` is requested (or a policy reports
@@ -373,8 +393,7 @@ pub fn rollout_resuming(
         .copied()
         .filter(|&i| !kept.contains(world.episode_id(i)))
         .collect();
-    let scenes = world.scenes().or_else(|| config.scenes.clone());
-    let observer = observer_for(&agent.needs, scenes.as_ref())?;
+    let observer = checked_observer(world, agent, config)?;
     let failed = AtomicBool::new(false);
     let first_error: Mutex<Option<PolicyError>> = Mutex::new(None);
     let finished: Mutex<Vec<(usize, EpisodeRecord, usize)>> = Mutex::new(Vec::new());
@@ -489,6 +508,8 @@ pub fn rollout_to_dir(
     stop: &StopSignal,
 ) -> Result<RolloutResult> {
     let planned = select_episodes(world.episode_count(), config.episodes, config.seed)?;
+    // A run its scans cannot observe leaves no folder behind.
+    checked_observer(world, agent, config)?;
     let (writer, kept) = RolloutWriter::open(dir, world, &planned, identity)?;
     let bar = indicatif::ProgressBar::new(planned.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
