@@ -104,37 +104,28 @@ non_negative_int = int_at_least(0)
 positive_int = int_at_least(1)
 
 
-def positive_float(text: str) -> float:
-    """An argparse type: a finite number above 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
-    return value
+def float_type(holds, expected: str):
+    """An argparse type: a number for which ``holds(value)`` is true, else an error that says
+    what was ``expected``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not holds(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text}")
+        return value
+
+    return parse
 
 
-def non_negative_float(text: str) -> float:
-    """An argparse type: a finite number of at least 0 (a noise, in metres)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (0 <= value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
-    return value
-
-
-def fraction(text: str) -> float:
-    """An argparse type: a number from 0 to 1 (a share of labels, say)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (0 <= value <= 1):
-        raise argparse.ArgumentTypeError(f"expected a number from 0 to 1, got {text}")
-    return value
+#: A finite number above 0 (a timeout).
+positive_float = float_type(lambda v: 0 < v < float("inf"), "a number > 0")
+#: A finite number of at least 0 (a noise, in metres).
+non_negative_float = float_type(lambda v: 0 <= v < float("inf"), "a number >= 0")
+#: A number from 0 to 1 (a share of labels, say).
+fraction = float_type(lambda v: 0 <= v <= 1, "a number from 0 to 1")
 
 
 def existing_folder(text: str) -> str:
