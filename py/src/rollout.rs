@@ -460,6 +460,9 @@ pub fn rollout<'py>(
             world.get_type().name()?
         )));
     };
+    // Only a registered name can be a low-level baseline: a Python class named `random` is
+    // the user's own policy.
+    let registered = policy.extract::<String>().ok();
     let agent = match policy.extract::<String>() {
         Ok(name) => {
             let setup = PolicySetup {
@@ -508,7 +511,8 @@ pub fn rollout<'py>(
             (world.as_ref(), Some(scenes.clone()))
         }
         Family::Continuous { world, waypoints } => {
-            continuous = ContinuousEpisodes::new(world, &agent.name, *waypoints);
+            continuous =
+                ContinuousEpisodes::new(world, registered.as_deref().unwrap_or(""), *waypoints);
             identity.insert("task".into(), world.dataset().name().into());
             identity.insert("split".into(), world.name().into());
             identity.insert("waypoints".into(), (*waypoints).into());

@@ -89,7 +89,9 @@ trap 'exit 130' INT
 trap 'exit 143' TERM
 
 echo "== server: $MODEL on 127.0.0.1:$PORT, log $LOG"
-"$VPY" -m llama_cpp.server --model "$MODEL" --host 127.0.0.1 --port "$PORT" \
+# The alias is the name /v1/models lists, which the run's model check expects as --llm-model.
+export SPATIALNAV_LLAMA_MODEL="${SPATIALNAV_LLAMA_MODEL:-gemma-3-270m-q4_k_m}"
+"$VPY" -m llama_cpp.server --model "$MODEL" --model_alias "$SPATIALNAV_LLAMA_MODEL" --host 127.0.0.1 --port "$PORT" \
   --n_ctx 8192 --chat_format gemma --logits_all false --n_threads "$THREADS" >"$LOG" 2>&1 &
 SERVER_PID=$!
 
