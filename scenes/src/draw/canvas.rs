@@ -2,8 +2,9 @@
 //!
 //! A plan is drawn north (+y) up and east (+x) to the right. [`Bounds`] collects the extent
 //! of what will be drawn (metres); [`Frame::fit`] turns it into a picture size and a
-//! world-to-pixel mapping, leaving a margin, a title band above the plan and a footer band
-//! below it for the scale bar and the north arrow ([`super::marks`]), and lowering the scale
+//! world-to-pixel mapping, leaving a margin, a title band above the plan, a legend band below it
+//! when the picture has a legend, and a footer band for the scale bar and the north arrow
+//! ([`super::marks`]), and lowering the scale
 //! when a side would exceed the cap. [`Canvas`] pairs a pixmap with its frame and draws
 //! polygons, lines, discs, rectangles and arrows, in world coordinates or in pixels (the
 //! `*_px` methods), anti-aliased. [`encode`] writes a picture as PNG bytes.
@@ -16,6 +17,7 @@ use tiny_skia::{
 };
 
 use super::glyphs;
+use super::marks::Legend;
 use crate::error::{Result, SceneError};
 
 /// The bounding box of what a picture shows, in metres of the floor plane.
@@ -110,16 +112,24 @@ pub(crate) struct Frame {
     pub(crate) width: u32,
     /// The picture's height (pixels).
     pub(crate) height: u32,
-    /// The band below the plan for the scale bar and the north arrow.
+    /// The band at the bottom for the scale bar and the north arrow.
     pub(crate) footer_band: u32,
+    /// The band between the plan and the footer for the legend (0 without one).
+    pub(crate) legend_band: u32,
     /// The white border around the plan (pixels).
     pub(crate) margin: u32,
 }
 
 impl Frame {
     /// The frame of a picture of `bounds` with a title line `title` (which may make the
-    /// picture wider), or a [`SceneError::Config`] for a scale that is not a positive number.
-    pub(crate) fn fit(bounds: &Bounds, style: &FrameStyle, title: &str) -> Result<Self> {
+    /// picture wider) and, when annotations are shown, a band for `legend` wrapped to the
+    /// picture's width; or a [`SceneError::Config`] for a scale that is not a positive number.
+    pub(crate) fn fit(
+        bounds: &Bounds,
+        style: &FrameStyle,
+        title: &str,
+        legend: Option<&Legend>,
+    ) -> Result<Self> {
         let ppm = style.pixels_per_metre as f64;
         if !(ppm.is_finite() && ppm > 0.0) {
             return Err(SceneError::Config(format!(
@@ -138,22 +148,36 @@ impl Frame {
         let footer_band = if show { 44 } else { 0 };
         let (w_m, h_m) = (bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1]);
         let fixed_w = 2.0 * margin as f64;
-        let fixed_h = 2.0 * margin as f64 + (title_band + footer_band) as f64;
         let max_side = style.max_side_px.max(64) as f64;
-        // Scale down so that neither side exceeds the cap.
-        let mut ppm = ppm;
-        if fixed_w + w_m * ppm > max_side {
-            ppm = ((max_side - fixed_w) / w_m).max(1.0);
-        }
-        if fixed_h + h_m * ppm > max_side {
-            ppm = ppm.min(((max_side - fixed_h) / h_m).max(1.0));
-        }
         let title_w = if show {
             glyphs::text_size(title, label_scale).0 as f64 + 16.0
         } else {
             0.0
         };
-        let width = (fixed_w + w_m * ppm).max(title_w).max(240.0).min(max_side);
+        let legend = legend.filter(|l| show && !l.is_empty());
+        // The picture is at least as wide as the title and the legend's widest entry.
+        let title_w = title_w.max(legend.map_or(0.0, |l| l.min_width() as f64 + fixed_w));
+        // The legend's rows wrap at the picture's width, which the scale sets; the band is
+        // measured at the width before scaling down and again after.
+        let band =
+            |width: f64| legend.map_or(0, |l| l.size((width - fixed_w).max(1.0) as u32).1 + 8);
+        let width_at = |ppm: f64| (fixed_w + w_m * ppm).max(title_w).max(240.0).min(max_side);
+        let scaled = |legend_band: u32| {
+            let fixed_h = 2.0 * margin as f64 + (title_band + footer_band + legend_band) as f64;
+            // Scale down so that neither side exceeds the cap.
+            let mut ppm = ppm;
+            if fixed_w + w_m * ppm > max_side {
+                ppm = ((max_side - fixed_w) / w_m).max(1.0);
+            }
+            if fixed_h + h_m * ppm > max_side {
+                ppm = ppm.min(((max_side - fixed_h) / h_m).max(1.0));
+            }
+            (ppm, fixed_h)
+        };
+        let (ppm0, _) = scaled(band(width_at(ppm)));
+        let legend_band = band(width_at(ppm0));
+        let (ppm, fixed_h) = scaled(legend_band);
+        let width = width_at(ppm);
         let height = (fixed_h + h_m * ppm).max(120.0).min(max_side);
         let width = width.ceil() as u32;
         let height = height.ceil() as u32;
@@ -167,6 +191,7 @@ impl Frame {
             width,
             height,
             footer_band,
+            legend_band,
             margin,
         })
     }

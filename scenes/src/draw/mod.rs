@@ -11,14 +11,17 @@
 //! - [`palette`]: the room colours and the inks plans share;
 //! - `canvas`: a plan's extent (`Bounds`), its world-to-pixel frame (`Frame`), the shapes
 //!   drawn in it (`Canvas`) and PNG encoding (`encode`);
-//! - `labels`: labels placed so that they do not cover one another;
-//! - `marks`: a plan's annotations, the title, the scale bar and the north arrow.
+//! - [`labels`]: labels placed so that they cover neither one another nor what a picture
+//!   marks (the one placer every picture uses);
+//! - [`marks`]: a picture's annotations, the title, the legend, the scale bar and the north
+//!   arrow.
 //!
-//! `glyphs` and `palette` are public, as other crates draw with them; the rest is the
-//! crate's own.
+//! `glyphs`, `palette`, `labels` and `marks` are public, as other crates draw with them (the
+//! spatial map places its labels and draws its legend with them); the rest is the crate's
+//! own.
 
 pub(crate) mod canvas;
 pub mod glyphs;
-pub(crate) mod labels;
-pub(crate) mod marks;
+pub mod labels;
+pub mod marks;
 pub mod palette;

@@ -15,8 +15,13 @@
 //!    lintels above them are wall boxes too;
 //! 5. the navigation graph: viewpoints of this floor as dots coloured by their room, edges as
 //!    thin lines, edges to another floor dashed;
-//! 6. room labels (type and id) at the room centroids, optional object labels, a title, a scale
+//! 6. room labels (type and id) inside the rooms, optional object labels, a title, a legend
+//!    of what the plan marks (including the `#k` room ids and their viewpoint colour), a scale
 //!    bar and a north arrow.
+//!
+//! Labels go through the kit's [`LabelPlacer`]: a room's label is moved within its room,
+//! then shrunk or abbreviated, off other labels, the stair marks and (where it can) the
+//! viewpoints; an object's label sits on, above, below or beside its object, or is left out.
 //!
 //! Walls come from the mesh rather than from the room outlines, so the picture shows the
 //! geometry an agent actually meets: a missing wall or a wall across a doorway is visible.
@@ -33,8 +38,12 @@ use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 use crate::category::Category;
 use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
 use crate::draw::glyphs::{self, Anchor, Backdrop};
-use crate::draw::labels::{draw_object_label, label_point, PxBox};
-use crate::draw::marks::{draw_north_arrow, draw_scale_bar, draw_title};
+use crate::draw::labels::{
+    abbreviate, draw_object_label, label_point, LabelKind, LabelPlacer, PxBox,
+};
+use crate::draw::marks::{
+    draw_legend, draw_north_arrow, draw_scale_bar, draw_title, Key as LegendKey, Legend,
+};
 use crate::draw::palette::{room_colour, room_marker_colour, DOOR_FRAME, HALO, INK, WALL};
 use crate::error::{Result, SceneError};
 use crate::mesh::TriMesh;
@@ -112,11 +121,25 @@ const EDGE: [u8; 4] = [70, 70, 80, 150];
 
 /// Renders one floor (by its index in the ground truth) as a picture.
 pub fn render_floor(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<Pixmap> {
-    render(scene, floor, style).map(|(p, _)| p)
+    render(scene, floor, style).map(|(p, _, _)| p)
 }
 
-/// [`render_floor`], also returning the frame it drew in.
-fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, Frame)> {
+/// [`render_floor`], also returning where its labels and legend went (pixels), for checking
+/// that none covers another.
+pub fn render_floor_labelled(
+    scene: &Scene,
+    floor: usize,
+    style: &TopDownStyle,
+) -> Result<(Pixmap, LabelPlacer)> {
+    render(scene, floor, style).map(|(p, _, l)| (p, l))
+}
+
+/// [`render_floor`], also returning the frame it drew in and its labels.
+fn render(
+    scene: &Scene,
+    floor: usize,
+    style: &TopDownStyle,
+) -> Result<(Pixmap, Frame, LabelPlacer)> {
     let gt = &scene.ground_truth;
     let fl = find_floor(scene, floor)?;
     let cut = CutHeights::of(fl, style);
@@ -185,7 +208,33 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
     } else {
         title.clone()
     };
-    let frame = Frame::fit(&bounds, &style.frame_style(), &widest)?;
+    let rooms: Vec<_> = gt.rooms.iter().filter(|r| r.floor == fl.index).collect();
+    let objects_shown = style.show_objects
+        && gt
+            .objects
+            .iter()
+            .any(|o| gt.rooms.get(o.room).is_some_and(|r| r.floor == fl.index));
+    let legend = legend_of(&PlanMarks {
+        rooms: !rooms.is_empty(),
+        room_ids: style.label_rooms && !rooms.is_empty(),
+        walls: !walls.is_empty() || !rooms.is_empty(),
+        doors: !doors.is_empty(),
+        windows: !windows.is_empty(),
+        railings: !railings.is_empty(),
+        open_plan: rooms.iter().any(|r| !r.open_to.is_empty()),
+        objects: objects_shown,
+        graph: style.show_graph && !viewpoints.is_empty(),
+        stairs_up: !treads_up.is_empty(),
+        stairs_down: !treads_down.is_empty(),
+    });
+    // With a common frame, the band is that of a legend of every kind of mark, so that every
+    // floor's picture has the same size whatever its own legend lists.
+    let measure = if style.common_frame {
+        legend_of(&PlanMarks::every())
+    } else {
+        legend.clone()
+    };
+    let frame = Frame::fit(&bounds, &style.frame_style(), &widest, Some(&measure))?;
     let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
         SceneError::Config(format!(
             "cannot make a {}×{} picture",
@@ -199,7 +248,6 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
     };
 
     // 1. Rooms.
-    let rooms: Vec<_> = gt.rooms.iter().filter(|r| r.floor == fl.index).collect();
     for r in &rooms {
         let c = room_colour(r.room_type);
         canvas.fill_polygon(&r.polygon, [c[0], c[1], c[2], 255]);
@@ -222,8 +270,9 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
     }
 
     // 2. Stairs.
-    draw_stairs_up(&mut canvas, &treads_up);
-    draw_stairwell(&mut canvas, &treads_down);
+    let mut placer = LabelPlacer::new(frame.width, frame.height);
+    draw_stairs_up(&mut canvas, &treads_up, &mut placer);
+    draw_stairwell(&mut canvas, &treads_down, &mut placer);
 
     // 3. Objects, lowest top first, so that what is higher covers what is below it.
     let mut objects: Vec<_> = if style.show_objects {
@@ -256,14 +305,21 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
 
     // 5. The navigation graph.
     if style.show_graph {
-        draw_graph(&mut canvas, scene, &viewpoints);
+        draw_graph(&mut canvas, scene, &viewpoints, &mut placer);
     }
 
-    // 6. Labels: rooms first, then objects where they do not cover another label.
-    let mut taken: Vec<PxBox> = Vec::new();
+    // 6. Labels: the annotations' bands first, then rooms (the smallest, with the fewest
+    // spots, first), then objects (the largest first) where they cover nothing.
+    if style.show_annotations {
+        let title_h = glyphs::text_size(&title, style.label_scale.clamp(1, 8)).1;
+        placer.block(PxBox::new(0, 0, frame.width, title_h + 16));
+    }
     if style.label_rooms {
-        for r in &rooms {
-            taken.extend(draw_room_label(&mut canvas, r, style.label_scale));
+        let mut by_area = rooms.clone();
+        let area = |r: &&crate::scene::Room| crate::geometry::polygon_area(&r.polygon).abs();
+        by_area.sort_by(|a, b| area(a).total_cmp(&area(b)));
+        for r in by_area {
+            draw_room_label(&mut canvas, r, style.label_scale, &mut placer);
         }
     }
     if style.show_objects && style.label_objects {
@@ -271,15 +327,149 @@ fn render(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<(Pixmap, 
         let area = |o: &&&crate::scene::SceneObject| o.obb.radii[0] * o.obb.radii[1];
         by_size.sort_by(|a, b| area(b).total_cmp(&area(a)));
         for o in by_size {
-            draw_object_label(&mut canvas, &o.name, &o.obb, &mut taken);
+            draw_object_label(&mut canvas, &o.name, &o.obb, &mut placer);
         }
     }
     if style.show_annotations {
         draw_title(&mut canvas, &title, style.label_scale);
+        if let Some(b) = draw_legend(&mut canvas, &legend) {
+            placer.record(LabelKind::Legend, b);
+        }
         draw_scale_bar(&mut canvas);
         draw_north_arrow(&mut canvas);
     }
-    Ok((pixmap, frame))
+    Ok((pixmap, frame, placer))
+}
+
+/// What a floor plan shows, for its legend.
+struct PlanMarks {
+    rooms: bool,
+    room_ids: bool,
+    walls: bool,
+    doors: bool,
+    windows: bool,
+    railings: bool,
+    open_plan: bool,
+    objects: bool,
+    graph: bool,
+    stairs_up: bool,
+    stairs_down: bool,
+}
+
+impl PlanMarks {
+    /// Every kind of mark.
+    fn every() -> Self {
+        Self {
+            rooms: true,
+            room_ids: true,
+            walls: true,
+            doors: true,
+            windows: true,
+            railings: true,
+            open_plan: true,
+            objects: true,
+            graph: true,
+            stairs_up: true,
+            stairs_down: true,
+        }
+    }
+}
+
+/// The legend of a floor plan: an entry for each kind of mark the plan has.
+fn legend_of(m: &PlanMarks) -> Legend {
+    // At the scale of the ids and object labels it explains.
+    let mut l = Legend::new(1);
+    let swatch = |c: [u8; 4]| LegendKey::Swatch {
+        fill: c,
+        outline: [40, 40, 45, 255],
+    };
+    if m.room_ids {
+        l.push(
+            LegendKey::Text {
+                text: "#7".into(),
+                colour: [60, 60, 70, 255],
+            },
+            "room id, beside the colour of its viewpoints",
+        );
+    } else if m.rooms {
+        let c = room_colour(crate::RoomType::LivingRoom);
+        l.push(swatch([c[0], c[1], c[2], 255]), "room, coloured by type");
+    }
+    if m.walls {
+        l.push(swatch(WALL), "wall");
+    }
+    if m.doors {
+        l.push(swatch(DOOR_FRAME), "door frame");
+    }
+    if m.windows {
+        l.push(swatch(WINDOW), "window");
+    }
+    if m.railings {
+        l.push(swatch(RAILING), "railing");
+    }
+    if m.open_plan {
+        l.push(
+            LegendKey::Line {
+                colour: [90, 90, 100, 255],
+                width: 1.5,
+                dashed: true,
+            },
+            "open-plan boundary",
+        );
+    }
+    if m.objects {
+        l.push(swatch([188, 189, 34, 235]), "object, coloured by category");
+        l.push(
+            LegendKey::DashedSquare {
+                colour: [60, 60, 60, 255],
+            },
+            "object hanging high",
+        );
+    }
+    if m.graph {
+        l.push(
+            LegendKey::Dot {
+                fill: [31, 119, 180, 255],
+                outline: [255, 255, 255, 255],
+            },
+            "viewpoint, coloured by room",
+        );
+        l.push(
+            LegendKey::Line {
+                colour: EDGE,
+                width: 1.2,
+                dashed: false,
+            },
+            "navigation edge",
+        );
+        l.push(
+            LegendKey::Line {
+                colour: [40, 40, 160, 220],
+                width: 1.5,
+                dashed: true,
+            },
+            "edge to another floor",
+        );
+    }
+    if m.stairs_up {
+        l.push(
+            LegendKey::Text {
+                text: "UP".into(),
+                colour: INK,
+            },
+            "stairs up",
+        );
+    }
+    if m.stairs_down {
+        l.push(
+            LegendKey::Text {
+                text: "DN".into(),
+                colour: INK,
+            },
+            "stairwell down",
+        );
+    }
+    l
 }
 
 /// Renders one floor as PNG bytes.
@@ -697,7 +887,7 @@ fn shared_edges(a: &[[f64; 2]], b: &[[f64; 2]]) -> Vec<Segment2> {
 // ---------------------------------------------------------------------------------------------
 // The parts of the picture.
 
-fn draw_stairs_up(canvas: &mut Canvas, treads: &[Tread]) {
+fn draw_stairs_up(canvas: &mut Canvas, treads: &[Tread], placer: &mut LabelPlacer) {
     for t in treads {
         canvas.fill_polygon(&t.outline, TREAD_FILL);
     }
@@ -709,6 +899,8 @@ fn draw_stairs_up(canvas: &mut Canvas, treads: &[Tread]) {
         let a = canvas.frame.px(first.centre());
         let b = canvas.frame.px(last.centre());
         canvas.arrow_px(a, b, 1.5, 9.0, INK);
+        placer.block_line(a, b, 9.0);
+        placer.block(mark_box("UP", a));
         glyphs::draw_text_anchored(
             canvas.pixmap,
             "UP",
@@ -726,7 +918,7 @@ fn draw_stairs_up(canvas: &mut Canvas, treads: &[Tread]) {
 }
 
 /// The stairwell on the floor above a flight: the hole hatched, its outline and a "DN" arrow.
-fn draw_stairwell(canvas: &mut Canvas, treads: &[Tread]) {
+fn draw_stairwell(canvas: &mut Canvas, treads: &[Tread], placer: &mut LabelPlacer) {
     if treads.is_empty() {
         return;
     }
@@ -779,6 +971,8 @@ fn draw_stairwell(canvas: &mut Canvas, treads: &[Tread]) {
         let a = canvas.frame.px(top.centre());
         let z = canvas.frame.px(bottom.centre());
         canvas.arrow_px(a, z, 1.5, 9.0, INK);
+        placer.block_line(a, z, 9.0);
+        placer.block(mark_box("DN", a));
         glyphs::draw_text_anchored(
             canvas.pixmap,
             "DN",
@@ -795,7 +989,13 @@ fn draw_stairwell(canvas: &mut Canvas, treads: &[Tread]) {
     }
 }
 
-fn draw_graph(canvas: &mut Canvas, scene: &Scene, viewpoints: &[usize]) {
+/// The box of a stair mark's text centred on `at`, with its backdrop.
+fn mark_box(text: &str, at: (f32, f32)) -> PxBox {
+    let (w, h) = glyphs::text_size(text, 1);
+    PxBox::centred(at.0, at.1, w + 2, h + 2)
+}
+
+fn draw_graph(canvas: &mut Canvas, scene: &Scene, viewpoints: &[usize], placer: &mut LabelPlacer) {
     let graph = &scene.graph;
     let here: std::collections::HashSet<usize> = viewpoints.iter().copied().collect();
     let xy = |i: usize| {
@@ -820,42 +1020,65 @@ fn draw_graph(canvas: &mut Canvas, scene: &Scene, viewpoints: &[usize]) {
         };
         let p = canvas.frame.px(xy(i));
         canvas.disc_px(p, 3.5, [c[0], c[1], c[2], 255], Some([255, 255, 255, 255]));
+        placer.avoid(PxBox::around(p.0, p.1, 4.5));
     }
 }
 
-/// Draws a room's type and id at its centroid; returns the boxes the label covers.
-fn draw_room_label(canvas: &mut Canvas, room: &crate::scene::Room, scale: u32) -> [PxBox; 2] {
+/// Draws a room's type and id inside the room, as near its [`label_point`] as is free: at the
+/// style's scale, else at scale 1, else abbreviated; left out when none fits.
+fn draw_room_label(
+    canvas: &mut Canvas,
+    room: &crate::scene::Room,
+    scale: u32,
+    placer: &mut LabelPlacer,
+) {
     let scale = scale.clamp(1, 8);
-    let name = room.room_type.name();
-    let c = label_point(room);
-    let (x, y) = canvas.frame.px(c);
-    // Use a smaller scale when the name would not fit across the room.
-    let mut b = Bounds::default();
-    room.polygon.iter().for_each(|p| b.add(*p));
-    let room_w = ((b.hi[0] - b.lo[0]) * canvas.frame.ppm) as u32;
-    let scale = if glyphs::text_size(name, scale).0 + 4 > room_w {
-        1
-    } else {
-        scale
-    };
-    let (w, h) = glyphs::text_size(name, scale);
+    let full = room.room_type.name();
+    let short = abbreviate(full);
     let id = format!("#{}", room.id);
     let (iw, ih) = glyphs::text_size(&id, 1);
-    let total_h = h + 3 + ih;
-    let top = y.round() as i32 - total_h as i32 / 2;
+    let swatch = ih as i32 - 2;
+    let row_w = (swatch + 3) as u32 + iw;
+    // Each form: the name, its scale, and the block (name over the id row) with its halo.
+    let mut forms: Vec<(&str, u32)> = vec![(full, scale)];
+    if scale > 1 {
+        forms.push((full, 1));
+    }
+    if let Some(s) = &short {
+        forms.push((s, 1));
+    }
+    let block = |(name, s): (&str, u32)| {
+        let (w, h) = glyphs::text_size(name, s);
+        (w.max(row_w) + 2 * s, h + 3 + ih + 2 * s)
+    };
+    let sizes: Vec<(u32, u32)> = forms.iter().map(|&f| block(f)).collect();
+    let region: Vec<[f64; 2]> = room
+        .polygon
+        .iter()
+        .map(|p| {
+            let (x, y) = canvas.frame.px(*p);
+            [x as f64, y as f64]
+        })
+        .collect();
+    let at = canvas.frame.px(label_point(room));
+    let Some((k, b)) = placer.place_in(LabelKind::Room, &region, at, &sizes) else {
+        return;
+    };
+    let (name, s) = forms[k];
+    let (w, h) = glyphs::text_size(name, s);
+    let cx = (b.x0 + b.x1) / 2;
+    let top = b.y0 + s as i32;
     glyphs::draw_text(
         canvas.pixmap,
         name,
-        x.round() as i32 - w as i32 / 2,
+        cx - w as i32 / 2,
         top,
-        scale,
+        s,
         INK,
         Some(HALO),
     );
     // The id, after a swatch of the colour of the room's viewpoint dots.
-    let swatch = ih as i32 - 2;
-    let row_w = swatch + 3 + iw as i32;
-    let left = x.round() as i32 - row_w / 2;
+    let left = cx - row_w as i32 / 2;
     let id_top = top + h as i32 + 3;
     let m = room_marker_colour(room.id);
     canvas.rect_px(
@@ -881,11 +1104,6 @@ fn draw_room_label(canvas: &mut Canvas, room: &crate::scene::Room, scale: u32) -
         [60, 60, 70, 255],
         Some(HALO),
     );
-    let name_left = x.round() as i32 - w as i32 / 2;
-    [
-        PxBox::new(name_left, top, w, h).grow(scale as i32),
-        PxBox::new(left - 1, id_top, row_w as u32 + 1, ih).grow(1),
-    ]
 }
 
 #[cfg(test)]
@@ -1034,7 +1252,7 @@ mod tests {
             show_graph: false,
             ..TopDownStyle::default()
         };
-        let (p, frame) = render(&scene, 0, &style).unwrap();
+        let (p, frame, _) = render(&scene, 0, &style).unwrap();
         // A wall pixel, and the door gap at (2.5, 4.0) left open (bedroom or kitchen colour).
         let (wx, wy) = frame.px([5.0, 4.0]);
         assert_eq!(rgba(&p, wx, wy), WALL);

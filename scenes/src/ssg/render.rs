@@ -7,7 +7,12 @@
 //!   boxes in their mpcat40 colour (boxes hanging high, such as ceiling lights, as outlines);
 //!   the passages between rooms (a door as a short bar along the wall, an open connection as a
 //!   dashed line between the two room centroids, stairs as a triangle pointing to the other
-//!   floor); a title `<scene> floor k: N rooms, M objects`, a scale bar and a north arrow.
+//!   floor); a title `<scene> floor k: N rooms, M objects`, a legend of what it marks
+//!   (including what the `#id (confidence)` under a room's type means: its id and the
+//!   confidence of its type, 0.00 for a room nothing seen could type), a scale bar and a
+//!   north arrow. Labels go through the kit's
+//!   [`LabelPlacer`](crate::draw::labels::LabelPlacer), off one another, the door bars, the
+//!   open-connection lines and the stair marks.
 //! - [`render_comparison`] overlays a predicted graph on the ground truth for one floor, for
 //!   the SSG quality report: ground-truth outlines dashed grey, predicted rooms filled green
 //!   when matched and red when not, ground-truth rooms nobody matched hatched orange, a legend
@@ -25,8 +30,10 @@ use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 use super::scene_graph::{ConnectionKind, Ssg, SsgObject, SsgRoom};
 use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
 use crate::draw::glyphs::{self, Anchor, Backdrop, ADVANCE, CAP_HEIGHT, LINE_HEIGHT};
-use crate::draw::labels::{draw_object_label, label_point, PxBox};
-use crate::draw::marks::{draw_north_arrow, draw_scale_bar, draw_title};
+use crate::draw::labels::{
+    abbreviate, draw_object_label, label_point, LabelKind, LabelPlacer, PxBox,
+};
+use crate::draw::marks::{draw_legend, draw_north_arrow, draw_scale_bar, draw_title, Key, Legend};
 use crate::draw::palette::{room_colour, DOOR_FRAME, HALO, INK, WALL};
 use crate::error::{Result, SceneError};
 use crate::geometry::point_segment_distance;
@@ -124,10 +131,12 @@ impl SsgStyle {
     }
 }
 
-/// Where the plan sits in a picture: world metres of the floor plane to pixels.
+/// Where the plan sits in a picture: world metres of the floor plane to pixels, and where its
+/// labels went.
 #[derive(Debug, Clone)]
 pub struct PlanFrame {
     frame: Frame,
+    labels: LabelPlacer,
 }
 
 impl PlanFrame {
@@ -145,6 +154,11 @@ impl PlanFrame {
     /// The picture's size in pixels, `(width, height)`.
     pub fn size(&self) -> (u32, u32) {
         (self.frame.width, self.frame.height)
+    }
+
+    /// The labels and legend placed on the picture and what they were kept off.
+    pub fn labels(&self) -> &LabelPlacer {
+        &self.labels
     }
 }
 
@@ -185,12 +199,19 @@ pub fn render_floor_framed(
         plural(rooms.len(), "room"),
         plural(objects.len(), "object")
     );
-    let frame = Frame::fit(&bounds.or_unit(), &style.frame_style(), &title)?;
+    let legend = floor_legend(ssg, floor, &rooms, &objects, fl, style);
+    let frame = Frame::fit(
+        &bounds.or_unit(),
+        &style.frame_style(),
+        &title,
+        Some(&legend),
+    )?;
     let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
         frame: &frame,
     };
+    let mut placer = LabelPlacer::new(frame.width, frame.height);
 
     // Rooms, then their outlines (over every fill, so that shared walls are not half covered).
     for r in &rooms {
@@ -201,7 +222,7 @@ pub fn render_floor_framed(
         canvas.stroke_polygon(&r.polygon, 2.0, WALL);
     }
     if style.show_connections {
-        draw_open_connections(&mut canvas, ssg, floor);
+        draw_open_connections(&mut canvas, ssg, floor, &mut placer);
     }
 
     // Objects, lowest top first, so that what is higher covers what is below it.
@@ -224,20 +245,18 @@ pub fn render_floor_framed(
     }
 
     if style.show_connections {
-        draw_doors_and_stairs(&mut canvas, ssg, floor);
+        draw_doors_and_stairs(&mut canvas, ssg, floor, &mut placer);
     }
 
-    // Labels: rooms first, then objects where they do not cover another label.
-    let mut taken: Vec<PxBox> = Vec::new();
+    // Labels: rooms first (the smallest, with the fewest spots, first), then objects where
+    // they cover nothing.
     if style.label_rooms {
-        for r in &rooms {
-            let name = r.room_type.name();
-            let scale = name_scale(&canvas, r, name, style.scale());
+        let mut by_area = rooms.clone();
+        let area = |r: &&SsgRoom| crate::geometry::polygon_area(&r.polygon).abs();
+        by_area.sort_by(|a, b| area(a).total_cmp(&area(b)));
+        for r in by_area {
             let id = format!("#{} ({})", r.id, confidence(r.type_confidence));
-            let lines = [Line::new(name, scale, INK), Line::boxed(&id, ID_INK)];
-            if let Some(at) = label_px(&canvas, r) {
-                taken.push(draw_block(&mut canvas, &lines, at));
-            }
+            place_room_label(&mut canvas, r, &id, style.scale(), &mut placer);
         }
     }
     if style.show_objects && style.label_objects {
@@ -245,15 +264,175 @@ pub fn render_floor_framed(
         let area = |o: &&SsgObject| o.obb.radii[0] * o.obb.radii[1];
         by_size.sort_by(|a, b| area(b).total_cmp(&area(a)));
         for o in by_size {
-            draw_object_label(&mut canvas, o.category.name(), &o.obb, &mut taken);
+            draw_object_label(&mut canvas, o.category.name(), &o.obb, &mut placer);
         }
     }
     if style.show_annotations {
         draw_title(&mut canvas, &title, style.scale());
+        if let Some(b) = draw_legend(&mut canvas, &legend) {
+            placer.record(LabelKind::Legend, b);
+        }
         draw_scale_bar(&mut canvas);
         draw_north_arrow(&mut canvas);
     }
-    Ok((pixmap, PlanFrame { frame }))
+    Ok((
+        pixmap,
+        PlanFrame {
+            frame,
+            labels: placer,
+        },
+    ))
+}
+
+/// The legend of a floor picture: an entry per kind of mark it has.
+fn floor_legend(
+    ssg: &Ssg,
+    floor: usize,
+    rooms: &[&SsgRoom],
+    objects: &[&SsgObject],
+    fl: &Floor,
+    style: &SsgStyle,
+) -> Legend {
+    // At the scale of the ids and object labels it explains.
+    let mut l = Legend::new(1);
+    if !rooms.is_empty() {
+        let c = room_colour(crate::RoomType::LivingRoom);
+        l.push(
+            Key::Swatch {
+                fill: [c[0], c[1], c[2], 255],
+                outline: WALL,
+            },
+            "room, coloured by type",
+        );
+        if style.label_rooms {
+            l.push(
+                Key::Text {
+                    text: "#3 (0.62)".into(),
+                    colour: ID_INK,
+                },
+                "room id (confidence of its type, 0 to 1)",
+            );
+            if rooms.iter().any(|r| r.type_confidence == 0.0) {
+                l.push(
+                    Key::Text {
+                        text: "(0.00)".into(),
+                        colour: ID_INK,
+                    },
+                    "no object seen to type the room",
+                );
+            }
+        }
+    }
+    if style.show_objects && !objects.is_empty() {
+        l.push(
+            Key::Swatch {
+                fill: [188, 189, 34, OBJECT_FILL_ALPHA],
+                outline: [40, 40, 45, 255],
+            },
+            "object, coloured by category",
+        );
+        if objects
+            .iter()
+            .any(|o| o.obb.aabb().0[2] > fl.z_min + HANGING_HEIGHT)
+        {
+            l.push(
+                Key::DashedSquare {
+                    colour: [60, 60, 60, 255],
+                },
+                "object hanging high",
+            );
+        }
+    }
+    if style.show_connections {
+        let kinds: Vec<ConnectionKind> = ssg
+            .connections
+            .iter()
+            .filter(|c| {
+                c.rooms
+                    .iter()
+                    .any(|&r| ssg.rooms.get(r).is_some_and(|r| r.floor == floor))
+            })
+            .map(|c| c.kind)
+            .collect();
+        if kinds.contains(&ConnectionKind::Door) {
+            l.push(
+                Key::Line {
+                    colour: DOOR_FRAME,
+                    width: 4.0,
+                    dashed: false,
+                },
+                "door",
+            );
+        }
+        if kinds.contains(&ConnectionKind::Open) {
+            l.push(
+                Key::Line {
+                    colour: OPEN_LINE,
+                    width: 1.5,
+                    dashed: true,
+                },
+                "open connection (room centre to centre)",
+            );
+        }
+        if kinds.contains(&ConnectionKind::Stairs) {
+            l.push(
+                Key::Text {
+                    text: "UP".into(),
+                    colour: STAIRS_MARK,
+                },
+                "stairs to another floor (UP or DN)",
+            );
+        }
+    }
+    l
+}
+
+/// Writes a room's type over `id` inside the room, as near its label point as is free: at
+/// `scale`, else at scale 1, else abbreviated; left out when none fits.
+fn place_room_label(
+    canvas: &mut Canvas,
+    r: &SsgRoom,
+    id: &str,
+    scale: u32,
+    placer: &mut LabelPlacer,
+) {
+    let full = r.room_type.name();
+    let short = abbreviate(full);
+    let mut names: Vec<(&str, u32)> = vec![(full, name_scale(canvas, r, full, scale))];
+    if names[0].1 > 1 {
+        names.push((full, 1));
+    }
+    if let Some(s) = &short {
+        names.push((s, 1));
+    }
+    let blocks: Vec<[Line; 2]> = names
+        .iter()
+        .map(|&(n, s)| [Line::new(n, s, INK), Line::boxed(id, ID_INK)])
+        .collect();
+    // The drawn extent: the block and its halo or box (2 pixels).
+    let sizes: Vec<(u32, u32)> = blocks
+        .iter()
+        .map(|b| {
+            let (w, h) = block_size(b);
+            (w + 4, h + 4)
+        })
+        .collect();
+    let Some(at) = label_px(canvas, r) else {
+        return;
+    };
+    let region: Vec<[f64; 2]> = r
+        .polygon
+        .iter()
+        .map(|p| {
+            let (x, y) = canvas.frame.px(*p);
+            [x as f64, y as f64]
+        })
+        .collect();
+    let at = (at.0 as f32, at.1 as f32);
+    if let Some((k, b)) = placer.place_in(LabelKind::Room, &region, at, &sizes) {
+        let centre = ((b.x0 + b.x1) / 2, (b.y0 + b.y1) / 2);
+        draw_block(canvas, &blocks[k], centre);
+    }
 }
 
 /// Renders one floor as PNG bytes.
@@ -356,7 +535,7 @@ fn new_pixmap(frame: &Frame) -> Result<Pixmap> {
 }
 
 /// Dashed lines between the centroids of rooms of one open space.
-fn draw_open_connections(canvas: &mut Canvas, ssg: &Ssg, floor: usize) {
+fn draw_open_connections(canvas: &mut Canvas, ssg: &Ssg, floor: usize, placer: &mut LabelPlacer) {
     for c in ssg
         .connections
         .iter()
@@ -367,13 +546,18 @@ fn draw_open_connections(canvas: &mut Canvas, ssg: &Ssg, floor: usize) {
         };
         if a.floor == floor || b.floor == floor {
             canvas.line(a.centroid, b.centroid, 1.5, OPEN_LINE, Some(&[7.0, 5.0]));
+            placer.block_line(
+                canvas.frame.px(a.centroid),
+                canvas.frame.px(b.centroid),
+                1.5,
+            );
         }
     }
 }
 
 /// Doors as short bars along the wall they pierce, stairs as triangles pointing to the floor
 /// they lead to.
-fn draw_doors_and_stairs(canvas: &mut Canvas, ssg: &Ssg, floor: usize) {
+fn draw_doors_and_stairs(canvas: &mut Canvas, ssg: &Ssg, floor: usize, placer: &mut LabelPlacer) {
     for c in &ssg.connections {
         let (Some(a), Some(b)) = (ssg.rooms.get(c.rooms[0]), ssg.rooms.get(c.rooms[1])) else {
             continue;
@@ -392,6 +576,7 @@ fn draw_doors_and_stairs(canvas: &mut Canvas, ssg: &Ssg, floor: usize) {
                 );
                 canvas.line(s, e, 7.0, [255, 255, 255, 255], None);
                 canvas.line(s, e, 4.0, DOOR_FRAME, None);
+                placer.block_line(canvas.frame.px(s), canvas.frame.px(e), 7.0);
             }
             ConnectionKind::Stairs => {
                 let other = if a.floor == floor { b } else { a };
@@ -399,6 +584,14 @@ fn draw_doors_and_stairs(canvas: &mut Canvas, ssg: &Ssg, floor: usize) {
                 let (x, y) = canvas.frame.px(c.position);
                 let r = 9.0;
                 let dir = if up { -1.0 } else { 1.0 };
+                placer.block(PxBox::around(x, y, r + 1.0));
+                let (tw, th) = glyphs::text_size("UP", 1);
+                placer.block(PxBox::new(
+                    (x + r + 2.0) as i32,
+                    (y - th as f32 / 2.0 - 1.0) as i32,
+                    tw + 2,
+                    th + 2,
+                ));
                 let mut pb = PathBuilder::new();
                 pb.move_to(x, y + dir * r);
                 pb.line_to(x - r * 0.9, y - dir * r * 0.6);
@@ -635,10 +828,10 @@ pub fn render_comparison_framed(
     }
     let title = comparison_title(&truth.scene, floor, &cmp.score);
     let scale = style.scale();
-    let legend = Legend::new(scale);
+    let legend = ComparisonLegend::new(scale);
     // The frame leaves room for two lines above the plan: the title and the legend.
     let measure = format!("{title}\n{}", legend.text);
-    let frame = Frame::fit(&bounds.or_unit(), &style.frame_style(), &measure)?;
+    let frame = Frame::fit(&bounds.or_unit(), &style.frame_style(), &measure, None)?;
     let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
@@ -688,8 +881,8 @@ pub fn render_comparison_framed(
         canvas.stroke_polygon(&r.polygon, 3.0, [cr, cg, cb, 255]);
     }
 
+    let mut placer = LabelPlacer::new(frame.width, frame.height);
     if style.label_rooms {
-        let mut taken: Vec<PxBox> = Vec::new();
         for i in &cmp.pred_rooms {
             let r = pred(i);
             let name = r.room_type.name();
@@ -701,7 +894,8 @@ pub fn render_comparison_framed(
             };
             let lines = [Line::new(name, name_scale, INK), Line::boxed(&iou, ID_INK)];
             if let Some(at) = label_px(&canvas, r) {
-                taken.push(draw_block(&mut canvas, &lines, at));
+                let b = draw_block(&mut canvas, &lines, at);
+                placer.record(LabelKind::Room, b);
             }
         }
         for i in &cmp.truth_rooms {
@@ -713,13 +907,13 @@ pub fn render_comparison_framed(
             if cmp.matched_truth.contains(i) {
                 let text = format!("GT {name}");
                 let lines = [Line::boxed(&text, [90, 90, 95, 255])];
-                place_block(&mut canvas, &lines, at, &mut taken);
+                place_block(&mut canvas, &lines, at, &mut placer);
             } else {
                 let lines = [
                     Line::new(name, name_scale(&canvas, r, name, scale), MISSED_INK),
                     Line::boxed("missed", MISSED_INK),
                 ];
-                place_block(&mut canvas, &lines, at, &mut taken);
+                place_block(&mut canvas, &lines, at, &mut placer);
             }
         }
     }
@@ -729,7 +923,13 @@ pub fn render_comparison_framed(
         draw_scale_bar(&mut canvas);
         draw_north_arrow(&mut canvas);
     }
-    Ok((pixmap, PlanFrame { frame }))
+    Ok((
+        pixmap,
+        PlanFrame {
+            frame,
+            labels: placer,
+        },
+    ))
 }
 
 /// Renders a comparison as PNG bytes.
@@ -824,7 +1024,7 @@ fn hatch_polygon(canvas: &mut Canvas, pts: &[[f64; 2]], c: [u8; 4]) {
 }
 
 /// The legend line of a comparison: a swatch and a name per kind of region.
-struct Legend {
+struct ComparisonLegend {
     scale: u32,
     /// The legend as text, with three spaces where each swatch goes (to measure it).
     text: String,
@@ -840,7 +1040,7 @@ enum Swatch {
     Truth,
 }
 
-impl Legend {
+impl ComparisonLegend {
     fn new(scale: u32) -> Self {
         let items = [
             (Swatch::Matched, "matched prediction"),
@@ -1009,16 +1209,20 @@ fn draw_block(canvas: &mut Canvas, lines: &[Line], at: (i32, i32)) -> PxBox {
 
 /// Draws a block at `at`, or below or above the labels it would cover, at the first place
 /// that is free (below when none is).
-fn place_block(canvas: &mut Canvas, lines: &[Line], at: (i32, i32), taken: &mut Vec<PxBox>) {
+fn place_block(canvas: &mut Canvas, lines: &[Line], at: (i32, i32), placer: &mut LabelPlacer) {
     let (w, h) = block_size(lines);
     let step = h as i32 + 6;
-    let candidates = [0, step, -step, 2 * step, -2 * step];
-    let free = candidates.iter().copied().find(|&dy| {
-        let b = PxBox::new(at.0 - w as i32 / 2, at.1 + dy - h as i32 / 2, w, h).grow(2);
-        !taken.iter().any(|t| t.overlaps(&b))
-    });
-    let b = draw_block(canvas, lines, (at.0, at.1 + free.unwrap_or(step)));
-    taken.push(b);
+    let spots = [0, step, -step, 2 * step, -2 * step]
+        .map(|dy| PxBox::new(at.0 - w as i32 / 2, at.1 + dy - h as i32 / 2, w, h).grow(2));
+    match placer.place_first(LabelKind::Room, &spots) {
+        Some(b) => {
+            draw_block(canvas, lines, (at.0, (b.y0 + b.y1) / 2));
+        }
+        None => {
+            let b = draw_block(canvas, lines, (at.0, at.1 + step));
+            placer.record(LabelKind::Room, b);
+        }
+    }
 }
 
 /// Where a room's label goes, in pixels: its centroid, or a point well inside an L-shaped
