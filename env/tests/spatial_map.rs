@@ -6,6 +6,7 @@ use spatialnav_env::observe::spatial_map::{
 };
 use spatialnav_env::EnvError;
 use spatialnav_scenes::draw::glyphs::{draw_text, text_size};
+use spatialnav_scenes::draw::labels::{LabelKind, LabelPlacer, PxBox, Stroke};
 use spatialnav_scenes::draw::palette::room_colour;
 use spatialnav_scenes::exploration::{explore, ExplorationConfig};
 use spatialnav_scenes::house::{generate, HouseConfig};
@@ -56,6 +57,7 @@ fn plain() -> SpatialMapConfig {
     SpatialMapConfig {
         show_room_labels: false,
         background: Background::None,
+        show_legend: false,
         ..SpatialMapConfig::default()
     }
 }
@@ -534,10 +536,9 @@ fn map_text_names_sectors_distances_and_rooms() {
     assert!(
         t.starts_with("Spatial map of floor 0 (radius 7.7 m): you are in the kitchen (room 0).")
     );
-    assert!(
-        t.contains("- kitchen (room 0): front, 0.0 m (you are here)\n"),
-        "{t}"
-    );
+    // The agent's own room has no direction or distance.
+    assert!(t.contains("- kitchen (room 0): you are here\n"), "{t}");
+    assert!(!t.contains("0.0 m (you are here)"), "{t}");
     assert!(t.contains("- bedroom (room 1): right, 3.0 m\n"), "{t}");
     // The bathroom's nearest corner is (-2, 2): 2.83 m away; its centroid (-3, 3) front-left.
     assert!(
@@ -725,4 +726,208 @@ fn render_timing() {
         build * 1e3,
         cloud.positions.len()
     );
+}
+
+/// Checks the labels a map placed: none overlaps another, none covers a candidate's line, dot
+/// or the agent (recomputed here from `to_pixel`, not taken from the placer), and every one
+/// lies inside the picture. Returns the room labels and the legend's box.
+fn check_labels(
+    placer: &LabelPlacer,
+    agent: [f64; 3],
+    heading: f64,
+    candidates: &[(usize, [f64; 3])],
+    c: &SpatialMapConfig,
+) -> (Vec<PxBox>, Option<PxBox>) {
+    let s = c.size_px as f32 / 1024.0;
+    let centre = to_pixel(agent, heading, agent, c);
+    let placed = placer.placed();
+    for (i, (ka, a)) in placed.iter().enumerate() {
+        assert!(a.within(c.size_px, c.size_px), "{ka:?} {a:?} outside");
+        for (kb, b) in &placed[i + 1..] {
+            assert!(!a.overlaps(b), "{ka:?} {a:?} overlaps {kb:?} {b:?}");
+        }
+        if *ka == LabelKind::Legend {
+            continue;
+        }
+        assert!(
+            !a.overlaps(&PxBox::around(centre.0, centre.1, 11.0 * s)),
+            "{a:?} covers the agent"
+        );
+        for (n, p) in candidates {
+            let q = to_pixel(agent, heading, *p, c);
+            let line = Stroke {
+                a: centre,
+                b: q,
+                half_width: 1.25 * s,
+            };
+            assert!(
+                !a.crosses(&line),
+                "{ka:?} {a:?} crosses candidate {n}'s line"
+            );
+            assert!(
+                !a.overlaps(&PxBox::around(q.0, q.1, 10.0 * s)),
+                "{a:?} covers candidate {n}"
+            );
+        }
+    }
+    let rooms = placed
+        .iter()
+        .filter(|(k, _)| *k == LabelKind::Room)
+        .map(|(_, b)| *b)
+        .collect();
+    let legend = placed
+        .iter()
+        .find(|(k, _)| *k == LabelKind::Legend)
+        .map(|(_, b)| *b);
+    (rooms, legend)
+}
+
+#[test]
+fn room_labels_of_a_house_map_cover_no_line_no_symbol_and_no_other_label() {
+    let (map, _, agent, heading, candidates, trail) = house_map();
+    let c = SpatialMapConfig::default();
+    let mut labelled = 0;
+    // Turning in place sweeps the candidate lines across the rooms.
+    for k in 0..12 {
+        let h = heading + k as f64 * std::f64::consts::PI / 6.0;
+        let (_, placer) = map
+            .render_labelled(agent, h, &candidates, &trail, &c)
+            .unwrap();
+        let (rooms, legend) = check_labels(&placer, agent, h, &candidates, &c);
+        assert!(legend.is_some(), "heading {h}: no legend");
+        labelled += rooms.len();
+    }
+    assert!(labelled >= 12, "only {labelled} room labels in 12 maps");
+}
+
+#[test]
+fn the_agents_room_is_labelled_even_where_a_line_crosses_its_centre() {
+    // A candidate straight through the kitchen's centre, as in the README's picture where
+    // the line to candidate 2 crossed "hallway".
+    let map = SpatialMap::new(&ssg(), None).unwrap();
+    let c = SpatialMapConfig {
+        background: Background::None,
+        ..SpatialMapConfig::default()
+    };
+    let a = [0.8, 0.0, Z];
+    let cands = [(1, [-0.9, 0.0, Z]), (2, [-0.9, 0.4, Z])];
+    let (p, placer) = map.render_labelled(a, 0.0, &cands, &[], &c).unwrap();
+    let (rooms, _) = check_labels(&placer, a, 0.0, &cands, &c);
+    // The kitchen (2 m wide, centred at the origin) keeps a label, off the lines.
+    let kitchen = rooms.iter().find(|b| {
+        let (x0, y0) = to_pixel(a, 0.0, [-1.0, 1.0, Z], &c);
+        let (x1, y1) = to_pixel(a, 0.0, [1.0, -1.0, Z], &c);
+        b.x0 as f32 >= x0 && (b.x1 as f32) <= x1 && b.y0 as f32 >= y0 && (b.y1 as f32) <= y1
+    });
+    let b = kitchen.expect("the kitchen is labelled");
+    let ink = (b.y0..b.y1)
+        .flat_map(|y| (b.x0..b.x1).map(move |x| (x, y)))
+        .filter(|&(x, y)| is_ink(pixel(&p, x as f32, y as f32)))
+        .count();
+    assert!(ink > 20, "{ink} ink pixels in the kitchen's label");
+}
+
+#[test]
+fn the_map_has_a_legend_of_its_marks() {
+    let (map, _, agent, heading, candidates, trail) = house_map();
+    let c = SpatialMapConfig::default();
+    let (p, placer) = map
+        .render_labelled(agent, heading, &candidates, &trail, &c)
+        .unwrap();
+    let (_, legend) = check_labels(&placer, agent, heading, &candidates, &c);
+    let b = legend.expect("a legend");
+    let colours: Vec<[u8; 3]> = (b.y0..b.y1)
+        .flat_map(|y| (b.x0..b.x1).map(move |x| (x, y)))
+        .map(|(x, y)| pixel(&p, x as f32, y as f32))
+        .collect();
+    let has = |c: [u8; 3]| colours.contains(&c);
+    // The agent's red, the candidates' cyan, the trail's orange over white, the walls' grey
+    // and text ink.
+    assert!(has([220, 30, 30]), "no agent key");
+    assert!(has(CYAN), "no candidate key");
+    assert!(
+        colours
+            .iter()
+            .any(|q| q[0] > 240 && q[1] > 130 && q[1] < 160 && q[2] < 60),
+        "no trail key"
+    );
+    assert!(has([45, 45, 52]), "no wall key");
+    assert!(colours.iter().filter(|&&q| is_ink(q)).count() > 200);
+    // Without it, the same corner shows the map.
+    let off = SpatialMapConfig {
+        show_legend: false,
+        ..c
+    };
+    let (q, placer) = map
+        .render_labelled(agent, heading, &candidates, &trail, &off)
+        .unwrap();
+    assert!(placer.placed().iter().all(|(k, _)| *k != LabelKind::Legend));
+    assert_ne!(p.data(), q.data());
+}
+
+/// The map of a real scan as the observer builds it: the scan graph's rooms (overlapping
+/// convex hulls), its edges as routes and its objects as dots.
+#[test]
+fn real_scan_maps_keep_labels_apart_and_hulls_readable() {
+    use spatialnav_scenes::sources::reverie_bbox::Sightings;
+    use spatialnav_scenes::ssg::mp3d_scan::{ScanGraph, ScanGraphConfig};
+    use spatialnav_scenes::ssg::room_types::NaiveBayesRooms;
+    const BBOX: &str = "reverie/BBox_val_unseen_scans.json";
+    let Some(dir) = spatialnav_scenes::data_dir_for_test("real-scan spatial maps", &[BBOX]) else {
+        return;
+    };
+    let sightings = Sightings::read(&dir.join(BBOX)).unwrap();
+    let graphs = spatialnav_scenes::NavGraphSet::in_data_dir(&dir);
+    let c = SpatialMapConfig::default();
+    let mut scans: Vec<&String> = sightings.scans.keys().collect();
+    scans.sort();
+    let mut maps = 0;
+    for scan in scans.into_iter().take(4) {
+        let graph = graphs.get(scan).unwrap();
+        let built = ScanGraph::build(
+            &graph,
+            &sightings.scans[scan],
+            NaiveBayesRooms::default_model(),
+            &ScanGraphConfig::default(),
+        )
+        .unwrap();
+        let routes: Vec<(usize, [f64; 2], [f64; 2])> = (0..graph.len())
+            .flat_map(|a| {
+                let (built, graph) = (&built, &graph);
+                graph.neighbours(a).iter().filter_map(move |e| {
+                    let (p, q) = (graph.viewpoint(a).position, graph.viewpoint(e.to).position);
+                    let f = built.viewpoint_floor[a];
+                    (a < e.to && f == built.viewpoint_floor[e.to]).then_some((
+                        f,
+                        [p[0], p[1]],
+                        [q[0], q[1]],
+                    ))
+                })
+            })
+            .collect();
+        let map = SpatialMap::new(&built.ssg, None)
+            .unwrap()
+            .with_routes(routes)
+            .with_object_marks();
+        for v in (0..graph.len()).step_by((graph.len() / 5).max(1)) {
+            let agent = graph.viewpoint(v).position;
+            let cands: Vec<(usize, [f64; 3])> = graph
+                .neighbours(v)
+                .iter()
+                .enumerate()
+                .map(|(k, e)| (k + 1, graph.viewpoint(e.to).position))
+                .collect();
+            let heading = graph.neighbours(v).first().map_or(0.0, |e| e.heading);
+            let (p, placer) = map
+                .render_labelled(agent, heading, &cands, &[], &c)
+                .unwrap();
+            check_labels(&placer, agent, heading, &cands, &c);
+            if maps == 0 {
+                p.save_png(std::env::temp_dir().join("spatial_map_real_scan.png"))
+                    .unwrap();
+            }
+            maps += 1;
+        }
+    }
+    assert!(maps > 0);
 }

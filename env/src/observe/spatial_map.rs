@@ -7,7 +7,9 @@
 //! as in the paper). It shows, bottom to top:
 //!
 //! 1. the rooms of the agent's floor ([`Ssg::floor_at`] of its height) as polygons filled with
-//!    the pastel colour of their type ([`room_colour`]);
+//!    the pastel colour of their type ([`room_colour`]), every outline drawn over every fill;
+//!    where rooms overlap (the convex hulls of a real scan's scan graph), the fills are lighter
+//!    and translucent, so that each outline and the overlap stay visible;
 //! 2. with [`Background::Occupancy`], walls and obstacles as dark pixels: the points of the
 //!    pre-exploration cloud between 0.3 m above the floor and 0.3 m below the ceiling, binned
 //!    once per floor into a world-aligned raster of [`OCCUPANCY_CELL`] cells when the map is
@@ -15,7 +17,15 @@
 //! 3. the room types written inside the rooms (the part of each room inside the picture);
 //! 4. the trail of visited places on this floor as an orange polyline;
 //! 5. each candidate as a cyan dot with its number, joined to the agent by a dashed line;
-//! 6. the agent as a red dot at the centre with an arrow along its heading.
+//! 6. the agent as a red dot at the centre with an arrow along its heading;
+//! 7. a legend of what the map marks, in a corner free of the agent and the candidates.
+//!
+//! Room labels are placed with the drawing kit's
+//! [`LabelPlacer`](spatialnav_scenes::draw::labels::LabelPlacer), after the agent, its arrow,
+//! the candidates, their numbers, their lines and the legend have claimed their pixels (and
+//! avoiding the trail where they can): each label is moved within the visible part of its
+//! room, then abbreviated or drawn smaller, and left out only when no spot is free.
+//! [`SpatialMap::render_labelled`] returns the placer with the picture, for checking.
 //!
 //! Layers 1 and 2 do not move with the agent: they are drawn north up once per floor and scale
 //! (pixel size, picture size, background) on first use and kept, and each render resamples
@@ -35,13 +45,17 @@
 //! ```text
 //! Spatial map of floor 0 (radius 7.7 m): you are in the kitchen (room 2).
 //! Rooms within 7.7 m:
-//! - kitchen (room 2): front-left, 0.0 m (you are here)
+//! - kitchen (room 2): you are here
 //! - living room (room 3): right, 1.5 m
 //! Candidates:
 //! - 1: front, 2.0 m, kitchen (room 2)
 //! ```
 
-use spatialnav_scenes::draw::glyphs::{draw_text_anchored, text_size, Anchor, Backdrop};
+use spatialnav_scenes::draw::glyphs::{
+    draw_text_anchored, draw_text_styled, text_size, Anchor, Backdrop,
+};
+use spatialnav_scenes::draw::labels::{abbreviate, LabelKind, LabelPlacer, PxBox};
+use spatialnav_scenes::draw::marks::{Key, Legend};
 use spatialnav_scenes::draw::palette::room_colour;
 use spatialnav_scenes::geometry::{polygon_area, polygon_centroid, polygon_contains};
 use spatialnav_scenes::ssg::Ssg;
@@ -81,6 +95,9 @@ const CANDIDATE_LINE: [u8; 4] = [0, 150, 180, 255];
 const TRAIL: [u8; 4] = [245, 140, 20, 230];
 const INK: [u8; 4] = [25, 25, 30, 255];
 const HALO: [u8; 4] = [255, 255, 255, 230];
+const CANDIDATE_OUTLINE: [u8; 4] = [0, 90, 110, 255];
+/// The opacity of room fills where rooms overlap.
+const OVERLAP_FILL_ALPHA: u8 = 120;
 
 /// What is drawn under the map's symbols besides the room fills.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -110,6 +127,8 @@ pub struct SpatialMapConfig {
     pub show_room_labels: bool,
     /// What is drawn besides the room fills (default [`Background::Occupancy`]).
     pub background: Background,
+    /// Draw a legend of what the map marks in a free corner (default true).
+    pub show_legend: bool,
 }
 
 impl Default for SpatialMapConfig {
@@ -121,6 +140,7 @@ impl Default for SpatialMapConfig {
             show_trail: true,
             show_room_labels: true,
             background: Background::Occupancy,
+            show_legend: true,
         }
     }
 }
@@ -362,6 +382,8 @@ pub struct SpatialMap {
     routes: Vec<Vec<[[f64; 2]; 2]>>,
     /// Whether the graph's objects are drawn as dots (where no point cloud shows them).
     object_marks: bool,
+    /// Per floor, whether some of its rooms overlap (drawn with lighter, translucent fills).
+    overlapping: Vec<bool>,
     layers: LayerCache,
 }
 
@@ -525,10 +547,14 @@ impl SpatialMap {
                     .map_or(0, |l| l.cells.iter().filter(|&&c| c != 0).count())
             })
             .collect();
+        let overlapping = (0..ssg.floors.len())
+            .map(|f| rooms_overlap(ssg, f))
+            .collect();
         Ok(Self {
             ssg: ssg.clone(),
             occupancy,
             occupied_cells,
+            overlapping,
             routes: vec![Vec::new(); ssg.floors.len()],
             object_marks: false,
             layers: LayerCache::default(),
@@ -584,6 +610,20 @@ impl SpatialMap {
         trail: &[[f64; 3]],
         config: &SpatialMapConfig,
     ) -> Result<Pixmap> {
+        self.render_labelled(agent, heading, candidates, trail, config)
+            .map(|(p, _)| p)
+    }
+
+    /// [`SpatialMap::render`], also returning where its room labels and legend went and what
+    /// they were kept off (pixels), for checking that none covers another.
+    pub fn render_labelled(
+        &self,
+        agent: [f64; 3],
+        heading: f64,
+        candidates: &[(usize, [f64; 3])],
+        trail: &[[f64; 3]],
+        config: &SpatialMapConfig,
+    ) -> Result<(Pixmap, LabelPlacer)> {
         check_inputs(agent, heading, candidates, config)?;
         if let Some(p) = trail.iter().find(|p| !p.iter().all(|v| v.is_finite())) {
             return Err(EnvError::Config(format!(
@@ -598,7 +638,19 @@ impl SpatialMap {
         let px = |p: [f64; 3]| to_pixel(agent, heading, p, config);
         // The size of symbols follows the picture, so a small map stays legible.
         let s = symbol_scale(size);
-        let (cx0, cy0) = px(agent);
+        let label_scale = (size / 512).max(1);
+        let trail_drawn = config.show_trail
+            && trail.len() > 1
+            && trail.iter().any(|p| self.ssg.floor_at(p[2]) == floor);
+        let (mut placer, legend_at) = self.claim_symbols(
+            agent,
+            heading,
+            candidates,
+            trail,
+            floor,
+            config,
+            trail_drawn,
+        );
 
         if let Some(floor) = floor {
             // 1–2. Rooms and occupancy: resampled from the floor's pre-rendered layer, or drawn
@@ -608,27 +660,17 @@ impl SpatialMap {
                 layer.resample(pixmap.pixels_mut(), size, agent, heading, config);
             } else {
                 pixmap.fill(rgb(BACKGROUND));
-                draw_rooms(&mut pixmap, &self.ssg, floor, s, |q| px([q[0], q[1], 0.0]));
+                let overlap = self.overlapping.get(floor).copied().unwrap_or(false);
+                draw_rooms(&mut pixmap, &self.ssg, floor, s, overlap, |q| {
+                    px([q[0], q[1], 0.0])
+                });
                 if config.background == Background::Occupancy {
                     self.draw_occupancy(&mut pixmap, floor, agent, heading, config);
                 }
             }
-            // 3. Room labels, kept off the agent and the candidates.
+            // 3. Room labels, kept off the symbols and the legend.
             if config.show_room_labels {
-                let r = 12.0 * s;
-                let mut keep_clear = vec![[cx0 - r, cy0 - 46.0 * s, cx0 + r, cy0 + r]];
-                let label_scale = (size / 512).max(1);
-                for (n, p) in candidates {
-                    let (x, y) = px(*p);
-                    let (w, h) = text_size(&n.to_string(), label_scale);
-                    keep_clear.push([
-                        x - r,
-                        y - r - 4.0 * s - h as f32,
-                        x + r + w as f32 + 8.0 * s,
-                        y + r,
-                    ]);
-                }
-                self.draw_room_labels(&mut pixmap, floor, agent, heading, config, &keep_clear);
+                self.draw_room_labels(&mut pixmap, floor, agent, heading, config, &mut placer);
             }
         } else {
             pixmap.fill(rgb(BACKGROUND));
@@ -688,11 +730,10 @@ impl SpatialMap {
             }
         }
         let radius = 10.0 * s;
-        let label_scale = (size / 512).max(1);
         for (n, p) in candidates {
             let (x, y) = px(*p);
             fill_circle(&mut pixmap, x, y, radius, CANDIDATE);
-            stroke_circle(&mut pixmap, x, y, radius, 1.5 * s, [0, 90, 110, 255]);
+            stroke_circle(&mut pixmap, x, y, radius, 1.5 * s, CANDIDATE_OUTLINE);
             draw_text_anchored(
                 &mut pixmap,
                 &n.to_string(),
@@ -763,7 +804,185 @@ impl SpatialMap {
         }
         fill_circle(&mut pixmap, cx, cy, 11.0 * s, AGENT);
         stroke_circle(&mut pixmap, cx, cy, 11.0 * s, 2.0 * s, [255, 255, 255, 255]);
-        Ok(pixmap)
+
+        // 7. The legend, over everything.
+        if let Some((legend, b, max_w)) = legend_at {
+            legend.draw(&mut pixmap, b.x0, b.y0, max_w);
+        }
+        Ok((pixmap, placer))
+    }
+
+    /// The pixels the map's symbols take (the agent and its arrow, the candidates, their
+    /// numbers and lines; the trail as pixels to avoid where possible), and the legend's
+    /// place: the first corner free of them (the bottom left when none is).
+    #[allow(clippy::too_many_arguments)]
+    fn claim_symbols(
+        &self,
+        agent: [f64; 3],
+        heading: f64,
+        candidates: &[(usize, [f64; 3])],
+        trail: &[[f64; 3]],
+        floor: Option<usize>,
+        config: &SpatialMapConfig,
+        trail_drawn: bool,
+    ) -> (LabelPlacer, Option<(Legend, PxBox, u32)>) {
+        let size = config.size_px;
+        let s = symbol_scale(size);
+        let label_scale = (size / 512).max(1);
+        let px = |p: [f64; 3]| to_pixel(agent, heading, p, config);
+        let mut placer = LabelPlacer::new(size, size);
+        let (cx, cy) = px(agent);
+        placer.block(PxBox::around(cx, cy, 12.0 * s + 1.0));
+        let (hs, hc) = heading.sin_cos();
+        let dir = if config.heading_up {
+            [0.0f32, -1.0]
+        } else {
+            [hs as f32, -hc as f32]
+        };
+        let len = 42.0 * s;
+        placer.block_line((cx, cy), (cx + dir[0] * len, cy + dir[1] * len), 20.0 * s);
+        let radius = 10.0 * s;
+        for (n, p) in candidates {
+            let (x, y) = px(*p);
+            placer.block_line((cx, cy), (x, y), 2.5 * s);
+            placer.block(PxBox::around(x, y, radius + 1.5 * s));
+            // The number's box, as drawn: anchored bottom-left above the dot, with padding.
+            let (w, h) = text_size(&n.to_string(), label_scale);
+            let pad = label_scale + 1;
+            let (x0, y1) = ((x + radius + 2.0 * s) as i32, (y - radius - 2.0 * s) as i32);
+            placer.block(PxBox::new(x0, y1.saturating_sub(h as i32), w, h).grow(pad as i32));
+        }
+        if trail_drawn {
+            let on_floor: Vec<(f32, f32)> = trail
+                .iter()
+                .filter(|p| self.ssg.floor_at(p[2]) == floor)
+                .map(|p| px(*p))
+                .collect();
+            for w in on_floor.windows(2) {
+                placer.avoid_line(w[0], w[1], 4.0 * s);
+            }
+            for &(x, y) in &on_floor {
+                placer.avoid(PxBox::around(x, y, 4.5 * s));
+            }
+        }
+        if !config.show_legend {
+            return (placer, None);
+        }
+        let legend = self.legend(floor, candidates, trail_drawn, config);
+        if legend.is_empty() {
+            return (placer, None);
+        }
+        // A corner box a little over half the picture wide at most.
+        let max_w = (size as f32 * 0.55) as u32;
+        let (w, h) = legend.size(max_w);
+        let m = 4;
+        let (right, bottom) = (size as i32 - m - w as i32, size as i32 - m - h as i32);
+        let spots =
+            [(m, bottom), (right, bottom), (m, m), (right, m)].map(|(x, y)| PxBox::new(x, y, w, h));
+        let b = match placer.place_first(LabelKind::Legend, &spots) {
+            Some(b) => b,
+            None => {
+                placer.record(LabelKind::Legend, spots[0]);
+                spots[0]
+            }
+        };
+        (placer, Some((legend, b, max_w)))
+    }
+
+    /// The legend of the map: an entry for each kind of mark it shows.
+    fn legend(
+        &self,
+        floor: Option<usize>,
+        candidates: &[(usize, [f64; 3])],
+        trail_drawn: bool,
+        config: &SpatialMapConfig,
+    ) -> Legend {
+        let mut l = Legend::new((config.size_px / 512).clamp(1, 8));
+        l.push(
+            Key::Dot {
+                fill: AGENT,
+                outline: [255, 255, 255, 255],
+            },
+            if config.heading_up {
+                "you (arrow: heading, up)"
+            } else {
+                "you (arrow: heading; north up)"
+            },
+        );
+        if !candidates.is_empty() {
+            l.push(
+                Key::Dot {
+                    fill: CANDIDATE,
+                    outline: CANDIDATE_OUTLINE,
+                },
+                "candidate and its number",
+            );
+            l.push(
+                Key::Line {
+                    colour: CANDIDATE_LINE,
+                    width: 2.5,
+                    dashed: true,
+                },
+                "way to a candidate",
+            );
+        }
+        if trail_drawn {
+            l.push(
+                Key::Line {
+                    colour: TRAIL,
+                    width: 4.0,
+                    dashed: false,
+                },
+                "places visited",
+            );
+        }
+        let Some(floor) = floor else { return l };
+        if let Some(&r) = self.ssg.rooms_on(floor).first() {
+            let [r, g, b] = room_colour(self.ssg.rooms[r].room_type);
+            let [or, og, ob] = [r, g, b].map(|c| (c as f32 * 0.7) as u8);
+            l.push(
+                Key::Swatch {
+                    fill: [r, g, b, 255],
+                    outline: [or, og, ob, 255],
+                },
+                if config.show_room_labels {
+                    "room (type written inside)"
+                } else {
+                    "room, coloured by type"
+                },
+            );
+        }
+        let occupancy = config.background == Background::Occupancy
+            && self.occupied_cells.get(floor).is_some_and(|&n| n > 0);
+        if occupancy {
+            l.push(
+                Key::Swatch {
+                    fill: [OCCUPIED[0], OCCUPIED[1], OCCUPIED[2], 255],
+                    outline: INK,
+                },
+                "wall or obstacle",
+            );
+        }
+        if self.routes.get(floor).is_some_and(|r| !r.is_empty()) {
+            l.push(
+                Key::Line {
+                    colour: ROUTE,
+                    width: 1.2,
+                    dashed: false,
+                },
+                "walkable edge",
+            );
+        }
+        if self.object_marks {
+            l.push(
+                Key::Dot {
+                    fill: [188, 189, 34, 255],
+                    outline: INK,
+                },
+                "object, coloured by category",
+            );
+        }
+        l
     }
 
     /// [`SpatialMap::render`] as `(width, height, RGB bytes)`, rows top first, for numpy
@@ -883,7 +1102,8 @@ impl SpatialMap {
                 ((origin[1] - q[1]) / mpp) as f32,
             )
         };
-        draw_rooms(&mut pixmap, &self.ssg, floor, s, to_layer);
+        let overlap = self.overlapping.get(floor).copied().unwrap_or(false);
+        draw_rooms(&mut pixmap, &self.ssg, floor, s, overlap, to_layer);
         draw_routes(&mut pixmap, &self.routes[floor], s, to_layer);
         if self.object_marks {
             for o in &self.ssg.objects {
@@ -968,8 +1188,9 @@ impl SpatialMap {
         }
     }
 
-    /// Writes each room's type at the centre of the part of it inside the picture, when that
-    /// part is large enough to hold it.
+    /// Writes each room's type inside the part of it within the picture, as near that part's
+    /// centre as `placer` finds free: at the map's text scale, else abbreviated, else at scale
+    /// 1; left out when no form fits. The smallest parts, with the fewest spots, go first.
     fn draw_room_labels(
         &self,
         pixmap: &mut Pixmap,
@@ -977,13 +1198,13 @@ impl SpatialMap {
         agent: [f64; 3],
         heading: f64,
         config: &SpatialMapConfig,
-        keep_clear: &[[f32; 4]],
+        placer: &mut LabelPlacer,
     ) {
         let size = config.size_px as f64;
         let scale = (config.size_px / 512).max(1);
+        let mut visible: Vec<(f64, usize, Vec<[f64; 2]>)> = Vec::new();
         for &r in self.ssg.rooms_on(floor) {
-            let room = &self.ssg.rooms[r];
-            let poly: Vec<[f64; 2]> = room
+            let poly: Vec<[f64; 2]> = self.ssg.rooms[r]
                 .polygon
                 .iter()
                 .map(|q| {
@@ -991,67 +1212,52 @@ impl SpatialMap {
                     [x as f64, y as f64]
                 })
                 .collect();
-            let visible = clip_to_square(&poly, size);
-            if visible.len() < 3 {
-                continue;
+            let part = clip_to_square(&poly, size);
+            if part.len() >= 3 {
+                visible.push((polygon_area(&part).abs(), r, part));
             }
-            let text = room.room_type.name();
-            let (w, h) = text_size(text, scale);
-            let area = polygon_area(&visible).abs();
-            if area < (w as f64 * h as f64) {
-                continue;
+        }
+        visible.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (_, r, part) in visible {
+            let full = self.ssg.rooms[r].room_type.name();
+            let short = abbreviate(full);
+            let mut forms: Vec<(&str, u32)> = vec![(full, scale)];
+            if let Some(a) = &short {
+                forms.push((a, scale));
             }
-            let [cx, cy] = polygon_centroid(&visible);
-            // Keep the whole label inside the picture.
-            let half_w = w as f64 / 2.0 + 2.0;
-            let half_h = h as f64 / 2.0 + 2.0;
-            let clamp = |x: f64, y: f64| {
-                (
-                    x.clamp(half_w, (size - half_w).max(half_w)),
-                    y.clamp(half_h, (size - half_h).max(half_h)),
-                )
+            if scale > 1 {
+                forms.push((full, 1));
+                if let Some(a) = &short {
+                    forms.push((a, 1));
+                }
+            }
+            // The drawn box: the text and its halo (a font pixel on every side).
+            let sizes: Vec<(u32, u32)> = forms
+                .iter()
+                .map(|&(t, k)| {
+                    let (w, h) = text_size(t, k);
+                    (w + 2 * k, h + 2 * k)
+                })
+                .collect();
+            let [cx, cy] = polygon_centroid(&part);
+            let at = if polygon_contains(&part, [cx, cy]) {
+                (cx as f32, cy as f32)
+            } else {
+                // A concave part whose centroid lies outside: start from its first corner.
+                (part[0][0] as f32, part[0][1] as f32)
             };
-            // The centroid, or the first place near it inside the room that is clear of
-            // the symbols.
-            let (fw, fh) = (w as f64, h as f64);
-            let (mx, my) = [
-                (0.0, 0.0),
-                (0.0, -1.6 * fh),
-                (0.0, 1.6 * fh),
-                (-0.7 * fw, 0.0),
-                (0.7 * fw, 0.0),
-                (0.0, -3.2 * fh),
-                (0.0, 3.2 * fh),
-                (-0.7 * fw, -1.6 * fh),
-                (0.7 * fw, -1.6 * fh),
-                (-0.7 * fw, 1.6 * fh),
-                (0.7 * fw, 1.6 * fh),
-            ]
-            .iter()
-            .map(|(dx, dy)| clamp(cx + dx, cy + dy))
-            .find(|&(x, y)| {
-                let b = [
-                    (x - half_w) as f32,
-                    (y - half_h) as f32,
-                    (x + half_w) as f32,
-                    (y + half_h) as f32,
-                ];
-                let clear = keep_clear
-                    .iter()
-                    .all(|k| b[2] < k[0] || b[0] > k[2] || b[3] < k[1] || b[1] > k[3]);
-                clear && polygon_contains(&visible, [x, y])
-            })
-            .unwrap_or_else(|| clamp(cx, cy));
-            draw_text_anchored(
-                pixmap,
-                text,
-                mx.round() as i32,
-                my.round() as i32,
-                Anchor::Center,
-                scale,
-                INK,
-                Backdrop::Halo(HALO),
-            );
+            if let Some((k, b)) = placer.place_in(LabelKind::Room, &part, at, &sizes) {
+                let (text, k_scale) = forms[k];
+                draw_text_styled(
+                    pixmap,
+                    text,
+                    b.x0 + k_scale as i32,
+                    b.y0 + k_scale as i32,
+                    k_scale,
+                    INK,
+                    Backdrop::Halo(HALO),
+                );
+            }
         }
     }
 }
@@ -1102,44 +1308,76 @@ fn opaque(c: [u8; 3]) -> PremultipliedColorU8 {
         .unwrap_or(PremultipliedColorU8::TRANSPARENT)
 }
 
-/// Fills each room of a floor with the colour of its type and outlines it a little darker,
-/// `px` placing its world x-y corners on the pixmap.
+/// Fills each room of a floor with the colour of its type, then outlines every room a little
+/// darker over all the fills, `px` placing its world x-y corners on the pixmap. With
+/// `overlapping`, the fills are translucent, so that where rooms overlap both show.
 fn draw_rooms(
     pixmap: &mut Pixmap,
     ssg: &Ssg,
     floor: usize,
     s: f32,
+    overlapping: bool,
     px: impl Fn([f64; 2]) -> (f32, f32),
 ) {
-    for &r in ssg.rooms_on(floor) {
-        let room = &ssg.rooms[r];
-        let Some(path) = polygon_path(room.polygon.iter().map(|q| px([q[0], q[1]]))) else {
-            continue;
-        };
-        let [cr, cg, cb] = room_colour(room.room_type);
+    let paths: Vec<(tiny_skia::Path, [u8; 3])> = ssg
+        .rooms_on(floor)
+        .iter()
+        .filter_map(|&r| {
+            let room = &ssg.rooms[r];
+            let path = polygon_path(room.polygon.iter().map(|q| px([q[0], q[1]])))?;
+            Some((path, room_colour(room.room_type)))
+        })
+        .collect();
+    let alpha = if overlapping { OVERLAP_FILL_ALPHA } else { 255 };
+    for (path, [cr, cg, cb]) in &paths {
         let mut paint = Paint::default();
-        paint.set_color_rgba8(cr, cg, cb, 255);
+        paint.set_color_rgba8(*cr, *cg, *cb, alpha);
         paint.anti_alias = true;
-        pixmap.fill_path(
-            &path,
-            &paint,
-            FillRule::Winding,
-            Transform::identity(),
-            None,
-        );
-        paint.set_color_rgba8(
-            (cr as f32 * 0.7) as u8,
-            (cg as f32 * 0.7) as u8,
-            (cb as f32 * 0.7) as u8,
-            255,
-        );
-        let stroke = Stroke {
-            width: (1.5 * s).max(1.0),
-            line_join: LineJoin::Round,
-            ..Stroke::default()
-        };
-        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+        pixmap.fill_path(path, &paint, FillRule::Winding, Transform::identity(), None);
     }
+    let stroke = Stroke {
+        width: (1.5 * s).max(1.0),
+        line_join: LineJoin::Round,
+        ..Stroke::default()
+    };
+    // Darker outlines where fills overlap, so that each hull reads as a line of its own.
+    let shade = if overlapping { 0.55 } else { 0.7 };
+    for (path, c) in &paths {
+        let [r, g, b] = c.map(|v| (v as f32 * shade) as u8);
+        let mut paint = Paint::default();
+        paint.set_color_rgba8(r, g, b, 255);
+        paint.anti_alias = true;
+        pixmap.stroke_path(path, &paint, &stroke, Transform::identity(), None);
+    }
+}
+
+/// Whether two rooms of a floor overlap by more than a sliver: a corner of one, moved 5 cm
+/// towards its room's centroid, lies inside the other. Rooms that only share a wall do not.
+fn rooms_overlap(ssg: &Ssg, floor: usize) -> bool {
+    let rooms: Vec<&Vec<[f64; 2]>> = ssg
+        .rooms_on(floor)
+        .iter()
+        .map(|&r| &ssg.rooms[r].polygon)
+        .filter(|p| p.len() >= 3)
+        .collect();
+    let inset = |poly: &[[f64; 2]]| -> Vec<[f64; 2]> {
+        let c = polygon_centroid(poly);
+        poly.iter()
+            .map(|p| {
+                let (dx, dy) = (c[0] - p[0], c[1] - p[1]);
+                let d = dx.hypot(dy);
+                if d > 0.05 {
+                    [p[0] + dx / d * 0.05, p[1] + dy / d * 0.05]
+                } else {
+                    c
+                }
+            })
+            .collect()
+    };
+    let insets: Vec<Vec<[f64; 2]>> = rooms.iter().map(|p| inset(p)).collect();
+    (0..rooms.len()).any(|i| {
+        (0..rooms.len()).any(|j| i != j && insets[i].iter().any(|&p| polygon_contains(rooms[j], p)))
+    })
 }
 
 fn draw_routes(
@@ -1329,14 +1567,14 @@ pub fn try_map_text(
         let _ = writeln!(out, "- none");
     }
     for (r, d) in rooms {
+        // The agent's own room has no direction or distance: it is all around.
+        if Some(r) == here {
+            let _ = writeln!(out, "- {}: you are here", room_name(r));
+            continue;
+        }
         let c = ssg.rooms[r].centroid;
         let dir = sector(agent, heading, [c[0], c[1], agent[2]]);
-        let mark = if Some(r) == here {
-            " (you are here)"
-        } else {
-            ""
-        };
-        let _ = writeln!(out, "- {}: {dir}, {d:.1} m{mark}", room_name(r));
+        let _ = writeln!(out, "- {}: {dir}, {d:.1} m", room_name(r));
     }
     let _ = writeln!(out, "Candidates:");
     if candidates.is_empty() {
