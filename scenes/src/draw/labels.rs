@@ -236,8 +236,9 @@ pub struct LabelPlacer {
     placed: Vec<(LabelKind, PxBox)>,
 }
 
-/// The pixels kept free between a label and anything else.
-const GAP: i32 = 1;
+/// The pixels kept free between a label and anything else: with the labels' halos, a little
+/// more than the font's word space, so that two labels side by side do not read as one.
+const GAP: i32 = 4;
 
 impl LabelPlacer {
     /// A placer for a `width × height` picture with nothing on it yet.
