@@ -415,7 +415,7 @@ fn a_truncated_body_is_an_error_that_is_retried_and_counted() {
 
 #[test]
 fn a_400_fails_at_once_with_the_servers_message() {
-    let server = Server::start(vec![Reply::BadRequest("model 'nope' does not exist")]);
+    let server = Server::start(vec![Reply::BadRequest("temperature must be at most 2")]);
     let client = LlmClient::new(config(&server.url)).unwrap();
     let err = client.chat(&request("hi")).unwrap_err();
     assert!(
@@ -424,8 +424,19 @@ fn a_400_fails_at_once_with_the_servers_message() {
     );
     let text = err.to_string();
     assert!(
-        text.contains("HTTP 400") && text.contains("model 'nope' does not exist"),
+        text.contains("HTTP 400") && text.contains("temperature must be at most 2"),
         "{text}"
+    );
+    assert_eq!(server.requests().len(), 1, "a 400 is not retried");
+    // A 400 that says the model does not exist is the model-not-found error, with the
+    // server's own words.
+    let server = Server::start(vec![Reply::BadRequest("model 'nope' does not exist")]);
+    let client = LlmClient::new(config(&server.url)).unwrap();
+    let err = client.chat(&request("hi")).unwrap_err();
+    assert!(matches!(err, LlmError::ModelNotFound { .. }), "{err:?}");
+    assert!(
+        err.to_string().contains("model 'nope' does not exist"),
+        "{err}"
     );
     assert_eq!(server.requests().len(), 1, "a 400 is not retried");
     assert_eq!(client.stats().retries, 0);
