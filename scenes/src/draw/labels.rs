@@ -172,33 +172,13 @@ fn to_i32(v: f32) -> i32 {
     }
 }
 
-/// Whether the segment `a`–`b` meets the rectangle `[x0, y0, x1, y1]` (Liang–Barsky).
+/// Whether the segment `a`–`b` meets the rectangle `[x0, y0, x1, y1]`, in pixels.
 fn segment_hits_rect(a: (f32, f32), b: (f32, f32), r: [f32; 4]) -> bool {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let (mut t0, mut t1) = (0.0f32, 1.0f32);
-    for (p, q) in [
-        (-dx, a.0 - r[0]),
-        (dx, r[2] - a.0),
-        (-dy, a.1 - r[1]),
-        (dy, r[3] - a.1),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return false;
-            }
-        } else {
-            let t = q / p;
-            if p < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    t0.is_finite() && t1.is_finite()
+    crate::geometry::segment_meets_rect(
+        [a.0 as f64, a.1 as f64],
+        [b.0 as f64, b.1 as f64],
+        r.map(f64::from),
+    )
 }
 
 /// A straight stroke of a picture, in pixels: from `a` to `b`, `2·half_width` wide.

@@ -80,7 +80,7 @@ impl FloorObstacles {
                 r[2] + clearance,
                 r[3] + clearance,
             ];
-            !segment_hits_rect(a, b, grown)
+            !crate::geometry::segment_meets_rect(a, b, grown)
         })
     }
 }
@@ -92,35 +92,6 @@ fn metres(r: Rect) -> [f64; 4] {
         r.x1 as f64 / 100.0,
         r.y1 as f64 / 100.0,
     ]
-}
-
-/// Whether a segment meets an axis-aligned rectangle (Liang–Barsky clipping).
-fn segment_hits_rect(a: [f64; 2], b: [f64; 2], r: [f64; 4]) -> bool {
-    let d = [b[0] - a[0], b[1] - a[1]];
-    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-    for (p, q) in [
-        (-d[0], a[0] - r[0]),
-        (d[0], r[2] - a[0]),
-        (-d[1], a[1] - r[1]),
-        (d[1], r[3] - a[1]),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return false;
-            }
-        } else {
-            let t = q / p;
-            if p < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    true
 }
 
 /// A viewpoint being laid out: floor-plane position, camera height, floor and room.
