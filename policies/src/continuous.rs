@@ -138,6 +138,7 @@ impl Walk {
             stopped: state.stopped,
             steps,
             score: Score::Continuous(score),
+            observation: None,
         })
     }
 }
@@ -414,6 +415,7 @@ impl RolloutWorld for ContinuousEpisodes<'_> {
             stopped: stored.stopped,
             steps: stored.steps,
             score: Score::Continuous(score),
+            observation: None,
         })
     }
 

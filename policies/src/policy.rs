@@ -184,6 +184,9 @@ pub struct PolicySetup {
     /// A prompt template folder that replaces an LLM policy's embedded template (a
     /// researcher's edited prompt); its `template.json` gives the version recorded.
     pub template_dir: Option<std::path::PathBuf>,
+    /// Observation settings that replace what the policy declares (a run's `--observe`);
+    /// an LLM policy's template is checked against them.
+    pub observation: Option<ObservationConfig>,
 }
 
 type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
@@ -192,6 +195,8 @@ type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
 struct Entry {
     description: String,
     needs_llm: bool,
+    /// The observation it sees unless a run says otherwise.
+    observation: ObservationConfig,
     build: Builder,
 }
 
@@ -260,6 +265,7 @@ impl Default for PolicyRegistry {
                 Entry {
                     description,
                     needs_llm: true,
+                    observation: template.observation,
                     build: Box::new(move |setup: &PolicySetup| {
                         let template = match &setup.template_dir {
                             Some(dir) => Arc::new(PromptTemplate::load(dir)?),
@@ -299,6 +305,7 @@ impl PolicyRegistry {
             Entry {
                 description: description.to_string(),
                 needs_llm: false,
+                observation: needs.observation,
                 build: Box::new(move |_| {
                     let make = make.clone();
                     Ok(Agent::new(owned.clone(), needs, move |seed| Ok(make(seed))))
@@ -318,6 +325,12 @@ impl PolicyRegistry {
     /// Whether a policy talks to an LLM endpoint.
     pub fn needs_llm(&self, name: &str) -> Result<bool> {
         Ok(self.entry(name)?.needs_llm)
+    }
+
+    /// The observation a policy declares (its template's setting for an LLM policy): what it
+    /// sees unless a run's settings replace it.
+    pub fn observation(&self, name: &str) -> Result<ObservationConfig> {
+        Ok(self.entry(name)?.observation)
     }
 
     fn entry(&self, name: &str) -> Result<&Entry> {

@@ -37,6 +37,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(observe::observation_settings, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_shapes, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_presets, m)?)?;
+    m.add_function(wrap_pyfunction!(observe::resolve_observation, m)?)?;
+    m.add_function(wrap_pyfunction!(observe::observation_help, m)?)?;
     m.add_class::<llm::LlmClient>()?;
     m.add_function(wrap_pyfunction!(llm::policy_max_tokens, m)?)?;
     m.add_class::<continuous::ContinuousWorld>()?;

@@ -16,7 +16,7 @@ use crate::errors::to_py;
 
 /// An observation config from keyword-style entries: a preset name or a dict of settings
 /// (see `ObservationConfig::from_settings`).
-fn parse_config(py: Python<'_>, entries: &Bound<'_, PyAny>) -> PyResult<ObservationConfig> {
+pub fn parse_config(py: Python<'_>, entries: &Bound<'_, PyAny>) -> PyResult<ObservationConfig> {
     ObservationConfig::from_settings(&crate::llm::json_from_py(py, entries)?).map_err(to_py)
 }
 
@@ -56,6 +56,28 @@ pub fn observation_shapes<'py>(
     d.set_item("images", images)?;
     d.set_item("texts", c.text_components())?;
     Ok(d)
+}
+
+/// The settings of a run: `base` (the settings a policy declares), replaced by the preset
+/// `preset` when one is named, then each `"KEY=VALUE"` of `overrides` set over it (see
+/// `ObservationConfig::resolve`); every key filled in.
+#[pyfunction]
+#[pyo3(signature = (base, preset=None, overrides=Vec::new()))]
+pub fn resolve_observation<'py>(
+    py: Python<'py>,
+    base: &Bound<'py, PyAny>,
+    preset: Option<&str>,
+    overrides: Vec<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let base = parse_config(py, base)?;
+    let c = ObservationConfig::resolve(base, preset, &overrides).map_err(to_py)?;
+    settings_dict(py, &c)
+}
+
+/// One line per observation setting: its key, the values it takes and its default.
+#[pyfunction]
+pub fn observation_help() -> Vec<String> {
+    ObservationConfig::settings_help()
 }
 
 /// The observation presets: `[(name, description)]`.

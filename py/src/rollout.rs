@@ -387,20 +387,25 @@ pub fn policy_names() -> Vec<(String, String, bool)> {
 }
 
 /// The observation settings a policy declares, as `{key: value}` (for a registered name or
-/// a Python policy class).
+/// a Python policy class; `template_dir`, an LLM policy's replacement template folder, declares
+/// its own).
 #[pyfunction]
+#[pyo3(signature = (policy, template_dir=None))]
 pub fn policy_observation<'py>(
     py: Python<'py>,
     policy: &Bound<'py, PyAny>,
+    template_dir: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = match policy.extract::<String>() {
-        Ok(name) => match spatialnav_policies::PromptTemplate::embedded(&name) {
-            Some(t) => t.observation,
-            None => {
-                PolicyRegistry::default().needs_llm(&name).map_err(to_py)?;
-                ObservationConfig::default()
-            }
-        },
+        Ok(_) if template_dir.is_some() => {
+            let dir = template_dir.as_deref().expect("checked");
+            spatialnav_policies::PromptTemplate::load(dir)
+                .map_err(to_py)?
+                .observation
+        }
+        Ok(name) => PolicyRegistry::default()
+            .observation(&name)
+            .map_err(to_py)?,
         Err(_) => python_needs(py, policy)?.observation,
     };
     crate::observe::settings_dict(py, &config)
@@ -418,7 +423,7 @@ pub fn policy_observation<'py>(
 /// Ctrl-C stops the run: the finished episodes are written, marked partial, and
 /// KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false, observation=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
@@ -434,6 +439,7 @@ pub fn rollout<'py>(
     extra: Option<&Bound<'py, PyDict>>,
     template_dir: Option<PathBuf>,
     waypoints: bool,
+    observation: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
@@ -463,13 +469,17 @@ pub fn rollout<'py>(
     // Only a registered name can be a low-level baseline: a Python class named `random` is
     // the user's own policy.
     let registered = policy.extract::<String>().ok();
-    let agent = match policy.extract::<String>() {
+    let observation = observation
+        .map(|o| crate::observe::parse_config(py, o))
+        .transpose()?;
+    let mut agent = match policy.extract::<String>() {
         Ok(name) => {
             let setup = PolicySetup {
                 llm: llm.map(|c| c.inner.clone()),
                 fallback: Fallback::parse(fallback).map_err(to_py)?,
                 prices: PriceTable::default(),
                 template_dir,
+                observation,
             };
             PolicyRegistry::default()
                 .build(&name, &setup)
@@ -477,6 +487,10 @@ pub fn rollout<'py>(
         }
         Err(_) => python_agent(py, policy, concurrency)?,
     };
+    if let Some(c) = observation {
+        // What the run was told to show replaces what the policy declared.
+        agent.needs.observation = c;
+    }
     let to_json =
         |d: Option<&Bound<'py, PyDict>>| -> PyResult<BTreeMap<String, serde_json::Value>> {
             let mut out = BTreeMap::new();
@@ -496,6 +510,11 @@ pub fn rollout<'py>(
     );
     let mut extra_json = to_json(extra)?;
     extra_json.insert("concurrency".into(), concurrency.into());
+    // What the policy saw is part of what the run is: a resume must see the same, and
+    // metrics.json says it.
+    let seen = serde_json::Value::Object(agent.needs.observation.settings());
+    identity.insert("observation".into(), seen.clone());
+    extra_json.insert("observation".into(), seen);
     let continuous;
     let (run_world, scenes): (&dyn RolloutWorld, Option<SceneSource>) = match &family {
         Family::Graph {
@@ -638,9 +657,10 @@ fn run_polling_signals<T: Send>(
 
 /// Writes into `out` the exact request LLM policy `policy` sends at decision `step` of
 /// episode `index` (see `spatialnav prompt`), calling no endpoint; `llm` gives the model and
-/// parameters. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
+/// parameters; `observation` (settings, as `resolve_observation` gives them) replaces the
+/// template's own. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
 #[pyfunction]
-#[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None))]
+#[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None, observation=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn write_prompt<'py>(
     py: Python<'py>,
@@ -651,8 +671,9 @@ pub fn write_prompt<'py>(
     out: PathBuf,
     llm: &LlmClient,
     template_dir: Option<PathBuf>,
+    observation: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let template = match template_dir {
+    let mut template = match template_dir {
         Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
         None => spatialnav_policies::PromptTemplate::embedded(policy).ok_or_else(|| {
             let names: Vec<String> = spatialnav_policies::PromptTemplate::catalogue()
@@ -665,6 +686,9 @@ pub fn write_prompt<'py>(
             ))
         })?,
     };
+    if let Some(o) = observation {
+        template.observation = crate::observe::parse_config(py, o)?;
+    }
     let scenes = match &world.data_dir {
         None => SceneSource::Builtin,
         Some(dir) => SceneSource::Dataset(dir.clone()),

@@ -51,32 +51,36 @@ impl ObjectNames {
 /// The display names of one scene's objects under one [`ObjectNames`] setting.
 ///
 /// Objects are known by their id, which for ground truth is the instance id of the mesh and
-/// of the ground-truth graph; an object it holds no name for is named by its category.
+/// of the ground-truth graph; an object it holds no name for is named by its category. A
+/// category that says nothing of the object (`misc`, `unlabeled`: what a raw name outside
+/// mpcat40 becomes, as many of a real scan's annotated objects do) gives way to the object's
+/// own name under either setting: `picture`, not `misc`.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ObjectNamer {
-    /// The scene's names by object id; empty under [`ObjectNames::Category`].
+    /// The scene's names by object id.
     names: HashMap<u32, String>,
+    /// Whether the scene's names replace every category, not only the uninformative ones.
+    by_name: bool,
 }
 
 impl ObjectNamer {
-    /// Every object named by its category (the namer of a predicted graph).
+    /// Every object named by its category (the namer of a predicted graph, whose objects are
+    /// detections without names).
     pub fn categories() -> Self {
         Self::default()
     }
 
-    /// The namer of `setting` over `(id, name)` pairs: the names are kept under
-    /// [`ObjectNames::Name`] (blank ones dropped, so those objects fall back to their
-    /// category) and ignored under [`ObjectNames::Category`].
+    /// The namer of `setting` over `(id, name)` pairs (blank names dropped, so those objects
+    /// fall back to their category): under [`ObjectNames::Name`] the names replace the
+    /// categories, under [`ObjectNames::Category`] only `misc` and `unlabeled`.
     pub fn new(setting: ObjectNames, names: impl IntoIterator<Item = (u32, String)>) -> Self {
-        match setting {
-            ObjectNames::Category => Self::categories(),
-            ObjectNames::Name => Self {
-                names: names
-                    .into_iter()
-                    .filter(|(_, n)| !n.trim().is_empty())
-                    .map(|(id, n)| (id, n.trim().to_string()))
-                    .collect(),
-            },
+        Self {
+            names: names
+                .into_iter()
+                .filter(|(_, n)| !n.trim().is_empty())
+                .map(|(id, n)| (id, n.trim().to_string()))
+                .collect(),
+            by_name: setting == ObjectNames::Name,
         }
     }
 
@@ -89,10 +93,15 @@ impl ObjectNamer {
     }
 
     /// The display name of `count` objects like object `id` of `category`: the scene's name
-    /// of `id` when this namer has one, else the category's mpcat40 name, by
+    /// of `id` when this namer uses it (see [`ObjectNamer`]), else the category's mpcat40
+    /// name, by
     /// [`plural_name`] (`chest_of_drawers`, 2 → `chests of drawers`).
     pub fn label(&self, id: u32, category: Category, count: usize) -> String {
-        let name = self.names.get(&id).map_or(category.name(), String::as_str);
+        let uninformative = category == Category::MISC || category == Category::UNLABELED;
+        let name = match self.names.get(&id) {
+            Some(n) if self.by_name || uninformative => n.as_str(),
+            _ => category.name(),
+        };
         plural_name(name, count)
     }
 }
@@ -197,7 +206,22 @@ mod tests {
         assert_eq!(by_name.label(9, drawers, 2), "chests of drawers");
         let by_category = ObjectNamer::new(ObjectNames::Category, names);
         assert_eq!(by_category.label(7, drawers, 1), "chest of drawers");
-        assert_eq!(by_category, ObjectNamer::categories());
+    }
+
+    #[test]
+    fn a_category_that_says_nothing_gives_way_to_the_name() {
+        let names = [(3, "picture".to_string()), (4, "stool".to_string())];
+        for setting in [ObjectNames::Category, ObjectNames::Name] {
+            let namer = ObjectNamer::new(setting, names.clone());
+            assert_eq!(namer.label(3, Category::MISC, 1), "picture");
+            assert_eq!(namer.label(4, Category::UNLABELED, 2), "stools");
+            // Without a name, the category is all there is.
+            assert_eq!(namer.label(5, Category::MISC, 1), "misc");
+        }
+        assert_eq!(
+            ObjectNamer::categories().label(3, Category::MISC, 1),
+            "misc"
+        );
     }
 
     #[test]

@@ -13,22 +13,32 @@ use super::compass::CompassSize;
 use super::object_names::ObjectNames;
 use super::observer::{Annotation, ObservationConfig, PanoramaKind};
 
-/// The setting keys, in the order [`ObservationConfig::settings`] lists them.
-pub const SETTING_KEYS: [&str; 10] = [
-    "spatial_map",
-    "panorama",
-    "remote_objects",
-    "scene_graph",
-    "object_names",
-    "radius",
-    "map_size",
-    "heading_up",
-    "compass_size",
-    "cache_mb",
+/// The settings, in the order [`ObservationConfig::settings`] lists them, each with the
+/// values it takes (what `--help` shows beside the defaults, which come from
+/// [`ObservationConfig::default`]).
+pub const SETTINGS: [(&str, &str); 10] = [
+    ("spatial_map", "off, gt or predicted"),
+    ("panorama", "off, text, compass or seq"),
+    ("remote_objects", "off, gt or predicted"),
+    (
+        "scene_graph",
+        "off, gt or predicted (the explored scene, for planners)",
+    ),
+    ("object_names", "category or name"),
+    ("radius", "metres the map shows around the agent"),
+    ("map_size", "pixels of the map's side"),
+    ("heading_up", "true or false"),
+    ("compass_size", "512, 768 or 1024 pixels"),
+    ("cache_mb", "MiB the cached panoramas may take"),
 ];
 
+/// The setting keys, in the order [`ObservationConfig::settings`] lists them.
+pub fn setting_keys() -> impl Iterator<Item = &'static str> {
+    SETTINGS.iter().map(|(k, _)| *k)
+}
+
 /// The named presets: the components of the paper's agents and baselines.
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 7] = [
     ("off", "no scene-graph component"),
     (
         "spatialnav",
@@ -41,6 +51,10 @@ pub const PRESETS: [(&str, &str); 6] = [
     ),
     ("smap-only", "the spatial map alone"),
     ("navgpt-smap", "the text panorama and the spatial map"),
+    (
+        "spatialnav-text",
+        "SpatialNav with the text panorama instead of the compass image (the paper's Table 4 \"text\" rows; runs on the real scans, objects by their names)",
+    ),
 ];
 
 impl Annotation {
@@ -98,6 +112,13 @@ impl ObservationConfig {
                 panorama: PanoramaKind::Text,
                 ..base
             },
+            // A real scan's objects are REVERIE's annotated ones: their own names say more
+            // than a category (a `picture`, not `misc`).
+            "spatialnav-text" => Self {
+                panorama: PanoramaKind::Text,
+                object_names: ObjectNames::Name,
+                ..Self::spatialnav()
+            },
             other => {
                 let names: Vec<&str> = PRESETS.iter().map(|p| p.0).collect();
                 return Err(EnvError::Config(format!(
@@ -137,11 +158,66 @@ impl ObservationConfig {
             other => {
                 return Err(EnvError::Config(format!(
                     "unknown observation setting {other:?}: expected one of {}",
-                    SETTING_KEYS.join(", ")
+                    setting_keys().collect::<Vec<_>>().join(", ")
                 )))
             }
         }
         self.map.validate()
+    }
+
+    /// Sets one setting from its text form (`radius=3.84` on a command line): `true` and
+    /// `false`, numbers, and otherwise the text itself, then checked as [`Self::set`] checks.
+    pub fn set_text(&mut self, key: &str, text: &str) -> Result<()> {
+        let value = match text.trim() {
+            "true" => Value::Bool(true),
+            "false" => Value::Bool(false),
+            t => t
+                .parse::<u64>()
+                .map(Value::from)
+                .ok()
+                .or_else(|| {
+                    t.parse::<f64>()
+                        .ok()
+                        .and_then(|f| serde_json::Number::from_f64(f).map(Value::Number))
+                })
+                .unwrap_or_else(|| Value::String(t.to_string())),
+        };
+        self.set(key, &value)
+    }
+
+    /// The configuration of a run: `base` (what the policy declares), replaced by the preset
+    /// `preset` when one is named, then each `KEY=VALUE` of `overrides` set over it; an
+    /// entry without `=` is an error that names it.
+    pub fn resolve(base: Self, preset: Option<&str>, overrides: &[String]) -> Result<Self> {
+        let mut c = match preset {
+            Some(name) => Self::preset(name)?,
+            None => base,
+        };
+        for entry in overrides {
+            let (key, text) = entry.split_once('=').ok_or_else(|| {
+                EnvError::Config(format!(
+                    "observation setting {entry:?}: expected KEY=VALUE (keys: {})",
+                    setting_keys().collect::<Vec<_>>().join(", ")
+                ))
+            })?;
+            c.set_text(key.trim(), text)?;
+        }
+        Ok(c)
+    }
+
+    /// One line per setting: its key, the values it takes and its default.
+    pub fn settings_help() -> Vec<String> {
+        let defaults = Self::default().settings();
+        SETTINGS
+            .iter()
+            .map(|(k, values)| {
+                let default = match &defaults[*k] {
+                    Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                };
+                format!("{k}: {values} (default {default})")
+            })
+            .collect()
     }
 
     /// A configuration from settings: a preset name (a string), or an object of settings
@@ -251,7 +327,7 @@ mod tests {
         }
         assert_eq!(
             ObservationConfig::settings(&ObservationConfig::default()).len(),
-            SETTING_KEYS.len()
+            SETTINGS.len()
         );
     }
 
@@ -277,6 +353,53 @@ mod tests {
         );
         assert!(err(json!("everything")).contains("unknown observation preset"));
         assert!(err(json!({"panorama": "fisheye"})).contains("fisheye"));
+    }
+
+    #[test]
+    fn a_run_resolves_its_preset_and_overrides_from_text() {
+        let base = ObservationConfig::spatialnav();
+        let c = ObservationConfig::resolve(
+            base,
+            Some("spatialnav-text"),
+            &[
+                "radius=3.84".into(),
+                "heading_up=false".into(),
+                "map_size=512".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(c.panorama, PanoramaKind::Text);
+        assert_eq!(c.spatial_map, Annotation::GroundTruth);
+        assert_eq!(c.remote_objects, Annotation::GroundTruth);
+        assert_eq!(c.object_names, ObjectNames::Name);
+        assert_eq!(c.map.radius, 3.84);
+        assert!(!c.map.heading_up);
+        assert_eq!(c.map.size_px, 512);
+        // No preset keeps what the policy declares.
+        let kept = ObservationConfig::resolve(base, None, &["panorama=seq".into()]).unwrap();
+        assert_eq!(kept.panorama, PanoramaKind::Seq);
+        assert_eq!(kept.spatial_map, Annotation::GroundTruth);
+        let err = |o: &str| {
+            ObservationConfig::resolve(base, None, &[o.to_string()])
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            err("radius").contains("expected KEY=VALUE"),
+            "{}",
+            err("radius")
+        );
+        assert!(err("radius=far").contains("radius=\"far\": expected a number"));
+        assert!(err("panorama=3").contains("panorama=3: expected a string"));
+        assert!(err("colour=red").contains("unknown observation setting \"colour\""));
+    }
+
+    #[test]
+    fn the_help_lists_every_setting_with_its_default() {
+        let help = ObservationConfig::settings_help();
+        assert_eq!(help.len(), SETTINGS.len());
+        assert!(help.contains(&"map_size: pixels of the map's side (default 1024)".to_string()));
+        assert!(help[1].starts_with("panorama: off, text, compass or seq (default off)"));
     }
 
     #[test]

@@ -59,6 +59,7 @@ fn record_of(sim: &DiscreteSim, steps: Vec<StepRecord>, stopped: bool) -> Result
         stopped,
         steps,
         score: Score::Graph(score),
+        observation: None,
     })
 }
 
@@ -174,6 +175,7 @@ impl RolloutWorld for DiscreteWorld {
             stopped: stored.stopped,
             steps: stored.steps,
             score: Score::Graph(score),
+            observation: None,
         })
     }
 

@@ -166,6 +166,10 @@ pub struct EpisodeRecord {
     pub steps: Vec<StepRecord>,
     /// The metrics of the episode.
     pub score: Score,
+    /// The observation settings the episode was seen with, every key resolved (absent for a
+    /// policy that reads no observation); the runner fills it in.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub observation: Option<serde_json::Map<String, serde_json::Value>>,
 }
 
 /// An [`EpisodeRecord`] as read back from `episodes.jsonl`, before its world scores it again.
@@ -415,7 +419,9 @@ pub fn rollout_resuming(
                 )
             });
             match outcome {
-                Ok(Some((record, n))) => {
+                Ok(Some((mut record, n))) => {
+                    let seen = &agent.needs.observation;
+                    record.observation = seen.any().then(|| seen.settings());
                     on_record(&record);
                     finished
                         .lock()

@@ -45,10 +45,23 @@ def rollout(
     extra: dict[str, Any] | None = None,
     template_dir: str | None = None,
     waypoints: bool = False,
+    observation: dict[str, Any] | str | None = None,
 ) -> dict[str, Any]:
     """Run a policy over a world of any env family (``waypoints``: a continuous ``-Waypoint``
     id); Ctrl-C writes the finished episodes (partial) and raises KeyboardInterrupt. A Python
-    policy has ``act(obs)`` and optionally ``reset(obs)``."""
+    policy has ``act(obs)`` and optionally ``reset(obs)``. ``observation`` replaces what the
+    policy declares; ``metrics.json`` and every episode record hold the resolved settings."""
+
+def resolve_observation(
+    base: dict[str, Any] | str | None, preset: str | None = None, overrides: list[str] = ...
+) -> dict[str, Any]:
+    """The settings of a run: ``base``, replaced by ``preset``, then each ``"KEY=VALUE"`` over it."""
+
+def observation_help() -> list[str]:
+    """One line per observation setting: its key, the values it takes and its default."""
+
+def observation_presets() -> list[tuple[str, str]]:
+    """The observation presets: ``[(name, description)]``."""
 
 def metric_names(task: str) -> list[tuple[str, str]]:
     """The summary metrics of a task in report order, each with its unit (``m``, ``%`` or ``""``)."""

@@ -366,9 +366,43 @@ def folder_sha256(folder: str) -> str:
     return digest.hexdigest()
 
 
-def observation_is_needed(policy) -> bool:
-    settings = _core.policy_observation(policy)
+def observation_is_needed(settings: dict) -> bool:
+    """Whether settings ask for a component the scenes must give (the explored scene alone can
+    do with the navigation graph)."""
     return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects"))
+
+
+def reads_observations(policy) -> bool:
+    """Whether a policy sees observations at all: a Python class always may; a registered
+    policy when it declares a component (the LLM policies, ``grounding``)."""
+    if not isinstance(policy, str):
+        return True
+    settings = _core.policy_observation(policy)
+    return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects", "scene_graph"))
+
+
+def run_observation(
+    args: argparse.Namespace, policy, base: dict | None = None, template_dir: str | None = None
+) -> tuple[dict, bool]:
+    """The observation settings of a run and whether --observe-preset or --observe changed
+    them: what the policy declares (its ``template_dir``'s setting, or ``base``), replaced by
+    the preset, then each KEY=VALUE over it. A registered policy that sees no observation
+    ignores both, with a warning."""
+    declared = base if base is not None else _core.policy_observation(policy, template_dir)
+    given = args.observe_preset is not None or bool(args.observe)
+    if not given:
+        return declared, False
+    if base is None and not reads_observations(policy):
+        print(
+            f"spatialnav: warning: --policy {args.policy} sees no observation: "
+            "--observe-preset and --observe ignored",
+            file=sys.stderr,
+        )
+        return declared, False
+    try:
+        return _core.resolve_observation(declared, args.observe_preset, args.observe), True
+    except _core.SpatialNavError as e:
+        raise _core.SpatialNavError(f"--observe: {e}") from None
 
 
 def continuous_world_of(args: argparse.Namespace, kwargs: dict):
@@ -424,10 +458,12 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         for note in world.mesh_notes():
             print(f"spatialnav: warning: {note}", file=sys.stderr)
         task, split, source = continuous["task"], world.split, world.data_source
-    else:
+    template_dir = config.get("template_dir") if isinstance(policy, str) else None
+    observation, observe_given = run_observation(args, policy, template_dir=template_dir)
+    if continuous is None:
         world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
-        if observation_is_needed(policy):
-            check_scenes(world, f"--policy {args.policy}", _core.policy_observation(policy))
+        if observation_is_needed(observation):
+            check_scenes(world, f"--policy {args.policy}", observation)
         split = world.split
     llm = llm_client(args, required=isinstance(policy, str) and policy in llm_policy_names())
     identity = {
@@ -458,6 +494,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             None,
             config.get("template_dir") if isinstance(policy, str) else None,
             bool(continuous and continuous["waypoints"]),
+            observation if observe_given else None,
         )
     if args.json:
         summary = summary_json(result["summary"], task)
@@ -479,20 +516,64 @@ def cmd_prompt(args: argparse.Namespace) -> int:
             f"--policy {args.policy}: prompts exist for the LLM policies: {', '.join(llm_policy_names())}"
         )
     world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
-    check_scenes(world, f"spatialnav prompt --policy {args.policy}", _core.policy_observation(args.policy))
+    if args.template_dir is not None:
+        check_template_dir("--template-dir", args.template_dir)
+    observation, observe_given = run_observation(args, args.policy, template_dir=args.template_dir)
+    check_scenes(world, f"spatialnav prompt --policy {args.policy}", observation)
     index = int(args.episode) if args.episode.isdigit() else world.index_of(args.episode)
     if index is None:
         raise _core.SpatialNavError(f"--episode {args.episode}: no such episode index or instr_id")
-    if args.template_dir is not None:
-        check_template_dir("--template-dir", args.template_dir)
     client = llm_client(args, required=True, preview=True)
-    out = _core.write_prompt(world, args.policy, index, args.step, args.out, client, args.template_dir)
+    out = _core.write_prompt(
+        world,
+        args.policy,
+        index,
+        args.step,
+        args.out,
+        client,
+        args.template_dir,
+        observation if observe_given else None,
+    )
     print(f"{out['template']} at decision {args.step} of episode {args.episode} -> {args.out}")
     print(f"  prompt sha256 {out['prompt_sha256']}")
     print(f"  legal actions: {', '.join(out['legal_actions'])}")
     for f in out["files"]:
         print(f"  {f}")
     return 0
+
+
+def add_observe_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """--observe-preset and --observe, with every setting, its values and default (read from
+    the Rust settings table) listed at the end of ``--help``."""
+    presets = _core.observation_presets()
+    parser.add_argument(
+        "--observe-preset",
+        metavar="NAME",
+        choices=[name for name, _ in presets],
+        help=f"{what}: a preset, one of {', '.join(name for name, _ in presets)} (listed below)",
+    )
+    parser.add_argument(
+        "--observe",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="KEY=VALUE",
+        help="observation settings over the preset (keys listed below), "
+        "e.g. --observe radius=3.84 panorama=text",
+    )
+    lines = [f"  {name}: {description}" for name, description in presets]
+    settings = [f"  {line}" for line in _core.observation_help()]
+    parser.epilog = "\n".join(
+        [
+            parser.epilog or "",
+            "",
+            "observation presets (--observe-preset):",
+            *lines,
+            "",
+            "observation settings (--observe KEY=VALUE):",
+            *settings,
+        ]
+    )
 
 
 def add_llm_options(parser: argparse.ArgumentParser, run: bool, fallback: bool = True) -> None:
@@ -767,7 +848,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     world, _task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
     index = world.index_of(args.episode) if not args.episode.isdigit() else int(args.episode)
-    config = observation_config({"preset": "spatialnav", "radius": args.radius})
+    config, _ = run_observation(args, None, base=observation_config("spatialnav"))
     check_scenes(world, f"spatialnav render ({args.env})", config)
     paths = _core.render_episode(world, index, args.out, config, scene_dir(world))
     steps = sum(p.endswith(".txt") for p in paths)
@@ -894,6 +975,9 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     ro.add_argument("--data-dir", type=existing_folder, help=DATA_HELP)
     ro.add_argument("--json", action="store_true", help="print one JSON object")
+    add_observe_options(
+        ro, "what the policy sees (default: what it declares; LLM policies, grounding and module:Class)"
+    )
     ro.set_defaults(run=cmd_rollout)
 
     ge = add_command(
@@ -1042,7 +1126,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument(
         "--data-dir", type=existing_folder, help="a dataset from spatialnav generate (scenes/ with meshes)"
     )
-    rd.add_argument("--radius", type=float, default=7.68, help="spatial map radius in metres")
+    add_observe_options(rd, "the observation drawn (default: the preset spatialnav)")
     rd.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     rd.set_defaults(run=cmd_render)
 
@@ -1075,6 +1159,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--split", help=SPLIT_HELP)
     pr.add_argument("--data-dir", type=existing_folder, help=DATA_HELP)
     pr.add_argument("--template-dir", metavar="DIR", help="a prompt template folder to use instead")
+    add_observe_options(pr, "what the policy sees (default: its template's setting)")
     pr.add_argument("--max-steps", type=positive_int, default=_core.DEFAULT_MAX_STEPS, help=MAX_STEPS_HELP)
     add_llm_options(pr, run=False)
     pr.set_defaults(run=cmd_prompt)
