@@ -35,6 +35,7 @@ pub trait Variables {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Template {
     nodes: Vec<Node>,
+    origin: String,
 }
 
 impl Template {
@@ -96,7 +97,15 @@ impl Template {
         if let Some((name, _, _)) = stack.pop() {
             return Err(err(format!("the block {{{{#{name}}}}} is never closed")));
         }
-        Ok(Self { nodes })
+        Ok(Self {
+            nodes,
+            origin: origin.to_string(),
+        })
+    }
+
+    /// Where the template was read from (the file name given to [`Self::parse`]).
+    pub fn origin(&self) -> &str {
+        &self.origin
     }
 
     /// Every variable and image name the template reads.
@@ -115,6 +124,34 @@ impl Template {
         }
         let mut out = Vec::new();
         walk(&self.nodes, &mut out);
+        out.sort();
+        out.dedup();
+        out
+    }
+
+    /// The variables the template inserts (`{{name}}`), not the blocks that test them.
+    pub fn variables(&self) -> Vec<String> {
+        self.inserted(false)
+    }
+
+    /// The images the template places (`{{image:name}}`).
+    pub fn images(&self) -> Vec<String> {
+        self.inserted(true)
+    }
+
+    fn inserted(&self, images: bool) -> Vec<String> {
+        fn walk(nodes: &[Node], images: bool, out: &mut Vec<String>) {
+            for n in nodes {
+                match n {
+                    Node::Var(v) if !images => out.push(v.clone()),
+                    Node::Image(v) if images => out.push(v.clone()),
+                    Node::Section { body, .. } => walk(body, images, out),
+                    _ => {}
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk(&self.nodes, images, &mut out);
         out.sort();
         out.dedup();
         out
@@ -285,6 +322,14 @@ mod tests {
             t.names(),
             ["history", "instruction", "map", "missing"].map(String::from)
         );
+        // A block tests a name; only `{{name}}` and `{{image:name}}` show one.
+        assert_eq!(
+            t.variables(),
+            ["history", "instruction", "missing"].map(String::from)
+        );
+        assert_eq!(t.images(), ["map"].map(String::from));
+        let tested_only = Template::parse("{{#map}}A map.{{/map}}", "t.txt").unwrap();
+        assert!(tested_only.variables().is_empty() && tested_only.images().is_empty());
     }
 
     #[test]
