@@ -82,7 +82,7 @@ def test_episodes_run_concurrently_and_every_request_carries_images_and_the_enum
     assert len(steps) == len(requests)
     for s in steps:
         assert set(s) >= {"action", "thought", "prompt_sha256", "prompt_tokens", "completion_tokens"}
-        assert s["template"] == "spatialnav/v1" and s["faults"] == [] and s["image_bytes"] > 0
+        assert s["template"] == "spatialnav/v2" and s["faults"] == [] and s["image_bytes"] > 0
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["llm"]["prompt_tokens"] == sum(s["prompt_tokens"] for s in steps)
 
@@ -340,7 +340,7 @@ def test_prompt_writes_the_exact_request_without_calling_anything(tmp_path, caps
     text = (out / "prompt.md").read_text()
     assert "The way so far" in text and "Legal actions: STOP, " in text
     printed = capsys.readouterr().out
-    assert "spatialnav/v1" in printed and "prompt sha256" in printed
+    assert "spatialnav/v2" in printed and "prompt sha256" in printed
 
 
 def test_unusable_replies_are_corrected_once_then_fall_back(tmp_path, capsys):
@@ -368,11 +368,11 @@ def test_unusable_replies_are_corrected_once_then_fall_back(tmp_path, capsys):
 def test_an_edited_prompt_folder_replaces_the_template(tmp_path, capsys):
     import shutil
 
-    source = Path(__file__).resolve().parent.parent / "policies" / "prompts" / "spatialnav" / "v1"
+    source = Path(__file__).resolve().parent.parent / "policies" / "prompts" / "spatialnav" / "v2"
     folder = tmp_path / "mine"
     shutil.copytree(source, folder)
     manifest = json.loads((folder / "template.json").read_text())
-    (folder / "template.json").write_text(json.dumps({**manifest, "version": "v1-mine"}))
+    (folder / "template.json").write_text(json.dumps({**manifest, "version": "v2-mine"}))
     (folder / "user.txt").write_text("MARKER-42\n" + (folder / "user.txt").read_text())
     with OpenAIServer() as server:
         argv = rollout_argv(
@@ -381,7 +381,7 @@ def test_an_edited_prompt_folder_replaces_the_template(tmp_path, capsys):
         assert main(argv) == 0
         texts = [json.dumps(r["body"]["messages"]) for r in server.chat_requests]
     assert texts and all("MARKER-42" in t for t in texts)
-    assert {s["template"] for r in records(tmp_path / "run") for s in r["steps"]} == {"spatialnav/v1-mine"}
+    assert {s["template"] for r in records(tmp_path / "run") for s in r["steps"]} == {"spatialnav/v2-mine"}
     assert (
         main(["rollout", "--env", ENV, "--policy", "spatialnav", "--policy-config", "speed=2", "--out", "x"])
         == 2

@@ -119,7 +119,7 @@ def test_a_continuous_llm_run_records_every_decision(tmp_path, capsys):
     for s in steps:
         assert s["action"] == "STOP" or s["action"].startswith("w")
         assert s["thought"] and len(s["prompt_sha256"]) == 1 and s["prompt_tokens"] > 0
-        assert s["template"] == "navgpt/v1"
+        assert s["template"] == "navgpt/v2"
 
 
 PLUGIN = """

@@ -258,7 +258,7 @@ def test_faults_are_recorded_and_add_up(first):
         kinds = [kind(f) for f in s["faults"]]
         problems = sum(k in PROBLEM_KINDS for k in kinds)
         assert problems <= 2, where
-        assert s["template"] == "navgpt/v1", where
+        assert s["template"] == "navgpt/v2", where
         assert ("fallback" in kinds) == (problems == 2 or "request_failed" in kinds), where
         if "request_failed" not in kinds:
             # One prompt per round: the question, and the correction after a bad reply.

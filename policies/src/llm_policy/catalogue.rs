@@ -5,15 +5,26 @@
 //! policy, its version, its description, the observation setting and the completion cap
 //! (what a reply in the template's format needs, so that a model that does not stop cannot
 //! generate to the end of its context); the three prompt files hold the text. Adding a baseline is adding a folder to [`EMBEDDED`], not writing code.
+//!
+//! A template shows exactly what it is given. Its user prompt has a section for every
+//! component ([`COMPONENTS`]) that its observation setting gives, or it does not load; a run
+//! that gives it other settings (`--observe`) goes through [`PromptTemplate::with_observation`],
+//! which checks the same. Its prompts read the switches `on_<component>` (`on_spatial_map`,
+//! `on_map_text`, `on_compass`, `on_views`, `on_panorama_text`, `on_remote_objects`), set by
+//! the observation setting, so the system prompt describes only what is on; a switch of no
+//! component is an error, not a block that never shows.
 
 use std::path::Path;
 
 use serde::Deserialize;
 use spatialnav_env::observe::observer::ObservationConfig;
 
-use crate::error::{PolicyError, Result};
-use crate::llm::ImageDetail;
+use spatialnav_env::observe::observation::Observation;
 
+use crate::error::{PolicyError, Result};
+use crate::llm::{ImageDetail, Message, Role};
+
+use super::context::{components_on, StepContext, COMPONENTS, SWITCH_PREFIX};
 use super::template::Template;
 
 /// The schema of `template.json`.
@@ -42,11 +53,11 @@ macro_rules! folder {
 
 /// The templates compiled into the package: the newest version of each LLM policy.
 const EMBEDDED: [EmbeddedFolder; 5] = [
-    folder!("spatialnav/v1"),
-    folder!("navgpt/v1"),
-    folder!("mapgpt/v1"),
-    folder!("smap-only/v1"),
-    folder!("navgpt-smap/v1"),
+    folder!("spatialnav/v2"),
+    folder!("navgpt/v2"),
+    folder!("mapgpt/v2"),
+    folder!("smap-only/v2"),
+    folder!("navgpt-smap/v2"),
 ];
 
 #[derive(Deserialize)]
@@ -72,8 +83,11 @@ struct Manifest {
 pub struct PromptTemplate {
     /// The policy's name (`spatialnav`, `navgpt`, …).
     pub policy: String,
-    /// The template's version (`v1`).
+    /// The template's version (`v2`).
     pub version: String,
+    /// Where it was read from: `<policy>/<version>` for an embedded template, the folder for
+    /// one read from disk. Errors about the template name it.
+    pub source: String,
     /// One line on what the policy sees.
     pub description: String,
     /// The components the env builds for it.
@@ -111,6 +125,105 @@ impl PromptTemplate {
     /// `<policy>/<version>`, as recorded with every step.
     pub fn id(&self) -> String {
         format!("{}/{}", self.policy, self.version)
+    }
+
+    /// A copy that observes with `config` instead of its own setting, after checking that
+    /// its prompts show every component `config` gives.
+    pub fn with_observation(&self, config: ObservationConfig) -> Result<PromptTemplate> {
+        let t = PromptTemplate {
+            observation: config,
+            ..self.clone()
+        };
+        t.check_components()?;
+        Ok(t)
+    }
+
+    /// The variables of a step at `obs`, with the thoughts given at the earlier steps and the
+    /// switches of this template's observation setting.
+    pub fn context<'a>(
+        &self,
+        obs: &'a Observation,
+        thoughts: &'a [Option<String>],
+    ) -> StepContext<'a> {
+        StepContext::new(obs, thoughts, self.detail).switches(&self.observation)
+    }
+
+    /// The first round of a step: the system message (when it is not empty) and the user
+    /// message, rendered over `ctx`. An image that could not be encoded is the error.
+    pub fn messages(&self, ctx: &StepContext<'_>) -> Result<Vec<Message>> {
+        let user = self.user.render(ctx);
+        if let Some(e) = ctx.take_failure() {
+            return Err(e);
+        }
+        let system = self.system.render_text(ctx);
+        let mut messages = Vec::with_capacity(2);
+        if !system.trim().is_empty() {
+            messages.push(Message::system(system));
+        }
+        messages.push(Message {
+            role: Role::User,
+            content: user,
+        });
+        Ok(messages)
+    }
+
+    /// Every component the observation gives has a section in the user prompt, and every
+    /// switch the prompts read is a component's.
+    fn check_components(&self) -> Result<()> {
+        let err = |message: String| PolicyError::Template {
+            origin: self.source.clone(),
+            message,
+        };
+        for prompt in [&self.system, &self.user, &self.correction] {
+            for name in prompt.names() {
+                let Some(component) = name.strip_prefix(SWITCH_PREFIX) else {
+                    continue;
+                };
+                if !COMPONENTS.iter().any(|c| c.name == component) {
+                    let known: Vec<String> = COMPONENTS
+                        .iter()
+                        .map(|c| format!("{SWITCH_PREFIX}{}", c.name))
+                        .collect();
+                    return Err(err(format!(
+                        "{} reads the switch {name}, which is no component's: expected one of {}",
+                        prompt.origin(),
+                        known.join(", ")
+                    )));
+                }
+            }
+        }
+        let (variables, images) = (self.user.variables(), self.user.images());
+        for name in components_on(&self.observation) {
+            let Some(component) = COMPONENTS.iter().find(|c| c.name == name) else {
+                return Err(err(format!(
+                    "the observation gives the component {name}, which no prompt can show yet"
+                )));
+            };
+            let shown = if component.image { &images } else { &variables };
+            if !component
+                .shown_by
+                .iter()
+                .any(|s| shown.iter().any(|n| n.as_str() == *s))
+            {
+                let tags: Vec<String> = component
+                    .shown_by
+                    .iter()
+                    .map(|s| {
+                        if component.image {
+                            format!("{{{{image:{s}}}}}")
+                        } else {
+                            format!("{{{{{s}}}}}")
+                        }
+                    })
+                    .collect();
+                return Err(err(format!(
+                    "the observation gives the component {name}, but {} does not show it (no {}): add a section for it or turn it off",
+                    self.user.origin(),
+                    tags.join(" or ")
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// Reads a template folder (`template.json` and the prompt files it names).
@@ -159,17 +272,20 @@ impl PromptTemplate {
             .map_err(|e| err(format!("observation: {e}")))?;
         let detail = ImageDetail::from_setting(m.detail.as_deref()).map_err(err)?;
         let max_completion_tokens = checked_cap(m.max_completion_tokens.as_ref()).map_err(err)?;
-        Ok(Self {
+        let template = Self {
             system: Template::parse(system, &format!("{origin}/{}", m.system))?,
             user: Template::parse(user, &format!("{origin}/{}", m.user))?,
             correction: Template::parse(correction, &format!("{origin}/{}", m.correction))?,
             policy: m.policy,
             version: m.version,
+            source: origin.to_string(),
             description: m.description,
             observation,
             detail,
             max_completion_tokens,
-        })
+        };
+        template.check_components()?;
+        Ok(template)
     }
 }
 
@@ -207,6 +323,7 @@ mod tests {
         );
         for (t, f) in all.iter().zip(EMBEDDED.iter()) {
             assert_eq!(f.path, t.id(), "the folder is <policy>/<version>");
+            assert_eq!(t.source, t.id(), "an embedded template is named by its id");
             assert!(
                 t.user.names().contains(&"legal_actions".to_string()),
                 "{}",
@@ -228,7 +345,7 @@ mod tests {
         let f = &EMBEDDED[0];
         std::fs::write(
             dir.join("template.json"),
-            f.manifest.replace("\"v1\"", "\"v9\""),
+            f.manifest.replace("\"v2\"", "\"v9\""),
         )
         .unwrap();
         std::fs::write(dir.join("system.txt"), f.system).unwrap();
@@ -237,7 +354,13 @@ mod tests {
         let e = PromptTemplate::load(&dir).unwrap_err().to_string();
         assert!(e.contains("user.txt") && e.contains("never closed"), "{e}");
         std::fs::write(dir.join("user.txt"), f.user).unwrap();
-        assert_eq!(PromptTemplate::load(&dir).unwrap().id(), "spatialnav/v9");
+        let loaded = PromptTemplate::load(&dir).unwrap();
+        assert_eq!(loaded.id(), "spatialnav/v9");
+        assert_eq!(
+            loaded.source,
+            dir.display().to_string(),
+            "named by its folder"
+        );
         std::fs::write(
             dir.join("template.json"),
             f.manifest.replace(

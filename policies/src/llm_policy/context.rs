@@ -5,6 +5,12 @@
 //! so the baselines differ only in what their templates include. Images are encoded as PNG
 //! once per step and counted (bytes, and visual tokens as OpenAI's vision pricing estimates
 //! them), which is what the paper's study of visual formats compares.
+//!
+//! The observation's components ([`COMPONENTS`]) are also switches: `on_<component>` is set
+//! when the observation setting gives that component, whatever a step's data, so that a
+//! system prompt says only what the run shows (`{{#on_compass}}a compass image{{/on_compass}}`).
+//! Which setting gives which component is the env's ([`ObservationConfig::image_shapes`],
+//! [`ObservationConfig::text_components`]); how a template shows each is written here.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -12,7 +18,7 @@ use std::f64::consts::PI;
 
 use spatialnav_env::observe::compass::DIRECTIONS;
 use spatialnav_env::observe::observation::Observation;
-use spatialnav_env::observe::observer::Image;
+use spatialnav_env::observe::observer::{Image, ObservationConfig};
 use spatialnav_env::Task;
 
 use crate::error::PolicyError;
@@ -25,6 +31,65 @@ pub const STOP: &str = "STOP";
 
 /// The object string of a STOP that names no object (REVERIE).
 pub const NO_OBJECT: &str = "none";
+
+/// One component of an observation as a prompt shows it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Component {
+    /// Its name: the variable or image that holds it, and its switch `on_<name>`.
+    pub name: &'static str,
+    /// Whether it is an image (shown by `{{image:…}}`) or a text (shown by `{{…}}`).
+    pub image: bool,
+    /// The names that show it: itself, and for the eight views also the candidates' views.
+    pub shown_by: &'static [&'static str],
+}
+
+/// Every component an observation setting can give a prompt. The explored scene
+/// (`scene_graph`) is not one: planners read it, a prompt has no words or picture for it.
+pub const COMPONENTS: [Component; 6] = [
+    Component {
+        name: "spatial_map",
+        image: true,
+        shown_by: &["spatial_map"],
+    },
+    Component {
+        name: "map_text",
+        image: false,
+        shown_by: &["map_text"],
+    },
+    Component {
+        name: "compass",
+        image: true,
+        shown_by: &["compass"],
+    },
+    Component {
+        name: "views",
+        image: true,
+        shown_by: &["views", "candidate_views"],
+    },
+    Component {
+        name: "panorama_text",
+        image: false,
+        shown_by: &["panorama_text"],
+    },
+    Component {
+        name: "remote_objects",
+        image: false,
+        shown_by: &["remote_objects"],
+    },
+];
+
+/// The prefix of a component's switch (`on_compass`).
+pub const SWITCH_PREFIX: &str = "on_";
+
+/// The names of the components `config` gives, images first, as the env lists them.
+pub fn components_on(config: &ObservationConfig) -> Vec<&'static str> {
+    config
+        .image_shapes()
+        .into_iter()
+        .map(|(name, _)| name)
+        .chain(config.text_components())
+        .collect()
+}
 
 /// The sector of a relative heading (radians, positive to the right): the name of the view
 /// that faces it, as the compass image and the text panorama name them.
@@ -57,6 +122,8 @@ pub struct StepContext<'a> {
     obs: &'a Observation,
     thoughts: &'a [Option<String>],
     detail: ImageDetail,
+    /// The components the observation setting gives (their switches are on).
+    on: Vec<&'static str>,
     /// Extra text variables (the correction's `problem`).
     extra: HashMap<&'static str, String>,
     /// Images encoded so far, by component and view, so that a correction re-sends the
@@ -73,11 +140,18 @@ impl<'a> StepContext<'a> {
             obs,
             thoughts,
             detail,
+            on: Vec::new(),
             extra: HashMap::new(),
             encoded: RefCell::new(HashMap::new()),
             failure: RefCell::new(None),
             cost: RefCell::new(HashMap::new()),
         }
+    }
+
+    /// Turns on the switch of every component `config` gives (none are on before).
+    pub fn switches(mut self, config: &ObservationConfig) -> Self {
+        self.on = components_on(config);
+        self
     }
 
     /// Sets an extra text variable.
@@ -242,7 +316,10 @@ impl Variables for StepContext<'_> {
                 .collect::<Vec<_>>()
                 .join("\n"),
             "reverie" => (o.task == Task::Reverie).then(|| "yes".to_string())?,
-            other => self.extra.get(other)?.clone(),
+            other => match other.strip_prefix(SWITCH_PREFIX) {
+                Some(component) => self.on.contains(&component).then(|| "yes".to_string())?,
+                None => self.extra.get(other)?.clone(),
+            },
         })
     }
 
@@ -251,13 +328,15 @@ impl Variables for StepContext<'_> {
         match name {
             "spatial_map" => Some(vec![self.png(name, 0, c.spatial_map.as_ref()?)?]),
             "compass" => Some(vec![self.png(name, 0, c.compass.as_ref()?)?]),
-            "views" => c
-                .views
-                .as_ref()?
-                .iter()
-                .enumerate()
-                .map(|(k, v)| self.png("views", k, v))
-                .collect(),
+            "views" => {
+                // Each view after a line naming its direction, as the text panorama names them.
+                let mut parts = Vec::new();
+                for (k, view) in c.views.as_ref()?.iter().enumerate() {
+                    parts.push(ContentPart::Text(format!("\n{}:\n", DIRECTIONS.get(k)?)));
+                    parts.push(self.png("views", k, view)?);
+                }
+                (!parts.is_empty()).then_some(parts)
+            }
             "candidate_views" => {
                 let views = c.views.as_ref()?;
                 let mut parts = Vec::new();

@@ -138,32 +138,14 @@ impl LlmPolicy {
     /// The request this policy sends at `obs` (as the first round of a step), without
     /// sending it: what `spatialnav prompt` writes.
     pub fn request(&self, obs: &Observation) -> Result<ChatRequest> {
-        let ctx = StepContext::new(obs, &self.thoughts, self.shared.template.detail);
-        let messages = self.messages(&ctx)?;
+        let ctx = self.shared.template.context(obs, &self.thoughts);
+        let messages = self.shared.template.messages(&ctx)?;
         let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
         Ok(ChatRequest {
             messages,
             response_format: self.shared.format.current().response_format(&schema),
             default_max_tokens: Some(self.shared.template.max_completion_tokens),
         })
-    }
-
-    fn messages(&self, ctx: &StepContext<'_>) -> Result<Vec<Message>> {
-        let t = &self.shared.template;
-        let user = t.user.render(ctx);
-        if let Some(e) = ctx.take_failure() {
-            return Err(e);
-        }
-        let system = t.system.render_text(ctx);
-        let mut messages = Vec::with_capacity(2);
-        if !system.trim().is_empty() {
-            messages.push(Message::system(system));
-        }
-        messages.push(Message {
-            role: Role::User,
-            content: user,
-        });
-        Ok(messages)
     }
 
     /// One reply to `conversation`, in the loosest format the endpoint needs; a looser
@@ -247,8 +229,8 @@ impl Policy for LlmPolicy {
 
     fn act(&mut self, obs: &Observation) -> Result<Decision> {
         let template = self.shared.template.clone();
-        let mut ctx = StepContext::new(obs, &self.thoughts, template.detail);
-        let mut conversation = self.messages(&ctx)?;
+        let mut ctx = template.context(obs, &self.thoughts);
+        let mut conversation = template.messages(&ctx)?;
         let actions = ctx.legal_actions();
         let objects = ctx.legal_objects();
         let schema = decision_schema(&actions, objects.as_deref());
