@@ -184,6 +184,9 @@ pub struct PolicySetup {
     /// A prompt template folder that replaces an LLM policy's embedded template (a
     /// researcher's edited prompt); its `template.json` gives the version recorded.
     pub template_dir: Option<std::path::PathBuf>,
+    /// The observation setting that replaces an LLM policy's own (`--observe`); its template
+    /// must show every component it gives, or the policy does not build.
+    pub observation: Option<ObservationConfig>,
 }
 
 type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;

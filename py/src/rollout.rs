@@ -470,6 +470,7 @@ pub fn rollout<'py>(
                 fallback: Fallback::parse(fallback).map_err(to_py)?,
                 prices: PriceTable::default(),
                 template_dir,
+                observation: None,
             };
             PolicyRegistry::default()
                 .build(&name, &setup)

@@ -110,9 +110,13 @@ pub fn prompt_sha256(messages: &[Message]) -> String {
 }
 
 impl LlmPolicy {
-    /// The agent of `template`: it needs the template's observation setting and the setup's
-    /// LLM client.
+    /// The agent of `template`: it needs the template's observation setting (or the setup's,
+    /// when it sets one and the template shows all of it) and the setup's LLM client.
     pub fn agent(template: Arc<PromptTemplate>, setup: &PolicySetup) -> Result<Agent> {
+        let template = match setup.observation {
+            Some(config) => Arc::new(template.with_observation(config)?),
+            None => template,
+        };
         let client = setup.llm.clone().ok_or_else(|| PolicyError::NeedsLlm {
             policy: template.policy.clone(),
         })?;
