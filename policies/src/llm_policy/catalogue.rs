@@ -17,9 +17,8 @@
 use std::path::Path;
 
 use serde::Deserialize;
-use spatialnav_env::observe::observer::ObservationConfig;
-
 use spatialnav_env::observe::observation::Observation;
+use spatialnav_env::observe::observer::ObservationConfig;
 
 use crate::error::{PolicyError, Result};
 use crate::llm::{ImageDetail, Message, Role};
