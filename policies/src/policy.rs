@@ -184,8 +184,9 @@ pub struct PolicySetup {
     /// A prompt template folder that replaces an LLM policy's embedded template (a
     /// researcher's edited prompt); its `template.json` gives the version recorded.
     pub template_dir: Option<std::path::PathBuf>,
-    /// Observation settings that replace what the policy declares (a run's `--observe`);
-    /// an LLM policy's template is checked against them.
+    /// The observation setting that replaces what a policy declares (a run's `--observe`);
+    /// an LLM policy's template must show every component it gives, or the policy does not
+    /// build.
     pub observation: Option<ObservationConfig>,
 }
 

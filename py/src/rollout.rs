@@ -687,7 +687,9 @@ pub fn write_prompt<'py>(
         })?,
     };
     if let Some(o) = observation {
-        template.observation = crate::observe::parse_config(py, o)?;
+        template = template
+            .with_observation(crate::observe::parse_config(py, o)?)
+            .map_err(to_py)?;
     }
     let scenes = match &world.data_dir {
         None => SceneSource::Builtin,
