@@ -93,6 +93,9 @@ impl PanoramaKind {
 pub struct ObservationConfig {
     /// The spatial map (image and text form).
     pub spatial_map: Annotation,
+    /// Whether the spatial map is also drawn as a picture (default true); false gives the map
+    /// in words alone, as MapGPT reads it.
+    pub map_image: bool,
     /// The panorama.
     pub panorama: PanoramaKind,
     /// Remote object localization for every candidate.
@@ -118,6 +121,7 @@ impl Default for ObservationConfig {
     fn default() -> Self {
         Self {
             spatial_map: Annotation::Off,
+            map_image: true,
             panorama: PanoramaKind::Off,
             remote_objects: Annotation::Off,
             scene_graph: Annotation::Off,
@@ -416,9 +420,11 @@ impl Observer {
         let assets = self.assets(scan)?;
         if c.spatial_map != Annotation::Off {
             let map = assets.map(scan, c.spatial_map)?;
-            let (width, height, rgb) =
-                map.render_rgb(agent, heading, &candidates, trail, &c.map)?;
-            out.spatial_map = Some(Image { width, height, rgb });
+            if c.map_image {
+                let (width, height, rgb) =
+                    map.render_rgb(agent, heading, &candidates, trail, &c.map)?;
+                out.spatial_map = Some(Image { width, height, rgb });
+            }
             out.map_text = Some(map_text(map.ssg(), agent, heading, &candidates, &c.map));
         }
         if c.panorama != PanoramaKind::Off {

@@ -16,8 +16,9 @@ use super::observer::{Annotation, ObservationConfig, PanoramaKind};
 /// The settings, in the order [`ObservationConfig::settings`] lists them, each with the
 /// values it takes (what `--help` shows beside the defaults, which come from
 /// [`ObservationConfig::default`]).
-pub const SETTINGS: [(&str, &str); 10] = [
+pub const SETTINGS: [(&str, &str); 11] = [
     ("spatial_map", "off, gt or predicted"),
+    ("map_image", "true or false (false: the map in words only)"),
     ("panorama", "off, text, compass or seq"),
     ("remote_objects", "off, gt or predicted"),
     (
@@ -47,7 +48,7 @@ pub const PRESETS: [(&str, &str); 7] = [
     ("navgpt", "the text panorama (NavGPT)"),
     (
         "mapgpt",
-        "the map in words and the eight views (MapGPT's candidate views)",
+        "the map in words (no picture) and the eight views (MapGPT's candidate views)",
     ),
     ("smap-only", "the spatial map alone"),
     ("navgpt-smap", "the text panorama and the spatial map"),
@@ -100,6 +101,7 @@ impl ObservationConfig {
             },
             "mapgpt" => Self {
                 spatial_map: gt,
+                map_image: false,
                 panorama: PanoramaKind::Seq,
                 ..base
             },
@@ -142,6 +144,11 @@ impl ObservationConfig {
         };
         match key {
             "spatial_map" => self.spatial_map = Annotation::parse(text()?)?,
+            "map_image" => {
+                self.map_image = value
+                    .as_bool()
+                    .ok_or_else(|| bad(key, value, "true or false"))?
+            }
             "panorama" => self.panorama = PanoramaKind::parse(text()?)?,
             "remote_objects" => self.remote_objects = Annotation::parse(text()?)?,
             "scene_graph" => self.scene_graph = Annotation::parse(text()?)?,
@@ -248,6 +255,7 @@ impl ObservationConfig {
         let mut m = Map::new();
         for (k, v) in [
             ("spatial_map", json!(self.spatial_map.as_str())),
+            ("map_image", json!(self.map_image)),
             ("panorama", json!(self.panorama.as_str())),
             ("remote_objects", json!(self.remote_objects.as_str())),
             ("scene_graph", json!(self.scene_graph.as_str())),
@@ -284,7 +292,7 @@ impl ObservationConfig {
     /// `views` has a leading 8): what the Gymnasium spaces declare.
     pub fn image_shapes(&self) -> Vec<(&'static str, Vec<usize>)> {
         let mut out = Vec::new();
-        if self.spatial_map != Annotation::Off {
+        if self.spatial_map != Annotation::Off && self.map_image {
             let s = self.map.size_px as usize;
             out.push(("spatial_map", vec![s, s, 3]));
         }
@@ -399,7 +407,7 @@ mod tests {
         let help = ObservationConfig::settings_help();
         assert_eq!(help.len(), SETTINGS.len());
         assert!(help.contains(&"map_size: pixels of the map's side (default 1024)".to_string()));
-        assert!(help[1].starts_with("panorama: off, text, compass or seq (default off)"));
+        assert!(help[2].starts_with("panorama: off, text, compass or seq (default off)"));
     }
 
     #[test]
