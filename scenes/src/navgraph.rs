@@ -67,8 +67,14 @@ pub struct NavGraph {
     viewpoints: Vec<Viewpoint>,
     index: HashMap<String, usize>,
     neighbours: Vec<Vec<Edge>>,
+    /// Per viewpoint, the rotation of its camera-to-world pose, row-major (what MatterSim
+    /// turns a viewpoint's skybox by); the identity unless the file or the caller gives one.
+    rotations: Vec<[f64; 9]>,
     paths: OnceLock<ShortestPaths>,
 }
+
+/// The identity rotation, row-major.
+pub const IDENTITY_ROTATION: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
 /// 3-D Euclidean distance, written as the official evaluator writes it.
 pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -114,6 +120,7 @@ impl NavGraph {
         }
         Self {
             scan: scan.into(),
+            rotations: vec![IDENTITY_ROTATION; viewpoints.len()],
             viewpoints,
             index,
             neighbours,
@@ -122,7 +129,8 @@ impl NavGraph {
     }
 
     /// The graph in the Matterport3D connectivity format: one record per viewpoint with
-    /// `image_id`, a camera-to-world `pose` (identity rotation, the position as translation),
+    /// `image_id`, a camera-to-world `pose` ([`Self::camera_rotation`], the position as
+    /// translation),
     /// `included`, `visible` and `unobstructed` (both the edges) and `height`.
     pub fn to_connectivity_json(&self) -> Value {
         let n = self.viewpoints.len();
@@ -136,8 +144,10 @@ impl NavGraph {
                     adjacent[e.to] = true;
                 }
                 let [x, y, z] = v.position;
+                let r = &self.rotations[i];
                 let pose = [
-                    1.0, 0.0, 0.0, x, 0.0, 1.0, 0.0, y, 0.0, 0.0, 1.0, z, 0.0, 0.0, 0.0, 1.0,
+                    r[0], r[1], r[2], x, r[3], r[4], r[5], y, r[6], r[7], r[8], z, 0.0, 0.0, 0.0,
+                    1.0,
                 ];
                 serde_json::json!({
                     "image_id": v.id,
@@ -195,6 +205,7 @@ impl NavGraph {
         let n = records.len();
         let mut old_to_new = vec![usize::MAX; n];
         let mut viewpoints = Vec::new();
+        let mut rotations = Vec::new();
         for (i, r) in records.iter().enumerate() {
             if r.included {
                 old_to_new[i] = viewpoints.len();
@@ -203,6 +214,7 @@ impl NavGraph {
                     position: r.position,
                     height: r.height,
                 });
+                rotations.push(r.rotation);
             }
         }
         let mut edges = Vec::new();
@@ -238,7 +250,23 @@ impl NavGraph {
                 ));
             }
         }
-        Ok(Self::new(scan, viewpoints, &edges))
+        let mut graph = Self::new(scan, viewpoints, &edges);
+        graph.set_camera_rotations(rotations);
+        Ok(graph)
+    }
+
+    /// Sets the camera rotations (row-major, one per viewpoint in index order); a list of
+    /// another length leaves them as they were.
+    pub fn set_camera_rotations(&mut self, rotations: Vec<[f64; 9]>) {
+        if rotations.len() == self.viewpoints.len() {
+            self.rotations = rotations;
+        }
+    }
+
+    /// The rotation of viewpoint `index`'s camera-to-world pose, row-major: the upper-left
+    /// 3×3 of the connectivity file's `pose`.
+    pub fn camera_rotation(&self, index: usize) -> [f64; 9] {
+        self.rotations[index]
     }
 
     /// The scan id.
@@ -409,6 +437,7 @@ impl NavGraph {
 struct ConnectivityRecord {
     id: String,
     position: [f64; 3],
+    rotation: [f64; 9],
     height: Option<f64>,
     included: bool,
     unobstructed: Vec<bool>,
@@ -524,6 +553,7 @@ fn parse_connectivity(value: &Value, path: &Path) -> Result<Vec<ConnectivityReco
         records.push(ConnectivityRecord {
             id,
             position: [m[3], m[7], m[11]],
+            rotation: [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]],
             height,
             included,
             unobstructed,
@@ -679,6 +709,18 @@ mod tests {
         assert!(g.shortest_distance(0, 2).is_infinite());
         assert_eq!(g.shortest_path(0, 2), None);
         assert_eq!(g.next_hop(0, 2), None);
+    }
+    #[test]
+    fn camera_rotations_survive_a_connectivity_round_trip() {
+        // A Matterport3D-like pose: camera y down, camera z along −y.
+        let turned = [-1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, -1.0, 0.0];
+        let mut g = line_graph();
+        g.set_camera_rotations(vec![turned; 4]);
+        let text = g.to_connectivity_json().to_string();
+        let back = NavGraph::from_connectivity_json("line", &text, Path::new("line.json")).unwrap();
+        assert_eq!(back.camera_rotation(2), turned);
+        assert_eq!(back.viewpoint(2).position, [2.0, 0.0, 0.0]);
+        assert_eq!(line_graph().camera_rotation(0), IDENTITY_ROTATION);
     }
 
     #[test]
