@@ -11,6 +11,7 @@ pub mod panorama;
 pub mod remote_objects;
 pub mod settings;
 pub mod sighted;
+pub mod skybox;
 pub mod spatial_map;
 pub mod ssg_quality;
 pub mod timing;
