@@ -28,9 +28,10 @@ use super::compass::{compose_compass, panorama_lines, pixmap_to_rgb, text_panora
 use super::explored::ExploredScene;
 use super::object_names::{ObjectNamer, ObjectNames};
 use super::observation::AgentPlace;
-use super::panorama::{turn_ring_channels, PanoramaCache};
+use super::panorama::{turn_ring_channels, PanoramaCache, Ring};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
 use super::sighted::ViewpointObjects;
+use super::skybox::{self, ScanSkyboxes, SkyboxRings};
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
 
 /// Which scene graph a component reads.
@@ -88,6 +89,41 @@ impl PanoramaKind {
     }
 }
 
+/// Where the views of the compass image and of "seq" come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ViewSource {
+    /// The mesh where the scene has one, else the skyboxes where they are there.
+    #[default]
+    Auto,
+    /// Rendered from the scene's mesh.
+    Mesh,
+    /// Sampled from the viewpoint's Matterport3D skybox (see [`super::skybox`]).
+    Skybox,
+}
+
+impl ViewSource {
+    /// `"auto"`, `"mesh"` or `"skybox"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "mesh" => Ok(Self::Mesh),
+            "skybox" => Ok(Self::Skybox),
+            other => Err(EnvError::Config(format!(
+                "views {other:?}: expected auto, mesh or skybox"
+            ))),
+        }
+    }
+
+    /// The name [`ViewSource::parse`] reads.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Mesh => "mesh",
+            Self::Skybox => "skybox",
+        }
+    }
+}
+
 /// Which components an observation has.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObservationConfig {
@@ -104,6 +140,9 @@ pub struct ObservationConfig {
     pub map: SpatialMapConfig,
     /// The side of the compass image; the views are a third of it (also for "seq" and text).
     pub compass_size: CompassSize,
+    /// Where the compass image's and "seq"'s views come from (the text panorama reads the
+    /// mesh's labels, or REVERIE's boxes on a real scan, whatever this says).
+    pub views: ViewSource,
     /// Remote-object parameters.
     pub remote: RemoteObjectsConfig,
     /// How every text (panorama, remote objects) names objects: by mpcat40 category (the
@@ -123,6 +162,7 @@ impl Default for ObservationConfig {
             scene_graph: Annotation::Off,
             map: SpatialMapConfig::default(),
             compass_size: CompassSize::default(),
+            views: ViewSource::default(),
             remote: RemoteObjectsConfig::default(),
             object_names: ObjectNames::default(),
             cache_bytes: 512 << 20,
@@ -280,6 +320,8 @@ struct SceneAssets {
     /// The pre-explored scene of the `scene_graph` setting, when it is on.
     explored: Option<Arc<ExploredScene>>,
     views: SceneViews,
+    /// The scan's skyboxes, when its pictures come from them.
+    skyboxes: Option<ScanSkyboxes>,
     /// The names of the ground truth's objects (the mesh's instances, or the scan's annotated
     /// objects) under the setting.
     names: ObjectNamer,
@@ -309,12 +351,38 @@ impl SceneAssets {
     }
 }
 
-/// The error of a panorama that renders views on a real scan, which has no mesh here.
+/// The error of a panorama that shows views on a real scan that has neither its mesh nor its
+/// skyboxes here.
 fn no_mesh(scan: &str, panorama: PanoramaKind) -> EnvError {
     EnvError::Config(format!(
-        "scan {scan}: panorama {:?} renders views from the scene's mesh, which this Matterport3D scan does not have here (no scenes/{scan}/mesh.glb); panorama \"text\" works from REVERIE's object boxes",
-        panorama.as_str()
+        "scan {scan}: panorama {:?} needs views of the scene: this Matterport3D scan has no mesh here (scenes/{scan}/mesh.glb) and no skybox images ({}); add the licensed skyboxes (observation setting views=skybox), or use the observation preset spatialnav-text (the text panorama from REVERIE's object boxes)",
+        panorama.as_str(),
+        skybox::scan_folder_name(scan),
     ))
+}
+
+/// The error of views=skybox on a scan without skybox images.
+fn no_skyboxes(source: &SceneSource, scan: &str) -> EnvError {
+    let place = match source {
+        SceneSource::Dataset(dir) => skybox::scan_folder(dir, scan).display().to_string(),
+        SceneSource::Builtin => "the built-in houses have none".to_string(),
+    };
+    EnvError::Config(format!(
+        "scan {scan}: observation setting views=skybox, but there are no skybox images ({place}); Matterport3D's are licensed (matterport_skybox_images), and spatialnav generate --skyboxes writes them for generated houses"
+    ))
+}
+
+/// Whether a configuration reads a real scan's object boxes (its pictures and the explored
+/// scene's graph can do without them).
+fn needs_object_boxes(c: &ObservationConfig) -> bool {
+    c.spatial_map != Annotation::Off
+        || c.remote_objects != Annotation::Off
+        || c.panorama == PanoramaKind::Text
+}
+
+/// Whether a configuration shows views (the compass image or "seq").
+fn shows_views(c: &ObservationConfig) -> bool {
+    matches!(c.panorama, PanoramaKind::Compass | PanoramaKind::Seq)
 }
 
 /// The error of a scan with neither a scene folder nor object boxes.
@@ -343,6 +411,8 @@ pub struct Observer {
     /// for one load instead of each building the same assets.
     scenes: Mutex<HashMap<String, SceneSlot>>,
     cache: PanoramaCache,
+    /// The rings sampled from skyboxes, under the same memory bound as `cache`.
+    skybox_rings: SkyboxRings,
 }
 
 impl Observer {
@@ -351,6 +421,7 @@ impl Observer {
         config.map.validate()?;
         Ok(Self {
             cache: PanoramaCache::new(config.compass_size.view_side(), config.cache_bytes),
+            skybox_rings: SkyboxRings::new(config.compass_size.view_side(), config.cache_bytes),
             config,
             source,
             scenes: Mutex::new(HashMap::new()),
@@ -363,36 +434,53 @@ impl Observer {
     }
 
     /// Checks, without building anything, that every scan in `scans` can give this
-    /// observer's components: a scan without a scene folder (a real Matterport3D scan) needs
-    /// REVERIE's object boxes for it, and can give neither rendered views nor a predicted graph.
+    /// observer's components: views need the scene's mesh or its skybox folder (as `views`
+    /// says); a scan without a scene folder (a real Matterport3D scan) needs REVERIE's object
+    /// boxes for its map and texts, and can give no predicted graph.
     pub fn check(&self, scans: &[String]) -> Result<()> {
         let c = &self.config;
         let SceneSource::Dataset(dir) = &self.source else {
+            if shows_views(c) && c.views == ViewSource::Skybox {
+                let scan = scans.first().map_or("(none)", String::as_str);
+                return Err(no_skyboxes(&self.source, scan));
+            }
             return Ok(());
         };
         if !c.any() {
             return Ok(());
         }
         for scan in scans {
-            if SceneFiles::of(dir, scan).folder.is_dir() {
-                continue;
+            let has_scene = SceneFiles::of(dir, scan).folder.is_dir();
+            if shows_views(c) {
+                let has_skyboxes = skybox::scan_folder(dir, scan).is_dir();
+                match c.views {
+                    ViewSource::Skybox if !has_skyboxes => {
+                        return Err(no_skyboxes(&self.source, scan))
+                    }
+                    ViewSource::Mesh if !has_scene => return Err(no_mesh(scan, c.panorama)),
+                    ViewSource::Auto if !has_scene && !has_skyboxes => {
+                        return Err(no_mesh(scan, c.panorama))
+                    }
+                    _ => {}
+                }
             }
-            if matches!(c.panorama, PanoramaKind::Compass | PanoramaKind::Seq) {
-                return Err(no_mesh(scan, c.panorama));
+            if has_scene {
+                continue;
             }
             if c.wants_predicted() {
                 return Err(no_point_cloud(scan));
             }
-            if !c.only_scene_graph() {
+            if needs_object_boxes(c) {
                 Sightings::covering(dir, scan).map_err(|e| no_scene(dir, scan, &e))?;
             }
         }
         Ok(())
     }
 
-    /// How many viewpoint panoramas were rendered so far.
+    /// How many viewpoint panoramas were rendered (from meshes) or read (from skyboxes) so
+    /// far.
     pub fn panorama_renders(&self) -> usize {
-        self.cache.renders()
+        self.cache.renders() + self.skybox_rings.reads()
     }
 
     /// The components of what an agent at `at` sees.
@@ -422,12 +510,10 @@ impl Observer {
             out.map_text = Some(map_text(map.ssg(), agent, heading, &candidates, &c.map));
         }
         if c.panorama != PanoramaKind::Off {
-            let rasteriser = match &assets.views {
-                SceneViews::Mesh(r) => r,
+            let ring = match &assets.views {
+                _ if shows_views(c) => self.view_ring(at, &assets)?,
+                SceneViews::Mesh(r) => self.cache.ring(scan, at.place, agent, r)?,
                 SceneViews::Sighted(seen) => {
-                    if c.panorama != PanoramaKind::Text {
-                        return Err(no_mesh(scan, c.panorama));
-                    }
                     let v = at.place.ok_or_else(|| {
                         EnvError::Config(format!(
                             "scan {scan}: the text panorama of a real scan lists what a viewpoint saw, but the agent is not at a viewpoint"
@@ -444,7 +530,6 @@ impl Observer {
                     return self.finish(out, at, &assets, &candidates);
                 }
             };
-            let ring = self.cache.ring(scan, at.place, agent, rasteriser)?;
             let views = turn_ring_channels(&ring, heading, c.panorama == PanoramaKind::Text)?;
             match c.panorama {
                 PanoramaKind::Compass => {
@@ -472,6 +557,34 @@ impl Observer {
             }
         }
         self.finish(out, at, &assets, &candidates)
+    }
+
+    /// The ring of views at `at` for the compass image and "seq": from the mesh or the
+    /// skyboxes, as the `views` setting and the scene have them.
+    fn view_ring(&self, at: &AgentPlace, assets: &SceneAssets) -> Result<Ring> {
+        let c = &self.config;
+        let scan = at.scan.as_str();
+        let mesh = match &assets.views {
+            SceneViews::Mesh(r) => Some(r),
+            SceneViews::Sighted(_) => None,
+        };
+        match (c.views, mesh, &assets.skyboxes) {
+            (ViewSource::Mesh | ViewSource::Auto, Some(r), _) => {
+                self.cache.ring(scan, at.place, at.position, r)
+            }
+            (ViewSource::Skybox | ViewSource::Auto, _, Some(skyboxes)) => {
+                // A skybox is what the viewpoint's camera saw: it shows no other position.
+                let v = at.place.ok_or_else(|| {
+                    EnvError::Config(format!(
+                        "scan {scan}: views from skyboxes are seen from a viewpoint's camera, but the agent is not at a viewpoint (at {:?}); views=mesh renders any pose where the scene has a mesh",
+                        at.position
+                    ))
+                })?;
+                self.skybox_rings.ring(skyboxes, v)
+            }
+            (ViewSource::Skybox, _, None) => Err(no_skyboxes(&self.source, scan)),
+            _ => Err(no_mesh(scan, c.panorama)),
+        }
     }
 
     /// Adds the remote objects and the explored scene, when on, to the components built so
@@ -560,6 +673,15 @@ impl Observer {
             .as_ref()
             .map(|b| SpatialMap::with_band(b, cloud.as_ref(), MAP_BAND.0, MAP_BAND.1))
             .transpose()?;
+        // A scene with a mesh shows skyboxes only when asked to.
+        let skyboxes = match &self.source {
+            SceneSource::Dataset(dir)
+                if shows_views(&self.config) && self.config.views == ViewSource::Skybox =>
+            {
+                ScanSkyboxes::find(dir, &graph)
+            }
+            _ => None,
+        };
         let graph = Arc::new(graph);
         let explored = match self.config.scene_graph {
             Annotation::Off => None,
@@ -579,6 +701,7 @@ impl Observer {
             predicted,
             explored,
             views: SceneViews::Mesh(Rasteriser::new(&mesh)?),
+            skyboxes,
             names: ObjectNamer::of_ground_truth(self.config.object_names, &truth),
         })
     }
@@ -593,11 +716,11 @@ impl Observer {
         if self.config.wants_predicted() {
             return Err(no_point_cloud(scan));
         }
-        // The explored scene alone can do without objects: the navigation graph is knowledge
-        // enough for a graph-only plan (the splits whose scans have no boxes here).
+        // The explored scene and the views can do without objects: the navigation graph is
+        // knowledge enough for a graph-only plan (the splits whose scans have no boxes here).
         let sightings = match Sightings::covering(dir, scan) {
             Ok(s) => Some(s),
-            Err(_) if self.config.only_scene_graph() => None,
+            Err(_) if !needs_object_boxes(&self.config) => None,
             Err(e) => return Err(no_scene(dir, scan, &e)),
         };
         let graph = spatialnav_scenes::NavGraphSet::in_data_dir(dir).get(scan)?;
@@ -644,6 +767,9 @@ impl Observer {
             predicted: None,
             explored,
             views: SceneViews::Sighted(ViewpointObjects::of(&built, &graph)),
+            skyboxes: (shows_views(&self.config) && self.config.views != ViewSource::Mesh)
+                .then(|| ScanSkyboxes::find(dir, &graph))
+                .flatten(),
             names,
         })
     }

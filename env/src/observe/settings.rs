@@ -11,10 +11,10 @@ use crate::error::{EnvError, Result};
 
 use super::compass::CompassSize;
 use super::object_names::ObjectNames;
-use super::observer::{Annotation, ObservationConfig, PanoramaKind};
+use super::observer::{Annotation, ObservationConfig, PanoramaKind, ViewSource};
 
 /// The setting keys, in the order [`ObservationConfig::settings`] lists them.
-pub const SETTING_KEYS: [&str; 10] = [
+pub const SETTING_KEYS: [&str; 11] = [
     "spatial_map",
     "panorama",
     "remote_objects",
@@ -24,6 +24,7 @@ pub const SETTING_KEYS: [&str; 10] = [
     "map_size",
     "heading_up",
     "compass_size",
+    "views",
     "cache_mb",
 ];
 
@@ -133,6 +134,7 @@ impl ObservationConfig {
                     .ok_or_else(|| bad(key, value, "true or false"))?
             }
             "compass_size" => self.compass_size = CompassSize::from_pixels(whole()?)?,
+            "views" => self.views = ViewSource::parse(text()?)?,
             "cache_mb" => self.cache_bytes = (whole()? as usize) << 20,
             other => {
                 return Err(EnvError::Config(format!(
@@ -180,6 +182,7 @@ impl ObservationConfig {
             ("map_size", json!(self.map.size_px)),
             ("heading_up", json!(self.map.heading_up)),
             ("compass_size", json!(self.compass_size.pixels())),
+            ("views", json!(self.views.as_str())),
             ("cache_mb", json!(self.cache_bytes >> 20)),
         ] {
             m.insert(k.to_string(), v);
