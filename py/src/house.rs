@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use spatialnav_env::observe::skybox::GENERATED_SKYBOX_SIDE;
 use spatialnav_env::synthetic::house_dataset::{
     time_house, write_dataset_of, DatasetConfig, DatasetHouses,
 };
@@ -14,9 +15,11 @@ use crate::errors::to_py;
 /// Generates `houses` houses from `seed` into `out` (train / val_seen / val_unseen splits in
 /// the R2R, REVERIE and RxR formats, meshes, point clouds of `points` points or none when 0,
 /// floor plans); returns a summary dict. With `procthor_dir`, the houses are the ProcTHOR
-/// houses of that data directory instead (`houses` is not used).
+/// houses of that data directory instead (`houses` is not used). With `skyboxes`, every
+/// viewpoint's skybox too, in Matterport3D's layout, faces of `skybox_size` pixels (default
+/// `GENERATED_SKYBOX_SIDE`).
 #[pyfunction]
-#[pyo3(signature = (out, houses, seed=0, points=200_000, scene_files=true, progress=true, procthor_dir=None))]
+#[pyo3(signature = (out, houses, seed=0, points=200_000, scene_files=true, progress=true, procthor_dir=None, skyboxes=false, skybox_size=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn generate_dataset<'py>(
     py: Python<'py>,
@@ -27,6 +30,8 @@ pub fn generate_dataset<'py>(
     scene_files: bool,
     progress: bool,
     procthor_dir: Option<PathBuf>,
+    skyboxes: bool,
+    skybox_size: Option<u32>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let source = match &procthor_dir {
         Some(dir) => DatasetHouses::Scenes(
@@ -46,6 +51,7 @@ pub fn generate_dataset<'py>(
             ..ExplorationConfig::default()
         }),
         write_scene_files: scene_files,
+        skyboxes: skyboxes.then(|| skybox_size.unwrap_or(GENERATED_SKYBOX_SIDE)),
         ..DatasetConfig::default()
     };
     let bar = if progress {

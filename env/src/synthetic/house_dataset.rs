@@ -4,8 +4,10 @@
 //! A dataset folder holds `connectivity/<scan>_connectivity.json`, `R2R_<split>.json`,
 //! `REVERIE_<split>.json`, `BBox_<split>_scans.json`, `rxr_<split>_guide.jsonl`, one folder per
 //! house under `scenes/<scan>/` (`ground_truth.json`, `mesh.glb`, `mesh.ply`, `pointcloud.ply`,
-//! `floor_<k>.png`) and `dataset.json`. Train and val_seen episodes come from the train houses;
-//! val_unseen houses are disjoint from them.
+//! `floor_<k>.png`) and `dataset.json`; with [`DatasetConfig::skyboxes`], also each
+//! viewpoint's skybox as Matterport3D distributes it, under
+//! `mp3d/v1/scans/<scan>/matterport_skybox_images/` (see [`crate::observe::skybox`]). Train
+//! and val_seen episodes come from the train houses; val_unseen houses are disjoint from them.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -20,6 +22,8 @@ use spatialnav_scenes::{gltf, NavGraphSet, Scene};
 use crate::discrete::sim::DiscreteConfig;
 use crate::discrete::world::DiscreteWorld;
 use crate::error::{EnvError, Result};
+use crate::observe::skybox;
+use crate::render::raster::{Rasteriser, MAX_IMAGE_SIDE};
 use crate::synthetic::{self, EpisodeCounts, HouseEpisodes, RxrRecord};
 use crate::task::episode::{EpisodeSet, Task, VisibleObjects};
 
@@ -148,6 +152,9 @@ pub struct DatasetConfig {
     pub point_cloud: Option<ExplorationConfig>,
     /// Whether to write meshes (`.glb`, `.ply`) and top-down pictures.
     pub write_scene_files: bool,
+    /// The face side (pixels) of the skyboxes to write, rendered from each house's mesh at
+    /// every viewpoint's camera (`None`: no skyboxes).
+    pub skyboxes: Option<u32>,
 }
 
 impl Default for DatasetConfig {
@@ -174,6 +181,7 @@ impl Default for DatasetConfig {
             unseen_fraction: 0.3,
             point_cloud: Some(ExplorationConfig::default()),
             write_scene_files: true,
+            skyboxes: None,
         }
     }
 }
@@ -254,6 +262,13 @@ pub fn write_dataset_of(
     if let Some(pc) = &config.point_cloud {
         pc.validate()?;
     }
+    if let Some(side) = config.skyboxes {
+        if side == 0 || side > MAX_IMAGE_SIDE {
+            return Err(EnvError::Config(format!(
+                "skybox faces of {side} pixels: expected 1 to {MAX_IMAGE_SIDE}"
+            )));
+        }
+    }
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let connectivity = dir.join("connectivity");
     let unseen = unseen_count(count, config.unseen_fraction);
@@ -271,7 +286,7 @@ pub fn write_dataset_of(
     let mut unseen_scenes = Vec::new();
     for i in 0..count {
         let seed = house_seed(config.seed, i);
-        let house = match given.as_mut() {
+        let mut house = match given.as_mut() {
             Some(scenes) => {
                 let scene = scenes.next().expect("count is the number of given scenes");
                 GeneratedHouse {
@@ -282,6 +297,9 @@ pub fn write_dataset_of(
             }
             None => generate_house(seed, &config.house)?,
         };
+        if let Some(side) = config.skyboxes {
+            write_skyboxes(dir, &mut house.scene, side)?;
+        }
         let scene = &house.scene;
         scene.graph.write_connectivity_file(&connectivity)?;
         write_scene_files(dir, &house, config)?;
@@ -363,6 +381,34 @@ fn write_scene_files(dir: &Path, house: &GeneratedHouse, config: &DatasetConfig)
         let cloud = exploration::explore(&scene.mesh, &viewpoint_positions(scene), &pc)?;
         ply::write_point_cloud(&files.point_cloud, &cloud, PlyEncoding::BinaryLittleEndian)?;
     }
+    Ok(())
+}
+
+/// The yaw of viewpoint `index`'s camera in a generated skybox: steps of the golden angle, so
+/// that the faces of neighbouring viewpoints face different ways, as the real scans' do.
+fn skybox_yaw(index: usize) -> f64 {
+    index as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt())
+}
+
+/// Renders each viewpoint's skybox (faces of `side` pixels) from the scene's mesh and writes it
+/// as Matterport3D lays it out; gives the graph the camera rotations the faces were rendered
+/// with, which its connectivity file then records as the poses.
+fn write_skyboxes(dir: &Path, scene: &mut Scene, side: u32) -> Result<()> {
+    use rayon::prelude::*;
+    let rotations: Vec<[f64; 9]> = (0..scene.graph.len())
+        .map(|i| skybox::level_camera_rotation(skybox_yaw(i)))
+        .collect();
+    let folder = skybox::scan_folder(dir, scene.id());
+    let rasteriser = Rasteriser::new(&scene.mesh)?;
+    let graph = &scene.graph;
+    spatialnav_scenes::worker_pool::install(|| {
+        (0..graph.len()).into_par_iter().try_for_each(|i| {
+            let v = graph.viewpoint(i);
+            let faces = skybox::render_faces(&rasteriser, v.position, rotations[i], side)?;
+            skybox::write_faces(&folder, &v.id, &faces).map(|_| ())
+        })
+    })?;
+    scene.graph.set_camera_rotations(rotations);
     Ok(())
 }
 

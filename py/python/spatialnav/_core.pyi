@@ -71,6 +71,8 @@ def generate_dataset(
     scene_files: bool = True,
     progress: bool = True,
     procthor_dir: str | None = None,
+    skyboxes: bool = False,
+    skybox_size: int | None = None,
 ) -> dict[str, Any]: ...
 def bench_house(
     seed: int = 0, floors: int = 3, rooms: int = 12, points: int = 1_000_000, episodes: int = 30

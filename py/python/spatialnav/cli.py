@@ -562,6 +562,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
             )
     elif args.data_dir:
         raise _core.SpatialNavError("--data-dir goes with --procthor (procedural houses need no data)")
+    if args.skybox_size is not None and not args.skyboxes:
+        raise _core.SpatialNavError("--skybox-size goes with --skyboxes")
     staging = dataset_staging(args.out, args.force)
     # With --force the old dataset is removed only once the new one is whole: a failed or
     # interrupted run (bad arguments found by the core, Ctrl-C) leaves it as it was.
@@ -575,6 +577,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
             not args.no_scene_files,
             not args.quiet,
             procthor_dir,
+            args.skyboxes,
+            args.skybox_size,
         )
         if not args.no_scene_files:
             # The same R2R and RxR episodes in continuous space, as VLN-CE's R2R-CE and RxR-CE files.
@@ -932,6 +936,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--points", type=non_negative_int, default=200_000, help="point-cloud points per house (0: none)"
     )
     ge.add_argument("--no-scene-files", action="store_true", help="skip meshes and floor plans")
+    ge.add_argument(
+        "--skyboxes",
+        action="store_true",
+        help="also each viewpoint's six skybox faces, rendered from the mesh, as Matterport3D lays them out "
+        "(mp3d/v1/scans/<scan>/matterport_skybox_images/; views=skybox reads them)",
+    )
+    ge.add_argument(
+        "--skybox-size",
+        type=positive_int,
+        metavar="PIXELS",
+        help="with --skyboxes: the face side (default 512, MatterSim's strip; the download's is 1024)",
+    )
     ge.add_argument("--quiet", action="store_true", help="no progress bar")
     ge.add_argument("--json", action="store_true", help="print one JSON object")
     ge.set_defaults(run=cmd_generate)
