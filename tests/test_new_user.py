@@ -367,8 +367,8 @@ def test_rendered_views_on_the_real_scans_say_there_are_no_meshes(data_dir, caps
     argv = ["render", "--env", "SpatialNav/R2R-v0", "--episode", "0", "--out", str(tmp_path)]
     assert main([*argv, "--data-dir", str(data_dir)]) == 2
     err = capsys.readouterr().err
-    assert "renders views from the scene's mesh" in err and "Traceback" not in err
-    with pytest.raises(spatialnav.SpatialNavError, match="does not have here"):
+    assert "needs views of the scene" in err and "no skybox images" in err and "Traceback" not in err
+    with pytest.raises(spatialnav.SpatialNavError, match="has no mesh here"):
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations="spatialnav")
     with pytest.raises(spatialnav.SpatialNavError, match="no predicted scene graph"):
         gym.make("SpatialNav/R2R-v0", data_dir=str(data_dir), observations={"spatial_map": "predicted"})
