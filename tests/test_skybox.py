@@ -237,3 +237,14 @@ def test_views_is_a_setting_with_auto_by_default():
     assert spatialnav.spaces.observation_config({"panorama": "seq", "views": "skybox"})["views"] == "skybox"
     with pytest.raises(spatialnav.SpatialNavError, match="expected auto, mesh or skybox"):
         spatialnav.spaces.observation_config({"views": "photo"})
+
+
+def test_a_pose_off_the_viewpoints_has_no_skybox(dataset):
+    data, scan, _ = dataset
+    world = _core.ContinuousWorld.from_dataset(str(data), "val_unseen", "r2r-ce")
+    env = _core.ContinuousEnv(world)
+    env.reset(0)
+    # A continuous agent stands anywhere: the mesh renders its pose, a skybox cannot.
+    assert _core.Observer({"panorama": "seq", "views": "mesh"}, str(data)).observe_continuous(env)["views"]
+    with pytest.raises(spatialnav.SpatialNavError, match="not at a viewpoint"):
+        _core.Observer({"panorama": "seq", "views": "skybox"}, str(data)).observe_continuous(env)
