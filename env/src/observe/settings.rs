@@ -11,12 +11,12 @@ use crate::error::{EnvError, Result};
 
 use super::compass::CompassSize;
 use super::object_names::ObjectNames;
-use super::observer::{Annotation, ObservationConfig, PanoramaKind};
+use super::observer::{Annotation, ObservationConfig, PanoramaKind, ViewSource};
 
 /// The settings, in the order [`ObservationConfig::settings`] lists them, each with the
 /// values it takes (what `--help` shows beside the defaults, which come from
 /// [`ObservationConfig::default`]).
-pub const SETTINGS: [(&str, &str); 11] = [
+pub const SETTINGS: [(&str, &str); 12] = [
     ("spatial_map", "off, gt or predicted"),
     ("map_image", "true or false (false: the map in words only)"),
     ("panorama", "off, text, compass or seq"),
@@ -30,6 +30,10 @@ pub const SETTINGS: [(&str, &str); 11] = [
     ("map_size", "pixels of the map's side"),
     ("heading_up", "true or false"),
     ("compass_size", "512, 768 or 1024 pixels"),
+    (
+        "views",
+        "auto, mesh or skybox (where the compass and seq views come from; auto: the mesh, else Matterport3D skyboxes)",
+    ),
     ("cache_mb", "MiB the cached panoramas may take"),
 ];
 
@@ -161,6 +165,7 @@ impl ObservationConfig {
                     .ok_or_else(|| bad(key, value, "true or false"))?
             }
             "compass_size" => self.compass_size = CompassSize::from_pixels(whole()?)?,
+            "views" => self.views = ViewSource::parse(text()?)?,
             "cache_mb" => self.cache_bytes = (whole()? as usize) << 20,
             other => {
                 return Err(EnvError::Config(format!(
@@ -264,6 +269,7 @@ impl ObservationConfig {
             ("map_size", json!(self.map.size_px)),
             ("heading_up", json!(self.map.heading_up)),
             ("compass_size", json!(self.compass_size.pixels())),
+            ("views", json!(self.views.as_str())),
             ("cache_mb", json!(self.cache_bytes >> 20)),
         ] {
             m.insert(k.to_string(), v);
