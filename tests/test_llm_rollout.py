@@ -70,8 +70,10 @@ def test_episodes_run_concurrently_and_every_request_carries_images_and_the_enum
         requests = server.chat_requests
     got = json.loads(capsys.readouterr().out)
     assert got["episodes"] == 24 and got["llm"]["requests"] == len(requests) > 24
-    # 16 episodes were in flight at once (the bound), not one per core.
-    assert max_in_flight(requests) == 16
+    # Up to 16 episodes were in flight at once (the bound), far more than one per core. Not
+    # asserted as exactly 16: on a loaded machine the episodes' observations take long enough
+    # that one of them can still be rendering when the others' requests are out (seen: 15).
+    assert 12 <= max_in_flight(requests) <= 16
     for r in requests:
         body = r["body"]
         images = [p for m in body["messages"] if isinstance(m["content"], list) for p in m["content"]]

@@ -99,7 +99,8 @@ def test_a_rerun_is_served_from_the_cache(capsys, dataset, tmp_path):
     assert again["llm"]["requests"] == 0 and again["llm"]["cache_hits"] == made
     assert again["llm"]["prompt_tokens"] == first["llm"]["prompt_tokens"] > 0
     assert again["room_type_acc"] == first["room_type_acc"]
-    assert "room type accuracy" in table and f"LLM: 0 requests, {made} cache hits" in table
+    assert "room type accuracy" in table and "LLM: 0 requests sent by this run" in table
+    assert f"; {made} cache hits;" in table
 
 
 def test_a_reply_outside_the_vocabulary_is_corrected_then_falls_back(capsys, dataset):
