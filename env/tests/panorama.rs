@@ -87,3 +87,31 @@ fn the_cache_keeps_to_its_budget_and_rejects_bad_input() {
     assert!(turn_ring(&ring[..7], 0.0).is_err());
     assert!(turn_ring(&ring, f64::NAN).is_err());
 }
+
+#[test]
+fn rings_of_every_source_share_one_budget() {
+    use std::sync::Arc;
+    let scene = generate(3, &HouseConfig::default()).unwrap();
+    let raster = Rasteriser::new(&scene.mesh).unwrap();
+    let side = 32;
+    let cache = PanoramaCache::new(side, 2 * ring_bytes(side));
+    let p = |vp: usize| scene.graph.viewpoints()[vp].position;
+    let mesh_ring = cache.ring("mesh-scan", Some(0), p(0), &raster).unwrap();
+    // A colour-only ring (as skyboxes give) of a quarter the size, made once per viewpoint.
+    let colour = ring_bytes(side) / 4;
+    let make = || Ok(Arc::new(mesh_ring.to_vec()));
+    for vp in 0..4 {
+        cache.cached("skybox-scan", vp, colour, make).unwrap();
+        cache
+            .cached("skybox-scan", vp, colour, || panic!("cached"))
+            .unwrap();
+    }
+    // One mesh ring and four quarter rings fill the two-ring budget exactly: all kept.
+    assert_eq!(cache.renders(), 5);
+    cache.ring("mesh-scan", Some(0), p(0), &raster).unwrap();
+    assert_eq!(cache.renders(), 5);
+    // One more quarter ring goes over: the oldest, the mesh ring, is evicted for it.
+    cache.cached("skybox-scan", 4, colour, make).unwrap();
+    cache.ring("mesh-scan", Some(0), p(0), &raster).unwrap();
+    assert_eq!(cache.renders(), 7);
+}

@@ -31,7 +31,7 @@ use super::observation::AgentPlace;
 use super::panorama::{turn_ring_channels, PanoramaCache, Ring};
 use super::remote_objects::{remote_objects_text, RemoteObjectsConfig};
 use super::sighted::ViewpointObjects;
-use super::skybox::{self, ScanSkyboxes, SkyboxRings};
+use super::skybox::{self, ScanSkyboxes};
 use super::spatial_map::{map_text, SpatialMap, SpatialMapConfig};
 
 /// Which scene graph a component reads.
@@ -414,9 +414,9 @@ pub struct Observer {
     /// One slot per scene, locked while it loads: concurrent agents in the same scene wait
     /// for one load instead of each building the same assets.
     scenes: Mutex<HashMap<String, SceneSlot>>,
+    /// The viewpoints' rings, rendered from meshes or sampled from skyboxes, under one
+    /// memory bound.
     cache: PanoramaCache,
-    /// The rings sampled from skyboxes, under the same memory bound as `cache`.
-    skybox_rings: SkyboxRings,
 }
 
 impl Observer {
@@ -425,7 +425,6 @@ impl Observer {
         config.map.validate()?;
         Ok(Self {
             cache: PanoramaCache::new(config.compass_size.view_side(), config.cache_bytes),
-            skybox_rings: SkyboxRings::new(config.compass_size.view_side(), config.cache_bytes),
             config,
             source,
             scenes: Mutex::new(HashMap::new()),
@@ -484,7 +483,7 @@ impl Observer {
     /// How many viewpoint panoramas were rendered (from meshes) or read (from skyboxes) so
     /// far.
     pub fn panorama_renders(&self) -> usize {
-        self.cache.renders() + self.skybox_rings.reads()
+        self.cache.renders()
     }
 
     /// The components of what an agent at `at` sees.
@@ -586,7 +585,10 @@ impl Observer {
                         at.position
                     ))
                 })?;
-                self.skybox_rings.ring(skyboxes, v)
+                let side = self.cache.side();
+                self.cache.cached(scan, v, skybox::ring_bytes(side), || {
+                    Ok(Arc::new(skyboxes.ring(v, side)?))
+                })
             }
             (ViewSource::Skybox, _, None) => Err(no_skyboxes(&self.source, scan)),
             _ => Err(no_mesh(scan, c.panorama)),

@@ -20,7 +20,9 @@ use super::compass::{view_options, VIEW_COUNT};
 /// The eight cached views of one viewpoint, view `k` at heading `k · 45°`.
 pub type Ring = Arc<Vec<Frame>>;
 
-/// Rendered rings by (scene, viewpoint), evicted oldest first beyond a memory budget.
+/// Viewpoints' rings by (scene, viewpoint), evicted oldest first beyond one memory budget,
+/// whatever made them: rendered from a mesh ([`PanoramaCache::ring`]) or sampled from
+/// skyboxes ([`PanoramaCache::cached`]).
 #[derive(Debug)]
 pub struct PanoramaCache {
     budget_bytes: usize,
@@ -31,9 +33,10 @@ pub struct PanoramaCache {
 #[derive(Debug, Default)]
 struct CacheState {
     rings: HashMap<(String, usize), Ring>,
-    order: VecDeque<(String, usize)>,
+    /// The keys, oldest first, with the bytes each ring takes.
+    order: VecDeque<((String, usize), usize)>,
     bytes: usize,
-    renders: usize,
+    made: usize,
 }
 
 /// The bytes a ring of `side`-pixel views takes (colour, depth, semantics, instances).
@@ -57,9 +60,9 @@ impl PanoramaCache {
         self.side
     }
 
-    /// How many rings were rendered so far (cache misses).
+    /// How many rings were made so far (cache misses).
     pub fn renders(&self) -> usize {
-        self.state.lock().map_or(0, |s| s.renders)
+        self.state.lock().map_or(0, |s| s.made)
     }
 
     /// The ring at `position`: of a fixed place (a viewpoint), rendered on first use and
@@ -81,29 +84,42 @@ impl PanoramaCache {
                 &view_options(),
             )?))
         };
-        let Some(viewpoint) = place else {
-            return render();
-        };
+        match place {
+            Some(viewpoint) => self.cached(scene, viewpoint, ring_bytes(self.side), render),
+            None => render(),
+        }
+    }
+
+    /// Viewpoint `viewpoint`'s ring in `scene`, made by `make` on first use and cached as
+    /// taking `bytes`.
+    pub fn cached(
+        &self,
+        scene: &str,
+        viewpoint: usize,
+        bytes: usize,
+        make: impl FnOnce() -> Result<Ring>,
+    ) -> Result<Ring> {
         let key = (scene.to_string(), viewpoint);
         if let Some(r) = self.lock()?.rings.get(&key) {
             return Ok(r.clone());
         }
-        // Rendered outside the lock, so other viewpoints are not held up.
-        let ring = render()?;
+        // Made outside the lock, so other viewpoints are not held up.
+        let ring = make()?;
         let mut s = self.lock()?;
         if let Some(r) = s.rings.get(&key) {
             return Ok(r.clone());
         }
-        s.renders += 1;
-        let size = ring_bytes(self.side);
-        while s.bytes + size > self.budget_bytes && !s.order.is_empty() {
-            let old = s.order.pop_front().expect("non-empty");
+        s.made += 1;
+        while s.bytes + bytes > self.budget_bytes {
+            let Some((old, size)) = s.order.pop_front() else {
+                break;
+            };
             s.rings.remove(&old);
             s.bytes -= size;
         }
         s.rings.insert(key.clone(), ring.clone());
-        s.order.push_back(key);
-        s.bytes += size;
+        s.order.push_back((key, bytes));
+        s.bytes += bytes;
         Ok(ring)
     }
 

@@ -32,14 +32,13 @@
 //! border taken from its neighbours (each border texel's direction looked up in the face it
 //! falls on), so a lookup never clamps as GL does and no seam shows. A viewpoint's eight level
 //! views at headings 0°, 45°, … (the rasteriser's pixel model: 90° field of view, pixel centres
-//! at half pixels) are sampled once and cached ([`SkyboxRings`]); other headings turn the ring
+//! at half pixels) are sampled once and cached in the observer's one panorama cache
+//! ([`super::panorama::PanoramaCache::cached`], within the same memory bound as the mesh's rings); other headings turn the ring
 //! as the mesh's rings are turned ([`super::panorama::turn_ring_channels`]). Skyboxes are read
 //! only when a viewpoint is first observed.
 
-use std::collections::{HashMap, VecDeque};
 use std::f64::consts::FRAC_PI_4;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 use spatialnav_scenes::NavGraph;
@@ -48,7 +47,6 @@ use crate::error::{EnvError, Result};
 use crate::render::raster::{Camera, Frame, Rasteriser};
 
 use super::compass::{picture_options, VIEW_COUNT};
-use super::panorama::Ring;
 
 /// The faces of a cube map.
 pub const FACE_COUNT: usize = 6;
@@ -430,70 +428,6 @@ impl ScanSkyboxes {
 /// The bytes of a ring of `side`-pixel colour views.
 pub fn ring_bytes(side: u32) -> usize {
     VIEW_COUNT * (side as usize).pow(2) * 3
-}
-
-/// Rings sampled from skyboxes by (scan, viewpoint), evicted oldest first beyond a memory
-/// budget (at least one ring is kept), as the mesh's rings are.
-#[derive(Debug)]
-pub struct SkyboxRings {
-    budget_bytes: usize,
-    side: u32,
-    state: Mutex<RingState>,
-}
-
-#[derive(Debug, Default)]
-struct RingState {
-    rings: HashMap<(String, usize), Ring>,
-    order: VecDeque<(String, usize)>,
-    bytes: usize,
-    reads: usize,
-}
-
-impl SkyboxRings {
-    /// A cache of `side`-pixel views holding at most `budget_bytes`.
-    pub fn new(side: u32, budget_bytes: usize) -> Self {
-        Self {
-            budget_bytes,
-            side,
-            state: Mutex::new(RingState::default()),
-        }
-    }
-
-    /// How many skyboxes were read so far (cache misses).
-    pub fn reads(&self) -> usize {
-        self.state.lock().map_or(0, |s| s.reads)
-    }
-
-    /// Viewpoint `index`'s ring from `skyboxes`, read on first use and cached.
-    pub fn ring(&self, skyboxes: &ScanSkyboxes, index: usize) -> Result<Ring> {
-        let key = (skyboxes.scan.clone(), index);
-        if let Some(r) = self.lock()?.rings.get(&key) {
-            return Ok(r.clone());
-        }
-        // Read outside the lock, so other viewpoints are not held up.
-        let ring = Arc::new(skyboxes.ring(index, self.side)?);
-        let mut s = self.lock()?;
-        if let Some(r) = s.rings.get(&key) {
-            return Ok(r.clone());
-        }
-        s.reads += 1;
-        let size = ring_bytes(self.side);
-        while s.bytes + size > self.budget_bytes && !s.order.is_empty() {
-            let old = s.order.pop_front().expect("non-empty");
-            s.rings.remove(&old);
-            s.bytes -= size;
-        }
-        s.rings.insert(key.clone(), ring.clone());
-        s.order.push_back(key);
-        s.bytes += size;
-        Ok(ring)
-    }
-
-    fn lock(&self) -> Result<std::sync::MutexGuard<'_, RingState>> {
-        self.state
-            .lock()
-            .map_err(|_| EnvError::Config("skybox cache: a reader thread panicked".into()))
-    }
 }
 
 /// The camera that renders the face on GL `target` of a cube map in `frame` from `position`,
