@@ -203,6 +203,17 @@ impl Frame {
             (self.top + (self.origin[1] - p[1]) * self.ppm) as f32,
         )
     }
+
+    /// The pixel positions of a world polygon, as the label placer takes regions.
+    pub(crate) fn px_polygon(&self, polygon: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        polygon
+            .iter()
+            .map(|p| {
+                let (x, y) = self.px(*p);
+                [x as f64, y as f64]
+            })
+            .collect()
+    }
 }
 
 /// A picture and the frame it is drawn in.

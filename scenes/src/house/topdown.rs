@@ -1052,14 +1052,7 @@ fn draw_room_label(
         (w.max(row_w) + 2 * s, h + 3 + ih + 2 * s)
     };
     let sizes: Vec<(u32, u32)> = forms.iter().map(|&f| block(f)).collect();
-    let region: Vec<[f64; 2]> = room
-        .polygon
-        .iter()
-        .map(|p| {
-            let (x, y) = canvas.frame.px(*p);
-            [x as f64, y as f64]
-        })
-        .collect();
+    let region = canvas.frame.px_polygon(&room.polygon);
     let at = canvas.frame.px(label_point(room));
     let Some((k, b)) = placer.place_in(LabelKind::Room, &region, at, &sizes) else {
         return;

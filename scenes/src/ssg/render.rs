@@ -420,14 +420,7 @@ fn place_room_label(
     let Some(at) = label_px(canvas, r) else {
         return;
     };
-    let region: Vec<[f64; 2]> = r
-        .polygon
-        .iter()
-        .map(|p| {
-            let (x, y) = canvas.frame.px(*p);
-            [x as f64, y as f64]
-        })
-        .collect();
+    let region = canvas.frame.px_polygon(&r.polygon);
     let at = (at.0 as f32, at.1 as f32);
     if let Some((k, b)) = placer.place_in(LabelKind::Room, &region, at, &sizes) {
         let centre = ((b.x0 + b.x1) / 2, (b.y0 + b.y1) / 2);
