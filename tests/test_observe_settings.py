@@ -107,11 +107,12 @@ PLUGIN = """
 """
 
 
-def test_a_plugin_sees_what_observe_asks(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("env", [ENV, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"])
+def test_a_plugin_sees_what_observe_asks(tmp_path, monkeypatch, capsys, env):
     (tmp_path / "keysplugin.py").write_text(textwrap.dedent(PLUGIN))
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("KEYS_OUT", str(tmp_path / "keys.jsonl"))
-    argv = ["rollout", "--env", ENV, "--policy", "keysplugin:Keys", "--episodes", "2", "--concurrency", "1"]
+    argv = ["rollout", "--env", env, "--policy", "keysplugin:Keys", "--episodes", "2", "--concurrency", "1"]
     assert main([*argv, "--out", "declared"]) == 0
     assert main([*argv, "--out", "told", "--observe-preset", "navgpt", "--observe", "remote_objects=gt"]) == 0
     capsys.readouterr()
