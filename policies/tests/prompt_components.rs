@@ -358,6 +358,41 @@ fn the_scene_graph_is_no_prompt_component() {
     }
 }
 
+#[test]
+fn a_north_up_map_is_described_as_north_up() {
+    let mut observations = Observations::new(Task::R2r);
+    let thoughts = vec![None];
+    let mut checked = 0;
+    for template in PromptTemplate::catalogue() {
+        let mut config = template.observation;
+        config.set("spatial_map", &json!("gt")).unwrap();
+        config.set("map_image", &json!(true)).unwrap();
+        let text = |heading_up: bool, obs: &mut Observations| {
+            let mut c = config;
+            c.set("heading_up", &json!(heading_up)).unwrap();
+            let Ok(t) = template.with_observation(c) else {
+                return None; // a template that cannot show a map (the room classifier)
+            };
+            let messages = t.messages(&t.context(obs.at(c), &thoughts)).unwrap();
+            Some(messages.iter().map(text_of).collect::<Vec<_>>().join("\n"))
+        };
+        let (Some(up), Some(north)) = (
+            text(true, &mut observations),
+            text(false, &mut observations),
+        ) else {
+            continue;
+        };
+        let id = template.id();
+        // Both the system and the user message say how to read the map, each its own way.
+        assert_eq!(mentions(&up, &["facing up"]), 2, "{id}: {up}");
+        assert_eq!(mentions(&up, &["north is up"]), 0, "{id}");
+        assert_eq!(mentions(&north, &["north is up"]), 2, "{id}: {north}");
+        assert_eq!(mentions(&north, &["facing up"]), 0, "{id}");
+        checked += 1;
+    }
+    assert_eq!(checked, 5, "the five navigation templates draw a map");
+}
+
 /// A copy of an embedded template folder in a fresh temporary folder.
 fn copy_folder(from: &str, name: &str) -> PathBuf {
     let source = Path::new(env!("CARGO_MANIFEST_DIR"))

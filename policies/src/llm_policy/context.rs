@@ -124,6 +124,9 @@ pub struct StepContext<'a> {
     detail: ImageDetail,
     /// The components the observation setting gives (their switches are on).
     on: Vec<&'static str>,
+    /// Whether the map is drawn north up (`heading_up=false`), so that the prompt says how
+    /// to read it.
+    north_up: bool,
     /// Extra text variables (the correction's `problem`).
     extra: HashMap<&'static str, String>,
     /// Images encoded so far, by component and view, so that a correction re-sends the
@@ -141,6 +144,7 @@ impl<'a> StepContext<'a> {
             thoughts,
             detail,
             on: Vec::new(),
+            north_up: false,
             extra: HashMap::new(),
             encoded: RefCell::new(HashMap::new()),
             failure: RefCell::new(None),
@@ -148,9 +152,11 @@ impl<'a> StepContext<'a> {
         }
     }
 
-    /// Turns on the switch of every component `config` gives (none are on before).
+    /// Turns on the switch of every component `config` gives (none are on before), and sets
+    /// `map_north_up` when its map is drawn north up.
     pub fn switches(mut self, config: &ObservationConfig) -> Self {
         self.on = components_on(config);
+        self.north_up = !config.map.heading_up;
         self
     }
 
@@ -306,6 +312,7 @@ impl Variables for StepContext<'_> {
             "places" => self.places(),
             "candidates" => self.candidates(),
             "legal_actions" => self.legal_actions().join(", "),
+            "map_north_up" => self.north_up.then(|| "true".to_string())?,
             "map_text" => c.map_text.clone()?,
             "panorama_text" => c.panorama_text.clone()?,
             "remote_objects" => c.remote_objects.clone()?,
