@@ -367,18 +367,20 @@ def folder_sha256(folder: str) -> str:
 
 
 def observation_is_needed(settings: dict) -> bool:
-    """Whether settings ask for a component the scenes must give (the explored scene alone can
-    do with the navigation graph)."""
-    return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects"))
+    """Whether settings ask for a picture or a text the scenes must give (the explored scene
+    alone can do with the navigation graph); Rust's shapes of the settings say which."""
+    shapes = _core.observation_shapes(settings)
+    return bool(shapes["images"] or shapes["texts"])
 
 
 def reads_observations(policy) -> bool:
     """Whether a policy sees observations at all: a Python class always may; a registered
-    policy when it declares a component (the LLM policies, ``grounding``)."""
+    policy when it declares a component (the LLM policies) or the explored scene
+    (``grounding``)."""
     if not isinstance(policy, str):
         return True
     settings = _core.policy_observation(policy)
-    return any(settings[k] != "off" for k in ("spatial_map", "panorama", "remote_objects", "scene_graph"))
+    return observation_is_needed(settings) or settings["scene_graph"] != "off"
 
 
 def run_observation(
