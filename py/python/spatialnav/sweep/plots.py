@@ -76,7 +76,7 @@ def bar_chart(table: Table, path: str | Path, metrics: Sequence[str] = ("SR", "O
     columns = [_column(table, m) for m in metrics]
     label = _axis_label(columns)
     rows = table.rows
-    figure = _figure(max(4.0, 1.2 + 0.9 * len(rows) * max(1, len(columns)) / 2), 3.6)
+    figure = _figure(max(5.0, 1.5 + 0.45 * len(rows) * len(columns)), 3.8)
     axes = figure.add_subplot()
     width = 0.8 / len(columns)
     for i, column in enumerate(columns):
@@ -86,7 +86,7 @@ def bar_chart(table: Table, path: str | Path, metrics: Sequence[str] = ("SR", "O
     axes.set_xticks(range(len(rows)), [f"{r.cell}\nn={r.n}" for r in rows])
     axes.set_ylabel(label)
     axes.set_xlabel("cell")
-    axes.set_title(f"{table.layout}: 95 % bootstrap CI over episodes")
+    axes.set_title(f"{table.layout}: 95 % bootstrap CI over episodes", fontsize=10)
     axes.legend()
     return _save(figure, path)
 
@@ -138,7 +138,7 @@ def metric_against(
             axes.annotate(f"n={r.n}", (x, y), textcoords="offset points", xytext=(4, 6), fontsize=8)
     axes.set_xlabel(f"{key} ({x_unit})" if x_unit else key)
     axes.set_ylabel(_axis_label([column]))
-    axes.set_title(f"{metric} against {key}: 95 % bootstrap CI over episodes")
+    axes.set_title(f"{metric} against {key}: 95 % bootstrap CI over episodes", fontsize=10)
     if len(series) > 1:
         axes.legend()
     return _save(figure, path)
