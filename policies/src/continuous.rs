@@ -329,6 +329,10 @@ impl RolloutWorld for ContinuousEpisodes<'_> {
         &self.world.episodes()[index].episode_id
     }
 
+    fn episode_scan(&self, index: usize) -> &str {
+        &self.world.episodes()[index].scan
+    }
+
     fn index_of(&self, id: &str) -> Option<usize> {
         self.world
             .episodes()

@@ -31,6 +31,7 @@ pub use room_classifier::{
     LlmRoomClassifier, RoomClassifierConfig, RoomClassifierStats, RoomPrompt,
 };
 pub use runner::{
-    rollout, rollout_resuming, rollout_to_dir, EpisodeRecord, RolloutConfig, RolloutResult,
-    RolloutWorld, RolloutWriter, Score, StepRecord, StopSignal, Trajectory,
+    planned_episodes, rollout, rollout_resuming, rollout_to_dir, sample_episodes, EpisodeRecord,
+    RolloutConfig, RolloutResult, RolloutWorld, RolloutWriter, Score, StepRecord, StopSignal,
+    Trajectory,
 };

@@ -125,6 +125,10 @@ impl RolloutWorld for DiscreteWorld {
         &self.episodes()[index].instr_id
     }
 
+    fn episode_scan(&self, index: usize) -> &str {
+        &self.episodes()[index].scan
+    }
+
     fn index_of(&self, id: &str) -> Option<usize> {
         DiscreteWorld::index_of(self, id)
     }

@@ -53,6 +53,9 @@ pub use writer::{RolloutWriter, RUN_SCHEMA};
 pub struct RolloutConfig {
     /// Run only this many episodes, drawn with `seed` from the split (all when `None`).
     pub episodes: Option<usize>,
+    /// Run exactly these episodes, by id (a sweep's written sample, or one shard of it);
+    /// `episodes` then must be `None`.
+    pub subset: Option<Vec<String>>,
     /// The seed of the episode draw and of every policy's generator.
     pub seed: u64,
     /// Episodes in flight at once (1 = one after another on the calling thread).
@@ -60,15 +63,19 @@ pub struct RolloutConfig {
     /// Where the scenes of the observations are (needed when the policy asks for any
     /// scene-graph component; a world that knows its own scenes ignores it).
     pub scenes: Option<SceneSource>,
+    /// Whether [`rollout_to_dir`] draws its progress bar (a sweep draws one for all its cells).
+    pub progress: bool,
 }
 
 impl Default for RolloutConfig {
     fn default() -> Self {
         Self {
             episodes: None,
+            subset: None,
             seed: 0,
             concurrency: 1,
             scenes: None,
+            progress: true,
         }
     }
 }
@@ -207,6 +214,9 @@ pub trait RolloutWorld: Sync {
     /// The id of episode `index`, as records and predictions name it.
     fn episode_id(&self, index: usize) -> &str;
 
+    /// The scan episode `index` is in.
+    fn episode_scan(&self, index: usize) -> &str;
+
     /// The index of the episode with this id.
     fn index_of(&self, id: &str) -> Option<usize>;
 
@@ -336,6 +346,79 @@ pub fn select_episodes(len: usize, episodes: Option<usize>, seed: u64) -> Result
     }
 }
 
+/// The episode indices a rollout runs, in the split's order: its `subset` by id, else
+/// [`select_episodes`]. An id the split does not have is an error naming it.
+pub fn planned_episodes(world: &dyn RolloutWorld, config: &RolloutConfig) -> Result<Vec<usize>> {
+    let Some(ids) = &config.subset else {
+        return select_episodes(world.episode_count(), config.episodes, config.seed);
+    };
+    if config.episodes.is_some() {
+        return Err(PolicyError::Setting(
+            "a run is given either a count of episodes or a list of their ids, not both".into(),
+        ));
+    }
+    let mut out = Vec::with_capacity(ids.len());
+    for id in ids {
+        let index = world.index_of(id).ok_or_else(|| {
+            PolicyError::Setting(format!(
+                "episode {id:?} is not in {} ({} episodes)",
+                world.label(),
+                world.episode_count()
+            ))
+        })?;
+        out.push(index);
+    }
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
+}
+
+/// A seeded sample of a world's episode ids, in the split's order: all episodes, or those of
+/// `scans` scans drawn first (the paper's "50 episodes on 5 scans"), then `n` of them. Asking
+/// for more scans or episodes than there are is an error that says how many there are.
+pub fn sample_episodes(
+    world: &dyn RolloutWorld,
+    n: Option<usize>,
+    scans: Option<usize>,
+    seed: u64,
+) -> Result<Vec<String>> {
+    let mut pool: Vec<usize> = (0..world.episode_count()).collect();
+    if let Some(k) = scans {
+        let mut all = world.scans();
+        all.sort();
+        if k > all.len() || k == 0 {
+            return Err(PolicyError::Setting(format!(
+                "{k} scans were asked for, but {} has {} scans: ask for 1 to {}",
+                world.label(),
+                all.len(),
+                all.len()
+            )));
+        }
+        all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        let chosen: HashSet<&str> = all[..k].iter().map(String::as_str).collect();
+        pool.retain(|&i| chosen.contains(world.episode_scan(i)));
+    }
+    if let Some(n) = n {
+        if n > pool.len() {
+            let place = scans.map_or(String::new(), |k| format!(" on the {k} scans drawn"));
+            return Err(PolicyError::Setting(format!(
+                "{n} episodes were asked for, but {} has only {}{place}: ask for at most {}",
+                world.label(),
+                pool.len(),
+                pool.len()
+            )));
+        }
+        // A second stream of the seed, so that the episode draw is not the scan draw's twin.
+        pool.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A3F_1E5D_0001));
+        pool.truncate(n);
+        pool.sort_unstable();
+    }
+    Ok(pool
+        .iter()
+        .map(|&i| world.episode_id(i).to_string())
+        .collect())
+}
+
 /// The seed of episode `index`'s policy: a SplitMix64 step over the rollout seed and the index.
 pub fn episode_seed(seed: u64, index: usize) -> u64 {
     let mut z = seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -390,7 +473,7 @@ pub fn rollout_resuming(
 ) -> Result<RolloutResult> {
     let start = Instant::now();
     let sent_before = tally::process();
-    let planned = select_episodes(world.episode_count(), config.episodes, config.seed)?;
+    let planned = planned_episodes(world, config)?;
     let kept: HashSet<&str> = done.iter().map(|r| r.instr_id.as_str()).collect();
     let todo: Vec<usize> = planned
         .iter()
@@ -513,11 +596,16 @@ pub fn rollout_to_dir(
     extra: &BTreeMap<String, serde_json::Value>,
     stop: &StopSignal,
 ) -> Result<RolloutResult> {
-    let planned = select_episodes(world.episode_count(), config.episodes, config.seed)?;
+    let planned = planned_episodes(world, config)?;
     // A run its scans cannot observe leaves no folder behind.
     checked_observer(world, agent, config)?;
     let (writer, kept) = RolloutWriter::open(dir, world, &planned, identity)?;
-    let bar = indicatif::ProgressBar::new(planned.len() as u64).with_style(
+    let bar = if config.progress {
+        indicatif::ProgressBar::new(planned.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let bar = bar.with_style(
         indicatif::ProgressStyle::with_template(
             "{prefix} {bar:30} {pos}/{len} episodes [{elapsed_precise} < {eta_precise}] {msg}",
         )
