@@ -3,7 +3,7 @@
 
 use std::fmt;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use rand::Rng as _;
@@ -227,7 +227,8 @@ pub struct LlmClient {
     config: LlmConfig,
     agent: ureq::Agent,
     cache: Option<ResponseCache>,
-    in_flight: InFlight,
+    /// Shared with the clients made [`LlmClient::sharing_bound_with`] this one.
+    in_flight: Arc<InFlight>,
     retries_left: AtomicU64,
     requests: AtomicU64,
     cache_hits: AtomicU64,
@@ -308,7 +309,7 @@ impl LlmClient {
             .build()
             .into();
         Ok(Self {
-            in_flight: InFlight::new(config.max_in_flight),
+            in_flight: Arc::new(InFlight::new(config.max_in_flight)),
             retries_left: AtomicU64::new(config.retry_budget),
             agent,
             cache: None,
@@ -322,6 +323,14 @@ impl LlmClient {
             cancelled: AtomicBool::new(false),
             warned_prompt: AtomicBool::new(false),
         })
+    }
+
+    /// This client, its requests counted against `other`'s bound on requests in flight (the
+    /// bound of `other` is kept): the cells of a sweep, whatever their model or token cap,
+    /// share one bound on the endpoint.
+    pub fn sharing_bound_with(mut self, other: &LlmClient) -> Self {
+        self.in_flight = other.in_flight.clone();
+        self
     }
 
     /// The same client answering from (and, in [`CacheMode::ReadWrite`], filling) `cache`.

@@ -182,11 +182,29 @@ impl ChatRequest {
     /// that cannot be read). What a server reports should not be far below it: when it is,
     /// the server dropped part of the prompt.
     pub fn estimated_prompt_tokens(&self) -> u64 {
-        let mut chars = 0u64;
+        self.estimated_text_tokens() + self.estimated_image_tokens()
+    }
+
+    /// The text part of [`Self::estimated_prompt_tokens`]: characters / 4.
+    pub fn estimated_text_tokens(&self) -> u64 {
+        let chars: usize = self
+            .messages
+            .iter()
+            .flat_map(|m| &m.content)
+            .map(|part| match part {
+                ContentPart::Text(t) => t.chars().count(),
+                ContentPart::Image { .. } => 0,
+            })
+            .sum();
+        chars as u64 / 4
+    }
+
+    /// The image part of [`Self::estimated_prompt_tokens`], by the provider's tile rule.
+    pub fn estimated_image_tokens(&self) -> u64 {
         let mut images = 0u64;
         for part in self.messages.iter().flat_map(|m| &m.content) {
             match part {
-                ContentPart::Text(t) => chars += t.chars().count() as u64,
+                ContentPart::Text(_) => {}
                 ContentPart::Image { png, detail } => {
                     images += match png_size(png) {
                         Some((w, h)) => detail.visual_tokens(w, h),
@@ -195,7 +213,7 @@ impl ChatRequest {
                 }
             }
         }
-        chars / 4 + images
+        images
     }
 }
 
