@@ -31,6 +31,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate::evaluate_world, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::metric_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::sample_episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::estimate_run, m)?)?;
+    m.add_class::<rollout::RunStop>()?;
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_observation, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::write_prompt, m)?)?;

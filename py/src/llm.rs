@@ -28,9 +28,10 @@ impl LlmClient {
     /// A client: `base_url` defaults to `OPENAI_BASE_URL` (else OpenAI's), `model` to
     /// `SPATIALNAV_LLM_MODEL`, the key is read from the variable `api_key_env` names at each
     /// request and never stored. `cache` is a folder of cached replies; `replay` only reads
-    /// it and fails on a miss.
+    /// it and fails on a miss. `in_flight_of` is another client whose bound on requests in
+    /// flight this one shares (a sweep's cells on one endpoint).
     #[new]
-    #[pyo3(signature = (model=None, base_url=None, api_key_env=None, timeout=None, max_in_flight=None, max_retries=None, retry_budget=None, temperature=None, seed=None, max_completion_tokens=None, max_tokens=None, reasoning_effort=None, cache=None, replay=false, backoff_base=None, backoff_cap=None))]
+    #[pyo3(signature = (model=None, base_url=None, api_key_env=None, timeout=None, max_in_flight=None, max_retries=None, retry_budget=None, temperature=None, seed=None, max_completion_tokens=None, max_tokens=None, reasoning_effort=None, cache=None, replay=false, backoff_base=None, backoff_cap=None, in_flight_of=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model: Option<String>,
@@ -49,6 +50,7 @@ impl LlmClient {
         replay: bool,
         backoff_base: Option<f64>,
         backoff_cap: Option<f64>,
+        in_flight_of: Option<PyRef<'_, LlmClient>>,
     ) -> PyResult<Self> {
         let mut c = LlmConfig::from_env();
         let seconds = |name: &str, s: f64| {
@@ -104,6 +106,9 @@ impl LlmClient {
             }
             (None, true) => return Err(to_py("replay reads a cache: give the cache folder too")),
             (None, false) => {}
+        }
+        if let Some(other) = in_flight_of {
+            client = client.sharing_bound_with(&other.inner);
         }
         Ok(Self {
             inner: Arc::new(client),

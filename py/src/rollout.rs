@@ -419,11 +419,15 @@ pub fn policy_observation<'py>(
 /// streams `episodes.jsonl` there with a progress bar, resumes a run that stopped there before
 /// (`identity` must match), and writes `predictions.json` and `metrics.json` (plus `extra`).
 /// `template_dir` replaces an LLM policy's prompt template with a folder of the same layout.
+/// `subset` runs exactly the episodes of these ids (then `episodes` must be `None`);
+/// `progress=False` hides the progress bar (a sweep draws its own). `stop` (a `RunStop`) lets
+/// another thread stop the run as Ctrl-C would: signals reach only the main thread, and a
+/// sweep runs its cells on others.
 /// Returns `{"summary", "episodes", "planned", "resumed", "decisions", "elapsed_s", "llm"}`.
 /// Ctrl-C stops the run: the finished episodes are written, marked partial, and
 /// KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false, observation=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false, observation=None, subset=None, progress=true, stop=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
@@ -440,6 +444,9 @@ pub fn rollout<'py>(
     template_dir: Option<PathBuf>,
     waypoints: bool,
     observation: Option<&Bound<'py, PyAny>>,
+    subset: Option<Vec<String>>,
+    progress: bool,
+    stop: Option<PyRef<'py, RunStop>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
@@ -540,11 +547,13 @@ pub fn rollout<'py>(
     };
     let config = RolloutConfig {
         episodes,
+        subset,
         seed,
         concurrency,
         scenes,
+        progress,
     };
-    let stop = StopSignal::default();
+    let stop = stop.map(|s| s.0.clone()).unwrap_or_default();
     let run = || match &out_dir {
         Some(dir) => spatialnav_policies::rollout_to_dir(
             run_world,
@@ -599,6 +608,57 @@ pub fn rollout<'py>(
         py.import("json")?.call_method1("loads", (llm_totals,))?,
     )?;
     Ok(d)
+}
+
+/// A request to stop rollouts early, shared with the runs it is given to (`rollout(stop=…)`):
+/// after `request()` every such run abandons its episodes in flight, writes what finished and
+/// raises KeyboardInterrupt.
+#[pyclass(frozen)]
+#[derive(Default)]
+pub struct RunStop(StopSignal);
+
+#[pymethods]
+impl RunStop {
+    /// A signal nobody has requested yet.
+    #[new]
+    fn new() -> Self {
+        Self::default()
+    }
+
+    /// Asks every run given this signal to stop after its current decisions.
+    fn request(&self) {
+        self.0.request();
+    }
+
+    /// Whether a stop was requested.
+    fn is_requested(&self) -> bool {
+        self.0.is_requested()
+    }
+}
+
+/// A seeded sample of the episode ids of `world` (a `World` or a `ContinuousWorld`), in the
+/// split's order: all of them, or those of `scans` scans drawn first, then `n` of those. What
+/// a sweep writes down so that anyone can run exactly the same episodes.
+#[pyfunction]
+#[pyo3(signature = (world, n=None, scans=None, seed=0))]
+pub fn sample_episodes(
+    world: &Bound<'_, PyAny>,
+    n: Option<usize>,
+    scans: Option<usize>,
+    seed: u64,
+) -> PyResult<Vec<String>> {
+    let sample = if let Ok(w) = world.cast::<World>() {
+        spatialnav_policies::sample_episodes(w.get().inner.as_ref(), n, scans, seed)
+    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
+        let episodes = ContinuousEpisodes::new(&w.get().inner, "", false);
+        spatialnav_policies::sample_episodes(&episodes, n, scans, seed)
+    } else {
+        return Err(to_py(format!(
+            "world: expected a World or a ContinuousWorld, not {}",
+            world.get_type().name()?
+        )));
+    };
+    sample.map_err(to_py)
 }
 
 /// Runs `work` on a worker thread while this (main) thread looks for signals. A signal
@@ -659,20 +719,14 @@ fn run_polling_signals<T: Send>(
 /// episode `index` (see `spatialnav prompt`), calling no endpoint; `llm` gives the model and
 /// parameters; `observation` (settings, as `resolve_observation` gives them) replaces the
 /// template's own. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
-#[pyfunction]
-#[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None, observation=None))]
-#[allow(clippy::too_many_arguments)]
-pub fn write_prompt<'py>(
-    py: Python<'py>,
-    world: &World,
+/// The prompt template of LLM policy `policy` (or the folder `template_dir`), showing
+/// `observation` when given.
+fn llm_template(
+    py: Python<'_>,
     policy: &str,
-    index: usize,
-    step: usize,
-    out: PathBuf,
-    llm: &LlmClient,
     template_dir: Option<PathBuf>,
-    observation: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
+    observation: Option<&Bound<'_, PyAny>>,
+) -> PyResult<spatialnav_policies::PromptTemplate> {
     let mut template = match template_dir {
         Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
         None => spatialnav_policies::PromptTemplate::embedded(policy).ok_or_else(|| {
@@ -691,6 +745,24 @@ pub fn write_prompt<'py>(
             .with_observation(crate::observe::parse_config(py, o)?)
             .map_err(to_py)?;
     }
+    Ok(template)
+}
+
+#[pyfunction]
+#[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None, observation=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn write_prompt<'py>(
+    py: Python<'py>,
+    world: &World,
+    policy: &str,
+    index: usize,
+    step: usize,
+    out: PathBuf,
+    llm: &LlmClient,
+    template_dir: Option<PathBuf>,
+    observation: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let template = llm_template(py, policy, template_dir, observation)?;
     let scenes = match &world.data_dir {
         None => SceneSource::Builtin,
         Some(dir) => SceneSource::Dataset(dir.clone()),
@@ -720,5 +792,65 @@ pub fn write_prompt<'py>(
     d.set_item("prompt_sha256", preview.prompt_sha256)?;
     d.set_item("legal_actions", preview.legal_actions)?;
     d.set_item("template", preview.template)?;
+    Ok(d)
+}
+
+/// What a run of LLM policy `policy` over the episodes `instr_ids` of `world` is expected to
+/// send, before anything is sent (see `RunEstimate`): `{"episodes", "decisions", "requests",
+/// "prompt_tokens_per_request", "visual_tokens_per_request", "image_bytes_per_request",
+/// "prompt_tokens", "completion_tokens", "cost_usd"}` (`cost_usd` None for a model with no
+/// price).
+#[pyfunction]
+#[pyo3(signature = (world, policy, instr_ids, llm, template_dir=None, observation=None))]
+pub fn estimate_run<'py>(
+    py: Python<'py>,
+    world: &World,
+    policy: &str,
+    instr_ids: Vec<String>,
+    llm: &LlmClient,
+    template_dir: Option<PathBuf>,
+    observation: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let template = llm_template(py, policy, template_dir, observation)?;
+    let indices = instr_ids
+        .iter()
+        .map(|id| {
+            world.inner.index_of(id).ok_or_else(|| {
+                to_py(format!(
+                    "episode {id:?} is not in {} {}",
+                    world.inner.task().name(),
+                    world.inner.episode_set().split
+                ))
+            })
+        })
+        .collect::<PyResult<Vec<usize>>>()?;
+    let scenes = match &world.data_dir {
+        None => SceneSource::Builtin,
+        Some(dir) => SceneSource::Dataset(dir.clone()),
+    };
+    let inner = world.inner.clone();
+    let client = llm.inner.clone();
+    let e = py
+        .detach(|| {
+            spatialnav_policies::llm_policy::preview::estimate_run(
+                &inner,
+                std::sync::Arc::new(template),
+                scenes,
+                &indices,
+                client,
+                &PriceTable::default(),
+            )
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("episodes", e.episodes)?;
+    d.set_item("decisions", e.decisions)?;
+    d.set_item("requests", e.requests)?;
+    d.set_item("prompt_tokens_per_request", e.prompt_tokens_per_request)?;
+    d.set_item("visual_tokens_per_request", e.visual_tokens_per_request)?;
+    d.set_item("image_bytes_per_request", e.image_bytes_per_request)?;
+    d.set_item("prompt_tokens", e.prompt_tokens)?;
+    d.set_item("completion_tokens", e.completion_tokens)?;
+    d.set_item("cost_usd", e.cost_usd)?;
     Ok(d)
 }
