@@ -19,13 +19,13 @@ from spatialnav.registration import CONTINUOUS_ENV_IDS, ENV_IDS, env_kwargs
 from spatialnav.rollout_setup import (
     check_template_dir,
     continuous_world_of,
-    folder_sha256,
     llm_client,
     llm_policy_names,
     load_policy,
     observation_is_needed,
     open_env_world,
     reads_observations,
+    rollout_identity,
 )
 from spatialnav.spaces import check_scenes, open_world
 
@@ -291,20 +291,17 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             check_scenes(world, f"--policy {args.policy}", observation)
         split = world.split
     llm = llm_client(args, required=isinstance(policy, str) and policy in llm_policy_names())
-    identity = {
-        "env": args.env,
-        "policy": args.policy,
-        "policy_config": config,
-        "max_steps": args.max_steps if continuous is None else None,
-        "llm_model": llm.model if llm else None,
-        "llm_max_tokens": _core.policy_max_tokens(policy, args.llm_max_tokens, config.get("template_dir")),
-        "fallback": args.fallback,
-    }
-    if continuous is not None:
-        identity["data_source"] = source
-    if isinstance(policy, str) and config.get("template_dir"):
-        # An edited prompt folder is a different run: its contents are part of the identity.
-        identity["template_sha256"] = folder_sha256(config["template_dir"])
+    identity = rollout_identity(
+        args.env,
+        args.policy,
+        policy,
+        config,
+        args.max_steps if continuous is None else None,
+        llm,
+        args.llm_max_tokens,
+        args.fallback,
+        source if continuous is not None else None,
+    )
     with interruptible():
         result = _core.rollout(
             world,

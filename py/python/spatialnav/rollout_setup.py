@@ -203,3 +203,35 @@ def continuous_world_of(args: argparse.Namespace, kwargs: dict):
             f"{data_id} reads a data directory"
         )
     return continuous_world(kwargs["task"])
+
+
+def rollout_identity(
+    env: str,
+    policy_spec: str,
+    policy,
+    config: dict,
+    max_steps: int | None,
+    llm,
+    llm_max_tokens: int | None,
+    fallback: str,
+    data_source: str | None = None,
+) -> dict:
+    """What a run is, beyond what the runner adds itself (the task, split, seed, episodes and
+    observation): what must match for a run to resume in the same folder. ``max_steps`` is
+    None in continuous space (its episodes end by the simulator's own limit); ``data_source``
+    is given there (the graph's world reports its own)."""
+    identity = {
+        "env": env,
+        "policy": policy_spec,
+        "policy_config": config,
+        "max_steps": max_steps,
+        "llm_model": llm.model if llm else None,
+        "llm_max_tokens": _core.policy_max_tokens(policy, llm_max_tokens, config.get("template_dir")),
+        "fallback": fallback,
+    }
+    if data_source is not None:
+        identity["data_source"] = data_source
+    if isinstance(policy, str) and config.get("template_dir"):
+        # An edited prompt folder is a different run: its contents are part of the identity.
+        identity["template_sha256"] = folder_sha256(config["template_dir"])
+    return identity
