@@ -407,6 +407,41 @@ fn no_point_cloud(scan: &str) -> EnvError {
 /// A scene's assets, once loaded; locked while they load.
 type SceneSlot = Arc<Mutex<Option<Arc<SceneAssets>>>>;
 
+/// At most this many scenes' assets are kept for the observers made with
+/// [`Observer::shared`] (the oldest go first); a sweep's cells over one split need a few dozen.
+const SHARED_SCENES: usize = 256;
+
+/// What the observers made with [`Observer::shared`] share across the process: each scene's
+/// assets, by source, settings and scan, and the viewpoints' rings, by source and view size.
+#[derive(Default)]
+struct SharedCaches {
+    scenes: HashMap<String, SceneSlot>,
+    order: std::collections::VecDeque<String>,
+    rings: HashMap<String, Arc<PanoramaCache>>,
+}
+
+fn shared_caches() -> &'static Mutex<SharedCaches> {
+    static SHARED: std::sync::OnceLock<Mutex<SharedCaches>> = std::sync::OnceLock::new();
+    SHARED.get_or_init(Mutex::default)
+}
+
+/// The process's shared slot of one scene's assets, made empty on first use.
+fn shared_slot(key: &str) -> std::result::Result<SceneSlot, ()> {
+    let mut shared = shared_caches().lock().map_err(|_| ())?;
+    if let Some(slot) = shared.scenes.get(key) {
+        return Ok(slot.clone());
+    }
+    if shared.order.len() >= SHARED_SCENES {
+        if let Some(old) = shared.order.pop_front() {
+            shared.scenes.remove(&old);
+        }
+    }
+    let slot = SceneSlot::default();
+    shared.scenes.insert(key.to_string(), slot.clone());
+    shared.order.push_back(key.to_string());
+    Ok(slot)
+}
+
 /// Builds the scene-graph components of what agents see, over one [`SceneSource`].
 pub struct Observer {
     config: ObservationConfig,
@@ -416,7 +451,10 @@ pub struct Observer {
     scenes: Mutex<HashMap<String, SceneSlot>>,
     /// The viewpoints' rings, rendered from meshes or sampled from skyboxes, under one
     /// memory bound.
-    cache: PanoramaCache,
+    cache: Arc<PanoramaCache>,
+    /// For an observer made with [`Observer::shared`], the key of its scenes in the process's
+    /// shared caches: the source and every setting the assets depend on.
+    shared_key: Option<String>,
 }
 
 impl Observer {
@@ -424,11 +462,41 @@ impl Observer {
     pub fn new(config: ObservationConfig, source: SceneSource) -> Result<Self> {
         config.map.validate()?;
         Ok(Self {
-            cache: PanoramaCache::new(config.compass_size.view_side(), config.cache_bytes),
+            cache: Arc::new(PanoramaCache::new(
+                config.compass_size.view_side(),
+                config.cache_bytes,
+            )),
             config,
             source,
             scenes: Mutex::new(HashMap::new()),
+            shared_key: None,
         })
+    }
+
+    /// An observer whose scenes' assets (scene graphs, explored scenes, maps) and rendered
+    /// rings are shared with every other observer made this way over the same source and
+    /// settings, for the life of the process: the runs of a sweep's cells load and render each
+    /// scene once. Its [`Self::panorama_renders`] counts the shared cache's renders.
+    pub fn shared(config: ObservationConfig, source: SceneSource) -> Result<Self> {
+        let mut observer = Self::new(config, source)?;
+        let mut settings = observer.config.settings();
+        // The memory bound decides what is kept, not what is built.
+        settings.remove("cache_mb");
+        let source_key = format!("{:?}", observer.source);
+        let rings_key = format!("{source_key}|{}", observer.config.compass_size.view_side());
+        let mut shared = shared_caches()
+            .lock()
+            .map_err(|_| EnvError::Config("observer: the shared caches are poisoned".into()))?;
+        observer.cache = shared
+            .rings
+            .entry(rings_key)
+            .or_insert_with(|| observer.cache.clone())
+            .clone();
+        observer.shared_key = Some(format!(
+            "{source_key}|{}",
+            serde_json::Value::Object(settings)
+        ));
+        Ok(observer)
     }
 
     /// The configuration.
@@ -630,13 +698,18 @@ impl Observer {
 
     fn assets(&self, scan: &str) -> Result<Arc<SceneAssets>> {
         let poisoned = || EnvError::Config("observer: a loader thread panicked".into());
-        let slot = self
-            .scenes
-            .lock()
-            .map_err(|_| poisoned())?
-            .entry(scan.to_string())
-            .or_default()
-            .clone();
+        let slot = {
+            let mut mine = self.scenes.lock().map_err(|_| poisoned())?;
+            match (mine.get(scan), &self.shared_key) {
+                (Some(slot), _) => slot.clone(),
+                (None, None) => mine.entry(scan.to_string()).or_default().clone(),
+                (None, Some(key)) => {
+                    let slot = shared_slot(&format!("{key}|{scan}")).map_err(|_| poisoned())?;
+                    mine.insert(scan.to_string(), slot.clone());
+                    slot
+                }
+            }
+        };
         // A thread of a worker pool never waits for a slot: the load it would wait for may
         // need that very thread (the load runs parallel jobs on the pool, and a waiting worker
         // steals them), so it builds its own copy instead. Other threads (a runner's episode

@@ -437,7 +437,8 @@ pub fn observer_for(needs: &Needs, scenes: Option<&SceneSource>) -> Result<Optio
             "this policy observes the scene graph, but the run has no scenes (use the built-in houses or a dataset from spatialnav generate)".into(),
         )
     })?;
-    Ok(Some(Observer::new(needs.observation, scenes.clone())?))
+    // The runs of one process (a sweep's cells) load and render each scene once.
+    Ok(Some(Observer::shared(needs.observation, scenes.clone())?))
 }
 
 /// [`observer_for`] the world's scenes, checked against every scan of `world`: observations
