@@ -33,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::sample_episodes, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::estimate_run, m)?)?;
+    m.add_function(wrap_pyfunction!(llm::prompt_template, m)?)?;
     m.add_class::<rollout::RunStop>()?;
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_observation, m)?)?;

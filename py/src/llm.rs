@@ -324,3 +324,26 @@ pub fn policy_max_tokens(
     };
     Ok(Some(template.max_completion_tokens))
 }
+
+/// The prompt template an LLM policy runs with (the folder `template_dir` when given, else its
+/// embedded one) as a run records it: `{"template": "<policy>/<version>", "sha256": …}`;
+/// `None` for a policy that has no prompt.
+#[pyfunction]
+#[pyo3(signature = (policy, template_dir=None))]
+pub fn prompt_template(
+    py: Python<'_>,
+    policy: &str,
+    template_dir: Option<PathBuf>,
+) -> PyResult<Option<Py<PyDict>>> {
+    let template = match template_dir {
+        Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
+        None => match spatialnav_policies::PromptTemplate::embedded(policy) {
+            Some(t) => t,
+            None => return Ok(None),
+        },
+    };
+    let d = PyDict::new(py);
+    d.set_item("template", template.id())?;
+    d.set_item("sha256", &template.sha256)?;
+    Ok(Some(d.unbind()))
+}

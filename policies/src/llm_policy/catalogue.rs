@@ -17,6 +17,7 @@
 use std::path::Path;
 
 use serde::Deserialize;
+use sha2::Digest;
 use spatialnav_env::observe::observation::Observation;
 use spatialnav_env::observe::observer::ObservationConfig;
 
@@ -102,6 +103,9 @@ pub struct PromptTemplate {
     pub user: Template,
     /// The answer to an unusable reply.
     pub correction: Template,
+    /// The SHA-256 of its four files (`template.json`, then the system, user and correction
+    /// texts, each followed by a NUL): what a sweep records, so an edited prompt is seen.
+    pub sha256: String,
 }
 
 impl PromptTemplate {
@@ -271,7 +275,13 @@ impl PromptTemplate {
             .map_err(|e| err(format!("observation: {e}")))?;
         let detail = ImageDetail::from_setting(m.detail.as_deref()).map_err(err)?;
         let max_completion_tokens = checked_cap(m.max_completion_tokens.as_ref()).map_err(err)?;
+        let mut digest = sha2::Sha256::new();
+        for text in [manifest, system, user, correction] {
+            digest.update(text.as_bytes());
+            digest.update([0u8]);
+        }
         let template = Self {
+            sha256: format!("{:x}", digest.finalize()),
             system: Template::parse(system, &format!("{origin}/{}", m.system))?,
             user: Template::parse(user, &format!("{origin}/{}", m.user))?,
             correction: Template::parse(correction, &format!("{origin}/{}", m.correction))?,
