@@ -28,6 +28,7 @@ from spatialnav.rollout_setup import (
     rollout_identity,
 )
 from spatialnav.spaces import check_scenes, open_world
+from spatialnav.sweep.command import add_sweep_command
 
 DESCRIPTION = (
     "Fast, offline vision-and-language navigation: run policies on the built-in procedural "
@@ -297,7 +298,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
         policy,
         config,
         args.max_steps if continuous is None else None,
-        llm,
+        llm.model if llm else None,
         args.llm_max_tokens,
         args.fallback,
         source if continuous is not None else None,
@@ -1012,6 +1013,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("what", choices=["continuous", "discrete", "houses", "llm", "observations", "ssg"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
+
+    add_sweep_command(sub, add_command)
     return parser
 
 

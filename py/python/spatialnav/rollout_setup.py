@@ -100,13 +100,14 @@ def load_policy(spec: str, config: dict | None = None):
     return factory
 
 
-def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
+def llm_client(args: argparse.Namespace, required: bool, preview: bool = False, in_flight_of=None):
     """The LLM client of a run from the --llm-* options and the environment, checked before
     any episode starts: the endpoint answers (unless every reply may come from the cache),
     takes the key and serves the model. ``None`` when the policy asks no LLM: a registered
     policy that asks none gets no client (the options given are named in one warning, and
     nothing touches the network); a ``module:Class`` policy gets one when an option was
-    given, since it may use the run's client settings."""
+    given, since it may use the run's client settings. ``in_flight_of`` is a client whose bound
+    on requests in flight this one shares (a sweep's cells)."""
     client_options = ("llm_base_url", "llm_model", "llm_api_key_env", "cache")
     options = (*client_options[:3], "llm_timeout", "llm_max_tokens", "cache", "replay")
     given = [f"--{k.replace('_', '-')}" for k in options if getattr(args, k, None)]
@@ -151,6 +152,7 @@ def llm_client(args: argparse.Namespace, required: bool, preview: bool = False):
         max_in_flight=max(getattr(args, "concurrency", 1), 1),
         cache=cache,
         replay=replay,
+        in_flight_of=in_flight_of,
     )
     filled = cache is not None and os.path.isdir(cache) and any(os.scandir(cache))
     if not preview and not replay and not filled:
@@ -211,7 +213,7 @@ def rollout_identity(
     policy,
     config: dict,
     max_steps: int | None,
-    llm,
+    llm_model: str | None,
     llm_max_tokens: int | None,
     fallback: str,
     data_source: str | None = None,
@@ -225,7 +227,7 @@ def rollout_identity(
         "policy": policy_spec,
         "policy_config": config,
         "max_steps": max_steps,
-        "llm_model": llm.model if llm else None,
+        "llm_model": llm_model,
         "llm_max_tokens": _core.policy_max_tokens(policy, llm_max_tokens, config.get("template_dir")),
         "fallback": fallback,
     }

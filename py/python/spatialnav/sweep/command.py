@@ -1,0 +1,188 @@
+"""``spatialnav sweep SPEC.toml --out DIR``: the command, its dry run and its cost estimate.
+
+Design: the command only joins the stages: read the spec (:mod:`.spec`), resolve and check every
+cell (:mod:`.plan`), then either estimate (``--dry-run``, nothing runs or is sent) or run the
+shards (:mod:`.run`, or :mod:`.ray_backend`) and write the tables and plots from the records.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from .. import _core
+from ..rollout_setup import load_policy
+from .plan import Cell, Options, Worlds, resolve
+from .run import gather, plan_shards, run_local, sweep_record, write_json, write_outputs, write_plan
+from .spec import read_spec
+
+EXAMPLE = "spatialnav sweep examples/sweeps/components.toml --out runs/components"
+
+
+def add_sweep_command(sub, add_command) -> argparse.ArgumentParser:
+    """Adds ``sweep`` to the command line's subcommands (``add_command`` makes one as the other
+    commands are made)."""
+    p = add_command(
+        sub,
+        "sweep",
+        "run an ablation sweep from a TOML spec: cells, tables with confidence intervals, plots",
+        "Runs every cell of a sweep spec (a [base] configuration, a [grid] of values and/or "
+        "[[cells]]) through the one runner, resumably, then writes tables/<layout>.md and .csv "
+        "(95 % bootstrap intervals, paired tests against the reference cell) and plots/*.png. "
+        "The spec leaves out what the options below fill in.",
+        EXAMPLE,
+    )
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
+    p.add_argument("--out", required=True, metavar="DIR", help="the sweep's folder (a rerun resumes it)")
+    p.add_argument(
+        "--set",
+        dest="sets",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key of the spec (env=…, observe.radius=3.84, grid.observe.radius=[3.84,7.68])",
+    )
+    p.add_argument(
+        "--dry-run", action="store_true", help="print the cells and what they would send; run nothing"
+    )
+    p.add_argument("--json", action="store_true", help="with --dry-run: one JSON object")
+    p.add_argument(
+        "--ray",
+        metavar="auto|local|ADDRESS",
+        help="run the shards on Ray: auto (a running cluster), local (start one here) or an address",
+    )
+    p.add_argument("--data-dir", help="the data directory of cells that name none")
+    p.add_argument("--llm-base-url", metavar="URL", help="the endpoint of LLM cells that name none")
+    p.add_argument("--llm-model", metavar="NAME", help="the model of LLM cells that name none")
+    p.add_argument("--llm-api-key-env", metavar="VAR", help="the variable holding the key (its NAME)")
+    p.add_argument("--cache", metavar="DIR", help="the LLM response cache every cell shares")
+    p.add_argument(
+        "--concurrency",
+        type=int,
+        metavar="N",
+        help="LLM requests in flight across all cells (default: the spec's, else 16)",
+    )
+    p.set_defaults(run=cmd_sweep)
+    return p
+
+
+def estimate(cells: list[Cell]) -> list[dict[str, Any]]:
+    """What each cell is expected to send, from real rendered first prompts (nothing is sent)."""
+    worlds = Worlds()
+    rows = []
+    for cell in cells:
+        row: dict[str, Any] = {
+            "cell": cell.name,
+            "dir": cell.dirname,
+            "episodes": len(cell.instr_ids),
+            "decisions": None,
+            "requests": 0,
+            "prompt_tokens": 0,
+            "cost_usd": 0.0,
+        }
+        if cell.llm is not None:
+            if cell.continuous:
+                # The preview renders graph steps; waypoints have no reference count yet.
+                row.update(requests=None, prompt_tokens=None, cost_usd=None)
+                row["note"] = "no estimate for continuous ids yet"
+            else:
+                world, _ = worlds.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
+                client = _core.LlmClient(
+                    model=cell.llm["model"],
+                    base_url=cell.llm["base_url"],
+                    max_completion_tokens=cell.llm["max_tokens"],
+                    max_tokens=cell.llm["max_tokens"],
+                )
+                policy = load_policy(cell.policy, dict(cell.policy_config))
+                e = _core.estimate_run(
+                    world, policy, cell.instr_ids, client, cell.template_dir, cell.observation
+                )
+                row.update(
+                    decisions=e["decisions"],
+                    requests=e["requests"],
+                    prompt_tokens=e["prompt_tokens"],
+                    completion_tokens=e["completion_tokens"],
+                    visual_tokens_per_request=e["visual_tokens_per_request"],
+                    cost_usd=e["cost_usd"],
+                )
+        rows.append(row)
+    return rows
+
+
+def totals(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The sums over cells; a sum any of whose parts is unknown is None."""
+
+    def total(key: str):
+        values = [r.get(key) for r in rows]
+        return None if any(v is None for v in values) else sum(values)
+
+    return {k: total(k) for k in ("episodes", "requests", "prompt_tokens", "cost_usd")}
+
+
+def format_estimate(rows: list[dict[str, Any]]) -> str:
+    """The dry run's table."""
+    shown = lambda v, f="{:,}": "?" if v is None else f.format(v)  # noqa: E731
+    lines = [f"{'cell':<40} {'episodes':>8} {'decisions':>9} {'requests':>8} {'prompt tok':>11} {'cost':>9}"]
+    for r in rows:
+        lines.append(
+            f"{r['cell'][:40]:<40} {r['episodes']:>8} {shown(r['decisions']):>9} {shown(r['requests']):>8} "
+            f"{shown(r['prompt_tokens']):>11} {shown(r['cost_usd'], '${:.2f}'):>9}"
+        )
+    t = totals(rows)
+    lines.append(
+        f"{'total':<40} {t['episodes']:>8} {'':>9} {shown(t['requests']):>8} "
+        f"{shown(t['prompt_tokens']):>11} {shown(t['cost_usd'], '${:.2f}'):>9}"
+    )
+    lines.append(
+        "decisions: each episode's reference path (moves + STOP), capped by max_steps; one request "
+        "per decision; prompt tokens from rendered first prompts (text chars/4, images by the "
+        "tile rule); cost with completions at the cap ('?': a model with no price)"
+    )
+    return "\n".join(lines)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    spec = read_spec(args.spec, args.sets)
+    concurrency = args.concurrency or spec.settings.get("concurrency") or 16
+    options = Options(
+        llm_base_url=args.llm_base_url,
+        llm_model=args.llm_model,
+        llm_api_key_env=args.llm_api_key_env,
+        cache=args.cache,
+        concurrency=concurrency,
+        data_dir=args.data_dir,
+    )
+    cells = resolve(spec, options)
+    if args.dry_run:
+        rows = estimate(cells)
+        if args.json:
+            print(json.dumps({"cells": rows, "totals": totals(rows)}))
+        else:
+            print(format_estimate(rows))
+        return 0
+    out = Path(args.out)
+    cores = os.cpu_count() or 1
+    shards = plan_shards(cells, out, spec.settings.get("shard_episodes"), cores, ray=bool(args.ray))
+    write_plan(spec, cells, shards, out)
+    n = sum(len(c.instr_ids) for c in cells)
+    where = f"Ray ({args.ray})" if args.ray else f"{cores} cores"
+    print(
+        f"sweep: {len(cells)} cells, {n} episodes, {len(shards)} shards on {where} -> {out}", file=sys.stderr
+    )
+    if args.ray:
+        from .ray_backend import run_ray
+
+        run_ray(shards, args.ray, args.cache, concurrency)
+    else:
+        run_local(shards, args.cache, concurrency, cores)
+    results = gather(cells, shards)
+    written = write_outputs(spec, cells, results, out)
+    write_json(out / "sweep.json", sweep_record(spec, cells, shards, out, "done"))
+    print(written["md"].read_text(encoding="utf-8"))
+    print("wrote " + ", ".join(str(p) for p in written.values()), file=sys.stderr)
+    return 0
