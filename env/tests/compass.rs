@@ -158,7 +158,12 @@ fn eight_boxes_land_in_their_tiles_at_every_size() {
         push_cube(&mut mesh, at, 0.45, surface(5, k as u32 + 1, colour));
     }
     let r = Rasteriser::new(&mesh).unwrap();
-    for size in [CompassSize::S512, CompassSize::S768, CompassSize::S1024] {
+    for size in [
+        CompassSize::S512,
+        CompassSize::S768,
+        CompassSize::S1024,
+        CompassSize::S1536,
+    ] {
         let p = compass_image(&r, [0.0; 3], 0.0, size).unwrap();
         assert_eq!((p.width(), p.height()), (size.pixels(), size.pixels()));
         for (k, name) in DIRECTIONS.iter().enumerate() {
@@ -185,6 +190,7 @@ fn sizes_and_tiles() {
         (512, CompassSize::S512),
         (768, CompassSize::S768),
         (1024, CompassSize::S1024),
+        (1536, CompassSize::S1536),
     ] {
         assert_eq!(CompassSize::from_pixels(n).unwrap(), size);
         assert_eq!(CompassSize::try_from(n).unwrap(), size);

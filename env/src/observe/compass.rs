@@ -49,7 +49,7 @@ pub const GRID: [[Option<usize>; 3]; 3] = [
     [Some(5), Some(4), Some(3)],
 ];
 
-/// The side of a compass image in pixels: 512, 768 or 1024.
+/// The side of a compass image in pixels: 512, 768, 1024 or 1536.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum CompassSize {
     /// 512×512 pixels (tiles of 171, 170 and 171 pixels).
@@ -59,17 +59,21 @@ pub enum CompassSize {
     S768,
     /// 1024×1024 pixels (tiles of 341, 342 and 341 pixels).
     S1024,
+    /// 1536×1536 pixels (tiles of 512 pixels): the largest of the paper's Table 5.
+    S1536,
 }
 
 impl CompassSize {
-    /// The size of a side of `pixels` pixels; [`EnvError::Config`] unless 512, 768 or 1024.
+    /// The size of a side of `pixels` pixels; [`EnvError::Config`] unless 512, 768, 1024 or
+    /// 1536.
     pub fn from_pixels(pixels: u32) -> Result<Self> {
         match pixels {
             512 => Ok(Self::S512),
             768 => Ok(Self::S768),
             1024 => Ok(Self::S1024),
+            1536 => Ok(Self::S1536),
             _ => Err(EnvError::Config(format!(
-                "compass image: size {pixels} must be 512, 768 or 1024 pixels"
+                "compass image: size {pixels} must be 512, 768, 1024 or 1536 pixels"
             ))),
         }
     }
@@ -80,6 +84,7 @@ impl CompassSize {
             Self::S512 => 512,
             Self::S768 => 768,
             Self::S1024 => 1024,
+            Self::S1536 => 1536,
         }
     }
 
@@ -98,7 +103,7 @@ impl CompassSize {
         self.pixels().div_ceil(3)
     }
 
-    /// The scale of the direction labels of the tiles (2, 2 or 3 for 512, 768 or 1024).
+    /// The scale of the direction labels of the tiles (2, 2, 3 or 4 for 512, 768, 1024 or 1536).
     fn label_scale(self) -> u32 {
         (self.pixels() / 3 / 110).max(2)
     }
@@ -407,7 +412,7 @@ impl Stamp {
     /// a ramp of all 256 levels running along it.
     fn separators(size: CompassSize) -> Vec<Stamp> {
         let side = size.pixels() as usize;
-        let mut ramp = Pixmap::new(side as u32, side as u32).expect("a 1024² image at most");
+        let mut ramp = Pixmap::new(side as u32, side as u32).expect("a 1536² image at most");
         let mut stamps = Vec::new();
         for rect in separator_rects(size) {
             let vertical = rect.height() > rect.width();
@@ -539,11 +544,12 @@ struct Layers {
 impl Layers {
     /// The layers of `size`, drawn on first use.
     fn of(size: CompassSize) -> &'static Self {
-        static LAYERS: [OnceLock<Layers>; 3] = [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+        static LAYERS: [OnceLock<Layers>; 4] = [const { OnceLock::new() }; 4];
         let slot = match size {
             CompassSize::S512 => 0,
             CompassSize::S768 => 1,
             CompassSize::S1024 => 2,
+            CompassSize::S1536 => 3,
         };
         LAYERS[slot].get_or_init(|| Self::draw(size))
     }
@@ -551,7 +557,7 @@ impl Layers {
     /// Draws the layers of `size`.
     fn draw(size: CompassSize) -> Self {
         let side = size.pixels() as usize;
-        let mut pixmap = Pixmap::new(side as u32, side as u32).expect("a 1024² image at most");
+        let mut pixmap = Pixmap::new(side as u32, side as u32).expect("a 1536² image at most");
         let dial = Dial::centre(size);
         dial.draw_base(&mut pixmap);
         let (x0, y0, w, h) = (
@@ -1011,7 +1017,12 @@ mod tests {
 
     #[test]
     fn cached_layers_give_the_directly_drawn_image() {
-        for size in [CompassSize::S512, CompassSize::S768, CompassSize::S1024] {
+        for size in [
+            CompassSize::S512,
+            CompassSize::S768,
+            CompassSize::S1024,
+            CompassSize::S1536,
+        ] {
             // The size the views are rendered at, and smaller and larger ones (resampled).
             for (i, view_side) in [size.view_side(), 200, 400].into_iter().enumerate() {
                 let views = noise_views(view_side, i as u64);

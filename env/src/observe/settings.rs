@@ -29,7 +29,7 @@ pub const SETTINGS: [(&str, &str); 12] = [
     ("radius", "metres the map shows around the agent"),
     ("map_size", "pixels of the map's side"),
     ("heading_up", "true or false"),
-    ("compass_size", "512, 768 or 1024 pixels"),
+    ("compass_size", "512, 768, 1024 or 1536 pixels"),
     (
         "views",
         "auto, mesh or skybox (where the compass and seq views come from; auto: the mesh, else Matterport3D skyboxes)",
