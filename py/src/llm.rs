@@ -327,13 +327,15 @@ pub fn policy_max_tokens(
 
 /// The prompt template an LLM policy runs with (the folder `template_dir` when given, else its
 /// embedded one) as a run records it: `{"template": "<policy>/<version>", "sha256": …}`;
-/// `None` for a policy that has no prompt.
+/// `None` for a policy that has no prompt. With `observation` (settings), fails unless the
+/// template shows every component those settings give, as the run would fail when it starts.
 #[pyfunction]
-#[pyo3(signature = (policy, template_dir=None))]
+#[pyo3(signature = (policy, template_dir=None, observation=None))]
 pub fn prompt_template(
     py: Python<'_>,
     policy: &str,
     template_dir: Option<PathBuf>,
+    observation: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Option<Py<PyDict>>> {
     let template = match template_dir {
         Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
@@ -342,6 +344,11 @@ pub fn prompt_template(
             None => return Ok(None),
         },
     };
+    if let Some(o) = observation {
+        template
+            .with_observation(crate::observe::parse_config(py, o)?)
+            .map_err(to_py)?;
+    }
     let d = PyDict::new(py);
     d.set_item("template", template.id())?;
     d.set_item("sha256", &template.sha256)?;

@@ -214,7 +214,10 @@ def resolve_cell(spec: Spec, index: int, options: Options, worlds: Worlds) -> Ce
         "instr_ids_sha256": hashlib.sha256("\n".join(instr_ids).encode()).hexdigest(),
         "llm_base_url": llm["base_url"] if llm else None,
     }
-    prompt = _core.prompt_template(policy, template) if isinstance(policy, str) else None
+    try:
+        prompt = _core.prompt_template(policy, template, seen) if isinstance(policy, str) else None
+    except _core.SpatialNavError as e:
+        raise SpecError(f"{where}: policy {policy_spec}: {e}") from None
     if prompt is not None:
         cell_identity["prompt_sha256"] = prompt["sha256"]
     varied = {}
