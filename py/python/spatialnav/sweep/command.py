@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import _core
-from ..rollout_setup import load_policy
+from ..rollout_setup import llm_policy_names, load_policy
 from .plan import Cell, Options, Worlds, resolve
 from .run import gather, plan_shards, run_local, sweep_record, write_json, write_outputs, write_plan
-from .spec import read_spec
+from .spec import SpecError, read_spec
 
 EXAMPLE = "spatialnav sweep examples/sweeps/components.toml --out runs/components"
 
@@ -51,6 +51,11 @@ def add_sweep_command(sub, add_command) -> argparse.ArgumentParser:
         "--dry-run", action="store_true", help="print the cells and what they would send; run nothing"
     )
     p.add_argument("--json", action="store_true", help="with --dry-run: one JSON object")
+    p.add_argument(
+        "--offline",
+        action="store_true",
+        help="run only the cells whose policy asks no LLM (the others are listed and left out)",
+    )
     p.add_argument(
         "--ray",
         metavar="auto|local|ADDRESS",
@@ -146,8 +151,25 @@ def format_estimate(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def drop_llm_cells(spec) -> None:
+    """Leaves out the cells whose policy asks an LLM (``--offline``), saying which; a reference
+    left out leaves the tables without differences."""
+    asks = set(llm_policy_names())
+    dropped = [c.name for c in spec.cells if c.config.get("policy") in asks]
+    spec.cells = [c for c in spec.cells if c.config.get("policy") not in asks]
+    if not spec.cells:
+        raise SpecError(f"{spec.path}: --offline leaves no cell: every cell's policy asks an LLM")
+    if dropped:
+        print(f"sweep: --offline: {len(dropped)} LLM cells left out: {', '.join(dropped)}", file=sys.stderr)
+    if spec.settings.get("reference") in dropped:
+        print("sweep: --offline: the reference cell is left out: no differences", file=sys.stderr)
+        spec.settings.pop("reference")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     spec = read_spec(args.spec, args.sets)
+    if args.offline:
+        drop_llm_cells(spec)
     concurrency = args.concurrency or spec.settings.get("concurrency") or 16
     options = Options(
         llm_base_url=args.llm_base_url,

@@ -215,7 +215,7 @@ class Progress:
             for c in self.cells
             if sum(self._done.get(s.dir, 0) for s in self.shards if s.cell.hash == c.hash) >= len(c.instr_ids)
         }
-        if final or done_now - self.finished_cells:
+        if done_now - self.finished_cells or (final and not self.finished_cells):
             self.finished_cells |= done_now
             print(text, file=sys.stderr, flush=True)
 
