@@ -17,7 +17,16 @@ from typing import Any
 from .. import _core
 from ..rollout_setup import llm_policy_names, load_policy
 from .plan import Cell, Options, Worlds, resolve
-from .run import gather, plan_shards, run_local, sweep_record, write_json, write_outputs, write_plan
+from .run import (
+    gather,
+    make_clients,
+    plan_shards,
+    run_local,
+    sweep_record,
+    write_json,
+    write_outputs,
+    write_plan,
+)
 from .spec import SpecError, read_spec
 
 EXAMPLE = "spatialnav sweep examples/sweeps/components.toml --out runs/components"
@@ -187,6 +196,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         else:
             print(format_estimate(rows))
         return 0
+    # Every endpoint answers, takes its key and serves its model before a folder is made.
+    clients = make_clients(cells, args.cache, concurrency)
     out = Path(args.out)
     cores = os.cpu_count() or 1
     shards = plan_shards(cells, out, spec.settings.get("shard_episodes"), cores, ray=bool(args.ray))
@@ -201,7 +212,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         run_ray(shards, args.ray, args.cache, concurrency)
     else:
-        run_local(shards, args.cache, concurrency, cores)
+        run_local(shards, clients, args.cache, concurrency, cores)
     results = gather(cells, shards)
     written = write_outputs(spec, cells, results, out)
     write_json(out / "sweep.json", sweep_record(spec, cells, shards, out, "done"))

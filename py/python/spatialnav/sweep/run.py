@@ -220,16 +220,25 @@ class Progress:
             print(text, file=sys.stderr, flush=True)
 
 
-def run_local(shards: list[Shard], cache: str | None, concurrency: int, cores: int) -> None:
-    """Runs every shard on this machine; Ctrl-C stops them all (what finished stays on disk
-    and the same command resumes) and raises KeyboardInterrupt."""
-    cells = list({s.cell.hash: s.cell for s in shards}.values())
+def make_clients(cells: list[Cell], cache: str | None, concurrency: int) -> dict[str, Any]:
+    """The LLM clients of the cells that ask one, by cell hash, each checked against its
+    endpoint (before anything runs), all sharing the first one's bound on requests in flight."""
     clients: dict[str, Any] = {}
     bound = None
     for cell in cells:
         if cell.llm is not None:
             clients[cell.hash] = make_client(cell, cache, concurrency, in_flight_of=bound)
             bound = bound or clients[cell.hash]
+    return clients
+
+
+def run_local(
+    shards: list[Shard], clients: dict[str, Any], cache: str | None, concurrency: int, cores: int
+) -> None:
+    """Runs every shard on this machine with the cells' ``clients`` (:func:`make_clients`);
+    Ctrl-C stops them all (what finished stays on disk and the same command resumes) and raises
+    KeyboardInterrupt."""
+    cells = list({s.cell.hash: s.cell for s in shards}.values())
     stop = _core.RunStop()
     progress = Progress(shards, cells)
     cpu = [s for s in shards if s.cell.llm is None]
@@ -319,7 +328,9 @@ def write_outputs(spec: Spec, cells: list[Cell], results: list[CellResult], out:
 
         plot_dir = out / "plots"
         plot_dir.mkdir(exist_ok=True)
-        written["bars"] = plots.bar_chart(table, plot_dir / f"{layout}-bars.png")
+        shown = {c.name for c in table.union_columns()}
+        bars = [m for m in ("SR", "OSR", "SPL") if m in shown]
+        written["bars"] = plots.bar_chart(table, plot_dir / f"{layout}-bars.png", bars)
         for key, column in key_columns(cells).items():
             values = {json.dumps(c.varied.get(key)) for c in cells}
             numeric = all(isinstance(c.varied.get(key), (int, float)) for c in cells)
