@@ -1010,7 +1010,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Run a benchmark; each prints a table with a reference measured in the same run.",
         "spatialnav bench discrete --json",
     )
-    be.add_argument("what", choices=["continuous", "discrete", "houses", "llm", "observations", "ssg"])
+    be.add_argument("what", choices=["continuous", "discrete", "houses", "llm", "observations", "ssg", "sweep"])
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
 
