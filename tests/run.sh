@@ -17,7 +17,8 @@ if [ -n "${SPATIALNAV_DATA:-}" ] && [ -d "$SPATIALNAV_DATA" ] && [ -z "${SPATIAL
 fi
 
 echo "== install"
-python3 -m pip install --quiet --disable-pip-version-check ".[test]" ruff
+# The ray extra too: the suite checks that a sweep on a local Ray cluster gives the local tables.
+python3 -m pip install --quiet --disable-pip-version-check ".[test,ray]" ruff
 
 echo "== rust: fmt, clippy, tests"
 cargo fmt --all -- --check

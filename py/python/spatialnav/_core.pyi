@@ -46,11 +46,42 @@ def rollout(
     template_dir: str | None = None,
     waypoints: bool = False,
     observation: dict[str, Any] | str | None = None,
+    subset: list[str] | None = None,
+    progress: bool = True,
+    stop: RunStop | None = None,
 ) -> dict[str, Any]:
     """Run a policy over a world of any env family (``waypoints``: a continuous ``-Waypoint``
     id); Ctrl-C writes the finished episodes (partial) and raises KeyboardInterrupt. A Python
     policy has ``act(obs)`` and optionally ``reset(obs)``. ``observation`` replaces what the
-    policy declares; ``metrics.json`` and every episode record hold the resolved settings."""
+    policy declares; ``metrics.json`` and every episode record hold the resolved settings.
+    ``subset`` runs exactly these instr_ids; ``stop`` lets another thread stop the run."""
+
+class RunStop:
+    """A request to stop the rollouts it is given to, from any thread."""
+
+    def __init__(self) -> None: ...
+    def request(self) -> None: ...
+    def is_requested(self) -> bool: ...
+
+def sample_episodes(
+    world: World | ContinuousWorld, n: int | None = None, scans: int | None = None, seed: int = 0
+) -> list[str]:
+    """A seeded sample of the episode ids: all, or ``scans`` scans drawn first, then ``n``."""
+
+def estimate_run(
+    world: World,
+    policy: str,
+    instr_ids: list[str],
+    llm: Any,
+    template_dir: str | None = None,
+    observation: dict[str, Any] | str | None = None,
+) -> dict[str, Any]:
+    """What an LLM policy's run over these episodes is expected to send (nothing is sent)."""
+
+def prompt_template(
+    policy: str, template_dir: str | None = None, observation: dict[str, Any] | str | None = None
+) -> dict[str, str] | None:
+    """``{"template", "sha256"}`` of an LLM policy's prompt; checks it shows ``observation``."""
 
 def resolve_observation(
     base: dict[str, Any] | str | None, preset: str | None = None, overrides: list[str] = ...
