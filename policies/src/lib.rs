@@ -25,7 +25,8 @@ pub use llm::{
 };
 pub use llm_policy::{Fallback, LlmPolicy, PromptTemplate};
 pub use policy::{
-    Agent, Decision, Needs, Policy, PolicyFactory, PolicyRegistry, PolicySetup, Telemetry,
+    resolve_settings, Agent, Decision, Needs, Policy, PolicyFactory, PolicyRegistry, PolicySetup,
+    SettingKind, SettingSpec, Settings, Telemetry,
 };
 pub use room_classifier::{
     LlmRoomClassifier, RoomClassifierConfig, RoomClassifierStats, RoomPrompt,

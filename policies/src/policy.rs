@@ -6,6 +6,13 @@
 //! a [`PolicySetup`] (the shared LLM client, the fallback rule) into an [`Agent`]: the needs
 //! plus a factory that makes one policy instance per episode, so that concurrent episodes
 //! never share one.
+//!
+//! A policy's own settings (the ablation switches of `grounding`) are declared as data beside
+//! its builder ([`SettingSpec`]: key, allowed values or type, default, help). The registry
+//! checks what a run gives against the declaration and fills in the defaults before the
+//! builder reads them, so an unknown key or a bad value fails in one place, naming the policy,
+//! the key and what was expected; the resolved settings travel with the [`Agent`] into the
+//! run's identity.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -137,6 +144,8 @@ pub struct Agent {
     pub name: String,
     /// What its observations must hold.
     pub needs: Needs,
+    /// Its settings, every declared key resolved (empty for a policy that declares none).
+    pub settings: Settings,
     /// Makes one instance per episode.
     pub factory: PolicyFactory,
 }
@@ -146,6 +155,7 @@ impl std::fmt::Debug for Agent {
         f.debug_struct("Agent")
             .field("name", &self.name)
             .field("needs", &self.needs)
+            .field("settings", &self.settings)
             .finish_non_exhaustive()
     }
 }
@@ -160,6 +170,7 @@ impl Agent {
         Self {
             name: name.into(),
             needs,
+            settings: Settings::new(),
             factory: Arc::new(factory),
         }
     }
@@ -188,6 +199,114 @@ pub struct PolicySetup {
     /// an LLM policy's template must show every component it gives, or the policy does not
     /// build.
     pub observation: Option<ObservationConfig>,
+    /// The policy's own settings (`--policy-config`); the registry checks them against what
+    /// the policy declares and fills in the defaults before its builder reads them.
+    pub settings: Settings,
+}
+
+/// A policy's settings by key, as JSON values.
+pub type Settings = serde_json::Map<String, serde_json::Value>;
+
+/// What values a declared setting takes, with its default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SettingKind {
+    /// One of these words.
+    Choice {
+        /// The allowed values.
+        values: &'static [&'static str],
+        /// The default, one of `values`.
+        default: &'static str,
+    },
+    /// `true` or `false`.
+    Bool {
+        /// The default.
+        default: bool,
+    },
+}
+
+/// One setting a policy declares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SettingSpec {
+    /// The key (`--policy-config KEY=VALUE`).
+    pub key: &'static str,
+    /// What it takes, and its default.
+    pub kind: SettingKind,
+    /// One line on what it does.
+    pub help: &'static str,
+}
+
+impl SettingSpec {
+    /// The default as a JSON value.
+    pub fn default_value(&self) -> serde_json::Value {
+        match self.kind {
+            SettingKind::Choice { default, .. } => default.into(),
+            SettingKind::Bool { default } => default.into(),
+        }
+    }
+
+    /// What the setting expects, in words (`"on" or "off"`, `true or false`).
+    pub fn expected(&self) -> String {
+        match self.kind {
+            SettingKind::Choice { values, .. } => {
+                let quoted: Vec<String> = values.iter().map(|v| format!("{v:?}")).collect();
+                match quoted.split_last() {
+                    Some((last, [])) => last.clone(),
+                    Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+                    None => "nothing".into(),
+                }
+            }
+            SettingKind::Bool { .. } => "true or false".into(),
+        }
+    }
+
+    /// Whether `value` is one this setting takes.
+    pub fn accepts(&self, value: &serde_json::Value) -> bool {
+        match self.kind {
+            SettingKind::Choice { values, .. } => {
+                value.as_str().is_some_and(|v| values.contains(&v))
+            }
+            SettingKind::Bool { .. } => value.is_boolean(),
+        }
+    }
+}
+
+/// The settings of `policy` from what a run gave: every declared key, `given`'s value where it
+/// gave one, else the default. An undeclared key or a value the declaration does not allow
+/// fails, naming the policy, the key and what was expected.
+pub fn resolve_settings(
+    policy: &str,
+    declared: &[SettingSpec],
+    given: &Settings,
+) -> Result<Settings> {
+    for (key, value) in given {
+        let Some(spec) = declared.iter().find(|s| s.key == key) else {
+            let takes = if declared.is_empty() {
+                "it takes no settings".to_string()
+            } else {
+                let keys: Vec<&str> = declared.iter().map(|s| s.key).collect();
+                format!("its settings are {}", keys.join(", "))
+            };
+            return Err(PolicyError::Setting(format!(
+                "{policy}: unknown setting {key}: {takes}"
+            )));
+        };
+        if !spec.accepts(value) {
+            return Err(PolicyError::Setting(format!(
+                "{policy}: setting {key}={value}: expected {}",
+                spec.expected()
+            )));
+        }
+    }
+    Ok(declared
+        .iter()
+        .map(|s| {
+            let value = given
+                .get(s.key)
+                .cloned()
+                .unwrap_or_else(|| s.default_value());
+            (s.key.to_string(), value)
+        })
+        .collect())
 }
 
 type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
@@ -196,6 +315,8 @@ type Builder = Box<dyn Fn(&PolicySetup) -> Result<Agent> + Send + Sync>;
 struct Entry {
     description: String,
     needs_llm: bool,
+    /// The settings it declares (none for most).
+    settings: Vec<SettingSpec>,
     /// The observation it sees unless a run says otherwise.
     observation: ObservationConfig,
     build: Builder,
@@ -235,8 +356,7 @@ impl Default for PolicyRegistry {
             |_| Box::new(OraclePolicy),
         );
         r.register_simple("stop", "STOP at the start", plain, |_| Box::new(StopPolicy));
-        let grounding = Arc::new(crate::grounding::GroundingModel::default());
-        for (name, description, annotation) in [
+        for (name, description, scene_graph) in [
             (
                 "grounding",
                 "offline language grounding: plans the route over the explored scene graph (no LLM)",
@@ -248,12 +368,18 @@ impl Default for PolicyRegistry {
                 Annotation::Predicted,
             ),
         ] {
-            let model = grounding.clone();
-            r.register_simple(
-                name,
-                description,
-                crate::grounding::needs(annotation),
-                move |_| Box::new(crate::grounding::GroundingPolicy::new(model.clone())),
+            let owned = name.to_string();
+            r.entries.insert(
+                name.to_string(),
+                Entry {
+                    description: description.to_string(),
+                    needs_llm: false,
+                    settings: crate::grounding::settings::declared(scene_graph),
+                    observation: crate::grounding::needs(scene_graph).observation,
+                    build: Box::new(move |setup: &PolicySetup| {
+                        crate::grounding::agent(&owned, &setup.settings)
+                    }),
+                },
             );
         }
         for template in PromptTemplate::catalogue() {
@@ -266,6 +392,7 @@ impl Default for PolicyRegistry {
                 Entry {
                     description,
                     needs_llm: true,
+                    settings: Vec::new(),
                     observation: template.observation,
                     build: Box::new(move |setup: &PolicySetup| {
                         let template = match &setup.template_dir {
@@ -306,6 +433,7 @@ impl PolicyRegistry {
             Entry {
                 description: description.to_string(),
                 needs_llm: false,
+                settings: Vec::new(),
                 observation: needs.observation,
                 build: Box::new(move |_| {
                     let make = make.clone();
@@ -334,6 +462,34 @@ impl PolicyRegistry {
         Ok(self.entry(name)?.observation)
     }
 
+    /// The observation a policy declares under its `settings` (`grounding`'s `scene_graph`
+    /// decides which graph it sees); the settings are checked as [`PolicyRegistry::build`]
+    /// checks them.
+    pub fn observation_with(&self, name: &str, settings: &Settings) -> Result<ObservationConfig> {
+        let entry = self.entry(name)?;
+        if entry.needs_llm || settings.is_empty() {
+            resolve_settings(name, &entry.settings, settings)?;
+            return Ok(entry.observation);
+        }
+        // What the builder makes of the settings is the one answer: ask it.
+        let setup = PolicySetup {
+            settings: settings.clone(),
+            ..PolicySetup::default()
+        };
+        Ok(self.build(name, &setup)?.needs.observation)
+    }
+
+    /// The settings a policy declares, in order (empty for most policies).
+    pub fn settings(&self, name: &str) -> Result<&[SettingSpec]> {
+        Ok(&self.entry(name)?.settings)
+    }
+
+    /// A policy's settings from what a run gave, every declared key resolved (see
+    /// [`resolve_settings`]).
+    pub fn resolve_settings(&self, name: &str, given: &Settings) -> Result<Settings> {
+        resolve_settings(name, &self.entry(name)?.settings, given)
+    }
+
     fn entry(&self, name: &str) -> Result<&Entry> {
         self.entries
             .get(name)
@@ -343,8 +499,16 @@ impl PolicyRegistry {
             })
     }
 
-    /// The agent of a policy, built with `setup`.
+    /// The agent of a policy, built with `setup` (its settings checked and resolved first).
     pub fn build(&self, name: &str, setup: &PolicySetup) -> Result<Agent> {
-        (self.entry(name)?.build)(setup)
+        let entry = self.entry(name)?;
+        let settings = resolve_settings(name, &entry.settings, &setup.settings)?;
+        let setup = PolicySetup {
+            settings: settings.clone(),
+            ..setup.clone()
+        };
+        let mut agent = (entry.build)(&setup)?;
+        agent.settings = settings;
+        Ok(agent)
     }
 }

@@ -33,6 +33,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rollout::rollout, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_observation, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::policy_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::resolve_policy_settings, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::write_prompt, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_settings, m)?)?;
     m.add_function(wrap_pyfunction!(observe::observation_shapes, m)?)?;

@@ -18,7 +18,8 @@ use spatialnav_env::observe::observer::{ObservationConfig, SceneSource};
 use spatialnav_env::Action;
 use spatialnav_policies::{
     Agent, ContinuousEpisodes, Decision, Fallback, Needs, Policy, PolicyError, PolicyRegistry,
-    PolicySetup, PriceTable, RolloutConfig, RolloutResult, RolloutWorld, StopSignal, Telemetry,
+    PolicySetup, PriceTable, RolloutConfig, RolloutResult, RolloutWorld, SettingKind, Settings,
+    StopSignal, Telemetry,
 };
 
 use spatialnav_policies::llm::tally;
@@ -386,15 +387,71 @@ pub fn policy_names() -> Vec<(String, String, bool)> {
         .collect()
 }
 
+/// A registered policy's own settings (`--policy-config`), as the registry declares them:
+/// `[{"key", "values" (a choice) or "type" ("bool"), "default", "help"}]`, in order.
+#[pyfunction]
+pub fn policy_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyList>> {
+    let out = PyList::empty(py);
+    for spec in PolicyRegistry::default().settings(name).map_err(to_py)? {
+        let d = PyDict::new(py);
+        d.set_item("key", spec.key)?;
+        match spec.kind {
+            SettingKind::Choice { values, default } => {
+                d.set_item("values", values.to_vec())?;
+                d.set_item("default", default)?;
+            }
+            SettingKind::Bool { default } => {
+                d.set_item("type", "bool")?;
+                d.set_item("default", default)?;
+            }
+        }
+        d.set_item("help", spec.help)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+/// A registered policy's settings from `settings` (a dict), checked against its declaration
+/// and with every default filled in; an unknown key or a bad value raises, naming the policy,
+/// the key and what was expected.
+#[pyfunction]
+#[pyo3(signature = (name, settings=None))]
+pub fn resolve_policy_settings<'py>(
+    py: Python<'py>,
+    name: &str,
+    settings: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let given = settings_from_py(py, settings)?;
+    let resolved = PolicyRegistry::default()
+        .resolve_settings(name, &given)
+        .map_err(to_py)?;
+    py.import("json")?
+        .call_method1("loads", (serde_json::Value::Object(resolved).to_string(),))?
+        .cast_into::<PyDict>()
+        .map_err(Into::into)
+}
+
+/// A policy's settings from Python (a dict of JSON-able values; none: empty).
+fn settings_from_py(py: Python<'_>, settings: Option<&Bound<'_, PyDict>>) -> PyResult<Settings> {
+    match settings {
+        None => Ok(Settings::new()),
+        Some(d) => match json_from_py(py, d.as_any())? {
+            serde_json::Value::Object(map) => Ok(map),
+            other => Err(to_py(format!("settings: expected a dict, not {other}"))),
+        },
+    }
+}
+
 /// The observation settings a policy declares, as `{key: value}` (for a registered name or
 /// a Python policy class; `template_dir`, an LLM policy's replacement template folder, declares
-/// its own).
+/// its own; `settings`, a registered policy's own settings, may change what it sees).
 #[pyfunction]
-#[pyo3(signature = (policy, template_dir=None))]
+#[pyo3(signature = (policy, template_dir=None, settings=None))]
 pub fn policy_observation<'py>(
     py: Python<'py>,
     policy: &Bound<'py, PyAny>,
     template_dir: Option<PathBuf>,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = match policy.extract::<String>() {
         Ok(_) if template_dir.is_some() => {
@@ -404,7 +461,7 @@ pub fn policy_observation<'py>(
                 .observation
         }
         Ok(name) => PolicyRegistry::default()
-            .observation(&name)
+            .observation_with(&name, &settings_from_py(py, settings)?)
             .map_err(to_py)?,
         Err(_) => python_needs(py, policy)?.observation,
     };
@@ -419,11 +476,13 @@ pub fn policy_observation<'py>(
 /// streams `episodes.jsonl` there with a progress bar, resumes a run that stopped there before
 /// (`identity` must match), and writes `predictions.json` and `metrics.json` (plus `extra`).
 /// `template_dir` replaces an LLM policy's prompt template with a folder of the same layout.
+/// `settings` (a dict) are a registered policy's own settings (see `policy_settings`); the
+/// resolved settings are part of the run's identity.
 /// Returns `{"summary", "episodes", "planned", "resumed", "decisions", "elapsed_s", "llm"}`.
 /// Ctrl-C stops the run: the finished episodes are written, marked partial, and
 /// KeyboardInterrupt is raised.
 #[pyfunction]
-#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false, observation=None))]
+#[pyo3(signature = (world, policy, out_dir=None, episodes=None, seed=0, concurrency=1, llm=None, fallback="nearest-heading", identity=None, extra=None, template_dir=None, waypoints=false, observation=None, settings=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<'py>(
     py: Python<'py>,
@@ -440,6 +499,7 @@ pub fn rollout<'py>(
     template_dir: Option<PathBuf>,
     waypoints: bool,
     observation: Option<&Bound<'py, PyAny>>,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
@@ -480,10 +540,16 @@ pub fn rollout<'py>(
                 prices: PriceTable::default(),
                 template_dir,
                 observation,
+                settings: settings_from_py(py, settings)?,
             };
             PolicyRegistry::default()
                 .build(&name, &setup)
                 .map_err(to_py)?
+        }
+        Err(_) if settings.is_some_and(|s| !s.is_empty()) => {
+            return Err(to_py(
+                "settings are a registered policy's own: a Python policy class takes its keyword arguments",
+            ))
         }
         Err(_) => python_agent(py, policy, concurrency)?,
     };
@@ -515,6 +581,12 @@ pub fn rollout<'py>(
     let seen = serde_json::Value::Object(agent.needs.observation.settings());
     identity.insert("observation".into(), seen.clone());
     extra_json.insert("observation".into(), seen);
+    if !agent.settings.is_empty() {
+        // So are the policy's own settings, defaults included.
+        let own = serde_json::Value::Object(agent.settings.clone());
+        identity.insert("policy_settings".into(), own.clone());
+        extra_json.insert("policy_settings".into(), own);
+    }
     let continuous;
     let (run_world, scenes): (&dyn RolloutWorld, Option<SceneSource>) = match &family {
         Family::Graph {

@@ -18,11 +18,17 @@
 //!
 //! It re-plans from where it stands if a move it planned is not offered. On a scan without
 //! object knowledge it plans from the graph and the instruction alone.
+//!
+//! Its parts can be switched off one by one for ablations ([`settings`]): the instruction
+//! (then it plans with the route model's instruction-free prior and no evidence), the route
+//! model (its length features alone, or none), each evidence term, and which scene graph it
+//! plans over.
 
 pub mod evidence;
 pub mod lexicon;
 pub mod plan;
 pub mod route_model;
+pub mod settings;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -33,12 +39,13 @@ use spatialnav_env::observe::observer::{Annotation, ObservationConfig};
 use spatialnav_env::{Action, Task};
 
 use crate::error::{PolicyError, Result};
-use crate::policy::{Decision, Needs, Policy};
+use crate::policy::{Agent, Decision, Needs, Policy, Settings};
 
 use evidence::{monotone_alignment, term, HitRates, SceneIndex};
 use lexicon::{Label, Lexicon};
 use plan::Plan;
 use route_model::{RouteFacts, RouteModel};
+use settings::GroundingSettings;
 
 /// Candidate goals lie within this path length of the start (m).
 pub const MAX_GOAL_DISTANCE: f64 = 40.0;
@@ -62,24 +69,32 @@ pub fn needs(scene_graph: Annotation) -> Needs {
     }
 }
 
-/// The model shared by every episode: the lexicon, the route weights, the hit rates and the
-/// scans read so far.
+/// The agent of grounding policy `name` under its resolved `settings` (see
+/// [`settings::SETTINGS`]): it sees the scene graph the settings name, and every episode
+/// shares one model.
+pub fn agent(name: &str, settings: &Settings) -> Result<Agent> {
+    let settings = GroundingSettings::read(name, settings)?;
+    let model = Arc::new(GroundingModel::new(settings));
+    Ok(Agent::new(name, needs(settings.scene_graph), move |_| {
+        Ok(Box::new(GroundingPolicy::new(model.clone())) as Box<dyn Policy>)
+    }))
+}
+
+/// The model shared by every episode: the lexicon, the route weights, the hit rates, the
+/// switches of its settings and the scans read so far.
 #[derive(Debug)]
 pub struct GroundingModel {
     lexicon: &'static Lexicon,
     routes: &'static RouteModel,
     rates: HitRates,
+    settings: GroundingSettings,
     scenes: Mutex<HashMap<usize, Arc<SceneIndex>>>,
 }
 
 impl Default for GroundingModel {
+    /// The model with its default settings (the policy as it always ran).
     fn default() -> Self {
-        Self {
-            lexicon: Lexicon::embedded(),
-            routes: RouteModel::embedded(),
-            rates: HitRates::default(),
-            scenes: Mutex::default(),
-        }
+        Self::new(GroundingSettings::default())
     }
 }
 
@@ -99,6 +114,22 @@ pub struct Choice {
 }
 
 impl GroundingModel {
+    /// The embedded model with the switches of `settings`.
+    pub fn new(settings: GroundingSettings) -> Self {
+        Self {
+            lexicon: Lexicon::embedded(),
+            routes: RouteModel::embedded(),
+            rates: HitRates::default(),
+            settings,
+            scenes: Mutex::default(),
+        }
+    }
+
+    /// The switches it plans with.
+    pub fn settings(&self) -> &GroundingSettings {
+        &self.settings
+    }
+
     fn scene(&self, explored: &Arc<ExploredScene>) -> Arc<SceneIndex> {
         let key = Arc::as_ptr(explored) as usize;
         let mut scenes = self.scenes.lock().unwrap_or_else(|e| e.into_inner());
@@ -120,7 +151,11 @@ impl GroundingModel {
         let scene = self.scene(explored);
         let graph = &explored.graph;
         let lx = self.lexicon;
-        let plan = Plan::read(lx, instruction);
+        let reads = self.settings.instruction;
+        // Without the instruction the plan is empty: no landmark, target, room or level, so no
+        // evidence term fires, and the route model scores with its instruction-free prior.
+        let plan = Plan::read(lx, if reads { instruction } else { "" });
+        let read = reads.then_some(&plan);
         let goals: Vec<usize> = (0..graph.len())
             .filter(|&v| v != start && graph.shortest_distance(start, v) <= MAX_GOAL_DISTANCE)
             .collect();
@@ -135,9 +170,7 @@ impl GroundingModel {
                     .unwrap_or_else(|| vec![start, v])
             })
             .collect();
-        let prior = self
-            .routes
-            .length_prior((task == Task::R2r).then_some(&plan));
+        let prior = self.routes.length_prior(read.filter(|_| task == Task::R2r));
         let mut score: Vec<f64> = goals
             .iter()
             .zip(&paths)
@@ -151,13 +184,14 @@ impl GroundingModel {
                         degree: graph.neighbours(v).len(),
                     },
                     heading,
-                    Some(&plan),
+                    read,
                     prior,
+                    self.settings.route_model,
                 )
             })
             .collect();
         let objects = explored.has_objects;
-        if objects {
+        if objects && reads {
             let terms = match task {
                 Task::R2r => self.r2r_terms(&scene, &plan, &goals, &paths),
                 Task::Reverie => self.reverie_terms(&scene, &plan, &goals),
@@ -215,9 +249,10 @@ impl GroundingModel {
     ) -> Vec<Vec<f64>> {
         let lx = self.lexicon;
         let rates = &self.rates;
+        let on = self.settings.terms;
         let mut out = Vec::new();
         let target = plan.target_label();
-        if let Some(Label::Object(c)) = target {
+        if let Some(Label::Object(c)) = target.filter(|_| on.target) {
             let xs: Vec<f64> = goals
                 .iter()
                 .map(|&v| scene.object_match(lx, v, c))
@@ -228,7 +263,10 @@ impl GroundingModel {
             Some(Label::Room(r)) => Some(r.clone()),
             _ => None,
         });
-        if let Some(r) = room.and_then(|r| lx.room_index(&r)) {
+        if let Some(r) = room
+            .filter(|_| on.goal_room)
+            .and_then(|r| lx.room_index(&r))
+        {
             let xs: Vec<f64> = goals
                 .iter()
                 .map(|&v| scene.room_match(v, r, false))
@@ -242,7 +280,7 @@ impl GroundingModel {
             .filter(|m| Some(m.start) != target_start)
             .map(|m| &m.label)
             .collect();
-        if !landmarks.is_empty() {
+        if on.landmarks && !landmarks.is_empty() {
             let mut memo: HashMap<(usize, usize), f64> = HashMap::new();
             let mut at = |m: usize, node: usize| -> f64 {
                 *memo.entry((m, node)).or_insert_with(|| match landmarks[m] {
@@ -264,7 +302,11 @@ impl GroundingModel {
             out.push(term(&xs, rates.landmarks));
         }
         // Counted landmarks ("past the second door"): at least that many along the way.
-        for m in plan.landmarks.iter().filter(|m| m.count.is_some()) {
+        for m in plan
+            .landmarks
+            .iter()
+            .filter(|m| on.counts && m.count.is_some())
+        {
             let (Label::Object(c), Some(k)) = (&m.label, m.count) else {
                 continue;
             };
@@ -280,7 +322,9 @@ impl GroundingModel {
 
     /// The goal is on the level the instruction names ("to the first floor", "level 2").
     fn level_term(&self, scene: &SceneIndex, plan: &Plan, goals: &[usize]) -> Option<Vec<f64>> {
-        let level = plan.level.filter(|_| scene.floors > 1)?;
+        let level = plan
+            .level
+            .filter(|_| self.settings.terms.level && scene.floors > 1)?;
         let want = if level < 0 {
             scene.floors - 1
         } else {
@@ -296,15 +340,21 @@ impl GroundingModel {
     fn reverie_terms(&self, scene: &SceneIndex, plan: &Plan, goals: &[usize]) -> Vec<Vec<f64>> {
         let lx = self.lexicon;
         let rates = &self.rates;
+        let on = self.settings.terms;
         let mut out = Vec::new();
-        if let Some(c) = plan.object_concept() {
+        if let Some(c) = plan.object_concept().filter(|_| on.object) {
             let xs: Vec<f64> = goals
                 .iter()
                 .map(|&v| scene.object_match(lx, v, c))
                 .collect();
             out.push(term(&xs, rates.object));
         }
-        if let Some(r) = plan.object_room.as_deref().and_then(|r| lx.room_index(r)) {
+        if let Some(r) = plan
+            .object_room
+            .as_deref()
+            .filter(|_| on.object_room)
+            .and_then(|r| lx.room_index(r))
+        {
             let xs: Vec<f64> = goals
                 .iter()
                 .map(|&v| scene.room_match(v, r, false))
@@ -324,7 +374,7 @@ impl GroundingModel {
                 _ => None,
             })
             .collect();
-        if !anchors.is_empty() {
+        if on.anchors && !anchors.is_empty() {
             let xs: Vec<f64> = goals
                 .iter()
                 .map(|&v| {

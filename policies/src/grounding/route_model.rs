@@ -6,6 +6,9 @@
 //!
 //! The features are named here, once; the weights file must list the same names in the same
 //! order, so a file fitted for another feature set fails to load instead of scoring nonsense.
+//!
+//! An ablation scores with part of the model ([`RouteScore`]): the length features alone (with
+//! their weights as fitted jointly with the rest, not refitted), or nothing at all.
 
 use serde::Deserialize;
 
@@ -30,6 +33,21 @@ const FLOOR_CHANGE: f64 = 1.0;
 const DIRECTIONS: [char; 5] = ['L', 'R', 'A', 'S', 'N'];
 const STAIRS: [&str; 4] = ["up", "down", "any", "none"];
 const CHANGES: [&str; 3] = ["up", "down", "same"];
+
+/// The first features, `r2`, `r` and `logd`: the path length against the length prior.
+pub const LENGTH_FEATURES: usize = 3;
+
+/// How much of the route model scores a candidate route (the `route_model` setting).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RouteScore {
+    /// Every feature with its fitted weight (the policy as it always ran).
+    Fitted,
+    /// Only the [`LENGTH_FEATURES`]: how the path's length fits the length prior; no hops,
+    /// first direction, turns, stairs, straightness or degree.
+    Length,
+    /// No route score: every goal scores 0 before the evidence.
+    Off,
+}
 
 /// The feature names, in the order of the weights.
 pub fn feature_names() -> Vec<String> {
@@ -186,15 +204,22 @@ impl RouteModel {
     }
 
     /// The score of one candidate route under `plan` (`None`: an instruction-free prior; the
-    /// plan's length prior is given separately, see [`RouteModel::length_prior`]).
+    /// plan's length prior is given separately, see [`RouteModel::length_prior`]), with the
+    /// features `kind` keeps.
     pub fn score(
         &self,
         route: &RouteFacts,
         heading: f64,
         plan: Option<&Plan>,
         prior: (f64, f64),
+        kind: RouteScore,
     ) -> f64 {
         let names_len = self.weights.len();
+        let used = match kind {
+            RouteScore::Fitted => names_len,
+            RouteScore::Length => LENGTH_FEATURES,
+            RouteScore::Off => return 0.0,
+        };
         let mut x = vec![0.0; names_len];
         let d = route.length.max(1e-6);
         let r = (d.ln() - prior.0) / prior.1;
@@ -237,7 +262,12 @@ impl RouteModel {
         let straight = spatialnav_scenes::distance(&start, &goal) / d;
         x[names_len - 2] = straight;
         x[names_len - 1] = (route.degree as f64 + 1.0).ln();
-        x.iter().zip(&self.weights).map(|(a, b)| a * b).sum()
+        // The same products summed in the same order, so `Fitted` scores as it always did.
+        x.iter()
+            .zip(&self.weights)
+            .take(used)
+            .map(|(a, b)| a * b)
+            .sum()
     }
 }
 
@@ -253,5 +283,24 @@ mod tests {
         let shape = PathShape::of(&[[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]], 0.0);
         assert_eq!(shape.turns, ['R']);
         assert!(RouteModel::parse(r#"{"features": ["x"], "w": [1.0], "length": {"w": [], "sigma": 1, "mu0": 0, "sigma0": 1}}"#).is_err());
+    }
+
+    #[test]
+    fn the_variants_keep_the_length_features_or_nothing() {
+        let m = RouteModel::embedded();
+        let positions = [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [2.0, 2.0, 0.0]];
+        let route = RouteFacts {
+            positions: &positions,
+            length: 4.0,
+            degree: 3,
+        };
+        let prior = m.length_prior(None);
+        let score = |kind| m.score(&route, 0.0, None, prior, kind);
+        assert_eq!(score(RouteScore::Off), 0.0);
+        let r = (4f64.ln() - prior.0) / prior.1;
+        let length = r * r * m.weights[0] + r * m.weights[1] + 4f64.ln() * m.weights[2];
+        assert!((score(RouteScore::Length) - length).abs() < 1e-12);
+        // The hops, the turn and the degree count in the fitted score only.
+        assert!((score(RouteScore::Fitted) - length).abs() > 1e-6);
     }
 }

@@ -46,11 +46,14 @@ def rollout(
     template_dir: str | None = None,
     waypoints: bool = False,
     observation: dict[str, Any] | str | None = None,
+    settings: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run a policy over a world of any env family (``waypoints``: a continuous ``-Waypoint``
     id); Ctrl-C writes the finished episodes (partial) and raises KeyboardInterrupt. A Python
     policy has ``act(obs)`` and optionally ``reset(obs)``. ``observation`` replaces what the
-    policy declares; ``metrics.json`` and every episode record hold the resolved settings."""
+    policy declares; ``metrics.json`` and every episode record hold the resolved settings.
+    ``settings`` are a registered policy's own (see ``policy_settings``); resolved, they are
+    part of the run's identity and of ``metrics.json`` (``policy_settings``)."""
 
 def resolve_observation(
     base: dict[str, Any] | str | None, preset: str | None = None, overrides: list[str] = ...
@@ -66,7 +69,20 @@ def observation_presets() -> list[tuple[str, str]]:
 def metric_names(task: str) -> list[tuple[str, str]]:
     """The summary metrics of a task in report order, each with its unit (``m``, ``%`` or ``""``)."""
 
-def policy_names() -> list[tuple[str, str]]: ...
+def policy_names() -> list[tuple[str, str, bool]]: ...
+def policy_settings(name: str) -> list[dict[str, Any]]:
+    """A registered policy's own settings in order: ``{"key", "values"}`` (a choice) or
+    ``{"key", "type": "bool"}``, each with ``"default"`` and ``"help"``; empty for most."""
+
+def resolve_policy_settings(name: str, settings: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``settings`` checked against what policy ``name`` declares, every default filled in;
+    an unknown key or a bad value raises SpatialNavError naming the policy, the key and what
+    was expected."""
+
+def policy_observation(
+    policy: str | Any, template_dir: str | None = None, settings: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The observation settings a policy declares (under its own ``settings``)."""
 def policy_max_tokens(
     policy: str | Any, override_cap: int | None = None, template_dir: str | None = None
 ) -> int | None:

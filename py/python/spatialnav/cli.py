@@ -221,11 +221,22 @@ def llm_policy_names() -> list[str]:
     return [name for name, _, needs_llm in _core.policy_names() if needs_llm]
 
 
+def own_settings(policy, config: dict) -> dict | None:
+    """The part of ``--policy-config`` that is a registered policy's own settings (all of it
+    but an LLM policy's ``template_dir``); None for a Python class, whose config is its keyword
+    arguments."""
+    if not isinstance(policy, str):
+        return None
+    return {k: v for k, v in config.items() if k != "template_dir" or policy not in llm_policy_names()}
+
+
 def load_policy(spec: str, config: dict | None = None):
     """A registered policy name, or for ``module:Class`` the Python class (with ``config`` bound
     as its keyword arguments), which the runner calls once per episode. Modules are imported as
     ``python -m`` does: the current directory first, then ``sys.path``. A Python policy has
-    ``act(obs)`` and optionally ``reset(obs)``, ``observation`` and ``privileged``."""
+    ``act(obs)`` and optionally ``reset(obs)``, ``observation`` and ``privileged``. A registered
+    policy's ``config`` is its own settings (checked by Rust, see ``spatialnav policies``) and,
+    for an LLM policy, ``template_dir``."""
     config = config or {}
     if ":" not in spec:
         known = [name for name, _, _ in _core.policy_names()]
@@ -233,9 +244,14 @@ def load_policy(spec: str, config: dict | None = None):
             raise _core.SpatialNavError(
                 f"unknown policy {spec!r}: known policies are {', '.join(known)}, or module:Class"
             )
+        if _core.policy_settings(spec):
+            try:
+                _core.resolve_policy_settings(spec, own_settings(spec, config))
+            except _core.SpatialNavError as e:
+                raise _core.SpatialNavError(f"--policy-config: {e}") from None
         allowed = {"template_dir"} if spec in llm_policy_names() else set()
         unknown = sorted(set(config) - allowed)
-        if unknown:
+        if unknown and not _core.policy_settings(spec):
             takes = "takes only template_dir=DIR" if allowed else "takes no --policy-config"
             raise _core.SpatialNavError(
                 f"--policy {spec} {takes} (got {', '.join(unknown)}); "
@@ -461,7 +477,10 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             print(f"spatialnav: warning: {note}", file=sys.stderr)
         task, split, source = continuous["task"], world.split, world.data_source
     template_dir = config.get("template_dir") if isinstance(policy, str) else None
-    observation, observe_given = run_observation(args, policy, template_dir=template_dir)
+    settings = own_settings(policy, config)
+    # A policy's own settings may change what it sees (grounding's scene_graph).
+    declared = _core.policy_observation(policy, template_dir, settings) if settings else None
+    observation, observe_given = run_observation(args, policy, declared, template_dir=template_dir)
     if continuous is None:
         world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
         if observation_is_needed(observation):
@@ -497,6 +516,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             config.get("template_dir") if isinstance(policy, str) else None,
             bool(continuous and continuous["waypoints"]),
             observation if observe_given else None,
+            settings=settings or None,
         )
     if args.json:
         summary = summary_json(result["summary"], task)
@@ -871,6 +891,11 @@ def cmd_policies(_args: argparse.Namespace) -> int:
     width = max(len(name) for name, _, _ in policies)
     for name, description, needs_llm in policies:
         print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}")
+        # Its own settings (--policy-config KEY=VALUE), as Rust declares them.
+        for setting in _core.policy_settings(name):
+            values = "|".join(setting["values"]) if "values" in setting else "true|false"
+            default = json.dumps(setting["default"]).strip('"')
+            print(f"{'':<{width}}       {setting['key']}={values} (default {default}): {setting['help']}")
     return 0
 
 
