@@ -138,16 +138,21 @@ def test_the_settings_are_listed_by_core_and_by_spatialnav_policies(capsys):
     assert _core.resolve_policy_settings("grounding")["instruction"] == "on"
     assert main(["policies"]) == 0
     out = capsys.readouterr().out
-    assert "instruction=on|off (default on)" in out
-    assert "route_model=fitted|length|off (default fitted)" in out
-    assert "scene_graph=gt|predicted (default predicted)" in out
+    line = {row.split()[0]: row for row in out.splitlines()}
+    assert (
+        "--policy-config scene_graph=gt|predicted instruction=on|off route_model=fitted|length|off"
+        in line["grounding"]
+    )
+    assert "target=true|false" in line["grounding"] and "anchors=true|false" in line["grounding"]
+    assert "scene_graph=predicted|gt" in line["grounding-predicted"]
+    assert "--policy-config" not in line["oracle"]
 
 
 @pytest.mark.parametrize(
     ("config", "message"),
     [
         (["instruction=maybe"], 'grounding: setting instruction="maybe": expected "on" or "off"'),
-        (["route_model=refit"], 'grounding: setting route_model="refit": expected "fitted", "length" or "off"'),
+        (["route_model=refit"], 'setting route_model="refit": expected "fitted", "length" or "off"'),
         (["target=no"], 'grounding: setting target="no": expected true or false'),
         (["speed=2"], "grounding: unknown setting speed: its settings are scene_graph, instruction,"),
         (["template_dir=/tmp"], "grounding: unknown setting template_dir"),
@@ -204,14 +209,16 @@ def test_scene_graph_predicted_is_grounding_predicted(tmp_path):
         )
     assert walked(runs["named"]) == walked(runs["set"])
     assert walked(runs["named"]) != walked(runs["gt"])
-    assert _core.policy_observation("grounding", None, {"scene_graph": "predicted"})["scene_graph"] == "predicted"
+    seen = _core.policy_observation("grounding", None, {"scene_graph": "predicted"})
+    assert seen["scene_graph"] == "predicted"
 
 
 def test_scene_graph_predicted_fails_on_real_scans_as_grounding_predicted_does(data_dir, tmp_path, capsys):
     argv = ["rollout", "--env", "SpatialNav/R2R-v0", "--split", "val_unseen", "--data-dir", str(data_dir)]
     argv += ["--episodes", "2"]
     errors = []
-    for n, policy in enumerate([["grounding-predicted"], ["grounding", "--policy-config", "scene_graph=predicted"]]):
+    asked = [["grounding-predicted"], ["grounding", "--policy-config", "scene_graph=predicted"]]
+    for n, policy in enumerate(asked):
         assert main([*argv, "--out", str(tmp_path / str(n)), "--policy", *policy]) != 0
         errors.append(capsys.readouterr().err)
     assert "no point cloud" in errors[0]

@@ -83,6 +83,7 @@ def policy_observation(
     policy: str | Any, template_dir: str | None = None, settings: dict[str, Any] | None = None
 ) -> dict[str, Any]:
     """The observation settings a policy declares (under its own ``settings``)."""
+
 def policy_max_tokens(
     policy: str | Any, override_cap: int | None = None, template_dir: str | None = None
 ) -> int | None:

@@ -890,13 +890,19 @@ def cmd_policies(_args: argparse.Namespace) -> int:
     # As wide as the longest name, so that every description starts in one column.
     width = max(len(name) for name, _, _ in policies)
     for name, description, needs_llm in policies:
-        print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}")
-        # Its own settings (--policy-config KEY=VALUE), as Rust declares them.
-        for setting in _core.policy_settings(name):
-            values = "|".join(setting["values"]) if "values" in setting else "true|false"
-            default = json.dumps(setting["default"]).strip('"')
-            print(f"{'':<{width}}       {setting['key']}={values} (default {default}): {setting['help']}")
+        # Its own settings (--policy-config KEY=VALUE), as Rust declares them, default first;
+        # one line a policy, so that the list stays a table (the README says what each does).
+        settings = [f"{s['key']}={'|'.join(ordered_values(s))}" for s in _core.policy_settings(name)]
+        takes = f"; --policy-config {' '.join(settings)}" if settings else ""
+        print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}{takes}")
     return 0
+
+
+def ordered_values(setting: dict) -> list[str]:
+    """A declared setting's values in words, its default first."""
+    values = setting.get("values") or ["true", "false"]
+    default = json.dumps(setting["default"]).strip('"')
+    return [default, *(v for v in values if v != default)]
 
 
 #: The packages the benchmarks' references need, all in the ``bench`` extra.
