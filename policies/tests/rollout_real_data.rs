@@ -27,6 +27,7 @@ fn run(
         seed: 11,
         concurrency: threads,
         scenes: None,
+        ..RolloutConfig::default()
     };
     rollout(world, &agent, &config, &|_| {}, &StopSignal::default()).unwrap()
 }
@@ -124,6 +125,7 @@ fn grounding_plans_over_the_real_scans() {
             seed: 5,
             concurrency: 2,
             scenes: Some(SceneSource::Dataset(dir)),
+            ..RolloutConfig::default()
         };
         let r = rollout(w.as_ref(), &agent, &config, &|_| {}, &StopSignal::default()).unwrap();
         println!("{} grounding on 400 episodes: {:?}", task.name(), r.summary);

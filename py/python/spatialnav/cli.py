@@ -24,6 +24,7 @@ from spatialnav.rollout_setup import (
     load_policy,
     observation_is_needed,
     open_env_world,
+    own_settings,
     reads_observations,
     rollout_identity,
 )
@@ -285,7 +286,10 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             print(f"spatialnav: warning: {note}", file=sys.stderr)
         task, split, source = continuous["task"], world.split, world.data_source
     template_dir = config.get("template_dir") if isinstance(policy, str) else None
-    observation, observe_given = run_observation(args, policy, template_dir=template_dir)
+    settings = own_settings(policy, config)
+    # A policy's own settings may change what it sees (grounding's scene_graph).
+    declared = _core.policy_observation(policy, template_dir, settings) if settings else None
+    observation, observe_given = run_observation(args, policy, declared, template_dir=template_dir)
     if continuous is None:
         world, task = open_env_world(args.env, args.split, args.data_dir, args.max_steps)
         if observation_is_needed(observation):
@@ -318,6 +322,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
             config.get("template_dir") if isinstance(policy, str) else None,
             bool(continuous and continuous["waypoints"]),
             observation if observe_given else None,
+            settings=settings or None,
         )
     if args.json:
         summary = summary_json(result["summary"], task)
@@ -691,8 +696,19 @@ def cmd_policies(_args: argparse.Namespace) -> int:
     # As wide as the longest name, so that every description starts in one column.
     width = max(len(name) for name, _, _ in policies)
     for name, description, needs_llm in policies:
-        print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}")
+        # Its own settings (--policy-config KEY=VALUE), as Rust declares them, default first;
+        # one line a policy, so that the list stays a table (the README says what each does).
+        settings = [f"{s['key']}={'|'.join(ordered_values(s))}" for s in _core.policy_settings(name)]
+        takes = f"; --policy-config {' '.join(settings)}" if settings else ""
+        print(f"{name:<{width}}  {'LLM' if needs_llm else '   '}  {description}{takes}")
     return 0
+
+
+def ordered_values(setting: dict) -> list[str]:
+    """A declared setting's values in words, its default first."""
+    values = setting.get("values") or ["true", "false"]
+    default = json.dumps(setting["default"]).strip('"')
+    return [default, *(v for v in values if v != default)]
 
 
 #: The packages the benchmarks' references need, all in the ``bench`` extra.
@@ -1010,7 +1026,8 @@ def build_parser() -> argparse.ArgumentParser:
         "Run a benchmark; each prints a table with a reference measured in the same run.",
         "spatialnav bench discrete --json",
     )
-    be.add_argument("what", choices=["continuous", "discrete", "houses", "llm", "observations", "ssg", "sweep"])
+    benches = ["continuous", "discrete", "houses", "llm", "observations", "ssg", "sweep"]
+    be.add_argument("what", choices=benches)
     be.add_argument("rest", nargs=argparse.REMAINDER, help="the benchmark's own options (--json, …)")
     be.set_defaults(run=cmd_bench)
 

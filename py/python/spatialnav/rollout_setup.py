@@ -41,11 +41,22 @@ def llm_policy_names() -> list[str]:
     return [name for name, _, needs_llm in _core.policy_names() if needs_llm]
 
 
+def own_settings(policy, config: dict) -> dict | None:
+    """The part of ``--policy-config`` that is a registered policy's own settings (all of it
+    but an LLM policy's ``template_dir``); None for a Python class, whose config is its keyword
+    arguments."""
+    if not isinstance(policy, str):
+        return None
+    return {k: v for k, v in config.items() if k != "template_dir" or policy not in llm_policy_names()}
+
+
 def load_policy(spec: str, config: dict | None = None):
     """A registered policy name, or for ``module:Class`` the Python class (with ``config`` bound
     as its keyword arguments), which the runner calls once per episode. Modules are imported as
     ``python -m`` does: the current directory first, then ``sys.path``. A Python policy has
-    ``act(obs)`` and optionally ``reset(obs)``, ``observation`` and ``privileged``."""
+    ``act(obs)`` and optionally ``reset(obs)``, ``observation`` and ``privileged``. A registered
+    policy's ``config`` is its own settings (checked by Rust, see ``spatialnav policies``) and,
+    for an LLM policy, ``template_dir``."""
     config = config or {}
     if ":" not in spec:
         known = [name for name, _, _ in _core.policy_names()]
@@ -53,9 +64,14 @@ def load_policy(spec: str, config: dict | None = None):
             raise _core.SpatialNavError(
                 f"unknown policy {spec!r}: known policies are {', '.join(known)}, or module:Class"
             )
+        if _core.policy_settings(spec):
+            try:
+                _core.resolve_policy_settings(spec, own_settings(spec, config))
+            except _core.SpatialNavError as e:
+                raise _core.SpatialNavError(f"--policy-config: {e}") from None
         allowed = {"template_dir"} if spec in llm_policy_names() else set()
         unknown = sorted(set(config) - allowed)
-        if unknown:
+        if unknown and not _core.policy_settings(spec):
             takes = "takes only template_dir=DIR" if allowed else "takes no --policy-config"
             raise _core.SpatialNavError(
                 f"--policy {spec} {takes} (got {', '.join(unknown)}); "
