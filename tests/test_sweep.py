@@ -477,3 +477,21 @@ def test_the_llm_only_specs_run_through_a_loopback_endpoint(name, tmp_path):
         assert float(rows["8 views of 256 px"]["visual_tokens"]) > float(
             rows["compass 1024"]["visual_tokens"]
         )
+
+
+def test_the_real_data_component_spec_matches_rollout(data_dir, r2r_world, tmp_path):
+    out = tmp_path / "gc"
+    spec = EXAMPLES / "grounding-components-r2r.toml"
+    assert sweep(spec, "--out", out, "--data-dir", data_dir) == 0
+    rows = {r["cell"]: r for r in read_csv(out / "tables" / "components.csv")}
+    full, prior = rows["grounding"], rows["prior (instruction off)"]
+    assert full["n"] == prior["n"] == "2349"
+    assert prior["instruction"] == "off" and full["instruction"] == "on"
+    for row in (full, prior):
+        assert float(row["SR_lo"]) < float(row["SR"]) < float(row["SR_hi"])
+    assert float(prior["SR_hi"]) < float(full["SR_lo"]), "the instruction adds more than noise"
+    assert float(prior["p_SR"]) < 0.001 and float(prior["delta_SR"]) < 0
+    for row, settings in ((full, None), (prior, {"instruction": "off"})):
+        direct = _core.rollout(r2r_world, "grounding", None, None, 0, 2, settings=settings)
+        assert float(row["SR"]) == pytest.approx(100 * direct["summary"]["SR"], abs=0.005)
+        assert float(row["NE"]) == pytest.approx(direct["summary"]["NE"], abs=0.005)

@@ -28,6 +28,7 @@ from ..rollout_setup import (
     llm_policy_names,
     load_policy,
     open_env_world,
+    own_settings,
     reads_observations,
     rollout_identity,
 )
@@ -169,7 +170,12 @@ def resolve_cell(spec: Spec, index: int, options: Options, worlds: Worlds) -> Ce
         raise SpecError(f"{where}: {e}") from None
     continuous = env in CONTINUOUS_ENV_IDS
     template = config.get("template_dir") if isinstance(policy, str) else None
-    declared = _core.policy_observation(policy, template)
+    settings = own_settings(policy, config) or None
+    # A policy's own settings may change what it sees (grounding's scene_graph).
+    declared = _core.policy_observation(policy, template, settings)
+    resolved_settings = {}
+    if isinstance(policy, str):
+        resolved_settings = _core.resolve_policy_settings(policy_spec, settings)
     observation = None
     if group["observe"] or c.get("observe_preset"):
         if not reads_observations(policy):
@@ -224,6 +230,8 @@ def resolve_cell(spec: Spec, index: int, options: Options, worlds: Worlds) -> Ce
     for key in cs.varied:
         if key.startswith("observe."):
             varied[key] = seen.get(key.split(".", 1)[1])
+        elif key.startswith("policy_config.") and key.split(".", 1)[1] in resolved_settings:
+            varied[key] = resolved_settings[key.split(".", 1)[1]]
         elif key == "split":
             varied[key] = world.split
         else:

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import _core
-from ..rollout_setup import llm_client, load_policy
+from ..rollout_setup import llm_client, load_policy, own_settings
 from .plan import Cell, Options, Worlds, canonical
 from .spec import Spec
 from .tables import CellResult, build_table, to_csv, to_markdown
@@ -133,6 +133,7 @@ def run_shard(shard: Shard, cache: str | None, concurrency: int, client=None, st
         subset=shard.instr_ids,
         progress=False,
         stop=stop,
+        settings=own_settings(policy, dict(cell.policy_config)) or None,
     )
     return {"episodes": result["episodes"], "elapsed_s": result["elapsed_s"], "llm": result["llm"]}
 

@@ -390,6 +390,9 @@ def to_csv(table: Table) -> str:
 
 
 def _key_text(value: object) -> str:
+    if value is None:
+        # A key the cell's policy does not have (random has no instruction setting).
+        return ""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (str, int, float)):
@@ -435,7 +438,7 @@ def to_markdown(table: Table) -> str:
                 head.append(f"Δ{c.name}")
         lines += ["", f"### {task}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in rows:
-            cells = [r.cell, *(_key_text(r.keys[k]) if k in r.keys else "" for k in keys), str(r.n)]
+            cells = [r.cell, *((_key_text(r.keys[k]) if k in r.keys else "") or "–" for k in keys), str(r.n)]
             for c in columns:
                 st = r.stats[c.name]
                 cells.append(f"{_shown(st.value, c)} [{_shown(st.lo, c)}, {_shown(st.hi, c)}]")
