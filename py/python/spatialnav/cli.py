@@ -3,22 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
 import json
 import os
 import pathlib
 import select
 import shutil
-import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 
 from spatialnav import _core
 from spatialnav.registration import CONTINUOUS_ENV_IDS, ENV_IDS, env_kwargs
 from spatialnav.rollout_setup import (
     check_template_dir,
     continuous_world_of,
+    interruptible,
     llm_client,
     llm_policy_names,
     load_policy,
@@ -208,24 +207,6 @@ def parse_policy_config(items: Sequence[str] | None) -> dict:
         except json.JSONDecodeError:
             config[key] = value
     return config
-
-
-def _interrupt(signum, _frame):
-    raise KeyboardInterrupt(f"stopped by signal {signal.Signals(signum).name}")
-
-
-@contextlib.contextmanager
-def interruptible() -> Iterator[None]:
-    """Ctrl-C and SIGTERM raise KeyboardInterrupt while the block runs, even when the process
-    was started with SIGINT ignored (as background jobs of a shell are)."""
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig in previous:
-        signal.signal(sig, _interrupt)
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def run_observation(

@@ -7,6 +7,7 @@ the same run ``rollout`` makes from the same settings.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import hashlib
 import importlib
@@ -14,7 +15,9 @@ import inspect
 import os
 import pathlib
 import re
+import signal
 import sys
+from collections.abc import Iterator
 
 from spatialnav import _core
 from spatialnav.registration import env_kwargs
@@ -253,3 +256,21 @@ def rollout_identity(
         # An edited prompt folder is a different run: its contents are part of the identity.
         identity["template_sha256"] = folder_sha256(config["template_dir"])
     return identity
+
+
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(f"stopped by signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """Ctrl-C and SIGTERM raise KeyboardInterrupt while the block runs, even when the process
+    was started with SIGINT ignored (as background jobs of a shell are)."""
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, _interrupt)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import _core
-from ..rollout_setup import llm_policy_names, load_policy
+from ..rollout_setup import interruptible, llm_policy_names, load_policy
 from .plan import Cell, Options, Worlds, resolve
 from .run import (
     gather,
@@ -207,12 +207,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(
         f"sweep: {len(cells)} cells, {n} episodes, {len(shards)} shards on {where} -> {out}", file=sys.stderr
     )
-    if args.ray:
-        from .ray_backend import run_ray
+    with interruptible():
+        if args.ray:
+            from .ray_backend import run_ray
 
-        run_ray(shards, args.ray, args.cache, concurrency)
-    else:
-        run_local(shards, clients, args.cache, concurrency, cores)
+            run_ray(shards, args.ray, args.cache, concurrency)
+        else:
+            run_local(shards, clients, args.cache, concurrency, cores)
     results = gather(cells, shards)
     written = write_outputs(spec, cells, results, out)
     write_json(out / "sweep.json", sweep_record(spec, cells, shards, out, "done"))

@@ -262,6 +262,13 @@ def run_local(
                 for f in done:
                     f.result()
                 progress.show()
+        except KeyboardInterrupt as e:
+            stop.request()
+            for f in futures:
+                f.cancel()
+            reason = str(e) or "interrupted"
+            kept = "the finished episodes are kept; the same command resumes"
+            raise KeyboardInterrupt(f"{reason}: {kept}") from None
         except BaseException:
             stop.request()
             for f in futures:
