@@ -29,6 +29,17 @@ pub struct World {
     pub(crate) data_dir: Option<PathBuf>,
 }
 
+impl World {
+    /// Where the scenes of this world's observations are: the built-in houses, or its data
+    /// directory.
+    pub(crate) fn scene_source(&self) -> spatialnav_env::observe::observer::SceneSource {
+        use spatialnav_env::observe::observer::SceneSource;
+        self.data_dir
+            .clone()
+            .map_or(SceneSource::Builtin, SceneSource::Dataset)
+    }
+}
+
 #[pymethods]
 impl World {
     /// Loads `task` (`"r2r"` or `"reverie"`) split `split` from `data_dir`.

@@ -514,10 +514,7 @@ pub fn rollout<'py>(
     let family = if let Ok(w) = world.cast::<World>() {
         let w = w.get();
         Family::Graph {
-            scenes: match &w.data_dir {
-                None => SceneSource::Builtin,
-                Some(dir) => SceneSource::Dataset(dir.clone()),
-            },
+            scenes: w.scene_source(),
             source: w.data_source(),
             episodes_file: w.episodes_file(),
             world: w.inner.clone(),
@@ -835,10 +832,7 @@ pub fn write_prompt<'py>(
     observation: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let template = llm_template(py, policy, template_dir, observation)?;
-    let scenes = match &world.data_dir {
-        None => SceneSource::Builtin,
-        Some(dir) => SceneSource::Dataset(dir.clone()),
-    };
+    let scenes = world.scene_source();
     let inner = world.inner.clone();
     let client = llm.inner.clone();
     let preview = py
@@ -896,10 +890,7 @@ pub fn estimate_run<'py>(
             })
         })
         .collect::<PyResult<Vec<usize>>>()?;
-    let scenes = match &world.data_dir {
-        None => SceneSource::Builtin,
-        Some(dir) => SceneSource::Dataset(dir.clone()),
-    };
+    let scenes = world.scene_source();
     let inner = world.inner.clone();
     let client = llm.inner.clone();
     let e = py

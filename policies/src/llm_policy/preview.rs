@@ -15,6 +15,20 @@ use crate::llm::{ContentPart, LlmClient, PriceTable, Usage};
 
 use super::{prompt_sha256, LlmPolicy, PromptTemplate, Shared};
 
+/// The policy whose requests a preview renders: no thoughts yet, default fallback and prices.
+fn previewing(client: &Arc<LlmClient>, template: &Arc<PromptTemplate>) -> LlmPolicy {
+    LlmPolicy {
+        shared: Arc::new(Shared {
+            client: client.clone(),
+            template: template.clone(),
+            fallback: Default::default(),
+            prices: Default::default(),
+            format: Default::default(),
+        }),
+        thoughts: Vec::new(),
+    }
+}
+
 /// What [`write_prompt`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PromptPreview {
@@ -85,16 +99,7 @@ pub fn estimate_run(
         decisions += e.path.len().clamp(1, max_steps);
     }
     let observer = Observer::new(template.observation, scenes)?;
-    let policy = LlmPolicy {
-        shared: Arc::new(Shared {
-            client: client.clone(),
-            template: template.clone(),
-            fallback: Default::default(),
-            prices: Default::default(),
-            format: Default::default(),
-        }),
-        thoughts: Vec::new(),
-    };
+    let policy = previewing(&client, &template);
     let renders = indices.len().min(ESTIMATE_RENDERS);
     let (mut tokens, mut visual, mut bytes, mut cap) = (0u64, 0u64, 0u64, 0u64);
     for k in 0..renders {
@@ -175,16 +180,7 @@ pub fn write_prompt(
         )));
     }
     let obs = sim.observation(observer.observe(&sim.place())?, false);
-    let policy = LlmPolicy {
-        shared: Arc::new(Shared {
-            client: client.clone(),
-            template: template.clone(),
-            fallback: Default::default(),
-            prices: Default::default(),
-            format: Default::default(),
-        }),
-        thoughts: Vec::new(),
-    };
+    let policy = previewing(&client, &template);
     let request = policy.request(&obs)?;
     let io = |path: &Path, e: std::io::Error| PolicyError::Output {
         path: path.to_path_buf(),
