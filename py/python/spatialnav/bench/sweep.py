@@ -1,8 +1,8 @@
 """Benchmark: how well a sweep uses the machine, against references measured in the same run.
 
 - ``cpu``: a sweep of CPU-bound cells (offline policies, graph and continuous ids). The
-  reference is each cell run alone, ``spatialnav rollout`` in a fresh process with the same
-  number of episodes, one after another: the sweep's wall time over (the sum of those / the
+  reference is each cell run alone, ``spatialnav rollout --concurrency 1`` in a fresh process
+  with the same number of episodes, one after another: the sweep's wall time over (the sum of those / the
   cores) is the ratio; the aim is at most 1.2 (both cores busy, little lost to start-up).
 - ``llm``: a sweep of two LLM cells against a loopback server that answers after
   ``--latency`` seconds and never says STOP, under one bound of ``--concurrency`` requests in
@@ -34,9 +34,9 @@ CPU_CELLS = (
     ("SpatialNav/Synthetic-R2R-v0", "grounding", 300),
     ("SpatialNav/Synthetic-REVERIE-v0", "grounding", 180),
     ("SpatialNav/Synthetic-R2R-v0", "random", 300),
-    ("SpatialNav/Synthetic-R2R-CE-v0", "forward", 24),
-    ("SpatialNav/Synthetic-R2R-CE-Waypoint-v0", "grounding", 24),
-    ("SpatialNav/Synthetic-RxR-CE-v0", "random", 12),
+    ("SpatialNav/Synthetic-R2R-CE-v0", "forward", 300),
+    ("SpatialNav/Synthetic-R2R-CE-Waypoint-v0", "grounding", 300),
+    ("SpatialNav/Synthetic-RxR-CE-v0", "random", 45),
 )
 
 
@@ -66,11 +66,10 @@ def bench_cpu(folder: Path, ray: bool) -> dict:
     alone = []
     for k, (env, policy, n) in enumerate(CPU_CELLS):
         out = folder / f"alone{k}"
-        alone.append(
-            timed(
-                command("rollout", "--env", env, "--policy", policy, "--episodes", str(n), "--out", str(out))
-            )
-        )
+        # One episode at a time: the sweep gives each core a shard, so a cell alone on one core
+        # is the reference (rollout's default of 2 in flight would count the cores twice).
+        argv = command("rollout", "--env", env, "--policy", policy, "--episodes", str(n), "--out", str(out))
+        alone.append(timed([*argv, "--concurrency", "1"]))
     spec = cpu_spec(folder)
     wall = timed(command("sweep", str(spec), "--out", str(folder / "sweep")))
     row = {

@@ -16,7 +16,7 @@ from typing import Any
 
 from .. import _core
 from ..rollout_setup import interruptible, llm_policy_names, load_policy
-from .plan import Cell, Options, Worlds, resolve
+from .plan import WORLDS, Cell, Options, resolve
 from .run import (
     gather,
     make_clients,
@@ -87,7 +87,6 @@ def add_sweep_command(sub, add_command) -> argparse.ArgumentParser:
 
 def estimate(cells: list[Cell]) -> list[dict[str, Any]]:
     """What each cell is expected to send, from real rendered first prompts (nothing is sent)."""
-    worlds = Worlds()
     rows = []
     for cell in cells:
         row: dict[str, Any] = {
@@ -105,7 +104,7 @@ def estimate(cells: list[Cell]) -> list[dict[str, Any]]:
                 row.update(requests=None, prompt_tokens=None, cost_usd=None)
                 row["note"] = "no estimate for continuous ids yet"
             else:
-                world, _ = worlds.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
+                world, _ = WORLDS.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
                 client = _core.LlmClient(
                     model=cell.llm["model"],
                     base_url=cell.llm["base_url"],

@@ -16,6 +16,7 @@ import argparse
 import hashlib
 import json
 import os
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,22 +94,34 @@ def canonical(value: Any) -> str:
 
 class Worlds:
     """The worlds of a sweep, opened once for all cells that share an env, split, data
-    directory and step limit."""
+    directory and step limit (from any thread)."""
 
     def __init__(self) -> None:
         self._open: dict[tuple, Any] = {}
+        self._lock = threading.Lock()
 
     def get(self, env: str, split: str | None, data_dir: str | None, max_steps: int):
         """The world and its task."""
         key = (env, split, data_dir, max_steps)
-        if key not in self._open:
-            continuous = CONTINUOUS_ENV_IDS.get(env)
-            if continuous is not None:
-                args = argparse.Namespace(env=env, split=split, data_dir=data_dir)
-                self._open[key] = (continuous_world_of(args, continuous), continuous["task"])
-            else:
-                self._open[key] = open_env_world(env, split, data_dir, max_steps)
-        return self._open[key]
+        # Held while a world builds: a build already uses every core, and two threads asking
+        # for one world must not build it twice.
+        with self._lock:
+            if key not in self._open:
+                self._open[key] = self._make(env, split, data_dir, max_steps)
+            return self._open[key]
+
+    @staticmethod
+    def _make(env: str, split: str | None, data_dir: str | None, max_steps: int):
+        continuous = CONTINUOUS_ENV_IDS.get(env)
+        if continuous is not None:
+            args = argparse.Namespace(env=env, split=split, data_dir=data_dir)
+            return continuous_world_of(args, continuous), continuous["task"]
+        return open_env_world(env, split, data_dir, max_steps)
+
+
+#: The worlds of this process: resolution opens them, and the shards run here (the local
+#: scheduler's) use the same ones instead of building them again.
+WORLDS = Worlds()
 
 
 def _observe_text(value: Any) -> str:
@@ -321,7 +334,7 @@ def resolve_llm(policy, policy_spec: str, llm: Mapping[str, Any], options: Optio
 
 def resolve(spec: Spec, options: Options) -> list[Cell]:
     """Every cell of ``spec``, resolved; the first problem stops it, naming its cell and key."""
-    worlds = Worlds()
+    worlds = WORLDS
     cells = [resolve_cell(spec, k, options, worlds) for k in range(len(spec.cells))]
     seen: dict[str, str] = {}
     for cell in cells:
@@ -334,4 +347,4 @@ def resolve(spec: Spec, options: Options) -> list[Cell]:
     return cells
 
 
-__all__ = ["CELL_KEYS", "Cell", "Options", "Worlds", "canonical", "resolve", "resolve_cell"]
+__all__ = ["CELL_KEYS", "WORLDS", "Cell", "Options", "Worlds", "canonical", "resolve", "resolve_cell"]

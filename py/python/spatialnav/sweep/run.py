@@ -21,7 +21,6 @@ import json
 import math
 import os
 import sys
-import threading
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -29,7 +28,7 @@ from typing import Any
 
 from .. import _core
 from ..rollout_setup import llm_client, load_policy, own_settings
-from .plan import Cell, Options, Worlds, canonical
+from .plan import WORLDS, Cell, Options, canonical
 from .spec import Spec
 from .tables import CellResult, build_table, to_csv, to_markdown
 
@@ -79,10 +78,6 @@ def plan_shards(
     return shards
 
 
-_worlds = Worlds()
-_worlds_lock = threading.Lock()
-
-
 def _client_args(cell: Cell, cache: str | None, concurrency: int) -> argparse.Namespace:
     llm = cell.llm or {}
     return argparse.Namespace(
@@ -109,8 +104,7 @@ def run_shard(shard: Shard, cache: str | None, concurrency: int, client=None, st
     """Runs (or resumes) one shard in this process and returns its result; ``client`` is the
     cell's LLM client (made here from the cell's settings when None and the cell asks one)."""
     cell = shard.cell
-    with _worlds_lock:
-        world, _task = _worlds.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
+    world, _task = WORLDS.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
     policy = load_policy(cell.policy, dict(cell.policy_config))
     if client is None and cell.llm is not None:
         client = make_client(cell, cache, concurrency)
