@@ -74,7 +74,9 @@ def add_sweep_command(sub, add_command) -> argparse.ArgumentParser:
     p.add_argument("--llm-base-url", metavar="URL", help="the endpoint of LLM cells that name none")
     p.add_argument("--llm-model", metavar="NAME", help="the model of LLM cells that name none")
     p.add_argument("--llm-api-key-env", metavar="VAR", help="the variable holding the key (its NAME)")
-    p.add_argument("--cache", metavar="DIR", help="the LLM response cache every cell shares")
+    p.add_argument(
+        "--cache", metavar="DIR", help="the LLM response cache every cell shares (default: DIR/llm-cache)"
+    )
     p.add_argument(
         "--concurrency",
         type=int,
@@ -195,9 +197,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         else:
             print(format_estimate(rows))
         return 0
-    # Every endpoint answers, takes its key and serves its model before a folder is made.
-    clients = make_clients(cells, args.cache, concurrency)
     out = Path(args.out)
+    # The LLM replies are kept in the sweep's folder unless --cache names a shared one: a rerun
+    # or a resumed cell pays nothing for a request already answered.
+    cache = args.cache or str(out / "llm-cache")
+    # Every endpoint answers, takes its key and serves its model before a folder is made.
+    clients = make_clients(cells, cache, concurrency)
     cores = os.cpu_count() or 1
     shards = plan_shards(cells, out, spec.settings.get("shard_episodes"), cores, ray=bool(args.ray))
     write_plan(spec, cells, shards, out)
@@ -210,9 +215,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if args.ray:
             from .ray_backend import run_ray
 
-            run_ray(shards, args.ray, args.cache, concurrency)
+            run_ray(shards, args.ray, cache, concurrency)
         else:
-            run_local(shards, clients, args.cache, concurrency, cores)
+            run_local(shards, clients, cache, concurrency, cores)
     results = gather(cells, shards)
     written = write_outputs(spec, cells, results, out)
     write_json(out / "sweep.json", sweep_record(spec, cells, shards, out, "done"))
