@@ -337,16 +337,23 @@ def test_a_sweep_killed_with_sigkill_runs_each_episode_once_and_gives_the_same_t
         ).read_bytes()
 
 
-def test_the_dry_run_estimate_is_within_a_quarter_of_the_requests_made(tmp_path):
-    world = _core.World.builtin("r2r", _core.DEFAULT_MAX_STEPS)
+@pytest.mark.parametrize("env", ["SpatialNav/Synthetic-R2R-v0", "SpatialNav/Synthetic-R2R-CE-Waypoint-v0"])
+def test_the_dry_run_estimate_is_within_a_quarter_of_the_requests_made(env, tmp_path):
+    continuous = "-CE-" in env
+    if continuous:
+        world = _core.ContinuousWorld.builtin("r2r-ce")
+    else:
+        world = _core.World.builtin("r2r", _core.DEFAULT_MAX_STEPS)
     instructions = world.instructions()
     counts: dict[str, int] = {}
     for text in instructions:
         counts[text] = counts.get(text, 0) + 1
-    ids = [i for i, text in zip(world.instr_ids(), instructions, strict=True) if counts[text] == 1][:12]
-    by_instruction = {instructions[world.index_of(i)]: i for i in ids}
+    every = _core.sample_episodes(world)
+    ids = [i for i, text in zip(every, instructions, strict=True) if counts[text] == 1][:12]
+    by_instruction = {instructions[every.index(i)]: i for i in ids}
     oracle_dir = tmp_path / "oracle"
-    _core.rollout(world, "oracle", str(oracle_dir), None, 0, 1, subset=ids, progress=False)
+    oracle = _core.rollout(world, "oracle", str(oracle_dir), None, 0, 1, waypoints=continuous, subset=ids)
+    assert oracle["episodes"] == len(ids)
     decisions = {
         # The oracle's moves, then its STOP.
         json.loads(line)["instr_id"]: len(json.loads(line)["steps"])
@@ -375,7 +382,7 @@ def test_the_dry_run_estimate_is_within_a_quarter_of_the_requests_made(tmp_path)
         tmp_path,
         f"""
         [base]
-        env = "SpatialNav/Synthetic-R2R-v0"
+        env = "{env}"
         sample = {{ file = "{sample}" }}
         [grid]
         policy = ["navgpt", "spatialnav"]

@@ -861,8 +861,9 @@ pub fn write_prompt<'py>(
     Ok(d)
 }
 
-/// What a run of LLM policy `policy` over the episodes `instr_ids` of `world` is expected to
-/// send, before anything is sent (see `RunEstimate`): `{"episodes", "decisions", "requests",
+/// What a run of LLM policy `policy` over the episodes `instr_ids` of `world` (a `World` or a
+/// `ContinuousWorld`) is expected to send, before anything is sent (see `RunEstimate`: the
+/// oracle's decisions, real rendered first prompts): `{"episodes", "decisions", "requests",
 /// "prompt_tokens_per_request", "visual_tokens_per_request", "image_bytes_per_request",
 /// "prompt_tokens", "completion_tokens", "cost_usd"}` (`cost_usd` None for a model with no
 /// price).
@@ -870,41 +871,49 @@ pub fn write_prompt<'py>(
 #[pyo3(signature = (world, policy, instr_ids, llm, template_dir=None, observation=None))]
 pub fn estimate_run<'py>(
     py: Python<'py>,
-    world: &World,
+    world: &Bound<'py, PyAny>,
     policy: &str,
     instr_ids: Vec<String>,
     llm: &LlmClient,
     template_dir: Option<PathBuf>,
     observation: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let template = llm_template(py, policy, template_dir, observation)?;
-    let indices = instr_ids
-        .iter()
-        .map(|id| {
-            world.inner.index_of(id).ok_or_else(|| {
-                to_py(format!(
-                    "episode {id:?} is not in {} {}",
-                    world.inner.task().name(),
-                    world.inner.episode_set().split
-                ))
-            })
-        })
-        .collect::<PyResult<Vec<usize>>>()?;
-    let scenes = world.scene_source();
-    let inner = world.inner.clone();
+    let template = std::sync::Arc::new(llm_template(py, policy, template_dir, observation)?);
     let client = llm.inner.clone();
-    let e = py
-        .detach(|| {
-            spatialnav_policies::llm_policy::preview::estimate_run(
-                &inner,
-                std::sync::Arc::new(template),
-                scenes,
-                &indices,
-                client,
-                &PriceTable::default(),
-            )
-        })
-        .map_err(to_py)?;
+    let config = RolloutConfig {
+        // The oracle's walk is CPU work: one episode per core.
+        concurrency: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        ..RolloutConfig::default()
+    };
+    let estimate = |world: &dyn RolloutWorld, config: &RolloutConfig| {
+        spatialnav_policies::llm_policy::estimate::estimate_run(
+            world,
+            template.clone(),
+            &instr_ids,
+            client.clone(),
+            &PriceTable::default(),
+            config,
+        )
+    };
+    let e = if let Ok(w) = world.cast::<World>() {
+        let w = w.get();
+        let config = RolloutConfig {
+            scenes: Some(w.scene_source()),
+            ..config
+        };
+        let inner = w.inner.clone();
+        py.detach(|| estimate(inner.as_ref(), &config))
+    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
+        let inner = w.get().inner.clone();
+        // An LLM policy walks waypoints on every continuous id, and so does its estimate.
+        py.detach(|| estimate(&ContinuousEpisodes::new(&inner, policy, true), &config))
+    } else {
+        return Err(to_py(format!(
+            "world: expected a World or a ContinuousWorld, not {}",
+            world.get_type().name()?
+        )));
+    }
+    .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("episodes", e.episodes)?;
     d.set_item("decisions", e.decisions)?;

@@ -15,6 +15,7 @@
 
 pub mod catalogue;
 pub mod context;
+pub mod estimate;
 pub mod preview;
 pub mod reply;
 pub mod template;

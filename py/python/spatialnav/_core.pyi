@@ -72,14 +72,15 @@ def sample_episodes(
     """A seeded sample of the episode ids: all, or ``scans`` scans drawn first, then ``n``."""
 
 def estimate_run(
-    world: World,
+    world: World | ContinuousWorld,
     policy: str,
     instr_ids: list[str],
     llm: Any,
     template_dir: str | None = None,
     observation: dict[str, Any] | str | None = None,
 ) -> dict[str, Any]:
-    """What an LLM policy's run over these episodes is expected to send (nothing is sent)."""
+    """What an LLM policy's run over these episodes is expected to send: the oracle's decisions,
+    real rendered first prompts (nothing is sent)."""
 
 def prompt_template(
     policy: str, template_dir: str | None = None, observation: dict[str, Any] | str | None = None

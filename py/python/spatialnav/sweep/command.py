@@ -101,30 +101,23 @@ def estimate(cells: list[Cell]) -> list[dict[str, Any]]:
             "cost_usd": 0.0,
         }
         if cell.llm is not None:
-            if cell.continuous:
-                # The preview renders graph steps; waypoints have no reference count yet.
-                row.update(requests=None, prompt_tokens=None, cost_usd=None)
-                row["note"] = "no estimate for continuous ids yet"
-            else:
-                world, _ = WORLDS.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
-                client = _core.LlmClient(
-                    model=cell.llm["model"],
-                    base_url=cell.llm["base_url"],
-                    max_completion_tokens=cell.llm["max_tokens"],
-                    max_tokens=cell.llm["max_tokens"],
-                )
-                policy = load_policy(cell.policy, dict(cell.policy_config))
-                e = _core.estimate_run(
-                    world, policy, cell.instr_ids, client, cell.template_dir, cell.observation
-                )
-                row.update(
-                    decisions=e["decisions"],
-                    requests=e["requests"],
-                    prompt_tokens=e["prompt_tokens"],
-                    completion_tokens=e["completion_tokens"],
-                    visual_tokens_per_request=e["visual_tokens_per_request"],
-                    cost_usd=e["cost_usd"],
-                )
+            world, _ = WORLDS.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
+            client = _core.LlmClient(
+                model=cell.llm["model"],
+                base_url=cell.llm["base_url"],
+                max_completion_tokens=cell.llm["max_tokens"],
+                max_tokens=cell.llm["max_tokens"],
+            )
+            policy = load_policy(cell.policy, dict(cell.policy_config))
+            e = _core.estimate_run(world, policy, cell.instr_ids, client, cell.template_dir, cell.observation)
+            row.update(
+                decisions=e["decisions"],
+                requests=e["requests"],
+                prompt_tokens=e["prompt_tokens"],
+                completion_tokens=e["completion_tokens"],
+                visual_tokens_per_request=e["visual_tokens_per_request"],
+                cost_usd=e["cost_usd"],
+            )
         rows.append(row)
     return rows
 
@@ -154,9 +147,9 @@ def format_estimate(rows: list[dict[str, Any]]) -> str:
         f"{shown(t['prompt_tokens']):>11} {shown(t['cost_usd'], '${:.2f}'):>9}"
     )
     lines.append(
-        "decisions: each episode's reference path (moves + STOP), capped by max_steps; one request "
-        "per decision; prompt tokens from rendered first prompts (text chars/4, images by the "
-        "tile rule); cost with completions at the cap ('?': a model with no price)"
+        "decisions: the oracle's on each episode (its moves, then STOP); one request per decision; "
+        "prompt tokens from rendered first prompts (text chars/4, images by the tile rule); cost "
+        "with completions at the cap ('?': a model with no price)"
     )
     return "\n".join(lines)
 
