@@ -170,6 +170,8 @@ def drop_llm_cells(spec) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    if args.concurrency is not None and args.concurrency < 1:
+        raise SpecError(f"--concurrency {args.concurrency}: at least 1 request must be in flight")
     spec = read_spec(args.spec, args.sets)
     if args.offline:
         drop_llm_cells(spec)
