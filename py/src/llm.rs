@@ -337,18 +337,10 @@ pub fn prompt_template(
     template_dir: Option<PathBuf>,
     observation: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Option<Py<PyDict>>> {
-    let template = match template_dir {
-        Some(dir) => spatialnav_policies::PromptTemplate::load(&dir).map_err(to_py)?,
-        None => match spatialnav_policies::PromptTemplate::embedded(policy) {
-            Some(t) => t,
-            None => return Ok(None),
-        },
-    };
-    if let Some(o) = observation {
-        template
-            .with_observation(crate::observe::parse_config(py, o)?)
-            .map_err(to_py)?;
+    if template_dir.is_none() && spatialnav_policies::PromptTemplate::embedded(policy).is_none() {
+        return Ok(None);
     }
+    let template = crate::rollout::llm_template(py, policy, template_dir, observation)?;
     let d = PyDict::new(py);
     d.set_item("template", template.id())?;
     d.set_item("sha256", &template.sha256)?;

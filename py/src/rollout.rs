@@ -129,6 +129,47 @@ enum Family {
     },
 }
 
+impl Family {
+    /// The family of a Python `World` or `ContinuousWorld` (`waypoints`: a `-Waypoint` id).
+    fn of(world: &Bound<'_, PyAny>, waypoints: bool) -> PyResult<Self> {
+        if let Ok(w) = world.cast::<World>() {
+            let w = w.get();
+            Ok(Family::Graph {
+                scenes: w.scene_source(),
+                source: w.data_source(),
+                episodes_file: w.episodes_file(),
+                world: w.inner.clone(),
+            })
+        } else if let Ok(w) = world.cast::<ContinuousWorld>() {
+            Ok(Family::Continuous {
+                world: w.get().inner.clone(),
+                waypoints,
+            })
+        } else {
+            Err(to_py(format!(
+                "world: expected a World or a ContinuousWorld, not {}",
+                world.get_type().name()?
+            )))
+        }
+    }
+
+    /// Calls `f` with the world as the runner walks it for `policy` (in continuous space, a
+    /// low-level baseline's name walks low-level actions) and the scenes it is observed in
+    /// (a continuous world knows its own).
+    fn with_runner<R>(
+        &self,
+        policy: &str,
+        f: impl FnOnce(&dyn RolloutWorld, Option<SceneSource>) -> R,
+    ) -> R {
+        match self {
+            Family::Graph { world, scenes, .. } => f(world.as_ref(), Some(scenes.clone())),
+            Family::Continuous { world, waypoints } => {
+                f(&ContinuousEpisodes::new(world, policy, *waypoints), None)
+            }
+        }
+    }
+}
+
 /// A Python policy instance, seen as a Rust policy.
 struct PyPolicy {
     object: Py<PyAny>,
@@ -511,25 +552,7 @@ pub fn rollout<'py>(
     if concurrency == 0 {
         return Err(to_py("concurrency 0: at least 1 episode must be in flight"));
     }
-    let family = if let Ok(w) = world.cast::<World>() {
-        let w = w.get();
-        Family::Graph {
-            scenes: w.scene_source(),
-            source: w.data_source(),
-            episodes_file: w.episodes_file(),
-            world: w.inner.clone(),
-        }
-    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
-        Family::Continuous {
-            world: w.get().inner.clone(),
-            waypoints,
-        }
-    } else {
-        return Err(to_py(format!(
-            "world: expected a World or a ContinuousWorld, not {}",
-            world.get_type().name()?
-        )));
-    };
+    let family = Family::of(world, waypoints)?;
     // Only a registered name can be a low-level baseline: a Python class named `random` is
     // the user's own policy.
     let registered = policy.extract::<String>().ok();
@@ -716,18 +739,11 @@ pub fn sample_episodes(
     scans: Option<usize>,
     seed: u64,
 ) -> PyResult<Vec<String>> {
-    let sample = if let Ok(w) = world.cast::<World>() {
-        spatialnav_policies::sample_episodes(w.get().inner.as_ref(), n, scans, seed)
-    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
-        let episodes = ContinuousEpisodes::new(&w.get().inner, "", false);
-        spatialnav_policies::sample_episodes(&episodes, n, scans, seed)
-    } else {
-        return Err(to_py(format!(
-            "world: expected a World or a ContinuousWorld, not {}",
-            world.get_type().name()?
-        )));
-    };
-    sample.map_err(to_py)
+    Family::of(world, false)?
+        .with_runner("", |w, _| {
+            spatialnav_policies::sample_episodes(w, n, scans, seed)
+        })
+        .map_err(to_py)
 }
 
 /// Runs `work` on a worker thread while this (main) thread looks for signals. A signal
@@ -784,13 +800,10 @@ fn run_polling_signals<T: Send>(
     })
 }
 
-/// Writes into `out` the exact request LLM policy `policy` sends at decision `step` of
-/// episode `index` (see `spatialnav prompt`), calling no endpoint; `llm` gives the model and
-/// parameters; `observation` (settings, as `resolve_observation` gives them) replaces the
-/// template's own. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
 /// The prompt template of LLM policy `policy` (or the folder `template_dir`), showing
-/// `observation` when given.
-fn llm_template(
+/// `observation` when given: fails when the policy has no prompt or the template cannot show
+/// those settings.
+pub(crate) fn llm_template(
     py: Python<'_>,
     policy: &str,
     template_dir: Option<PathBuf>,
@@ -817,6 +830,10 @@ fn llm_template(
     Ok(template)
 }
 
+/// Writes into `out` the exact request LLM policy `policy` sends at decision `step` of
+/// episode `index` (see `spatialnav prompt`), calling no endpoint; `llm` gives the model and
+/// parameters; `observation` (settings, as `resolve_observation` gives them) replaces the
+/// template's own. Returns `{"files", "prompt_sha256", "legal_actions", "template"}`.
 #[pyfunction]
 #[pyo3(signature = (world, policy, index, step, out, llm, template_dir=None, observation=None))]
 #[allow(clippy::too_many_arguments)]
@@ -885,35 +902,22 @@ pub fn estimate_run<'py>(
         concurrency: std::thread::available_parallelism().map_or(1, |n| n.get()),
         ..RolloutConfig::default()
     };
-    let estimate = |world: &dyn RolloutWorld, config: &RolloutConfig| {
-        spatialnav_policies::llm_policy::estimate::estimate_run(
-            world,
-            template.clone(),
-            &instr_ids,
-            client.clone(),
-            &PriceTable::default(),
-            config,
-        )
-    };
-    let e = if let Ok(w) = world.cast::<World>() {
-        let w = w.get();
-        let config = RolloutConfig {
-            scenes: Some(w.scene_source()),
-            ..config
-        };
-        let inner = w.inner.clone();
-        py.detach(|| estimate(inner.as_ref(), &config))
-    } else if let Ok(w) = world.cast::<ContinuousWorld>() {
-        let inner = w.get().inner.clone();
-        // An LLM policy walks waypoints on every continuous id, and so does its estimate.
-        py.detach(|| estimate(&ContinuousEpisodes::new(&inner, policy, true), &config))
-    } else {
-        return Err(to_py(format!(
-            "world: expected a World or a ContinuousWorld, not {}",
-            world.get_type().name()?
-        )));
-    }
-    .map_err(to_py)?;
+    // An LLM policy walks waypoints on every continuous id, and so does its estimate.
+    let family = Family::of(world, true)?;
+    let e = py
+        .detach(|| {
+            family.with_runner(policy, |world, scenes| {
+                spatialnav_policies::llm_policy::estimate::estimate_run(
+                    world,
+                    template,
+                    &instr_ids,
+                    client,
+                    &PriceTable::default(),
+                    &RolloutConfig { scenes, ..config },
+                )
+            })
+        })
+        .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("episodes", e.episodes)?;
     d.set_item("decisions", e.decisions)?;
