@@ -81,6 +81,13 @@ def test_a_grid_writes_its_sample_tables_and_plots_and_matches_rollout(tmp_path)
     assert sorted(cells) == ["policy=grounding", "policy=random"]
     world = _core.World.builtin("r2r", _core.DEFAULT_MAX_STEPS)
     sample = _core.sample_episodes(world, 24, None, 2)
+    # Without scans, the draw is rollout's own: `rollout --episodes 24 --seed 2` runs these.
+    _core.rollout(world, "stop", str(tmp_path / "drawn"), 24, 2, 1, progress=False)
+    drawn = [
+        json.loads(line)["instr_id"]
+        for line in (tmp_path / "drawn" / "episodes.jsonl").read_text().splitlines()
+    ]
+    assert sorted(drawn) == sorted(sample)
     for cell in cells.values():
         assert Path(cell["instr_ids"]).read_text().split() == sample
         assert sorted(r["instr_id"] for r in records_of(cell)) == sorted(sample)

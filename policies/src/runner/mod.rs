@@ -374,8 +374,9 @@ pub fn planned_episodes(world: &dyn RolloutWorld, config: &RolloutConfig) -> Res
 }
 
 /// A seeded sample of a world's episode ids, in the split's order: all episodes, or those of
-/// `scans` scans drawn first (the paper's "50 episodes on 5 scans"), then `n` of them. Asking
-/// for more scans or episodes than there are is an error that says how many there are.
+/// `scans` scans drawn first (the paper's "50 episodes on 5 scans"), then `n` of them by
+/// [`select_episodes`] (without `scans`, the very episodes a run of `n` with `seed` runs).
+/// Asking for more scans or episodes than there are is an error that says how many there are.
 pub fn sample_episodes(
     world: &dyn RolloutWorld,
     n: Option<usize>,
@@ -408,10 +409,11 @@ pub fn sample_episodes(
                 pool.len()
             )));
         }
-        // A second stream of the seed, so that the episode draw is not the scan draw's twin.
-        pool.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A3F_1E5D_0001));
-        pool.truncate(n);
-        pool.sort_unstable();
+        // The draw of `rollout --episodes n --seed seed`, over what the scans left.
+        pool = select_episodes(pool.len(), Some(n), seed)?
+            .into_iter()
+            .map(|k| pool[k])
+            .collect();
     }
     Ok(pool
         .iter()
