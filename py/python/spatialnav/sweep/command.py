@@ -15,10 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from .. import _core
-from ..rollout_setup import interruptible, llm_policy_names, load_policy
+from ..rollout_setup import interruptible, llm_policy_names
 from .plan import WORLDS, Cell, Options, resolve
 from .run import (
     gather,
+    make_client,
     make_clients,
     plan_shards,
     run_local,
@@ -100,16 +101,15 @@ def estimate(cells: list[Cell]) -> list[dict[str, Any]]:
             "prompt_tokens": 0,
             "cost_usd": 0.0,
         }
-        if cell.llm is not None:
+        if cell.llm is not None and cell.policy not in llm_policy_names():
+            # A module:Class plugin's prompts are its own: nothing to render them from.
+            row.update(requests=None, prompt_tokens=None, cost_usd=None)
+        elif cell.llm is not None:
             world, _ = WORLDS.get(cell.env, cell.split, cell.data_dir, cell.max_steps)
-            client = _core.LlmClient(
-                model=cell.llm["model"],
-                base_url=cell.llm["base_url"],
-                max_completion_tokens=cell.llm["max_tokens"],
-                max_tokens=cell.llm["max_tokens"],
+            client = make_client(cell, None, 1, preview=True)
+            e = _core.estimate_run(
+                world, cell.policy, cell.instr_ids, client, cell.template_dir, cell.observation
             )
-            policy = load_policy(cell.policy, dict(cell.policy_config))
-            e = _core.estimate_run(world, policy, cell.instr_ids, client, cell.template_dir, cell.observation)
             row.update(
                 decisions=e["decisions"],
                 requests=e["requests"],
@@ -180,8 +180,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         llm_base_url=args.llm_base_url,
         llm_model=args.llm_model,
         llm_api_key_env=args.llm_api_key_env,
-        cache=args.cache,
-        concurrency=concurrency,
         data_dir=args.data_dir,
     )
     cells = resolve(spec, options)

@@ -18,7 +18,7 @@ import json
 import os
 import threading
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,10 +34,7 @@ from ..rollout_setup import (
     rollout_identity,
 )
 from ..spaces import check_scenes
-from .spec import CELL_KEYS, Spec, SpecError
-
-#: The configuration keys that do not change a cell's results, left out of its identity.
-NOT_IDENTITY = ("llm.api_key_env", "llm.timeout")
+from .spec import CELL_KEYS, Spec, SpecError, is_whole
 
 
 @dataclass
@@ -47,8 +44,6 @@ class Options:
     llm_base_url: str | None = None
     llm_model: str | None = None
     llm_api_key_env: str | None = None
-    cache: str | None = None
-    concurrency: int | None = None
     data_dir: str | None = None
 
 
@@ -78,7 +73,6 @@ class Cell:
     identity: dict[str, Any]
     hash: str
     prompt: dict[str, Any] | None = None
-    notes: list[str] = field(default_factory=list)
 
     @property
     def dirname(self) -> str:
@@ -164,10 +158,10 @@ def resolve_cell(spec: Spec, index: int, options: Options, worlds: Worlds) -> Ce
     if data_dir is not None:
         data_dir = str(Path(data_dir).expanduser().resolve())
     max_steps = c.get("max_steps", _core.DEFAULT_MAX_STEPS)
-    if not isinstance(max_steps, int) or isinstance(max_steps, bool) or max_steps < 1:
+    if not is_whole(max_steps, 1):
         raise SpecError(f"{where}: max_steps = {max_steps!r}: expected a whole number of at least 1")
     seed = c.get("seed", 0)
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+    if not is_whole(seed, 0):
         raise SpecError(f"{where}: seed = {seed!r}: expected a whole number of at least 0")
     fallback = c.get("fallback", "nearest-heading")
     if fallback not in ("nearest-heading", "stop"):
@@ -277,13 +271,13 @@ def resolve_cell(spec: Spec, index: int, options: Options, worlds: Worlds) -> Ce
 
 def sample_ids(world, sample: Mapping[str, Any], where: str, spec_dir: Path) -> list[str]:
     """The cell's episodes: a file of ids (checked against the split), or a seeded draw."""
-    every = _core.sample_episodes(world)
     if "file" in sample:
         if "n" in sample or "scans" in sample:
             raise SpecError(f"{where}: sample.file lists the episodes: leave sample.n and sample.scans out")
         path = Path(sample["file"])
         path = path if path.is_absolute() else spec_dir / path
         ids = read_ids(path, where)
+        every = _core.sample_episodes(world)
         known = set(every)
         for number, instr_id in enumerate(ids, start=1):
             if instr_id not in known:
@@ -295,7 +289,7 @@ def sample_ids(world, sample: Mapping[str, Any], where: str, spec_dir: Path) -> 
         return sorted(set(ids), key=order.__getitem__)
     for key in ("n", "scans", "seed"):
         value = sample.get(key)
-        if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 0):
+        if value is not None and not is_whole(value, 0):
             raise SpecError(f"{where}: sample.{key} = {value!r}: expected a whole number")
     try:
         return _core.sample_episodes(world, sample.get("n"), sample.get("scans"), sample.get("seed", 0))

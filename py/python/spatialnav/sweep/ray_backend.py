@@ -11,17 +11,11 @@ the shared path; scene assets and rendered views are shared within each worker p
 
 from __future__ import annotations
 
-from typing import Any
-
 from .. import _core
 from .run import Progress, Shard, run_shard
 
 #: A task whose worker died is run again this many times before the sweep fails.
 MAX_RETRIES = 3
-
-
-def _task(shard: Shard, cache: str | None, concurrency: int) -> dict[str, Any]:
-    return run_shard(shard, cache, concurrency)
 
 
 def connect(address: str):
@@ -51,13 +45,12 @@ def run_ray(shards: list[Shard], address: str, cache: str | None, concurrency: i
     bound on LLM requests in flight is split between the LLM shards that can run at once, so
     the cluster as a whole keeps it."""
     ray = connect(address)
-    cells = list({s.cell.hash: s.cell for s in shards}.values())
     llm_shards = [s for s in shards if s.cell.llm is not None]
     slots = max(1, int(ray.cluster_resources().get("CPU", 1)))
     per_task = max(1, concurrency // max(1, min(len(llm_shards), slots)))
-    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_task)
+    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(run_shard)
     refs = [task.remote(s, cache, per_task if s.cell.llm is not None else 1) for s in shards]
-    progress = Progress(shards, cells)
+    progress = Progress(shards)
     pending = list(refs)
     try:
         while pending:

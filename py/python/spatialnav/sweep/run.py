@@ -28,7 +28,7 @@ from typing import Any
 
 from .. import _core
 from ..rollout_setup import llm_client, load_policy, own_settings
-from .plan import WORLDS, Cell, Options, canonical
+from .plan import WORLDS, Cell
 from .spec import Spec
 from .tables import CellResult, build_table, to_csv, to_markdown
 
@@ -40,6 +40,11 @@ MIN_SHARD = 8
 
 #: On Ray, a cell is cut into shards of at most this many episodes unless the spec says.
 RAY_SHARD = 50
+
+
+def cell_dir(out: Path, cell: Cell) -> Path:
+    """A cell's folder in the sweep's: ``cells/<name>--<hash>``."""
+    return out / "cells" / cell.dirname
 
 
 @dataclass
@@ -73,7 +78,7 @@ def plan_shards(
         count = max(1, min(count, n))
         for k in range(count):
             ids = cell.instr_ids[k * n // count : (k + 1) * n // count]
-            folder = out / "cells" / cell.dirname / "shards" / f"{k + 1}-of-{count}"
+            folder = cell_dir(out, cell) / "shards" / f"{k + 1}-of-{count}"
             shards.append(Shard(cell, k, count, ids, str(folder)))
     return shards
 
@@ -93,11 +98,11 @@ def _client_args(cell: Cell, cache: str | None, concurrency: int) -> argparse.Na
     )
 
 
-def make_client(cell: Cell, cache: str | None, concurrency: int, in_flight_of=None):
-    """The LLM client of a cell (None when its policy asks none), checked against its endpoint."""
-    if cell.llm is None:
-        return None
-    return llm_client(_client_args(cell, cache, concurrency), required=True, in_flight_of=in_flight_of)
+def make_client(cell: Cell, cache: str | None, concurrency: int, in_flight_of=None, preview: bool = False):
+    """The LLM client of a cell that asks one, checked against its endpoint (``preview``: not
+    checked, for a dry run that sends nothing)."""
+    args = _client_args(cell, cache, concurrency)
+    return llm_client(args, required=True, preview=preview, in_flight_of=in_flight_of)
 
 
 def run_shard(shard: Shard, cache: str | None, concurrency: int, client=None, stop=None) -> dict[str, Any]:
@@ -137,9 +142,9 @@ class Progress:
     and an ETA, read from the shards' ``episodes.jsonl`` as they grow (a line per finished cell
     when stderr is not a terminal)."""
 
-    def __init__(self, shards: list[Shard], cells: list[Cell]) -> None:
+    def __init__(self, shards: list[Shard]) -> None:
         self.shards = shards
-        self.cells = cells
+        self.cells = list({s.cell.hash: s.cell for s in shards}.values())
         self.total = sum(len(s.instr_ids) for s in shards)
         self._read: dict[str, tuple[int, int]] = {}
         self._done: dict[str, int] = {}
@@ -147,7 +152,10 @@ class Progress:
         self.cost = 0.0
         self.start = time.monotonic()
         self.start_done: int | None = None
-        self.finished_cells: set[str] = set()
+        #: The hashes of the cells every episode of which is on disk, as of the last line.
+        self.done_cells: set[str] = set()
+        #: Those a log line has announced.
+        self.announced: set[str] = set()
         self.tty = sys.stderr.isatty()
 
     def _scan(self) -> int:
@@ -185,7 +193,7 @@ class Progress:
         by_cell: dict[str, int] = {}
         for s in self.shards:
             by_cell[s.cell.hash] = by_cell.get(s.cell.hash, 0) + self._done.get(s.dir, 0)
-        cells_done = sum(1 for c in self.cells if by_cell.get(c.hash, 0) >= len(c.instr_ids))
+        self.done_cells = {c.hash for c in self.cells if by_cell.get(c.hash, 0) >= len(c.instr_ids)}
         elapsed = time.monotonic() - self.start
         ran = done - self.start_done
         eta = "--:--:--"
@@ -193,7 +201,7 @@ class Progress:
             left = (self.total - done) * elapsed / ran
             eta = str(datetime.timedelta(seconds=round(left)))
         return (
-            f"sweep: cells {cells_done}/{len(self.cells)}, episodes {done}/{self.total}, "
+            f"sweep: cells {len(self.done_cells)}/{len(self.cells)}, episodes {done}/{self.total}, "
             f"{self.requests} requests, {self.prompt + self.completion:,} tokens, ${self.cost:.4f}, "
             f"ETA {eta}"
         )
@@ -205,13 +213,8 @@ class Progress:
             end = "\n" if final else ""
             print(f"\r\x1b[2K{text}", end=end, file=sys.stderr, flush=True)
             return
-        done_now = {
-            c.hash
-            for c in self.cells
-            if sum(self._done.get(s.dir, 0) for s in self.shards if s.cell.hash == c.hash) >= len(c.instr_ids)
-        }
-        if done_now - self.finished_cells or (final and not self.finished_cells):
-            self.finished_cells |= done_now
+        if self.done_cells - self.announced or (final and not self.announced):
+            self.announced |= self.done_cells
             print(text, file=sys.stderr, flush=True)
 
 
@@ -233,9 +236,8 @@ def run_local(
     """Runs every shard on this machine with the cells' ``clients`` (:func:`make_clients`);
     Ctrl-C stops them all (what finished stays on disk and the same command resumes) and raises
     KeyboardInterrupt."""
-    cells = list({s.cell.hash: s.cell for s in shards}.values())
     stop = _core.RunStop()
-    progress = Progress(shards, cells)
+    progress = Progress(shards)
     cpu = [s for s in shards if s.cell.llm is None]
     llm = [s for s in shards if s.cell.llm is not None]
     futures = []
@@ -256,17 +258,13 @@ def run_local(
                 for f in done:
                     f.result()
                 progress.show()
-        except KeyboardInterrupt as e:
+        except BaseException as e:
             stop.request()
             for f in futures:
                 f.cancel()
-            reason = str(e) or "interrupted"
-            kept = "the finished episodes are kept; the same command resumes"
-            raise KeyboardInterrupt(f"{reason}: {kept}") from None
-        except BaseException:
-            stop.request()
-            for f in futures:
-                f.cancel()
+            if isinstance(e, KeyboardInterrupt):
+                kept = "the finished episodes are kept; the same command resumes"
+                raise KeyboardInterrupt(f"{str(e) or 'interrupted'}: {kept}") from None
             raise
     progress.show(final=True)
 
@@ -274,9 +272,8 @@ def run_local(
 def key_columns(cells: list[Cell]) -> dict[str, str]:
     """The table column of each varied key: its last part (``observe.radius`` → ``radius``),
     the whole key where two would share a name or one would be a column the table has."""
-    keys: list[str] = []
-    for cell in cells:
-        keys += [k for k in cell.varied if k not in keys]
+    # Every cell varies the same keys, in the same order (see spec.read_spec).
+    keys = list(cells[0].varied) if cells else []
     leaves = [k.rsplit(".", 1)[-1] for k in keys]
     reserved = {"cell", "task", "n", "note"}
     return {
@@ -361,8 +358,8 @@ def sweep_record(spec: Spec, cells: list[Cell], shards: list[Shard], out: Path, 
                 "name": c.name,
                 "hash": c.hash,
                 "varied": c.varied,
-                "dir": str(out / "cells" / c.dirname),
-                "instr_ids": str(out / "cells" / c.dirname / "instr_ids.txt"),
+                "dir": str(cell_dir(out, c)),
+                "instr_ids": str(cell_dir(out, c) / "instr_ids.txt"),
                 "episodes": len(c.instr_ids),
                 "shards": [s.dir for s in shards if s.cell.hash == c.hash],
                 "env": c.env,
@@ -382,7 +379,7 @@ def write_plan(spec: Spec, cells: list[Cell], shards: list[Shard], out: Path) ->
     """Writes what the sweep will run, before it runs: each cell's ``cell.json`` and
     ``instr_ids.txt``, and ``sweep.json``."""
     for cell in cells:
-        folder = out / "cells" / cell.dirname
+        folder = cell_dir(out, cell)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "instr_ids.txt").write_text("".join(f"{i}\n" for i in cell.instr_ids), encoding="utf-8")
         # The episodes are in instr_ids.txt beside it.
@@ -401,9 +398,8 @@ def write_json(path: Path, value: Any) -> None:
 
 
 __all__ = [
-    "Options",
     "Shard",
-    "canonical",
+    "cell_dir",
     "gather",
     "plan_shards",
     "run_local",

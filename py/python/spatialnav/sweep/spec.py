@@ -72,6 +72,11 @@ SWEEP_KEYS: dict[str, str] = {
 TABLES = ("base", "grid", "cells")
 
 
+def is_whole(value: Any, at_least: int) -> bool:
+    """Whether ``value`` is a whole number (not a boolean) of at least ``at_least``."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= at_least
+
+
 class SpecError(_core.SpatialNavError):
     """A spec that cannot run: names the file, the key and what was expected."""
 
@@ -96,14 +101,6 @@ class Spec:
     grid: dict[str, list[Any]]
     cells: list[CellSpec] = field(default_factory=list)
     raw: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def varied_keys(self) -> list[str]:
-        """Every key some cell sets differently from another, in first-seen order."""
-        keys: list[str] = []
-        for cell in self.cells:
-            keys += [k for k in cell.varied if k not in keys]
-        return keys
 
 
 def flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -181,6 +178,11 @@ def short_name(value: Any) -> str:
     return str(value).rsplit("/", 1)[-1] if isinstance(value, str) else json.dumps(value)
 
 
+def made_name(values: Mapping[str, Any]) -> str:
+    """A cell's name from the values it sets: ``radius=3.84,panorama=text``."""
+    return ",".join(f"{key.rsplit('.', 1)[-1]}={short_name(v)}" for key, v in values.items())
+
+
 def read_spec(path: str | Path, sets: Sequence[str] = ()) -> Spec:
     """Reads ``path``, applies ``sets`` and checks every key: unknown keys, empty grids,
     repeated cell names and a reference that is not a cell fail here, naming the file and key."""
@@ -219,8 +221,7 @@ def read_spec(path: str | Path, sets: Sequence[str] = ()) -> Spec:
         [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())] if grid else []
     )
     for combo in combos:
-        name = ",".join(f"{k.rsplit('.', 1)[-1]}={short_name(v)}" for k, v in combo.items())
-        cells.append(CellSpec(name, dict(combo), {**base, **combo}))
+        cells.append(CellSpec(made_name(combo), dict(combo), {**base, **combo}))
     for k, table in enumerate(explicit):
         table = dict(table)
         name = table.pop("name", None)
@@ -229,12 +230,12 @@ def read_spec(path: str | Path, sets: Sequence[str] = ()) -> Spec:
             check_key(f"{path}: cells[{k}]", key)
         if name is not None and not isinstance(name, str):
             raise SpecError(f"{path}: cells[{k}].name = {name!r}: expected a string")
-        made = ",".join(f"{key.rsplit('.', 1)[-1]}={short_name(v)}" for key, v in over.items())
-        cells.append(CellSpec(name or made or f"cell{k}", dict(over), {**base, **over}))
+        cells.append(CellSpec(name or made_name(over) or f"cell{k}", dict(over), {**base, **over}))
     if not cells:
         cells.append(CellSpec("base", {}, dict(base)))
-    # A key an explicit cell sets is varied for every cell: the others show the base's value.
-    varied = []
+    # A key any cell sets is varied for every cell, in one order: the others show the base's
+    # value.
+    varied: list[str] = []
     for cell in cells:
         varied += [k for k in cell.varied if k not in varied]
     for cell in cells:
@@ -248,6 +249,6 @@ def read_spec(path: str | Path, sets: Sequence[str] = ()) -> Spec:
         raise SpecError(f"{path}: reference = {reference!r} is not a cell: the cells are {', '.join(names)}")
     for key, check in (("bootstrap_seed", 0), ("resamples", 1), ("concurrency", 1), ("shard_episodes", 1)):
         value = settings.get(key)
-        if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < check):
+        if value is not None and not is_whole(value, check):
             raise SpecError(f"{path}: {key} = {value!r}: expected a whole number of at least {check}")
     return Spec(path, settings, base, grid, cells, raw)
