@@ -28,4 +28,12 @@ cargo test --quiet
 echo "== python: ruff, pytest"
 python3 -m ruff check py/python tests examples
 python3 -m ruff format --check py/python tests examples
+# The report tests open the HTML in headless Chromium; they skip without it. Installing it must
+# never fail the run (no root, no network, another distribution): it is only announced.
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  echo "== chromium (for the report tests)"
+  { DEBIAN_FRONTEND=noninteractive apt-get update -qq \
+      && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium; } >/dev/null 2>&1 \
+    || echo "== chromium: not installed (apt-get failed: no root or no network?); the report's browser tests skip"
+fi
 python3 -m pytest -q tests

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from spatialnav import _core
 from spatialnav.registration import CONTINUOUS_ENV_IDS, ENV_IDS, env_kwargs
+from spatialnav.report import add_report_command
 from spatialnav.rollout_setup import (
     check_template_dir,
     continuous_world_of,
@@ -1013,6 +1014,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.set_defaults(run=cmd_bench)
 
     add_sweep_command(sub, add_command)
+    add_report_command(sub, add_command)
     return parser
 
 

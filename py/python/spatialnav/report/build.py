@@ -1,0 +1,434 @@
+"""Rendering a report's pages from what :mod:`.sources` read.
+
+Design: a run becomes ``index.html`` (every episode, its metrics and telemetry) and one page per
+episode under ``episodes/``; a sweep becomes ``index.html`` (its cells, tables and plots) and one
+run report per cell under ``cells/<cell folder>/``. Pages link each other by relative paths, so
+the folder opens from ``file://`` and can be copied anywhere. The pictures are Rust's:
+``_core.EpisodeMaps`` gives each floor's plan (a PNG, shared by every episode on it) and an
+episode's paths in the plan's pixels, which are drawn here as SVG over the plan;
+``_core.replay_episode`` gives a chosen episode's step images, text observations and prompt.
+Templates autoescape everything; the only values marked safe are the ``json`` filter's output,
+which escapes ``<``, ``>`` and ``&``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jinja2
+from markupsafe import Markup
+
+from .. import _core
+from ..sweep.plan import WORLDS
+from .assets import AssetStore
+from .select import choose_detailed, succeeded
+from .sources import ReportError, Run, Sweep
+
+#: The step telemetry columns of an episode page, in order, with their headings.
+STEP_FIELDS = [
+    ("requests", "requests"),
+    ("cache_hits", "cache hits"),
+    ("retries", "retries"),
+    ("prompt_tokens", "prompt tok"),
+    ("completion_tokens", "completion tok"),
+    ("visual_tokens", "visual tok"),
+    ("image_bytes", "image bytes"),
+    ("cost_usd", "cost $"),
+    ("latency_s", "latency s"),
+]
+
+
+def json_script(value: Any) -> Markup:
+    """``value`` as JSON safe inside ``<script type="application/json">``: ``<``, ``>`` and
+    ``&`` become ``\\u003c``, ``\\u003e``, ``\\u0026``, so no text can close the element."""
+    text = json.dumps(value, ensure_ascii=False, allow_nan=False)
+    text = text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+    # U+2028/9 are legal in JSON; escaped anyway so the text is also a valid JS literal.
+    text = text.replace("\u2028", "\\u2028").replace("\u2029", "\\u2029")
+    return Markup(text)
+
+
+def environment() -> jinja2.Environment:
+    """The templates, autoescaping every value (whatever the file's suffix)."""
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("spatialnav.report", "templates"),
+        autoescape=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["json"] = json_script
+    return env
+
+
+def page_name(instr_id: str) -> str:
+    """An episode page's file name: the instr_id where it is a safe file name, else its safe
+    characters and a hash of the whole (so two ids never share a page)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", instr_id)
+    if safe != instr_id or safe.startswith("."):
+        safe = f"{safe[:60]}-{hashlib.sha256(instr_id.encode()).hexdigest()[:8]}"
+    return f"{safe}.html"
+
+
+def shown(value: Any, unit: str = "") -> str:
+    """A metric as a table shows it: ratios in percent, lengths with two decimals."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        if unit == "%":
+            return f"{100 * value:.1f}"
+        return f"{value:.2f}" if isinstance(value, float) else str(value)
+    return "" if value is None else str(value)
+
+
+def numeric(value: Any) -> float | None:
+    """A value's sort key (None for what is not a number)."""
+    if isinstance(value, bool):
+        return float(value)
+    return float(value) if isinstance(value, (int, float)) else None
+
+
+def metric_columns(task: str, records: list[dict]) -> list[tuple[str, str]]:
+    """The score keys the records hold, in the task's report order (from Rust) then the rest."""
+    held = {k for r in records for k in (r.get("score") or {})}
+    try:
+        ordered = [(k, u) for k, u in _core.metric_names(task) if k in held]
+    except _core.SpatialNavError:
+        ordered = []
+    known = {k for k, _ in ordered}
+    return ordered + [(k, "") for k in sorted(held - known)]
+
+
+def step_totals(record: dict) -> dict[str, Any]:
+    """An episode's telemetry summed over its steps."""
+    steps = record.get("steps") or []
+
+    def total(key: str) -> float:
+        return sum(s.get(key) or 0 for s in steps)
+
+    return {
+        "steps": len(steps),
+        "tokens": int(total("prompt_tokens") + total("completion_tokens")),
+        "cost_usd": total("cost_usd"),
+        "latency_s": total("latency_s"),
+        "faults": sum(len(s.get("faults") or []) for s in steps),
+    }
+
+
+@dataclass
+class Options:
+    """What a build draws: the step-image choice (:func:`.select.choose_detailed`) and where
+    real data lives when a run does not say."""
+
+    failures: int = 50
+    sample: int = 25
+    every: bool = False
+    seed: int = 0
+    data_dir: str | None = None
+
+
+class Progress:
+    """The build's progress on stderr: a ``\\r`` line on a terminal, else a line per tenth."""
+
+    def __init__(self, total: int) -> None:
+        self.total = max(total, 1)
+        self.done = 0
+        self.tty = sys.stderr.isatty()
+        self._tenth = 0
+
+    def step(self, what: str) -> None:
+        """Counts one page done."""
+        self.done += 1
+        text = f"report: pages {self.done}/{self.total} ({what})"
+        if self.tty:
+            print(f"\r\x1b[2K{text}", end="", file=sys.stderr, flush=True)
+        elif self.done * 10 // self.total > self._tenth:
+            self._tenth = self.done * 10 // self.total
+            print(text, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Ends the terminal line."""
+        if self.tty:
+            print(file=sys.stderr, flush=True)
+
+
+class Builder:
+    """Writes one report into ``out``: its pages, ``static/`` and the shared ``img/``."""
+
+    def __init__(self, out: Path, options: Options) -> None:
+        self.out = out
+        self.options = options
+        self.env = environment()
+        self.assets = AssetStore(out)
+        self.pages = 0
+        self._maps: dict[int, Any] = {}
+        self._plans: dict[tuple[int, str], dict[int, dict]] = {}
+        self.progress = Progress(0)
+
+    # -- pages ---------------------------------------------------------------------------
+
+    def write(self, path: Path, template: str, **context: Any) -> None:
+        """Renders ``template`` into ``path`` (under ``out``), with ``root`` the way back."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        depth = len(path.relative_to(self.out).parts) - 1
+        html = self.env.get_template(template).render(root="../" * depth, **context)
+        path.write_text(html, encoding="utf-8")
+        self.pages += 1
+
+    def copy_static(self) -> None:
+        """The stylesheet and the script, beside the pages."""
+        folder = self.out / "static"
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in ("report.css", "report.js"):
+            data = resources.files("spatialnav.report").joinpath("static", name).read_bytes()
+            (folder / name).write_bytes(data)
+
+    # -- the world's pictures ------------------------------------------------------------
+
+    def world_of(self, run: Run):
+        """The world a run ran in (opened once per env, split, data and step limit)."""
+        r = run.run
+        where = f"{run.dir / 'run.json'}"
+        try:
+            world, task = WORLDS.get(
+                r["env"],
+                r.get("split"),
+                r.get("data_dir") or self.options.data_dir,
+                r.get("max_steps") or _core.DEFAULT_MAX_STEPS,
+            )
+        except KeyError as e:
+            raise ReportError(f"{where}: field {e.args[0]} is missing") from None
+        except _core.SpatialNavError as e:
+            raise ReportError(f"{where}: cannot open the world of env {r['env']!r}: {e}") from None
+        return world, task
+
+    def maps_of(self, world) -> Any:
+        key = id(world)
+        if key not in self._maps:
+            self._maps[key] = _core.EpisodeMaps(world)
+        return self._maps[key]
+
+    def plans_of(self, maps, scan: str) -> dict[int, dict]:
+        """A scan's floor plans by floor, each with its image written once."""
+        key = (id(maps), scan)
+        if key not in self._plans:
+            plans = {}
+            for plan in maps.plans(scan):
+                plans[plan["floor"]] = {**plan, "href": self.assets.put(plan["png"]), "png": None}
+            self._plans[key] = plans
+        return self._plans[key]
+
+    def drawings(self, maps, record: dict) -> list[dict]:
+        """An episode's floors as SVG parts: the plan, the reference and the agent's path cut
+        into one polyline per stay on the floor, the start and the goal."""
+        paths = maps.episode(record)
+        plans = self.plans_of(maps, paths["scan"])
+        agent, reference, goal = paths["agent"], paths["reference"], paths.get("goal")
+        floors = sorted({p[0] for p in agent} | {p[0] for p in reference} | ({goal[0]} if goal else set()))
+        out = []
+        for floor in floors:
+            plan = plans.get(floor)
+            if plan is None:
+                continue
+            size = max(plan["width"], plan["height"])
+            out.append(
+                {
+                    "plan": plan,
+                    "stroke": max(1.5, size / 250),
+                    "reference": runs_on(reference, floor),
+                    "agent": runs_on(agent, floor),
+                    "dots": [(k, p[1], p[2]) for k, p in enumerate(agent) if p[0] == floor]
+                    if len(agent) <= 60
+                    else [],
+                    "start": agent[0][1:] if agent and agent[0][0] == floor else None,
+                    "goal": goal[1:] if goal and goal[0] == floor else None,
+                    "goal_radius": paths.get("goal_radius_px") or 0,
+                }
+            )
+        return out
+
+    # -- a run ---------------------------------------------------------------------------
+
+    def build_run(self, run: Run, folder: Path, up: dict | None = None) -> None:
+        """A run's index and episode pages under ``folder``; ``up`` links a sweep's index."""
+        world, task = self.world_of(run)
+        maps = self.maps_of(world)
+        records = sorted(run.records, key=lambda r: r["instr_id"])
+        o = self.options
+        detailed = choose_detailed(records, o.failures, o.sample, o.every, o.seed)
+        columns = metric_columns(task, records)
+        rows = []
+        for k, record in enumerate(records):
+            score = record.get("score") or {}
+            totals = step_totals(record)
+            rows.append(
+                {
+                    "index": k,
+                    "record": record,
+                    "page": f"episodes/{page_name(record['instr_id'])}",
+                    "success": succeeded(record),
+                    "metrics": [shown(score.get(key), unit) for key, unit in columns],
+                    "totals": totals,
+                    "detailed": record["instr_id"] in detailed,
+                }
+            )
+        # What the script sorts and filters by, one entry per row in the table's order.
+        data = [
+            {
+                "success": r["success"],
+                "scan": r["record"].get("scan", ""),
+                "text": f"{r['record']['instr_id']} {r['record'].get('instruction', '')}".lower(),
+                "keys": [r["record"]["instr_id"], r["record"].get("scan", ""), float(r["success"])]
+                + [numeric((r["record"].get("score") or {}).get(key)) for key, _ in columns]
+                + [
+                    numeric(r["totals"][key])
+                    for key in ("steps", "tokens", "cost_usd", "latency_s", "faults")
+                ]
+                + [r["record"].get("instruction", "")],
+            }
+            for r in rows
+        ]
+        summary = []
+        if run.metrics:
+            for key, unit in metric_columns(task, [{"score": run.metrics}]):
+                if isinstance(run.metrics.get(key), (int, float)):
+                    summary.append((key, shown(run.metrics[key], unit), unit))
+        self.write(
+            folder / "index.html",
+            "run.html.j2",
+            title=run.title,
+            run=run.run,
+            up=up,
+            columns=columns,
+            rows=rows,
+            data=data,
+            summary=summary,
+            scans=sorted({r["record"].get("scan", "") for r in rows}),
+            detailed=len(detailed),
+            options=o,
+        )
+        self.progress.step(run.title)
+        for k, row in enumerate(rows):
+            self.build_episode(run, world, maps, row, rows, k, columns, folder)
+            self.progress.step(row["record"]["instr_id"])
+
+    def build_episode(
+        self, run: Run, world, maps, row: dict, rows: list[dict], k: int, columns, folder: Path
+    ) -> None:
+        record = row["record"]
+        steps = record.get("steps") or []
+        replayed: dict[int, dict] = {}
+        if row["detailed"] and steps:
+            for view in _core.replay_episode(world, run.run, record, list(range(len(steps)))):
+                view = dict(view)
+                for image in ("spatial_map", "compass"):
+                    data = view.get(image)
+                    view[image] = self.assets.put(data) if data else None
+                replayed[view["step"]] = view
+        score = record.get("score") or {}
+        self.write(
+            folder / row["page"],
+            "episode.html.j2",
+            title=f"{record['instr_id']} — {run.title}",
+            run=run.run,
+            run_title=run.title,
+            record=record,
+            row=row,
+            metrics=[(key, shown(score.get(key), unit), unit) for key, unit in columns],
+            floors=self.drawings(maps, record),
+            steps=steps,
+            step_fields=STEP_FIELDS,
+            replayed=replayed,
+            actions=Counter(record.get("actions") or []).most_common(),
+            previous=rows[k - 1]["page"] if k > 0 else None,
+            next=rows[k + 1]["page"] if k + 1 < len(rows) else None,
+            options=self.options,
+        )
+
+    # -- a sweep -------------------------------------------------------------------------
+
+    def build_sweep(self, sweep: Sweep) -> None:
+        """The sweep's index (cells, tables, plots) and each cell's run report."""
+        plots = [(p.name, self.assets.put(p.read_bytes())) for p in sweep.plots]
+        cells = [
+            {
+                "name": c.name,
+                "varied": c.varied,
+                "href": f"cells/{c.dirname}/index.html",
+                "episodes": len(c.run.records),
+                "success": sum(succeeded(r) for r in c.run.records),
+                "env": c.run.run.get("env", ""),
+                "policy": c.run.run.get("policy", ""),
+            }
+            for c in sweep.cells
+        ]
+        self.write(
+            self.out / "index.html",
+            "sweep.html.j2",
+            title=sweep.record.get("spec", {}).get("title") or sweep.dir.resolve().name,
+            sweep=sweep.record,
+            cells=cells,
+            tables=sweep.tables,
+            plots=plots,
+        )
+        self.progress.step("sweep")
+        for c in sweep.cells:
+            self.build_run(c.run, self.out / "cells" / c.dirname, up={"href": "../../index.html"})
+
+
+def runs_on(points: list, floor: int) -> list[str]:
+    """The SVG ``points`` of each stretch of ``points`` that stays on ``floor``."""
+    out, current = [], []
+    for f, x, y in points:
+        if f == floor:
+            current.append(f"{x:.1f},{y:.1f}")
+        elif current:
+            out.append(" ".join(current))
+            current = []
+    if current:
+        out.append(" ".join(current))
+    return out
+
+
+def folder_bytes(folder: Path) -> int:
+    """The size of every file under ``folder``."""
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def build_report(source: Run | Sweep, out: Path, options: Options) -> dict[str, Any]:
+    """Writes the report of ``source`` into ``out`` and returns what it wrote: ``pages``,
+    ``bytes``, ``images`` (files written), ``shared`` (images reused) and ``seconds``."""
+    start = time.monotonic()
+    out.mkdir(parents=True, exist_ok=True)
+    builder = Builder(out, options)
+    if isinstance(source, Sweep):
+        total = 1 + sum(1 + len(c.run.records) for c in source.cells)
+    else:
+        total = 1 + len(source.records)
+    builder.progress = Progress(total)
+    builder.copy_static()
+    try:
+        if isinstance(source, Sweep):
+            builder.build_sweep(source)
+        else:
+            builder.build_run(source, out)
+    finally:
+        builder.progress.close()
+    return {
+        "pages": builder.pages,
+        "bytes": folder_bytes(out),
+        "images": builder.assets.written,
+        "shared": builder.assets.shared,
+        "seconds": time.monotonic() - start,
+    }
+
+
+__all__ = ["Options", "build_report", "json_script", "page_name"]

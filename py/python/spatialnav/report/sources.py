@@ -1,0 +1,198 @@
+"""Reading what a report shows: a run folder or a sweep folder, as plain data.
+
+Design: a run folder is what ``spatialnav rollout`` writes (``run.json``, ``episodes.jsonl``,
+``metrics.json``); a sweep folder is what ``spatialnav sweep`` writes (``sweep.json``, one folder
+per cell with its shards, ``tables/``, ``plots/``). A sweep's cell becomes a :class:`Run` whose
+records are the union of its shards' records, so a cell's report is built like a run's. Every
+problem is a :class:`ReportError` naming the file (and the line of ``episodes.jsonl``), which the
+command line prints without a traceback and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import _core
+
+
+class ReportError(_core.SpatialNavError):
+    """Input a report cannot be built from: names the file, the line and what was expected."""
+
+
+@dataclass
+class Run:
+    """One rollout's episodes: its ``run.json``, its records (file order) and, for a rollout
+    folder, its ``metrics.json`` (None for a sweep's cell, whose numbers are the sweep's
+    tables)."""
+
+    dir: Path
+    run: dict[str, Any]
+    records: list[dict[str, Any]]
+    metrics: dict[str, Any] | None = None
+    #: The heading of its pages: the folder's name or the cell's.
+    title: str = ""
+
+
+@dataclass
+class Table:
+    """One of a sweep's tables: its file's stem, an optional title and its rows of cells."""
+
+    name: str
+    title: str | None
+    header: list[str]
+    rows: list[list[str]]
+    #: The lines of the Markdown file that are not the table (notes), in order.
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Cell:
+    """A sweep's cell: its name, the values it varies, its folder's name and its episodes."""
+
+    name: str
+    varied: dict[str, Any]
+    dirname: str
+    run: Run
+
+
+@dataclass
+class Sweep:
+    """A sweep folder: its ``sweep.json``, its cells, its tables and its plot files."""
+
+    dir: Path
+    record: dict[str, Any]
+    cells: list[Cell]
+    tables: list[Table]
+    plots: list[Path]
+
+
+def read_json(path: Path, what: str) -> Any:
+    """The JSON value of ``path``, or a ReportError saying which file and why."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ReportError(f"{path}: cannot read {what}: {e.strerror or e}") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ReportError(f"{path} line {e.lineno}: not JSON ({e.msg}); expected {what}") from None
+
+
+def read_records(path: Path) -> list[dict[str, Any]]:
+    """The records of an ``episodes.jsonl``: one JSON object per line, each with a string
+    ``instr_id`` and a list ``steps``; a torn or foreign line is an error naming its number."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ReportError(f"{path}: cannot read the episode records: {e.strerror or e}") from None
+    records = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        where = f"{path} line {number}"
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise ReportError(
+                f"{where}: not JSON ({e.msg} at column {e.colno}); expected one episode record "
+                "per line (a torn last line? the same rollout command again resumes and rewrites it)"
+            ) from None
+        if not isinstance(record, dict):
+            raise ReportError(f"{where}: a {type(record).__name__}, expected an episode record (an object)")
+        if not isinstance(record.get("instr_id"), str):
+            raise ReportError(f"{where}: field instr_id is missing or not a string")
+        if not isinstance(record.get("steps", []), list):
+            raise ReportError(f"{where}: field steps is not a list")
+        if not isinstance(record.get("score", {}), dict):
+            raise ReportError(f"{where}: field score is not an object")
+        records.append(record)
+    return records
+
+
+def read_run(folder: Path, title: str | None = None) -> Run:
+    """A rollout folder: ``run.json`` and ``episodes.jsonl`` required, ``metrics.json`` if there."""
+    run = read_json(folder / "run.json", "the run's description (run.json, as rollout writes it)")
+    if not isinstance(run, dict) or not isinstance(run.get("env"), str):
+        raise ReportError(f"{folder / 'run.json'}: field env is missing; expected rollout's run.json")
+    records = read_records(folder / "episodes.jsonl")
+    metrics_path = folder / "metrics.json"
+    metrics = read_json(metrics_path, "the run's metrics") if metrics_path.is_file() else None
+    return Run(folder, run, records, metrics, title or folder.resolve().name)
+
+
+def read_table(csv_path: Path | None, md_path: Path | None) -> Table:
+    """A sweep table from its CSV (the numbers) and its Markdown (the title and notes); a table
+    with only a Markdown file is read from its pipe rows."""
+    name = (csv_path or md_path).stem
+    title, notes, md_rows = None, [], []
+    if md_path is not None:
+        for line in md_path.read_text(encoding="utf-8").splitlines():
+            stripped = line.strip()
+            if stripped.startswith("# ") and title is None:
+                title = stripped[2:]
+            elif stripped.startswith("|"):
+                cells = [c.strip() for c in stripped.strip("|").split("|")]
+                if not all(set(c) <= set("-: ") for c in cells):
+                    md_rows.append(cells)
+            elif stripped:
+                notes.append(stripped)
+    if csv_path is not None:
+        rows = list(csv.reader(io.StringIO(csv_path.read_text(encoding="utf-8"))))
+    else:
+        rows = md_rows
+    if not rows:
+        raise ReportError(f"{csv_path or md_path}: no table rows")
+    return Table(name, title, rows[0], rows[1:], notes)
+
+
+def read_sweep(folder: Path) -> Sweep:
+    """A sweep folder. Each cell's shards are found beside ``sweep.json`` (under
+    ``cells/<cell folder>/shards/``), so a copied or moved sweep reads the same."""
+    path = folder / "sweep.json"
+    record = read_json(path, "the sweep's description (sweep.json, as sweep writes it)")
+    if not isinstance(record, dict) or not isinstance(record.get("cells"), list):
+        raise ReportError(f"{path}: field cells is missing; expected the sweep command's sweep.json")
+    cells = []
+    for k, c in enumerate(record["cells"]):
+        if not isinstance(c, dict) or not all(isinstance(c.get(f), str) for f in ("name", "dir")):
+            raise ReportError(f"{path}: cells[{k}] has no name or dir")
+        dirname = Path(c["dir"]).name
+        shards = [folder / "cells" / dirname / "shards" / Path(s).name for s in c.get("shards", [])]
+        if not shards:
+            raise ReportError(f"{path}: cells[{k}] ({c['name']!r}) lists no shards")
+        runs = [read_run(s) for s in shards]
+        records = [r for run in runs for r in run.records]
+        # The shards' run.json differ only in which episodes they hold.
+        run = Run(folder / "cells" / dirname, runs[0].run, records, None, c["name"])
+        cells.append(Cell(c["name"], c.get("varied") or {}, dirname, run))
+    tables_dir = folder / "tables"
+    stems = sorted({p.stem for p in tables_dir.glob("*.md")} | {p.stem for p in tables_dir.glob("*.csv")})
+    tables = []
+    for stem in stems:
+        csv_path, md_path = tables_dir / f"{stem}.csv", tables_dir / f"{stem}.md"
+        tables.append(
+            read_table(csv_path if csv_path.is_file() else None, md_path if md_path.is_file() else None)
+        )
+    plots = sorted((folder / "plots").glob("*.png"))
+    return Sweep(folder, record, cells, tables, plots)
+
+
+def read_source(folder: Path) -> Run | Sweep:
+    """A run folder (it has ``run.json``) or a sweep folder (``sweep.json``)."""
+    if (folder / "sweep.json").is_file():
+        return read_sweep(folder)
+    if (folder / "run.json").is_file():
+        return read_run(folder)
+    if not folder.is_dir():
+        raise ReportError(f"{folder}: no such folder; expected a rollout's or a sweep's --out folder")
+    raise ReportError(
+        f"{folder}: has neither run.json (a rollout's folder) nor sweep.json (a sweep's folder)"
+    )
+
+
+__all__ = ["Cell", "ReportError", "Run", "Sweep", "Table", "read_records", "read_run", "read_source"]
