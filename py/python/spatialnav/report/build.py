@@ -96,13 +96,16 @@ def numeric(value: Any) -> float | None:
     return float(value) if isinstance(value, (int, float)) else None
 
 
-def metric_columns(task: str, records: list[dict]) -> list[tuple[str, str]]:
-    """The score keys the records hold, in the task's report order (from Rust) then the rest."""
-    held = {k for r in records for k in (r.get("score") or {})}
+def metric_columns(task: str, records: list[dict], extras: bool = True) -> list[tuple[str, str]]:
+    """The score keys the records hold, in the task's report order (from Rust), then (with
+    ``extras``) their other numeric keys (a family's own, such as ``collisions``) by name."""
+    held = {k for r in records for k, v in (r.get("score") or {}).items() if numeric(v) is not None}
     try:
         ordered = [(k, u) for k, u in _core.metric_names(task) if k in held]
     except _core.SpatialNavError:
         ordered = []
+    if not extras:
+        return ordered
     known = {k for k, _ in ordered}
     return ordered + [(k, "") for k in sorted(held - known)]
 
@@ -264,7 +267,9 @@ class Builder:
         records = sorted(run.records, key=lambda r: r["instr_id"])
         o = self.options
         detailed = choose_detailed(records, o.failures, o.sample, o.every, o.seed)
-        columns = metric_columns(task, records)
+        # The index has its own steps column (decisions); the page shows the score's.
+        columns = [c for c in metric_columns(task, records) if c[0] != "steps"]
+        page_columns = metric_columns(task, records)
         rows = []
         for k, record in enumerate(records):
             score = record.get("score") or {}
@@ -298,7 +303,7 @@ class Builder:
         ]
         summary = []
         if run.metrics:
-            for key, unit in metric_columns(task, [{"score": run.metrics}]):
+            for key, unit in metric_columns(task, [{"score": run.metrics}], extras=False):
                 if isinstance(run.metrics.get(key), (int, float)):
                     summary.append((key, shown(run.metrics[key], unit), unit))
         self.write(
@@ -317,7 +322,7 @@ class Builder:
         )
         self.progress.step(run.title)
         for k, row in enumerate(rows):
-            self.build_episode(run, world, maps, row, rows, k, columns, folder)
+            self.build_episode(run, world, maps, row, rows, k, page_columns, folder)
             self.progress.step(row["record"]["instr_id"])
 
     def build_episode(
