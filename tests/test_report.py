@@ -286,6 +286,18 @@ def test_continuous_runs_low_level_and_waypoints_build(tmp_path):
     assert_links_resolve(out)
 
 
+def test_a_generated_dataset_run_builds_from_the_folder_its_run_read(tmp_path):
+    houses = tmp_path / "houses"
+    assert main(["generate", "--houses", "3", "--seed", "4", "--out", str(houses)]) == 0
+    run = tmp_path / "run"
+    argv = ["rollout", "--env", "SpatialNav/R2R-v0", "--data-dir", str(houses), "--split", "val_unseen"]
+    assert main([*argv, "--policy", "grounding", "--episodes", "3", "--out", str(run)]) == 0
+    out = tmp_path / "report"
+    assert report(run, out) == 0  # no --data-dir: run.json's data_source
+    assert len(episode_pages(out)) == 3
+    assert_links_resolve(out)
+
+
 def test_a_real_scan_run_builds(tmp_path, data_dir):
     if not (data_dir / "r2r" / "R2R_val_unseen.json").is_file():
         skip_without_data(f"{data_dir} has no r2r/R2R_val_unseen.json")

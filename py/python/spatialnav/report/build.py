@@ -197,20 +197,26 @@ class Builder:
     # -- the world's pictures ------------------------------------------------------------
 
     def world_of(self, run: Run):
-        """The world a run ran in (opened once per env, split, data and step limit)."""
+        """The world a run ran in (opened once per env, split, data and step limit). Its data
+        is --data-dir when given (a run moved from another machine), else the folder the run
+        read (``data_source``, which is ``builtin`` for the built-in houses)."""
         r = run.run
         where = f"{run.dir / 'run.json'}"
+        source = r.get("data_source")
+        data_dir = self.options.data_dir or r.get("data_dir")
+        if data_dir is None and isinstance(source, str) and source != "builtin":
+            data_dir = source
         try:
             world, task = WORLDS.get(
-                r["env"],
-                r.get("split"),
-                r.get("data_dir") or self.options.data_dir,
-                r.get("max_steps") or _core.DEFAULT_MAX_STEPS,
+                r["env"], r.get("split"), data_dir, r.get("max_steps") or _core.DEFAULT_MAX_STEPS
             )
         except KeyError as e:
             raise ReportError(f"{where}: field {e.args[0]} is missing") from None
-        except _core.SpatialNavError as e:
-            raise ReportError(f"{where}: cannot open the world of env {r['env']!r}: {e}") from None
+        except (_core.SpatialNavError, OSError) as e:
+            raise ReportError(
+                f"{where}: cannot open the world of env {r['env']!r} (data {data_dir or 'builtin'}): {e}; "
+                "give the data directory with --data-dir"
+            ) from None
         return world, task
 
     def maps_of(self, world) -> Any:
