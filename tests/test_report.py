@@ -257,7 +257,9 @@ def test_a_sweep_report_links_every_cell_with_its_tables_and_plots(tmp_path):
         cell_index = out / "cells" / name / "index.html"
         assert cell_index.read_text(encoding="utf-8").count('<tr data-row="') == 4
         assert len(episode_pages(out / "cells" / name)) == 4
-    assert 'class="sweep-table"' in index and "policy=random" in index
+    # The Markdown table with its intervals, and its CSV beside the page.
+    assert 'class="sweep-table"' in index and "<td>policy=random</td>" in index and "<td>ref</td>" in index
+    assert (out / "tables" / "cells.csv").read_bytes() == (sweep_dir / "tables" / "cells.csv").read_bytes()
     plots = sorted((sweep_dir / "plots").glob("*.png"))
     assert plots, "the sweep wrote no plot"
     for plot in plots:

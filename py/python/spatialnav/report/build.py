@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import shutil
 import sys
 import time
 from collections import Counter
@@ -369,6 +370,15 @@ class Builder:
     def build_sweep(self, sweep: Sweep) -> None:
         """The sweep's index (cells, tables, plots) and each cell's run report."""
         plots = [(p.name, self.assets.put(p.read_bytes())) for p in sweep.plots]
+        tables = []
+        for t in sweep.tables:
+            csv_href = None
+            if t.csv is not None:
+                # The numbers as the sweep wrote them, beside the page.
+                (self.out / "tables").mkdir(exist_ok=True)
+                shutil.copyfile(t.csv, self.out / "tables" / t.csv.name)
+                csv_href = f"tables/{t.csv.name}"
+            tables.append({"name": t.name, "blocks": t.blocks, "csv_href": csv_href})
         cells = [
             {
                 "name": c.name,
@@ -387,7 +397,7 @@ class Builder:
             title=sweep.record.get("spec", {}).get("title") or sweep.dir.resolve().name,
             sweep=sweep.record,
             cells=cells,
-            tables=sweep.tables,
+            tables=tables,
             plots=plots,
         )
         self.progress.step("sweep")

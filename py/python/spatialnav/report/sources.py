@@ -13,7 +13,8 @@ from __future__ import annotations
 import csv
 import io
 import json
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,14 +41,13 @@ class Run:
 
 @dataclass
 class Table:
-    """One of a sweep's tables: its file's stem, an optional title and its rows of cells."""
+    """One of a sweep's tables (``tables/<name>.md``, else ``.csv``) as blocks in file order:
+    ``("heading", level, text)``, ``("text", text)`` and ``("table", header, rows)``; ``csv``
+    is the CSV file beside it, if any."""
 
     name: str
-    title: str | None
-    header: list[str]
-    rows: list[list[str]]
-    #: The lines of the Markdown file that are not the table (notes), in order.
-    notes: list[str] = field(default_factory=list)
+    blocks: list[tuple]
+    csv: Path | None = None
 
 
 @dataclass
@@ -125,29 +125,45 @@ def read_run(folder: Path, title: str | None = None) -> Run:
     return Run(folder, run, records, metrics, title or folder.resolve().name)
 
 
-def read_table(csv_path: Path | None, md_path: Path | None) -> Table:
-    """A sweep table from its CSV (the numbers) and its Markdown (the title and notes); a table
-    with only a Markdown file is read from its pipe rows."""
-    name = (csv_path or md_path).stem
-    title, notes, md_rows = None, [], []
+def markdown_blocks(path: Path) -> list[tuple]:
+    """The headings, paragraphs and pipe tables of a Markdown file the sweep wrote (its tables
+    use nothing else); the text stays text, never markup."""
+    blocks: list[tuple] = []
+    rows: list[list[str]] = []
+
+    def end_table() -> None:
+        if rows:
+            blocks.append(("table", rows[0], rows[1:]))
+            rows.clear()
+
+    for line in path.read_text(encoding="utf-8").splitlines():
+        stripped = line.strip()
+        if stripped.startswith("|"):
+            cells = [c.strip() for c in stripped.strip("|").split("|")]
+            if not all(c and set(c) <= set("-: ") for c in cells):  # not the |---| rule
+                rows.append(cells)
+            continue
+        end_table()
+        heading = re.match(r"(#{1,6})\s+(.*)", stripped)
+        if heading:
+            blocks.append(("heading", len(heading.group(1)), heading.group(2)))
+        elif stripped:
+            blocks.append(("text", stripped))
+    end_table()
+    return blocks
+
+
+def read_table(stem: str, md_path: Path | None, csv_path: Path | None) -> Table:
+    """A sweep table: its Markdown (the numbers with their intervals, titles and notes) when
+    there is one, else its CSV."""
     if md_path is not None:
-        for line in md_path.read_text(encoding="utf-8").splitlines():
-            stripped = line.strip()
-            if stripped.startswith("# ") and title is None:
-                title = stripped[2:]
-            elif stripped.startswith("|"):
-                cells = [c.strip() for c in stripped.strip("|").split("|")]
-                if not all(set(c) <= set("-: ") for c in cells):
-                    md_rows.append(cells)
-            elif stripped:
-                notes.append(stripped)
-    if csv_path is not None:
-        rows = list(csv.reader(io.StringIO(csv_path.read_text(encoding="utf-8"))))
+        blocks = markdown_blocks(md_path)
     else:
-        rows = md_rows
-    if not rows:
-        raise ReportError(f"{csv_path or md_path}: no table rows")
-    return Table(name, title, rows[0], rows[1:], notes)
+        rows = list(csv.reader(io.StringIO(csv_path.read_text(encoding="utf-8"))))
+        blocks = [("table", rows[0], rows[1:])] if rows else []
+    if not any(b[0] == "table" for b in blocks):
+        raise ReportError(f"{md_path or csv_path}: holds no table")
+    return Table(stem, blocks, csv_path)
 
 
 def read_sweep(folder: Path) -> Sweep:
@@ -176,7 +192,7 @@ def read_sweep(folder: Path) -> Sweep:
     for stem in stems:
         csv_path, md_path = tables_dir / f"{stem}.csv", tables_dir / f"{stem}.md"
         tables.append(
-            read_table(csv_path if csv_path.is_file() else None, md_path if md_path.is_file() else None)
+            read_table(stem, md_path if md_path.is_file() else None, csv_path if csv_path.is_file() else None)
         )
     plots = sorted((folder / "plots").glob("*.png"))
     return Sweep(folder, record, cells, tables, plots)
