@@ -7,6 +7,8 @@
 //!   ([`discrete::world`]) and the vector env ([`discrete::vector`]);
 //! - [`continuous`]: the agent's capsule on rapier against the scene mesh, geodesic distance
 //!   fields over a navigable grid, waypoint candidates and the continuous simulator;
+//! - [`episode_map`]: top-down plans of a scan for a person reading an episode, and an
+//!   episode's paths on them;
 //! - [`observe`]: the observations a policy sees (spatial map, compass image, remote objects,
 //!   text) and the quality report of the scene graphs they are derived from;
 //! - [`render`]: the egocentric rasteriser;
@@ -21,6 +23,7 @@
 
 pub mod continuous;
 pub mod discrete;
+pub mod episode_map;
 pub mod error;
 pub mod observe;
 pub mod render;

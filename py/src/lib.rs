@@ -12,6 +12,7 @@ mod evaluate;
 mod house;
 mod llm;
 mod observe;
+mod report;
 mod rollout;
 mod ssg;
 mod vector;
@@ -35,6 +36,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rollout::estimate_run, m)?)?;
     m.add_function(wrap_pyfunction!(llm::prompt_template, m)?)?;
     m.add_class::<rollout::RunStop>()?;
+    m.add_class::<report::EpisodeMaps>()?;
+    m.add_function(wrap_pyfunction!(report::replay_episode, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_names, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_observation, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::policy_settings, m)?)?;

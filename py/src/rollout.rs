@@ -114,7 +114,7 @@ fn action_dict<'py>(
 }
 
 /// The world of a rollout, by env family.
-enum Family {
+pub(crate) enum Family {
     /// The navigation graph.
     Graph {
         world: std::sync::Arc<spatialnav_env::DiscreteWorld>,
@@ -131,7 +131,7 @@ enum Family {
 
 impl Family {
     /// The family of a Python `World` or `ContinuousWorld` (`waypoints`: a `-Waypoint` id).
-    fn of(world: &Bound<'_, PyAny>, waypoints: bool) -> PyResult<Self> {
+    pub(crate) fn of(world: &Bound<'_, PyAny>, waypoints: bool) -> PyResult<Self> {
         if let Ok(w) = world.cast::<World>() {
             let w = w.get();
             Ok(Family::Graph {
@@ -156,7 +156,7 @@ impl Family {
     /// Calls `f` with the world as the runner walks it for `policy` (in continuous space, a
     /// low-level baseline's name walks low-level actions) and the scenes it is observed in
     /// (a continuous world knows its own).
-    fn with_runner<R>(
+    pub(crate) fn with_runner<R>(
         &self,
         policy: &str,
         f: impl FnOnce(&dyn RolloutWorld, Option<SceneSource>) -> R,

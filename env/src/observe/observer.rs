@@ -290,19 +290,26 @@ impl Components {
             written.push(path);
         }
         let mut text = String::from(header);
-        for (name, t) in [
-            ("spatial map", &self.map_text),
-            ("panorama", &self.panorama_text),
-            ("remote objects", &self.remote_objects),
-        ] {
-            if let Some(t) = t {
-                text.push_str(&format!("\n## {name}\n{}\n", t.trim_end()));
-            }
+        for (name, t) in self.texts() {
+            text.push_str(&format!("\n## {name}\n{}\n", t.trim_end()));
         }
         let path = dir.join(format!("{stem}.txt"));
         std::fs::write(&path, text).map_err(|e| io(&path, e))?;
         written.push(path);
         Ok(written)
+    }
+
+    /// The text components that are on, each under its name: the spatial map's words, the
+    /// text panorama and the remote objects, in that order.
+    pub fn texts(&self) -> Vec<(&'static str, &str)> {
+        [
+            ("spatial map", &self.map_text),
+            ("panorama", &self.panorama_text),
+            ("remote objects", &self.remote_objects),
+        ]
+        .into_iter()
+        .filter_map(|(name, t)| t.as_deref().map(|t| (name, t)))
+        .collect()
     }
 
     /// Adds the components another observation has and this one lacks.
@@ -799,22 +806,7 @@ impl Observer {
         }
         // The explored scene and the views can do without objects: the navigation graph is
         // knowledge enough for a graph-only plan (the splits whose scans have no boxes here).
-        let sightings = match Sightings::covering(dir, scan) {
-            Ok(s) => Some(s),
-            Err(_) if !needs_object_boxes(&self.config) => None,
-            Err(e) => return Err(no_scene(dir, scan, &e)),
-        };
-        let graph = spatialnav_scenes::NavGraphSet::in_data_dir(dir).get(scan)?;
-        let no_objects = Default::default();
-        let built = ScanGraph::build(
-            &graph,
-            match &sightings {
-                Some(s) => s.scan(scan)?,
-                None => &no_objects,
-            },
-            NaiveBayesRooms::default_model(),
-            &ScanGraphConfig::default(),
-        )?;
+        let (graph, sightings, built) = scan_graph(dir, scan, needs_object_boxes(&self.config))?;
         let routes: Vec<(usize, [f64; 2], [f64; 2])> = (0..graph.len())
             .flat_map(|a| {
                 let built = &built;
@@ -863,14 +855,7 @@ impl Observer {
     ) -> Result<(GroundTruth, TriMesh, Option<PointCloud>, NavGraph)> {
         match &self.source {
             SceneSource::Builtin => {
-                let seed = scan
-                    .strip_prefix("house")
-                    .and_then(|s| s.parse::<u64>().ok())
-                    .ok_or_else(|| {
-                        EnvError::Config(format!(
-                            "scan {scan}: not a built-in procedural house (houseNNNNN)"
-                        ))
-                    })?;
+                let seed = builtin_seed(scan)?;
                 let scene = house::generate(seed, &house::HouseConfig::default())?;
                 let viewpoints: Vec<[f64; 3]> = scene.graph.positions();
                 let cloud = with_cloud
@@ -905,6 +890,52 @@ impl Observer {
             }
         }
     }
+}
+
+/// The seed a built-in house's scan id (`houseNNNNN`) names.
+fn builtin_seed(scan: &str) -> Result<u64> {
+    scan.strip_prefix("house")
+        .and_then(|s| s.parse::<u64>().ok())
+        .ok_or_else(|| {
+            EnvError::Config(format!(
+                "scan {scan}: not a built-in procedural house (houseNNNNN)"
+            ))
+        })
+}
+
+/// The built-in house a scan id (`houseNNNNN`) names, generated.
+pub(crate) fn builtin_house(scan: &str) -> Result<spatialnav_scenes::Scene> {
+    Ok(house::generate(
+        builtin_seed(scan)?,
+        &house::HouseConfig::default(),
+    )?)
+}
+
+/// A real Matterport3D scan's navigation graph, REVERIE's object boxes that cover it (none
+/// when the data has no boxes for it and `needs_objects` is false) and its scene graph built
+/// from the two ([`ScanGraph`]).
+pub(crate) fn scan_graph(
+    dir: &std::path::Path,
+    scan: &str,
+    needs_objects: bool,
+) -> Result<(Arc<NavGraph>, Option<Sightings>, ScanGraph)> {
+    let sightings = match Sightings::covering(dir, scan) {
+        Ok(s) => Some(s),
+        Err(_) if !needs_objects => None,
+        Err(e) => return Err(no_scene(dir, scan, &e)),
+    };
+    let graph = spatialnav_scenes::NavGraphSet::in_data_dir(dir).get(scan)?;
+    let no_objects = Default::default();
+    let built = ScanGraph::build(
+        &graph,
+        match &sightings {
+            Some(s) => s.scan(scan)?,
+            None => &no_objects,
+        },
+        NaiveBayesRooms::default_model(),
+        &ScanGraphConfig::default(),
+    )?;
+    Ok((graph, sightings, built))
 }
 
 /// The height band (above the floor, m) whose points the map draws as walls: below door

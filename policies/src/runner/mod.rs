@@ -20,12 +20,16 @@
 //! failing policy stops the other workers the same way instead of letting the run go on. A
 //! killed run resumes from its `episodes.jsonl` (see [`RolloutWriter::open`]).
 //!
+//! A recorded episode can be walked again through the same code to see what its agent saw
+//! ([`replay_episode`]).
+//!
 //! The LLM totals come from two places, reported apart: the records (what the finished
 //! episodes stand for, kept ones included) and the process-wide [`tally`] of every client,
 //! whose change over the run is what this run sent, abandoned episodes and plugins' own
 //! clients included.
 
 mod graph;
+mod replay;
 mod writer;
 
 use std::collections::{BTreeMap, HashSet};
@@ -46,6 +50,7 @@ use crate::llm::tally::{self, Tally};
 use crate::policy::{Agent, Needs, Policy, Telemetry};
 
 pub use graph::{observe, run_episode};
+pub use replay::{replay_episode, ReplayedStep};
 pub use writer::{RolloutWriter, RUN_SCHEMA};
 
 /// Which episodes a rollout runs, and how.
@@ -180,7 +185,7 @@ pub struct EpisodeRecord {
 }
 
 /// An [`EpisodeRecord`] as read back from `episodes.jsonl`, before its world scores it again.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 pub struct StoredEpisode {
     /// The instruction id.
     pub instr_id: String,

@@ -17,6 +17,7 @@ use tiny_skia::{
 };
 
 use super::glyphs;
+use super::labels::LabelPlacer;
 use super::marks::Legend;
 use crate::error::{Result, SceneError};
 
@@ -444,4 +445,79 @@ pub(crate) fn encode(pixmap: &Pixmap, path: &Path) -> Result<Vec<u8>> {
         path: path.to_path_buf(),
         source: std::io::Error::other(format!("cannot encode PNG: {e}")),
     })
+}
+
+/// Where a plan sits in a finished picture: world metres of the floor plane to pixels, and
+/// where its labels went, for drawing on top of the picture (an episode's path) or testing it.
+#[derive(Debug, Clone)]
+pub struct PlanFrame {
+    frame: Frame,
+    labels: LabelPlacer,
+}
+
+impl PlanFrame {
+    /// The frame a picture was drawn in and the labels placed on it.
+    pub(crate) fn new(frame: Frame, labels: LabelPlacer) -> Self {
+        Self { frame, labels }
+    }
+
+    /// The pixel position `(x right, y down)` of a world point `[x, y]` (metres, z up).
+    pub fn to_pixel(&self, p: [f64; 2]) -> (f32, f32) {
+        self.frame.px(p)
+    }
+
+    /// The scale actually used, in pixels per metre (lower than asked for when the picture was
+    /// capped at its style's largest side).
+    pub fn pixels_per_metre(&self) -> f64 {
+        self.frame.ppm
+    }
+
+    /// The picture's size in pixels, `(width, height)`.
+    pub fn size(&self) -> (u32, u32) {
+        (self.frame.width, self.frame.height)
+    }
+
+    /// The labels and legend placed on the picture and what they were kept off.
+    pub fn labels(&self) -> &LabelPlacer {
+        &self.labels
+    }
+}
+
+/// A white plan of the region `lo`–`hi` (metres, north up) at `pixels_per_metre` (lowered to
+/// keep each side within 4096 pixels), with a title, a scale bar and a north arrow, and the
+/// frame that puts world points on it: for pictures whose content another crate draws, such as
+/// a navigable grid with no floor plan under it.
+pub fn blank_plan(
+    lo: [f64; 2],
+    hi: [f64; 2],
+    title: &str,
+    pixels_per_metre: f32,
+) -> Result<(Pixmap, PlanFrame)> {
+    let mut bounds = Bounds::default();
+    bounds.add(lo);
+    bounds.add(hi);
+    let style = FrameStyle {
+        pixels_per_metre,
+        margin_px: 32,
+        max_side_px: 4096,
+        label_scale: 2,
+        show_annotations: true,
+    };
+    let frame = Frame::fit(&bounds.or_unit(), &style, title, None)?;
+    let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
+        SceneError::Config(format!(
+            "cannot make a {}×{} picture",
+            frame.width, frame.height
+        ))
+    })?;
+    pixmap.fill(tiny_skia::Color::WHITE);
+    let mut canvas = Canvas {
+        pixmap: &mut pixmap,
+        frame: &frame,
+    };
+    super::marks::draw_title(&mut canvas, title, style.label_scale);
+    super::marks::draw_scale_bar(&mut canvas);
+    super::marks::draw_north_arrow(&mut canvas);
+    let labels = LabelPlacer::new(frame.width, frame.height);
+    Ok((pixmap, PlanFrame::new(frame, labels)))
 }

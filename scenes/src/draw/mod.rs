@@ -9,8 +9,9 @@
 //!
 //! - [`glyphs`]: a small embedded bitmap font, so pictures carry labels without a font file;
 //! - [`palette`]: the room colours and the inks plans share;
-//! - `canvas`: a plan's extent (`Bounds`), its world-to-pixel frame (`Frame`), the shapes
-//!   drawn in it (`Canvas`) and PNG encoding (`encode`);
+//! - `canvas`: a plan's extent (`Bounds`), its world-to-pixel frame (`Frame`, and
+//!   [`PlanFrame`], the public view of it that a finished picture returns), the shapes drawn in
+//!   it (`Canvas`) and PNG encoding (`encode`);
 //! - [`labels`]: labels placed so that they cover neither one another nor what a picture
 //!   marks (the one placer every picture uses);
 //! - [`marks`]: a picture's annotations, the title, the legend, the scale bar and the north
@@ -21,6 +22,7 @@
 //! own.
 
 pub(crate) mod canvas;
+pub use canvas::{blank_plan, PlanFrame};
 pub mod glyphs;
 pub mod labels;
 pub mod marks;

@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
 
 use crate::category::Category;
-use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
+use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle, PlanFrame};
 use crate::draw::glyphs::{self, Anchor, Backdrop};
 use crate::draw::labels::{
     abbreviate, draw_object_label, label_point, LabelKind, LabelPlacer, PxBox,
@@ -122,6 +122,16 @@ const EDGE: [u8; 4] = [70, 70, 80, 150];
 /// Renders one floor (by its index in the ground truth) as a picture.
 pub fn render_floor(scene: &Scene, floor: usize, style: &TopDownStyle) -> Result<Pixmap> {
     render(scene, floor, style).map(|(p, _, _)| p)
+}
+
+/// [`render_floor`], also returning the frame it drew in ([`PlanFrame`]: world points to
+/// pixels), for drawing on top of the plan.
+pub fn render_floor_framed(
+    scene: &Scene,
+    floor: usize,
+    style: &TopDownStyle,
+) -> Result<(Pixmap, PlanFrame)> {
+    render(scene, floor, style).map(|(p, f, l)| (p, PlanFrame::new(f, l)))
 }
 
 /// [`render_floor`], also returning where its labels and legend went (pixels), for checking

@@ -131,36 +131,7 @@ impl SsgStyle {
     }
 }
 
-/// Where the plan sits in a picture: world metres of the floor plane to pixels, and where its
-/// labels went.
-#[derive(Debug, Clone)]
-pub struct PlanFrame {
-    frame: Frame,
-    labels: LabelPlacer,
-}
-
-impl PlanFrame {
-    /// The pixel position `(x right, y down)` of a world point `[x, y]` (metres, z up).
-    pub fn to_pixel(&self, p: [f64; 2]) -> (f32, f32) {
-        self.frame.px(p)
-    }
-
-    /// The scale actually used, in pixels per metre (lower than asked for when the picture was
-    /// capped at [`SsgStyle::max_side_px`]).
-    pub fn pixels_per_metre(&self) -> f64 {
-        self.frame.ppm
-    }
-
-    /// The picture's size in pixels, `(width, height)`.
-    pub fn size(&self) -> (u32, u32) {
-        (self.frame.width, self.frame.height)
-    }
-
-    /// The labels and legend placed on the picture and what they were kept off.
-    pub fn labels(&self) -> &LabelPlacer {
-        &self.labels
-    }
-}
+pub use crate::draw::PlanFrame;
 
 // ---------------------------------------------------------------------------------------------
 // One floor.
@@ -275,13 +246,7 @@ pub fn render_floor_framed(
         draw_scale_bar(&mut canvas);
         draw_north_arrow(&mut canvas);
     }
-    Ok((
-        pixmap,
-        PlanFrame {
-            frame,
-            labels: placer,
-        },
-    ))
+    Ok((pixmap, PlanFrame::new(frame, placer)))
 }
 
 /// The legend of a floor picture: an entry per kind of mark it has.
@@ -916,13 +881,7 @@ pub fn render_comparison_framed(
         draw_scale_bar(&mut canvas);
         draw_north_arrow(&mut canvas);
     }
-    Ok((
-        pixmap,
-        PlanFrame {
-            frame,
-            labels: placer,
-        },
-    ))
+    Ok((pixmap, PlanFrame::new(frame, placer)))
 }
 
 /// Renders a comparison as PNG bytes.
