@@ -209,6 +209,37 @@ def render_episode(
 ) -> list[str]:
     """Walk an episode with the expert and write every step's observations into ``out``."""
 
+class EpisodeMaps:
+    """The top-down plans of a world's scans, built once per scan, and its episodes' paths on
+    them: the house plan, a real scan's scene graph under its navigation graph, or the
+    navigable grid over the house plan (continuous worlds)."""
+
+    def __init__(self, world: World | ContinuousWorld) -> None: ...
+    def plans(self, scan: str) -> list[dict[str, Any]]:
+        """One dict per floor, lowest first: ``floor``, ``png`` (bytes), ``width``, ``height``,
+        ``kind`` ("house plan", "scene graph and navigation graph" or "navigable grid"),
+        ``title``, ``pixels_per_metre``."""
+    def episode(self, record: dict[str, Any]) -> dict[str, Any]:
+        """A line of ``episodes.jsonl`` on its scan's plans: ``scan``, ``walked`` and
+        ``reference`` (lists of ``(floor, x_px, y_px)``), ``goal`` (a point or None) and
+        ``goal_radius_px``."""
+
+def replay_episode(
+    world: World | ContinuousWorld,
+    record: dict[str, Any],
+    steps: list[int],
+    policy: str,
+    observation: dict[str, Any],
+    template_dir: str | None = None,
+    waypoints: bool = False,
+) -> list[dict[str, Any]]:
+    """Walk a recorded episode again through the runner and return the decisions in ``steps``:
+    ``step``, ``spatial_map`` and ``compass`` (PNG bytes or None), ``texts`` ({name: text}),
+    ``prompt`` (``[{"role", "parts": [str | bytes]}]`` for an LLM policy, else None),
+    ``prompt_sha256`` and ``prompt_matches`` (whether it is the prompt the run recorded).
+    ``policy``, ``observation`` (``run.json``'s settings), ``template_dir`` and ``waypoints``
+    (a ``-Waypoint`` id) are the run's. A low-level continuous baseline gives []."""
+
 class Observer:
     """Builds the SSG observations of discrete envs (built-in houses, a dataset, or the real
     Matterport3D scans from their object boxes)."""
