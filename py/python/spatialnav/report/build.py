@@ -29,23 +29,32 @@ import jinja2
 from markupsafe import Markup
 
 from .. import _core
+from ..registration import CONTINUOUS_ENV_IDS
 from ..sweep.plan import WORLDS
 from .assets import AssetStore
 from .select import choose_detailed, succeeded
 from .sources import ReportError, Run, Sweep
 
-#: The step telemetry columns of an episode page, in order, with their headings.
+#: The step telemetry columns of an episode page, in order: the record's field, its heading and
+#: how its number is shown.
 STEP_FIELDS = [
-    ("requests", "requests"),
-    ("cache_hits", "cache hits"),
-    ("retries", "retries"),
-    ("prompt_tokens", "prompt tok"),
-    ("completion_tokens", "completion tok"),
-    ("visual_tokens", "visual tok"),
-    ("image_bytes", "image bytes"),
-    ("cost_usd", "cost $"),
-    ("latency_s", "latency s"),
+    ("requests", "requests", "{}"),
+    ("cache_hits", "cache hits", "{}"),
+    ("retries", "retries", "{}"),
+    ("prompt_tokens", "prompt tok", "{:,}"),
+    ("completion_tokens", "completion tok", "{:,}"),
+    ("visual_tokens", "visual tok", "{:,}"),
+    ("image_bytes", "image bytes", "{:,}"),
+    ("cost_usd", "cost $", "{:.4f}"),
+    ("latency_s", "latency s", "{:.2f}"),
 ]
+
+
+def step_cells(step: dict) -> list[str]:
+    """A step's telemetry as its row shows it (empty where the record has no number)."""
+    return [
+        fmt.format(v) if isinstance(v := step.get(key), (int, float)) else "" for key, _, fmt in STEP_FIELDS
+    ]
 
 
 def json_script(value: Any) -> Markup:
@@ -176,6 +185,8 @@ class Builder:
         self._maps: dict[int, Any] = {}
         self._plans: dict[tuple[int, str], dict[int, dict]] = {}
         self.progress = Progress(0)
+        #: The episodes whose decisions could not be walked again, with why.
+        self.replay_errors: list[str] = []
 
     # -- pages ---------------------------------------------------------------------------
 
@@ -227,21 +238,25 @@ class Builder:
         return self._maps[key]
 
     def plans_of(self, maps, scan: str) -> dict[int, dict]:
-        """A scan's floor plans by floor, each with its image written once."""
+        """A scan's floor plans by floor (drawn once per scan)."""
         key = (id(maps), scan)
         if key not in self._plans:
-            plans = {}
-            for plan in maps.plans(scan):
-                plans[plan["floor"]] = {**plan, "href": self.assets.put(plan["png"]), "png": None}
-            self._plans[key] = plans
+            self._plans[key] = {plan["floor"]: dict(plan) for plan in maps.plans(scan)}
         return self._plans[key]
+
+    def plan_href(self, plan: dict) -> str:
+        """A plan's image, written the first time a page shows it (floors no path touches are
+        never written)."""
+        if "href" not in plan:
+            plan["href"] = self.assets.put(plan.pop("png"))
+        return plan["href"]
 
     def drawings(self, maps, record: dict) -> list[dict]:
         """An episode's floors as SVG parts: the plan, the reference and the agent's path cut
         into one polyline per stay on the floor, the start and the goal."""
         paths = maps.episode(record)
         plans = self.plans_of(maps, paths["scan"])
-        agent, reference, goal = paths["agent"], paths["reference"], paths.get("goal")
+        agent, reference, goal = paths["walked"], paths["reference"], paths.get("goal")
         floors = sorted({p[0] for p in agent} | {p[0] for p in reference} | ({goal[0]} if goal else set()))
         out = []
         for floor in floors:
@@ -249,10 +264,11 @@ class Builder:
             if plan is None:
                 continue
             size = max(plan["width"], plan["height"])
+            self.plan_href(plan)
             out.append(
                 {
                     "plan": plan,
-                    "stroke": max(1.5, size / 250),
+                    "stroke": max(1.5, size / 200),
                     "reference": runs_on(reference, floor),
                     "agent": runs_on(agent, floor),
                     "dots": [(k, p[1], p[2]) for k, p in enumerate(agent) if p[0] == floor]
@@ -338,13 +354,15 @@ class Builder:
         record = row["record"]
         steps = record.get("steps") or []
         replayed: dict[int, dict] = {}
+        replay_error = None
         if row["detailed"] and steps:
-            for view in _core.replay_episode(world, run.run, record, list(range(len(steps)))):
-                view = dict(view)
-                for image in ("spatial_map", "compass"):
-                    data = view.get(image)
-                    view[image] = self.assets.put(data) if data else None
-                replayed[view["step"]] = view
+            try:
+                replayed = self.replay(run, world, record, len(steps))
+            except _core.SpatialNavError as e:
+                # One episode that cannot be walked again (a plugin policy, a record edited by
+                # hand) loses its step images, not the report: its page says why.
+                replay_error = str(e)
+                self.replay_errors.append(f"{record['instr_id']}: {e}")
         score = record.get("score") or {}
         self.write(
             folder / row["page"],
@@ -357,13 +375,51 @@ class Builder:
             metrics=[(key, shown(score.get(key), unit), unit) for key, unit in columns],
             floors=self.drawings(maps, record),
             steps=steps,
-            step_fields=STEP_FIELDS,
+            step_fields=[(key, label) for key, label, _ in STEP_FIELDS],
+            step_cells=[step_cells(s) for s in steps],
             replayed=replayed,
+            replay_error=replay_error,
             actions=Counter(record.get("actions") or []).most_common(),
             previous=rows[k - 1]["page"] if k > 0 else None,
             next=rows[k + 1]["page"] if k + 1 < len(rows) else None,
             options=self.options,
         )
+
+    def replay(self, run: Run, world, record: dict, count: int) -> dict[int, dict]:
+        """An episode's ``count`` decisions walked again with the run's policy and settings:
+        each step's images (as report paths), texts and prompt (its images as report paths)."""
+        r = run.run
+        policy = r.get("policy", "")
+        template_dir = (r.get("policy_config") or {}).get("template_dir")
+        continuous = CONTINUOUS_ENV_IDS.get(r.get("env", ""))
+        views = _core.replay_episode(
+            world,
+            record,
+            list(range(count)),
+            policy,
+            r.get("observation") or {},
+            template_dir,
+            bool(continuous and continuous["waypoints"]),
+        )
+        replayed = {}
+        for view in views:
+            view = dict(view)
+            for image in ("spatial_map", "compass"):
+                data = view.get(image)
+                view[image] = self.assets.put(data) if data else None
+            if view.get("prompt") is not None:
+                view["prompt"] = [
+                    {
+                        "role": m["role"],
+                        "parts": [
+                            {"image": self.assets.put(p)} if isinstance(p, bytes) else {"text": p}
+                            for p in m["parts"]
+                        ],
+                    }
+                    for m in view["prompt"]
+                ]
+            replayed[view["step"]] = view
+        return replayed
 
     # -- a sweep -------------------------------------------------------------------------
 
@@ -449,6 +505,7 @@ def build_report(source: Run | Sweep, out: Path, options: Options) -> dict[str, 
         "images": builder.assets.written,
         "shared": builder.assets.shared,
         "seconds": time.monotonic() - start,
+        "replay_errors": builder.replay_errors,
     }
 
 

@@ -80,6 +80,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise ReportError(f"--out {out}: is the folder being reported on; name another")
     options = Options(args.failures, args.sample, args.steps == "all", args.seed, args.data_dir)
     done = build_report(source, out, options)
+    errors = done["replay_errors"]
+    if errors:
+        shown = "; ".join(errors[:3]) + ("; …" if len(errors) > 3 else "")
+        print(
+            f"report: warning: {len(errors)} episodes could not be walked again, their pages have "
+            f"no step images: {shown}",
+            file=sys.stderr,
+        )
     print(
         f"report: {done['pages']} pages, {done['bytes'] / 1e6:.1f} MB ({done['images']} images, "
         f"{done['shared']} reused), {done['seconds']:.1f} s -> {out / 'index.html'}",
