@@ -271,9 +271,7 @@ class Builder:
                     "stroke": max(1.5, size / 200),
                     "reference": runs_on(reference, floor),
                     "agent": runs_on(agent, floor),
-                    "dots": [(k, p[1], p[2]) for k, p in enumerate(agent) if p[0] == floor]
-                    if len(agent) <= 60
-                    else [],
+                    "dots": pose_dots(agent, floor),
                     "start": agent[0][1:] if agent and agent[0][0] == floor else None,
                     "goal": goal[1:] if goal and goal[0] == floor else None,
                     "goal_radius": paths.get("goal_radius_px") or 0,
@@ -459,6 +457,18 @@ class Builder:
         self.progress.step("sweep")
         for c in sweep.cells:
             self.build_run(c.run, self.out / "cells" / c.dirname, up={"href": "../../index.html"})
+
+
+#: An agent's path with more places than this (a low-level run's every action) gets no dots:
+#: they would hide the path.
+MAX_DOTS = 20
+
+
+def pose_dots(points: list, floor: int) -> list[tuple[int, float, float]]:
+    """The numbered places of a path on ``floor`` (a pose that did not move is one place)."""
+    places = [(k, x, y) for k, (f, x, y) in enumerate(points) if f == floor]
+    kept = [p for i, p in enumerate(places) if i == 0 or p[1:] != places[i - 1][1:]]
+    return kept if len(kept) <= MAX_DOTS else []
 
 
 def runs_on(points: list, floor: int) -> list[str]:
