@@ -335,3 +335,15 @@ def test_a_torn_record_line_is_refused_naming_the_file_and_line(grounding_run, t
     err = capsys.readouterr().err
     assert f"{torn / 'episodes.jsonl'} line 3: not JSON" in err
     assert "Traceback" not in err
+
+
+def test_a_record_of_another_world_is_refused_naming_its_line(grounding_run, tmp_path, capsys):
+    foreign = tmp_path / "foreign"
+    shutil.copytree(grounding_run, foreign)
+    records = records_of(foreign)
+    records[1]["instr_id"] = "no-such-episode_0"
+    (foreign / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    assert report(foreign, tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert f"{foreign / 'episodes.jsonl'} line 2: " in err and "no-such-episode_0" in err
+    assert "Traceback" not in err

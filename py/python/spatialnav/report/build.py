@@ -251,10 +251,14 @@ class Builder:
             plan["href"] = self.assets.put(plan.pop("png"))
         return plan["href"]
 
-    def drawings(self, maps, record: dict) -> list[dict]:
+    def drawings(self, maps, record: dict, where: str) -> list[dict]:
         """An episode's floors as SVG parts: the plan, the reference and the agent's path cut
-        into one polyline per stay on the floor, the start and the goal."""
-        paths = maps.episode(record)
+        into one polyline per stay on the floor, the start and the goal (``where`` names the
+        record in errors: a record of another world)."""
+        try:
+            paths = maps.episode(record)
+        except _core.SpatialNavError as e:
+            raise ReportError(f"{where}: {e}") from None
         plans = self.plans_of(maps, paths["scan"])
         agent, reference, goal = paths["walked"], paths["reference"], paths.get("goal")
         floors = sorted({p[0] for p in agent} | {p[0] for p in reference} | ({goal[0]} if goal else set()))
@@ -371,7 +375,7 @@ class Builder:
             record=record,
             row=row,
             metrics=[(key, shown(score.get(key), unit), unit) for key, unit in columns],
-            floors=self.drawings(maps, record),
+            floors=self.drawings(maps, record, run.origin.get(record["instr_id"], record["instr_id"])),
             steps=steps,
             step_fields=[(key, label) for key, label, _ in STEP_FIELDS],
             step_cells=[step_cells(s) for s in steps],

@@ -14,7 +14,7 @@ import csv
 import io
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,8 @@ class Run:
     metrics: dict[str, Any] | None = None
     #: The heading of its pages: the folder's name or the cell's.
     title: str = ""
+    #: Where each record is, by instr_id (``<episodes.jsonl> line N``), for errors.
+    origin: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -83,33 +85,44 @@ def read_json(path: Path, what: str) -> Any:
         raise ReportError(f"{path} line {e.lineno}: not JSON ({e.msg}); expected {what}") from None
 
 
-def read_records(path: Path) -> list[dict[str, Any]]:
+def read_records(path: Path, record_origin: dict[str, str]) -> list[dict[str, Any]]:
     """The records of an ``episodes.jsonl``: one JSON object per line, each with a string
-    ``instr_id`` and a list ``steps``; a torn or foreign line is an error naming its number."""
+    ``instr_id`` (once) and a list ``steps``; a torn or foreign line is an error naming its
+    number. ``record_origin`` gets each record's file and line by instr_id."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise ReportError(f"{path}: cannot read the episode records: {e.strerror or e}") from None
     records = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    seen: dict[str, int] = {}
+    lines = text.splitlines()
+    for number, line in enumerate(lines, start=1):
         where = f"{path} line {number}"
         if not line.strip():
             continue
         try:
             record = json.loads(line)
         except json.JSONDecodeError as e:
+            # The runner streams records: only its last line can be torn (a killed run).
+            torn = "; a torn last line: the same rollout command resumes the run and rewrites it"
             raise ReportError(
-                f"{where}: not JSON ({e.msg} at column {e.colno}); expected one episode record "
-                "per line (a torn last line? the same rollout command again resumes and rewrites it)"
+                f"{where}: not JSON ({e.msg}, column {e.colno}); expected one episode record per line"
+                + (torn if number == len(lines) else "")
             ) from None
         if not isinstance(record, dict):
             raise ReportError(f"{where}: a {type(record).__name__}, expected an episode record (an object)")
         if not isinstance(record.get("instr_id"), str):
             raise ReportError(f"{where}: field instr_id is missing or not a string")
+        if record["instr_id"] in seen:
+            raise ReportError(
+                f"{where}: instr_id {record['instr_id']!r} again (first on line {seen[record['instr_id']]})"
+            )
+        seen[record["instr_id"]] = number
         if not isinstance(record.get("steps", []), list):
             raise ReportError(f"{where}: field steps is not a list")
         if not isinstance(record.get("score", {}), dict):
             raise ReportError(f"{where}: field score is not an object")
+        record_origin[record["instr_id"]] = where
         records.append(record)
     return records
 
@@ -119,10 +132,11 @@ def read_run(folder: Path, title: str | None = None) -> Run:
     run = read_json(folder / "run.json", "the run's description (run.json, as rollout writes it)")
     if not isinstance(run, dict) or not isinstance(run.get("env"), str):
         raise ReportError(f"{folder / 'run.json'}: field env is missing; expected rollout's run.json")
-    records = read_records(folder / "episodes.jsonl")
+    origin: dict[str, str] = {}
+    records = read_records(folder / "episodes.jsonl", origin)
     metrics_path = folder / "metrics.json"
     metrics = read_json(metrics_path, "the run's metrics") if metrics_path.is_file() else None
-    return Run(folder, run, records, metrics, title or folder.resolve().name)
+    return Run(folder, run, records, metrics, title or folder.resolve().name, origin)
 
 
 def markdown_blocks(path: Path) -> list[tuple]:
@@ -182,9 +196,17 @@ def read_sweep(folder: Path) -> Sweep:
         if not shards:
             raise ReportError(f"{path}: cells[{k}] ({c['name']!r}) lists no shards")
         runs = [read_run(s) for s in shards]
+        origin: dict[str, str] = {}
+        for shard in runs:
+            for instr_id, where in shard.origin.items():
+                if instr_id in origin:
+                    raise ReportError(
+                        f"{where}: instr_id {instr_id!r} is in two shards (also {origin[instr_id]})"
+                    )
+                origin[instr_id] = where
         records = [r for run in runs for r in run.records]
         # The shards' run.json differ only in which episodes they hold.
-        run = Run(folder / "cells" / dirname, runs[0].run, records, None, c["name"])
+        run = Run(folder / "cells" / dirname, runs[0].run, records, None, c["name"], origin)
         cells.append(Cell(c["name"], c.get("varied") or {}, dirname, run))
     tables_dir = folder / "tables"
     stems = sorted({p.stem for p in tables_dir.glob("*.md")} | {p.stem for p in tables_dir.glob("*.csv")})
