@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 import shutil
 import sys
@@ -103,7 +104,8 @@ def numeric(value: Any) -> float | None:
     """A value's sort key (None for what is not a number)."""
     if isinstance(value, bool):
         return float(value)
-    return float(value) if isinstance(value, (int, float)) else None
+    # NaN and infinity (which Python's JSON reader accepts) are not JSON: they sort as missing.
+    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
 
 
 def metric_columns(task: str, records: list[dict], extras: bool = True) -> list[tuple[str, str]]:
