@@ -52,7 +52,8 @@ fn a_replay_stands_where_the_record_stood_and_returns_only_the_asked_decisions()
         let index = world.index_of(&record.instr_id).unwrap();
         let poses = record.trajectory.as_array().unwrap();
         let all: BTreeSet<usize> = (0..record.steps.len()).collect();
-        let seen = replay_episode(&world, index, &record, &all, &observer, &needs, None).unwrap();
+        let seen =
+            replay_episode(&world, index, &record, &all, &observer, &needs, None, None).unwrap();
         assert_eq!(seen.len(), record.steps.len(), "{}", record.instr_id);
         // Decision k is taken where the walk stood after k moves (a STAY keeps the place).
         let mut places = vec![poses[0][0].as_str().unwrap().to_string()];
@@ -66,7 +67,8 @@ fn a_replay_stands_where_the_record_stood_and_returns_only_the_asked_decisions()
             }
         }
         let some: BTreeSet<usize> = [0, 99].into_iter().collect();
-        let seen = replay_episode(&world, index, &record, &some, &observer, &needs, None).unwrap();
+        let seen =
+            replay_episode(&world, index, &record, &some, &observer, &needs, None, None).unwrap();
         assert_eq!(seen.iter().map(|s| s.step).collect::<Vec<_>>(), vec![0]);
     }
 }
@@ -86,7 +88,8 @@ fn a_record_from_another_world_is_an_error_that_says_so() {
         .position(|s| s.action != "STOP" && s.action != "STAY")
         .expect("a random walk moves");
     moved.steps[k].action = "no-such-viewpoint".into();
-    let e = replay_episode(&world, index, &moved, &none, &observer, &needs, None).unwrap_err();
+    let e =
+        replay_episode(&world, index, &moved, &none, &observer, &needs, None, None).unwrap_err();
     let text = e.to_string();
     assert!(text.contains(&record.instr_id), "{text}");
     assert!(text.contains(&format!("decision {k}")), "{text}");
@@ -97,7 +100,8 @@ fn a_record_from_another_world_is_an_error_that_says_so() {
 
     let mut short = record.clone();
     short.steps.truncate(k);
-    let e = replay_episode(&world, index, &short, &none, &observer, &needs, None).unwrap_err();
+    let e =
+        replay_episode(&world, index, &short, &none, &observer, &needs, None, None).unwrap_err();
     assert!(e.to_string().contains("the record ends after"), "{e}");
 
     // The world runs its episodes by index; the record names its own.

@@ -204,12 +204,13 @@ fn has_views(source: &SceneSource, scan: &str) -> bool {
 /// Walks a recorded episode again (see `spatialnav_policies::runner::replay`) and returns the
 /// decisions in `steps`: `[{"step", "spatial_map", "compass" (PNG bytes or None), "texts":
 /// {name: text}, "prompt": [{"role", "parts": [str | bytes (a PNG)]}] | None,
-/// "prompt_sha256", "prompt_matches"}]`. `policy`, `observation` (the settings `run.json`
+/// "prompt_sha256", "prompt_matches", "reply" (from the cache of `llm`, a client over the
+/// run's response cache, or None)}]`. `policy`, `observation` (the settings `run.json`
 /// records), `template_dir` and `waypoints` (a `-Waypoint` id) are the run's; a person's
 /// spatial map and compass image (a text panorama on a real scan) are added where the run's
 /// policy had none.
 #[pyfunction]
-#[pyo3(signature = (world, record, steps, policy, observation, template_dir=None, waypoints=false))]
+#[pyo3(signature = (world, record, steps, policy, observation, template_dir=None, waypoints=false, llm=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn replay_episode<'py>(
     py: Python<'py>,
@@ -220,7 +221,9 @@ pub fn replay_episode<'py>(
     observation: &Bound<'py, PyAny>,
     template_dir: Option<PathBuf>,
     waypoints: bool,
+    llm: Option<&crate::llm::LlmClient>,
 ) -> PyResult<Bound<'py, PyList>> {
+    let cache = llm.map(|c| c.inner.clone());
     let record = record_of(py, record)?;
     let family = Family::of(world, waypoints)?;
     let run_config = crate::observe::parse_config(py, observation)?;
@@ -257,8 +260,19 @@ pub fn replay_episode<'py>(
             observation: config,
             privileged: false,
         };
-        py.detach(|| replay(runner, index, &record, &wanted, &observer, &needs, template))
-            .map_err(|e| e.to_string())
+        py.detach(|| {
+            replay(
+                runner,
+                index,
+                &record,
+                &wanted,
+                &observer,
+                &needs,
+                template,
+                cache.as_deref(),
+            )
+        })
+        .map_err(|e| e.to_string())
     });
     let replayed = replayed.map_err(to_py)?;
     let list = PyList::empty(py);
@@ -302,6 +316,7 @@ pub fn replay_episode<'py>(
         }
         d.set_item("prompt_sha256", r.prompt_sha256)?;
         d.set_item("prompt_matches", r.prompt_matches)?;
+        d.set_item("reply", r.reply)?;
         list.append(d)?;
     }
     Ok(list)

@@ -110,6 +110,20 @@ pub fn prompt_sha256(messages: &[Message]) -> String {
         .collect()
 }
 
+/// The first request of a step: `template` rendered over `obs` and the thoughts of the
+/// earlier decisions, asking for a reply in `format`.
+pub fn first_request(
+    template: &PromptTemplate,
+    obs: &Observation,
+    thoughts: &[Option<String>],
+    format: ReplyFormat,
+) -> Result<ChatRequest> {
+    let ctx = template.context(obs, thoughts);
+    let messages = template.messages(&ctx)?;
+    let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
+    Ok(format.request(&messages, &schema, Some(template.max_completion_tokens)))
+}
+
 impl LlmPolicy {
     /// The agent of `template`: it needs the template's observation setting (or the setup's,
     /// when it sets one and the template shows all of it) and the setup's LLM client.
@@ -143,14 +157,12 @@ impl LlmPolicy {
     /// The request this policy sends at `obs` (as the first round of a step), without
     /// sending it: what `spatialnav prompt` writes.
     pub fn request(&self, obs: &Observation) -> Result<ChatRequest> {
-        let ctx = self.shared.template.context(obs, &self.thoughts);
-        let messages = self.shared.template.messages(&ctx)?;
-        let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
-        Ok(ChatRequest {
-            messages,
-            response_format: self.shared.format.current().response_format(&schema),
-            default_max_tokens: Some(self.shared.template.max_completion_tokens),
-        })
+        first_request(
+            &self.shared.template,
+            obs,
+            &self.thoughts,
+            self.shared.format.current(),
+        )
     }
 
     /// One reply to `conversation`, in the loosest format the endpoint needs; a looser

@@ -30,6 +30,16 @@ impl ReplyFormat {
     /// The formats in the order they are tried.
     pub const ALL: [ReplyFormat; 3] = [Self::JsonSchema, Self::JsonObject, Self::Text];
 
+    /// The request of `messages` in this format: the reply constrained to `schema` as the
+    /// format constrains it, with the completion cap `cap`.
+    pub fn request(self, messages: &[Message], schema: &Value, cap: Option<u32>) -> ChatRequest {
+        ChatRequest {
+            messages: messages.to_vec(),
+            response_format: self.response_format(schema),
+            default_max_tokens: cap,
+        }
+    }
+
     /// The next, looser format.
     pub fn looser(self) -> Option<Self> {
         match self {
@@ -96,11 +106,7 @@ impl FormatLadder {
         cap: Option<u32>,
         mut refused: impl FnMut(ReplyFormat),
     ) -> LlmResult<ChatReply> {
-        let request_in = |f: ReplyFormat| ChatRequest {
-            messages: messages.to_vec(),
-            response_format: f.response_format(schema),
-            default_max_tokens: cap,
-        };
+        let request_in = |f: ReplyFormat| f.request(messages, schema, cap);
         let cached = |f: ReplyFormat| client.lookup(&request_in(f)).map(|r| r.is_some());
         let current = self.current();
         if !cached(current)? {

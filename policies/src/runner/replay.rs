@@ -13,6 +13,11 @@
 //! of decisions `0..k`, as [`crate::llm_policy::LlmPolicy`] renders it; its SHA-256 is
 //! compared with the one the record holds, so a prompt shown is known to be the one sent.
 //!
+//! The model's reply is read from the run's response cache, when the replay is given a client
+//! over it: the request is built as the policy built it, in each reply format from the
+//! strictest (a run that fell back to a looser one asked in that), and looked up without
+//! calling the endpoint. Without the cache, the record's thought and action are what is known.
+//!
 //! Low-level continuous baselines walk without observations or decisions; their replay has
 //! no steps.
 
@@ -24,8 +29,8 @@ use spatialnav_env::observe::observer::Observer;
 use spatialnav_env::Action;
 
 use crate::error::{PolicyError, Result};
-use crate::llm::Message;
-use crate::llm_policy::{prompt_sha256, PromptTemplate};
+use crate::llm::{LlmClient, Message};
+use crate::llm_policy::{first_request, prompt_sha256, PromptTemplate, ReplyFormat};
 use crate::policy::{Decision, Needs, Policy};
 use crate::runner::{RolloutWorld, StepRecord, StoredEpisode};
 
@@ -42,6 +47,8 @@ pub struct ReplayedStep {
     pub prompt_sha256: Option<String>,
     /// Whether that SHA-256 is the first the record holds for this decision.
     pub prompt_matches: Option<bool>,
+    /// The model's reply to that prompt, from the response cache.
+    pub reply: Option<String>,
 }
 
 /// A policy that takes the recorded decisions, keeping the observations of the chosen ones.
@@ -50,6 +57,7 @@ struct ReplayPolicy<'a> {
     steps: &'a [StepRecord],
     wanted: &'a BTreeSet<usize>,
     template: Option<&'a PromptTemplate>,
+    cache: Option<&'a LlmClient>,
     thoughts: Vec<Option<String>>,
     seen: Vec<ReplayedStep>,
 }
@@ -60,6 +68,30 @@ impl ReplayPolicy<'_> {
             instr_id: self.instr_id.to_string(),
             message: format!("replay, decision {step}: {message}"),
         }
+    }
+}
+
+impl ReplayPolicy<'_> {
+    /// The cached reply to this decision's first request, in the strictest format the cache
+    /// holds one for.
+    fn cached_reply(
+        &self,
+        template: &PromptTemplate,
+        obs: &Observation,
+        client: &LlmClient,
+    ) -> Result<Option<String>> {
+        for format in ReplyFormat::ALL {
+            let request = first_request(template, obs, &self.thoughts, format)?;
+            let found = client.lookup(&request).map_err(|source| PolicyError::Llm {
+                instr_id: self.instr_id.to_string(),
+                step: obs.step,
+                source,
+            })?;
+            if let Some(reply) = found {
+                return Ok(Some(reply.content));
+            }
+        }
+        Ok(None)
     }
 }
 
@@ -76,13 +108,17 @@ impl Policy for ReplayPolicy<'_> {
             )
         })?;
         if self.wanted.contains(&k) {
-            let (prompt, sha) = match self.template {
+            let (prompt, sha, reply) = match self.template {
                 Some(t) => {
                     let messages = t.messages(&t.context(obs, &self.thoughts))?;
                     let sha = prompt_sha256(&messages);
-                    (Some(messages), Some(sha))
+                    let reply = match self.cache {
+                        Some(client) => self.cached_reply(t, obs, client)?,
+                        None => None,
+                    };
+                    (Some(messages), Some(sha), reply)
                 }
-                None => (None, None),
+                None => (None, None, None),
             };
             let matches = sha
                 .as_ref()
@@ -93,6 +129,7 @@ impl Policy for ReplayPolicy<'_> {
                 prompt,
                 prompt_sha256: sha,
                 prompt_matches: matches,
+                reply,
             });
         }
         let action = match record.action.as_str() {
@@ -116,7 +153,9 @@ impl Policy for ReplayPolicy<'_> {
 
 /// Replays episode `index` of `world` from its record, with `observer` building
 /// `needs.observation`, and returns the decisions in `wanted` (indices past the record's end
-/// are left out). `template` renders each one's prompt (an LLM policy's run).
+/// are left out). `template` renders each one's prompt (an LLM policy's run), and `cache`,
+/// a client over the run's response cache, finds the model's replies.
+#[allow(clippy::too_many_arguments)]
 pub fn replay_episode(
     world: &dyn RolloutWorld,
     index: usize,
@@ -125,12 +164,14 @@ pub fn replay_episode(
     observer: &Observer,
     needs: &Needs,
     template: Option<Arc<PromptTemplate>>,
+    cache: Option<&LlmClient>,
 ) -> Result<Vec<ReplayedStep>> {
     let mut policy = ReplayPolicy {
         instr_id: &record.instr_id,
         steps: &record.steps,
         wanted,
         template: template.as_deref(),
+        cache,
         thoughts: Vec::new(),
         seen: Vec::new(),
     };

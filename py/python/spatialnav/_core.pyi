@@ -232,11 +232,14 @@ def replay_episode(
     observation: dict[str, Any],
     template_dir: str | None = None,
     waypoints: bool = False,
+    llm: Any | None = None,
 ) -> list[dict[str, Any]]:
     """Walk a recorded episode again through the runner and return the decisions in ``steps``:
     ``step``, ``spatial_map`` and ``compass`` (PNG bytes or None), ``texts`` ({name: text}),
     ``prompt`` (``[{"role", "parts": [str | bytes]}]`` for an LLM policy, else None),
-    ``prompt_sha256`` and ``prompt_matches`` (whether it is the prompt the run recorded).
+    ``prompt_sha256``, ``prompt_matches`` (whether it is the prompt the run recorded) and
+    ``reply`` (the model's reply, from the response cache of ``llm``, a client in replay mode
+    over the run's cache; None without it or when the cache lacks it).
     ``policy``, ``observation`` (``run.json``'s settings), ``template_dir`` and ``waypoints``
     (a ``-Waypoint`` id) are the run's. A low-level continuous baseline gives []."""
 
