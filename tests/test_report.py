@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import skip_without_data
 from spatialnav.cli import main
+from spatialnav.testing.openai_server import OpenAIServer, default_reply
 
 ENV = "SpatialNav/Synthetic-R2R-v0"
 LOW_LEVEL = "SpatialNav/Synthetic-R2R-CE-v0"
@@ -188,6 +189,35 @@ def test_instructions_and_thoughts_that_hold_markup_show_as_text(grounding_run, 
         # Only the page's own scripts: the data block (on the index) and report.js.
         assert len(re.findall(r"<script\b", dom)) == (2 if opened.name == "index.html" else 1)
         assert html.escape(SCRIPT) in dom
+
+
+def hostile_reply(body: dict) -> str:
+    reply = json.loads(default_reply(body))
+    reply["thought"] = THOUGHT
+    return json.dumps(reply)
+
+
+def test_an_llm_run_shows_its_prompts_and_its_cached_replies_as_text(tmp_path):
+    run, cache = tmp_path / "llm", tmp_path / "cache"
+    with OpenAIServer(reply=hostile_reply) as server:
+        argv = ["--llm-base-url", server.base_url, "--llm-model", "loopback-model", "--cache", str(cache)]
+        rollout(run, "spatialnav", 2, ENV, *argv)
+    out = tmp_path / "report"
+    assert report(run, out, "--steps", "all", "--cache", str(cache)) == 0
+    page = episode_pages(out)[0]
+    text = page.read_text(encoding="utf-8")
+    # The prompt as the run sent it, its images shown, and the model's reply from the cache.
+    assert "the prompt the run sent (its SHA-256 matches)" in text and "<h5>user</h5>" in text
+    assert "Reply <small>(from the run's response cache)</small>" in text
+    assert html.escape(json.dumps(THOUGHT)[1:-1]) in text and THOUGHT not in text
+    console, dom, _ = open_in_chromium(page, tmp_path)
+    assert console == [], console
+    assert '<img src="x"' not in dom and len(re.findall(r"<script\b", dom)) == 1
+
+    bare = tmp_path / "bare"
+    assert report(run, bare, "--steps", "all") == 0  # without the cache: no reply, and why
+    text = episode_pages(bare)[0].read_text(encoding="utf-8")
+    assert "from the run's response cache" not in text and "build with <code>--cache</code>" in text
 
 
 # -- bounded size ----------------------------------------------------------------------------

@@ -148,6 +148,9 @@ class Options:
     every: bool = False
     seed: int = 0
     data_dir: str | None = None
+    #: The runs' LLM response cache, where the model's replies are read (a sweep's default is
+    #: its own ``llm-cache``).
+    cache: str | None = None
 
 
 class Progress:
@@ -186,6 +189,9 @@ class Builder:
         self.pages = 0
         self._maps: dict[int, Any] = {}
         self._plans: dict[tuple[int, str], dict[int, dict]] = {}
+        self._clients: dict[tuple, Any] = {}
+        #: The response cache of the runs being built (the sweep's when building one).
+        self.cache = options.cache
         self.progress = Progress(0)
         #: The episodes whose decisions could not be walked again, with why.
         self.replay_errors: list[str] = []
@@ -404,6 +410,7 @@ class Builder:
             r.get("observation") or {},
             template_dir,
             bool(continuous and continuous["waypoints"]),
+            self.reply_client(r),
         )
         replayed = {}
         for view in views:
@@ -425,10 +432,29 @@ class Builder:
             replayed[view["step"]] = view
         return replayed
 
+    def reply_client(self, r: dict):
+        """A client that only reads the response cache (it never sends), set as the run's was
+        (its model and token cap are part of a reply's key); None for a run that asked no LLM
+        or when there is no cache to read."""
+        if not r.get("llm_model") or not self.cache or not Path(self.cache).is_dir():
+            return None
+        key = (self.cache, r["llm_model"], r.get("llm_max_tokens"))
+        if key not in self._clients:
+            self._clients[key] = _core.LlmClient(
+                model=r["llm_model"],
+                max_completion_tokens=r.get("llm_max_tokens"),
+                max_tokens=r.get("llm_max_tokens"),
+                cache=self.cache,
+                replay=True,
+            )
+        return self._clients[key]
+
     # -- a sweep -------------------------------------------------------------------------
 
     def build_sweep(self, sweep: Sweep) -> None:
         """The sweep's index (cells, tables, plots) and each cell's run report."""
+        if self.cache is None:
+            self.cache = str(sweep.dir / "llm-cache")  # where the sweep keeps its replies
         plots = [(p.name, self.assets.put(p.read_bytes())) for p in sweep.plots]
         tables = []
         for t in sweep.tables:

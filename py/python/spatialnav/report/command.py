@@ -69,6 +69,12 @@ def add_report_command(sub, add_command) -> argparse.ArgumentParser:
     p.add_argument(
         "--data-dir", help="the data directory of runs on the real scans whose run.json names none"
     )
+    p.add_argument(
+        "--cache",
+        metavar="DIR",
+        help="the run's LLM response cache (rollout's --cache): the model's replies are read from "
+        "it, nothing is sent (default for a sweep: its llm-cache)",
+    )
     p.set_defaults(run=cmd_report)
     return p
 
@@ -78,7 +84,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.resolve() == Path(args.source).resolve():
         raise ReportError(f"--out {out}: is the folder being reported on; name another")
-    options = Options(args.failures, args.sample, args.steps == "all", args.seed, args.data_dir)
+    options = Options(args.failures, args.sample, args.steps == "all", args.seed, args.data_dir, args.cache)
     done = build_report(source, out, options)
     errors = done["replay_errors"]
     if errors:
