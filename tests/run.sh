@@ -32,8 +32,9 @@ python3 -m ruff format --check py/python tests examples
 # never fail the run (no root, no network, another distribution): it is only announced.
 if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
   echo "== chromium (for the report tests)"
-  { DEBIAN_FRONTEND=noninteractive apt-get update -qq \
-      && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium; } >/dev/null 2>&1 \
+  # The package lists may be there already (then no update is needed) or stale.
+  install_chromium() { DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium; }
+  { install_chromium || { DEBIAN_FRONTEND=noninteractive apt-get update -qq && install_chromium; }; } >/dev/null 2>&1 \
     || echo "== chromium: not installed (apt-get failed: no root or no network?); the report's browser tests skip"
 fi
 python3 -m pytest -q tests

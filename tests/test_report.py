@@ -74,13 +74,13 @@ def chromium() -> str:
     return found
 
 
-def open_in_chromium(page: Path, tmp_path: Path) -> tuple[list[str], str, Path]:
-    """Loads ``page`` from file:// twice: a screenshot (returning the console lines of its log)
-    and a DOM dump (returning the DOM after the script ran)."""
+def open_in_chromium(page: Path, tmp_path: Path, fragment: str = "") -> tuple[list[str], str, Path]:
+    """Loads ``page`` (with ``#fragment``) from file:// twice: a screenshot (returning the
+    console lines of its log) and a DOM dump (returning the DOM after the script ran)."""
     browser = chromium()
     flags = ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1280,900"]
     shot = tmp_path / f"{page.stem}-shot.png"
-    url = page.resolve().as_uri()
+    url = page.resolve().as_uri() + (f"#{fragment}" if fragment else "")
     logged = subprocess.run(
         [browser, *flags, "--enable-logging=stderr", "--v=0", f"--screenshot={shot}", url],
         capture_output=True,
@@ -137,6 +137,33 @@ def test_a_run_report_lists_every_episode_and_opens_in_chromium_without_console_
     console, dom, _ = open_in_chromium(pages[0], tmp_path)
     assert console == [], console
     assert "<svg" in dom and "<polyline" in dom
+
+
+def test_the_index_sorts_and_filters_as_its_address_says(tmp_path):
+    run = rollout(tmp_path / "g12", "grounding", 12)
+    out = tmp_path / "report"
+    assert report(run, out, "--failures", "0", "--sample", "0") == 0
+    # The index lists the episodes by instr_id; a row's data-row is its place there.
+    records = sorted(records_of(run), key=lambda r: r["instr_id"])
+    index = out / "index.html"
+    # The rows in the dumped DOM, in their order: (record index, hidden).
+    row = re.compile(r'<tr data-row="(\d+)" class="(?:ok|fail)"( hidden="")?>')
+
+    console, dom, _ = open_in_chromium(index, tmp_path, "sort=NE&order=desc")
+    assert console == [], console
+    shown = [int(i) for i, hidden in row.findall(dom) if not hidden]
+    errors = [records[i]["score"]["NE"] for i in shown]
+    assert len(shown) == len(records) and errors == sorted(errors, reverse=True), errors
+    assert 'data-name="NE" class="num" tabindex="0" title="sort by this column" aria-sort="descending"' in dom
+
+    failed = sum(r["score"]["SR"] == 0 for r in records)
+    assert 0 < failed < len(records), "the check needs both outcomes"
+    _, dom, _ = open_in_chromium(index, tmp_path, "success=no&sort=TL")
+    shown = [int(i) for i, hidden in row.findall(dom) if not hidden]
+    assert len(shown) == failed and all(records[i]["score"]["SR"] == 0 for i in shown)
+    lengths = [records[i]["score"]["TL"] for i in shown]
+    assert lengths == sorted(lengths)
+    assert f"{failed} of {len(records)} episodes" in dom
 
 
 def test_the_index_works_as_a_plain_table_without_the_script(grounding_run, tmp_path):
