@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use spatialnav_env::episode_map::{EpisodePaths, PlanPoint, ScanPlans};
-use spatialnav_env::observe::observer::{Annotation, Observer, PanoramaKind, SceneSource};
+use spatialnav_env::observe::observer::{Annotation, Image, Observer, PanoramaKind, SceneSource};
 use spatialnav_env::synthetic::house_dataset::SceneFiles;
 use spatialnav_policies::llm::ContentPart;
 use spatialnav_policies::runner::{replay_episode as replay, StoredEpisode};
@@ -203,7 +203,8 @@ fn has_views(source: &SceneSource, scan: &str) -> bool {
 
 /// Walks a recorded episode again (see `spatialnav_policies::runner::replay`) and returns the
 /// decisions in `steps`: `[{"step", "spatial_map", "compass" (PNG bytes or None), "texts":
-/// {name: text}, "prompt": [{"role", "parts": [str | bytes (a PNG)]}] | None,
+/// {name: text}, "prompt": [{"role", "parts": [str | bytes (a PNG)]}] | None (images as the
+/// model saw them, compressed harder),
 /// "prompt_sha256", "prompt_matches", "reply" (from the cache of `llm`, a client over the
 /// run's response cache, or None)}]`. `policy`, `observation` (the settings `run.json`
 /// records), `template_dir` and `waypoints` (a `-Waypoint` id) are the run's; a person's
@@ -280,9 +281,11 @@ pub fn replay_episode<'py>(
         let d = PyDict::new(py);
         d.set_item("step", r.step)?;
         let c = &r.observation.components;
-        let png = |im: &Option<spatialnav_env::observe::observer::Image>| -> PyResult<Option<Bound<'py, PyBytes>>> {
+        // Kept images are compressed hard; a prompt's copy of the same picture then has the
+        // same bytes, so a report writes it once.
+        let png = |im: &Option<Image>| -> PyResult<Option<Bound<'py, PyBytes>>> {
             im.as_ref()
-                .map(|im| Ok(PyBytes::new(py, &im.png().map_err(to_py)?)))
+                .map(|im| Ok(PyBytes::new(py, &im.png_compact().map_err(to_py)?)))
                 .transpose()
         };
         d.set_item("spatial_map", png(&c.spatial_map)?)?;
@@ -303,7 +306,10 @@ pub fn replay_episode<'py>(
                         match part {
                             ContentPart::Text(t) => parts.append(t)?,
                             ContentPart::Image { png, .. } => {
-                                parts.append(PyBytes::new(py, png))?
+                                let kept = Image::from_png(png, "a prompt's image")
+                                    .and_then(|im| im.png_compact())
+                                    .map_err(to_py)?;
+                                parts.append(PyBytes::new(py, &kept))?
                             }
                         }
                     }

@@ -238,6 +238,49 @@ impl Image {
     /// an LLM step sends a map and a compass image, and the default compression spent two
     /// thirds of a step's CPU time for files about a fifth smaller.
     pub fn png(&self) -> Result<Vec<u8>> {
+        // Its bytes are part of every LLM request (and so of cache keys): they must not change.
+        self.encode(|e| e.set_compression(png::Compression::Fast))
+    }
+
+    /// The picture as a PNG to keep (a report's step images): zlib level 3, 4–5 times slower
+    /// than [`Image::png`] for files about 40 % smaller (measured on a report's step images;
+    /// the default level 6 is twice as slow again for 8 % less). The same picture always gives
+    /// the same bytes.
+    pub fn png_compact(&self) -> Result<Vec<u8>> {
+        self.encode(|e| e.set_deflate_compression(png::DeflateCompression::Level(3)))
+    }
+
+    /// A picture from a PNG of 8-bit RGB or RGBA (alpha dropped), such as [`Image::png`] writes;
+    /// `what` names it in errors.
+    pub fn from_png(bytes: &[u8], what: &str) -> Result<Self> {
+        let bad = |why: String| EnvError::Config(format!("{what}: not a PNG this reads ({why})"));
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .map_err(|e| bad(e.to_string()))?;
+        let size = reader
+            .output_buffer_size()
+            .ok_or_else(|| bad("too large".into()))?;
+        let mut buf = vec![0; size];
+        let info = reader
+            .next_frame(&mut buf)
+            .map_err(|e| bad(e.to_string()))?;
+        buf.truncate(info.buffer_size());
+        let rgb = match (info.color_type, info.bit_depth) {
+            (png::ColorType::Rgb, png::BitDepth::Eight) => buf,
+            (png::ColorType::Rgba, png::BitDepth::Eight) => buf
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect(),
+            (c, d) => return Err(bad(format!("{c:?} at {d:?}"))),
+        };
+        Ok(Self {
+            width: info.width,
+            height: info.height,
+            rgb,
+        })
+    }
+
+    fn encode(&self, compress: impl FnOnce(&mut png::Encoder<&mut Vec<u8>>)) -> Result<Vec<u8>> {
         let bad = |why: String| {
             EnvError::Config(format!(
                 "image {}×{}: not a valid picture ({why})",
@@ -254,7 +297,7 @@ impl Image {
         let mut encoder = png::Encoder::new(&mut out, self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_compression(png::Compression::Fast);
+        compress(&mut encoder);
         encoder
             .write_header()
             .and_then(|mut w| w.write_image_data(&self.rgb))
