@@ -48,16 +48,17 @@ def add_report_command(sub, add_command) -> argparse.ArgumentParser:
     p.add_argument(
         "--failures",
         type=count,
-        default=50,
+        default=Options.failures,
         metavar="N",
-        help="failed episodes that get step images (a seeded draw when more failed; default 50)",
+        help="failed episodes that get step images (a seeded draw when more failed; "
+        f"default {Options.failures})",
     )
     p.add_argument(
         "--sample",
         type=count,
-        default=25,
+        default=Options.sample,
         metavar="N",
-        help="other episodes, drawn with the seed, that get step images too (default 25)",
+        help=f"other episodes, drawn with the seed, that get step images too (default {Options.sample})",
     )
     p.add_argument(
         "--steps",
@@ -65,7 +66,9 @@ def add_report_command(sub, add_command) -> argparse.ArgumentParser:
         default="chosen",
         help="all: step images for every episode (default: the failures and the sample)",
     )
-    p.add_argument("--seed", type=int, default=0, help="the seed of the draws (default 0)")
+    p.add_argument(
+        "--seed", type=int, default=Options.seed, help=f"the seed of the draws (default {Options.seed})"
+    )
     p.add_argument(
         "--data-dir", help="the data directory of runs on the real scans whose run.json names none"
     )
