@@ -116,7 +116,11 @@ fn a_kept_picture_is_smaller_and_reads_back_as_the_same_pixels() {
         .flat_map(|i| {
             let (x, y) = (i % width, i / width);
             let room = ((x / 40) + (y / 30) * 7) as u8;
-            [room.wrapping_mul(37), 200 - room, if x % 40 == 0 { 0 } else { 230 }]
+            [
+                room.wrapping_mul(37),
+                200 - room,
+                if x % 40 == 0 { 0 } else { 230 },
+            ]
         })
         .collect();
     let image = Image { width, height, rgb };
@@ -124,7 +128,13 @@ fn a_kept_picture_is_smaller_and_reads_back_as_the_same_pixels() {
     assert!(kept.len() < fast.len(), "{} vs {}", kept.len(), fast.len());
     assert_eq!(Image::from_png(&fast, "fast").unwrap(), image);
     assert_eq!(Image::from_png(&kept, "kept").unwrap(), image);
-    assert_eq!(image.png_compact().unwrap(), kept, "the same picture gives the same bytes");
-    let e = Image::from_png(b"not a png", "step 3's map").unwrap_err().to_string();
+    assert_eq!(
+        image.png_compact().unwrap(),
+        kept,
+        "the same picture gives the same bytes"
+    );
+    let e = Image::from_png(b"not a png", "step 3's map")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("step 3's map"), "{e}");
 }
