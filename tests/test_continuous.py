@@ -92,6 +92,55 @@ def test_make_vec_steps_the_sub_envs_in_rust_as_the_single_env_does(env_id):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", depth=True)
 
 
+ALL_IDS = [*IDS, "SpatialNav/Synthetic-R2R-CE-Waypoint-v0", "SpatialNav/Synthetic-RxR-CE-Waypoint-v0"]
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_the_single_env_steps_as_a_sub_env_of_the_vector_env_over_random_actions(env_id):
+    rng = np.random.default_rng(7)
+    vec = gym.make_vec(env_id, num_envs=1, vectorization_mode="vector_entry_point")
+    _, info = vec.reset(seed=3)
+    env = gym.make(env_id)
+    obs, _ = env.reset(options={"episode": int(info["episode_index"][0])})
+    # Mostly moves, so that episodes last; STOP now and then, so that some end by it.
+    n = env.action_space.n
+    weights = np.array([0.03] + [0.97 / (n - 1)] * (n - 1))
+    steps = 0
+    for _ in range(120):
+        action = int(rng.choice(n, p=weights))
+        vobs, vreward, vterm, vtrunc, _ = vec.step(np.array([action]))
+        obs, reward, term, trunc, info = env.step(action)
+        steps += 1
+        assert np.array_equal(vobs["position"][0], obs["position"]), steps
+        assert np.array_equal(vobs["heading"][0], obs["heading"])
+        assert vreward[0] == reward and bool(vterm[0]) == term and bool(vtrunc[0]) == trunc
+        if "candidates" in obs:
+            assert np.array_equal(vobs["candidate_mask"][0], obs["candidate_mask"])
+        if term or trunc:
+            break
+    assert steps > 3
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_every_continuous_env_refuses_an_action_outside_its_space(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    n = env.action_space.n
+    # R2R-CE has no LOOK_UP or LOOK_DOWN: its space stops at TURN_RIGHT; a waypoint id offers
+    # STOP and up to MAX_WAYPOINTS waypoints.
+    low_level = {"SpatialNav/Synthetic-R2R-CE-v0": 4, "SpatialNav/Synthetic-RxR-CE-v0": 6}
+    assert n == low_level.get(env_id, spatialnav._core.MAX_WAYPOINTS + 1)
+    for bad in (1.7, -1, n, "1", np.float64(1.0)):
+        with pytest.raises(spatialnav.InvalidActionError):
+            env.step(bad)
+        with pytest.raises(spatialnav.InvalidActionError):
+            vec.step(np.array([0, bad], dtype=object))
+    # The env was not moved by any of them, and still takes a good action.
+    env.step(np.int64(n - 1))
+
+
 def test_oracle_rollout_metrics(tmp_path):
     out = tmp_path / "oracle"
     assert main(["rollout", "--env", IDS[0], "--policy", "oracle", "--out", str(out), "--json"]) == 0

@@ -8,11 +8,11 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spatialnav_env::continuous::{
-    AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction,
+    ActionSpace, AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction, SubEnv,
 };
 use spatialnav_env::task::vlnce::VlnceDataset;
 
-use crate::errors::to_py;
+use crate::errors::{to_py, InvalidActionError};
 
 /// The dataset and agent of a task name: `"r2r-ce"` or `"rxr-ce"`.
 fn agent_of(task: &str) -> PyResult<(VlnceDataset, AgentConfig)> {
@@ -193,22 +193,42 @@ impl ContinuousWorld {
     }
 }
 
-/// One continuous episode at a time.
+/// One continuous episode at a time, stepped by the same code as a sub-env of the vector
+/// env ([`SubEnv`]).
 #[pyclass(module = "spatialnav._core")]
 pub struct ContinuousEnv {
     world: Arc<RustWorld>,
-    pub(crate) sim: Option<ContinuousSim>,
+    env: Option<SubEnv>,
+    space: ActionSpace,
     index: usize,
 }
 
 impl ContinuousEnv {
+    /// The simulator, once `reset` started an episode.
+    pub(crate) fn sim(&self) -> PyResult<&ContinuousSim> {
+        Ok(self.sub_env()?.sim())
+    }
+
+    fn sub_env(&self) -> PyResult<&SubEnv> {
+        self.env.as_ref().ok_or_else(|| to_py("call reset first"))
+    }
+
+    fn sim_mut(&mut self) -> PyResult<&mut ContinuousSim> {
+        Ok(self
+            .env
+            .as_mut()
+            .ok_or_else(|| to_py("call reset first"))?
+            .sim_mut())
+    }
+
     /// Where the agent's camera stands now, for an observer.
     pub(crate) fn agent_place(
         &mut self,
     ) -> PyResult<spatialnav_env::observe::observation::AgentPlace> {
         let scan = self.world.episodes()[self.index].scan.clone();
-        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
-        Ok(sim.agent_place(&scan, spatialnav_policies::continuous::CAMERA_HEIGHT))
+        Ok(self
+            .sim_mut()?
+            .agent_place(&scan, spatialnav_policies::continuous::CAMERA_HEIGHT))
     }
 }
 
@@ -226,35 +246,64 @@ fn action_of(k: usize) -> PyResult<LowLevelAction> {
 
 #[pymethods]
 impl ContinuousEnv {
-    /// An env over `world`; call `reset` first.
+    /// An env over `world`, in the low-level action space or (`waypoints`) the waypoint
+    /// space; call `reset` first.
     #[new]
-    fn new(world: PyRef<'_, ContinuousWorld>) -> Self {
+    #[pyo3(signature = (world, waypoints=false))]
+    fn new(world: PyRef<'_, ContinuousWorld>, waypoints: bool) -> Self {
+        let max_waypoints = spatialnav_env::continuous::WaypointConfig::default().max_waypoints;
         Self {
+            space: ActionSpace::of(world.inner.agent(), waypoints, max_waypoints),
             world: world.inner.clone(),
-            sim: None,
+            env: None,
             index: 0,
         }
+    }
+
+    /// How many actions the env's space has (Gymnasium's `Discrete(action_count)`).
+    #[getter]
+    fn action_count(&self) -> usize {
+        self.space.count
     }
 
     /// Starts episode `index`.
     fn reset(&mut self, py: Python<'_>, index: usize) -> PyResult<()> {
         let world = self.world.clone();
-        self.sim = Some(py.detach(|| world.start(index)).map_err(to_py)?);
+        self.env = Some(py.detach(|| SubEnv::start(&world, index)).map_err(to_py)?);
         self.index = index;
         Ok(())
     }
 
-    /// Takes a low-level action; returns whether the move collided.
-    fn step(&mut self, action: usize) -> PyResult<bool> {
-        let a = action_of(action)?;
-        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
-        Ok(sim.step(a).map_err(to_py)?.collided)
+    /// Takes an action of the env's space (a low-level number, or 0 = STOP and k = waypoint
+    /// k − 1, a k not offered staying put for one action) and scores it, as a sub-env of the
+    /// vector env does: `(reward, terminated, truncated, collided, success)`. An action outside
+    /// the space raises `InvalidActionError`.
+    fn act(&mut self, action: i64) -> PyResult<(f64, bool, bool, bool, bool)> {
+        let space = self.space;
+        let env = self.env.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        let collided = env.act(action, space).map_err(|e| match e {
+            spatialnav_env::EnvError::InvalidAction(m) => InvalidActionError::new_err(m),
+            other => to_py(other),
+        })?;
+        Ok((
+            env.reward(),
+            env.terminated(),
+            env.truncated(),
+            collided,
+            env.success(),
+        ))
     }
 
-    /// Takes waypoint `k` of the current candidates (turn, then forward steps); a `k` not
-    /// offered here stays put for one action (the Gymnasium env's padded slots).
+    /// Takes a low-level action without scoring it; returns whether the move collided.
+    fn step(&mut self, action: usize) -> PyResult<bool> {
+        let a = action_of(action)?;
+        Ok(self.sim_mut()?.step(a).map_err(to_py)?.collided)
+    }
+
+    /// Takes waypoint `k` of the current candidates (turn, then forward steps) without scoring
+    /// it; a `k` not offered here stays put for one action.
     fn step_waypoint(&mut self, k: usize) -> PyResult<bool> {
-        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        let sim = self.sim_mut()?;
         let out = if k < sim.waypoints().len() {
             sim.step_waypoint(k)
         } else {
@@ -265,7 +314,7 @@ impl ContinuousEnv {
 
     /// The waypoint candidates here: (relative heading, distance, position) each.
     fn waypoints(&mut self) -> PyResult<Vec<(f64, f64, [f64; 3])>> {
-        let sim = self.sim.as_mut().ok_or_else(|| to_py("call reset first"))?;
+        let sim = self.sim_mut()?;
         Ok(sim
             .waypoints()
             .iter()
@@ -275,7 +324,7 @@ impl ContinuousEnv {
 
     /// The state: position, heading, elevation, steps, collisions, done, stopped.
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
+        let sim = self.sim()?;
         let s = sim.state();
         let d = PyDict::new(py);
         d.set_item("position", s.position.to_vec())?;
@@ -290,16 +339,12 @@ impl ContinuousEnv {
 
     /// The geodesic distance to the goal (privileged: for rewards and metrics).
     fn distance_to_goal(&self) -> PyResult<f64> {
-        Ok(self
-            .sim
-            .as_ref()
-            .ok_or_else(|| to_py("call reset first"))?
-            .distance_to_goal())
+        Ok(self.sim()?.distance_to_goal())
     }
 
     /// The oracle's next low-level action number (privileged).
     fn oracle_action(&self) -> PyResult<usize> {
-        let sim = self.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
+        let sim = self.sim()?;
         Ok(usize::from(sim.oracle_action().number()))
     }
 }

@@ -56,7 +56,7 @@ impl DepthCamera {
         py: Python<'py>,
         env: PyRef<'_, ContinuousEnv>,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let sim = env.sim.as_ref().ok_or_else(|| to_py("call reset first"))?;
+        let sim = env.sim()?;
         let camera = &mut self.inner;
         let image = py
             .detach(|| camera.render(sim).map(<[f32]>::to_vec))

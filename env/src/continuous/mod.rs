@@ -47,7 +47,7 @@ pub use geodesic::DistanceField;
 pub use motion::{AgentConfig, CollisionWorld, MeshReport, MoveOutcome, Mover, RayHit};
 pub use navgrid::{NavGrid, NavGridConfig};
 pub use sim::{AgentState, ContinuousScene, ContinuousSim, LowLevelAction, StepOutcome};
-pub use vector::ContinuousVecEnv;
+pub use vector::{ActionSpace, ContinuousVecEnv, SubEnv};
 pub use waypoints::{Waypoint, WaypointConfig};
 pub use world::{mean_scores, ContinuousWorld};
 

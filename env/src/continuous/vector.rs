@@ -69,9 +69,53 @@ pub struct ContinuousVecObs {
     pub truncated: Vec<bool>,
 }
 
-/// One sub-env.
+/// The actions an env offers: VLN-CE's low-level actions of its agent, or waypoint choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActionSpace {
+    /// Whether actions choose waypoints (0 = STOP, `k` = waypoint `k − 1`).
+    pub waypoints: bool,
+    /// How many actions there are (Gymnasium's `Discrete(count)`).
+    pub count: usize,
+}
+
+impl ActionSpace {
+    /// The space of an env over a world whose agent is `agent`: `max_waypoints + 1` choices,
+    /// or the low-level actions (4, and LOOK_UP and LOOK_DOWN for an agent that tilts).
+    pub fn of(agent: &super::motion::AgentConfig, waypoints: bool, max_waypoints: usize) -> Self {
+        let count = match (waypoints, agent.tilt_angle.is_some()) {
+            (true, _) => max_waypoints + 1,
+            (false, true) => LowLevelAction::ALL.len(),
+            (false, false) => 4,
+        };
+        Self { waypoints, count }
+    }
+
+    /// `action` if it is in the space, else an [`EnvError::InvalidAction`] saying what is.
+    pub fn check(&self, action: i64) -> Result<i64> {
+        if (0..self.count as i64).contains(&action) {
+            return Ok(action);
+        }
+        let names = if self.waypoints {
+            format!("0 STOP or k = waypoint k - 1, up to {}", self.count - 1)
+        } else {
+            LowLevelAction::ALL[..self.count]
+                .iter()
+                .map(|a| format!("{} {}", a.number(), a.name()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        Err(EnvError::InvalidAction(format!(
+            "action {action} is not in 0..={}: expected {names}",
+            self.count - 1
+        )))
+    }
+}
+
+/// One continuous episode stepped as an env: its simulator, the last step's reward and how
+/// the episode ended. A sub-env of [`ContinuousVecEnv`] is one, and so is the single
+/// Gymnasium env, so both step through the same code.
 #[derive(Debug)]
-struct Slot {
+pub struct SubEnv {
     sim: ContinuousSim,
     episode: usize,
     distance: f64,
@@ -80,9 +124,9 @@ struct Slot {
     truncated: bool,
 }
 
-impl Slot {
+impl SubEnv {
     /// A sub-env at the start of `episode`.
-    fn start(world: &ContinuousWorld, episode: usize) -> Result<Self> {
+    pub fn start(world: &ContinuousWorld, episode: usize) -> Result<Self> {
         let sim = world.start(episode)?;
         Ok(Self {
             distance: sim.distance_to_goal(),
@@ -93,15 +137,61 @@ impl Slot {
             truncated: false,
         })
     }
+
+    /// Takes `action` of `space` (checked first) and scores the step; returns whether the move
+    /// collided.
+    pub fn act(&mut self, action: i64, space: ActionSpace) -> Result<bool> {
+        take_action(self, space.check(action)?, space.waypoints)
+    }
+
+    /// The simulator.
+    pub fn sim(&self) -> &ContinuousSim {
+        &self.sim
+    }
+
+    /// The simulator, to propose waypoints or build observations.
+    pub fn sim_mut(&mut self) -> &mut ContinuousSim {
+        &mut self.sim
+    }
+
+    /// The episode's index in the world.
+    pub fn episode(&self) -> usize {
+        self.episode
+    }
+
+    /// The geodesic distance to the goal after the last step (m).
+    pub fn distance(&self) -> f64 {
+        self.distance
+    }
+
+    /// The last step's reward ([`reward`]).
+    pub fn reward(&self) -> f64 {
+        self.reward
+    }
+
+    /// Whether the episode ended with STOP.
+    pub fn terminated(&self) -> bool {
+        self.terminated
+    }
+
+    /// Whether it ended at the step limit.
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+
+    /// Whether it ended with STOP within [`SUCCESS_DISTANCE`] of the goal.
+    pub fn success(&self) -> bool {
+        self.terminated && self.distance < SUCCESS_DISTANCE
+    }
 }
 
 /// `num_envs` continuous simulators over one world.
 #[derive(Debug)]
 pub struct ContinuousVecEnv {
     world: Arc<ContinuousWorld>,
-    slots: Vec<Slot>,
+    slots: Vec<SubEnv>,
     schedule: EpisodeSchedule,
-    waypoints: bool,
+    space: ActionSpace,
     max_waypoints: usize,
     pool: Option<WorkerPool>,
     obs: ContinuousVecObs,
@@ -131,14 +221,15 @@ impl ContinuousVecEnv {
         let pool = (threads > 1).then(|| WorkerPool::new(threads));
         let mut schedule = EpisodeSchedule::new(world.episodes().len(), shuffle, seed);
         let slots = (0..num_envs)
-            .map(|_| Slot::start(&world, schedule.next_index()))
+            .map(|_| SubEnv::start(&world, schedule.next_index()))
             .collect::<Result<Vec<_>>>()?;
+        let max_waypoints = super::waypoints::WaypointConfig::default().max_waypoints;
         let mut env = Self {
+            space: ActionSpace::of(world.agent(), waypoints, max_waypoints),
             world,
             slots,
             schedule,
-            waypoints,
-            max_waypoints: super::waypoints::WaypointConfig::default().max_waypoints,
+            max_waypoints,
             pool,
             obs: ContinuousVecObs::default(),
         };
@@ -179,7 +270,7 @@ impl ContinuousVecEnv {
     /// The oracle's low-level action (VLN-CE's number) of every sub-env, computed on demand
     /// in parallel: it simulates a few forward moves per sub-env, more than a step costs.
     pub fn oracle_actions(&self) -> Vec<i64> {
-        let one = |slot: &Slot| i64::from(slot.sim.oracle_action().number());
+        let one = |slot: &SubEnv| i64::from(slot.sim.oracle_action().number());
         match &self.pool {
             Some(pool) if self.slots.len() > 1 => {
                 pool.install(|| self.slots.par_iter().map(one).collect())
@@ -194,7 +285,7 @@ impl ContinuousVecEnv {
             self.schedule.reseed(seed);
         }
         for slot in &mut self.slots {
-            *slot = Slot::start(&self.world, self.schedule.next_index())?;
+            *slot = SubEnv::start(&self.world, self.schedule.next_index())?;
         }
         self.collect();
         Ok(())
@@ -212,19 +303,11 @@ impl ContinuousVecEnv {
                 self.slots.len()
             )));
         }
-        let limit = if self.waypoints {
-            self.max_waypoints as i64
-        } else {
-            LowLevelAction::ALL.len() as i64 - 1
-        };
-        if let Some((i, a)) = actions
-            .iter()
-            .enumerate()
-            .find(|(_, &a)| !(0..=limit).contains(&a))
-        {
-            return Err(EnvError::InvalidAction(format!(
-                "sub-env {i}: action {a} is not in 0..={limit}"
-            )));
+        for (i, &a) in actions.iter().enumerate() {
+            self.space.check(a).map_err(|e| match e {
+                EnvError::InvalidAction(m) => EnvError::InvalidAction(format!("sub-env {i}: {m}")),
+                other => other,
+            })?;
         }
         // The schedule is drawn here, in sub-env order, so threads cannot change it.
         let mut next: Vec<Option<usize>> = vec![None; self.slots.len()];
@@ -234,8 +317,8 @@ impl ContinuousVecEnv {
             }
         }
         let world = &self.world;
-        let waypoints = self.waypoints;
-        let work = |i: usize, slot: &mut Slot, action: i64, next: Option<usize>| {
+        let waypoints = self.space.waypoints;
+        let work = |i: usize, slot: &mut SubEnv, action: i64, next: Option<usize>| {
             step_slot(world, slot, action, next, waypoints)
                 .map_err(|e| EnvError::InvalidAction(format!("sub-env {i}: {e}")))
         };
@@ -265,13 +348,13 @@ impl ContinuousVecEnv {
             position: Vec::with_capacity(3 * n),
             candidates: vec![
                 0.0;
-                if self.waypoints {
+                if self.space.waypoints {
                     n * k * WAYPOINT_FEATURES
                 } else {
                     0
                 }
             ],
-            candidate_mask: vec![0; if self.waypoints { n * k } else { 0 }],
+            candidate_mask: vec![0; if self.space.waypoints { n * k } else { 0 }],
             ..Default::default()
         };
         for (i, slot) in self.slots.iter_mut().enumerate() {
@@ -286,7 +369,7 @@ impl ContinuousVecEnv {
             o.reward.push(slot.reward);
             o.terminated.push(slot.terminated);
             o.truncated.push(slot.truncated);
-            if self.waypoints && !s.done {
+            if self.space.waypoints && !s.done {
                 for (j, w) in slot.sim.waypoints().iter().take(k).enumerate() {
                     let at = (i * k + j) * WAYPOINT_FEATURES;
                     o.candidates[at] = w.relative_heading;
@@ -302,13 +385,13 @@ impl ContinuousVecEnv {
 /// Steps one sub-env (or starts its `next` episode), and proposes its next waypoints.
 fn step_slot(
     world: &ContinuousWorld,
-    slot: &mut Slot,
+    slot: &mut SubEnv,
     action: i64,
     next: Option<usize>,
     waypoints: bool,
 ) -> Result<()> {
     if let Some(episode) = next {
-        *slot = Slot::start(world, episode)?;
+        *slot = SubEnv::start(world, episode)?;
     } else {
         take_action(slot, action, waypoints)?;
     }
@@ -319,28 +402,21 @@ fn step_slot(
     Ok(())
 }
 
-/// Steps one sub-env with its action and scores the step.
-fn take_action(slot: &mut Slot, action: i64, waypoints: bool) -> Result<()> {
-    match (waypoints, action) {
-        (true, 0) | (false, 0) => {
-            slot.sim.step(LowLevelAction::Stop)?;
-        }
+/// Steps one sub-env with its action (checked) and scores the step; returns whether the move
+/// collided.
+fn take_action(slot: &mut SubEnv, action: i64, waypoints: bool) -> Result<bool> {
+    let outcome = match (waypoints, action) {
+        (true, 0) | (false, 0) => slot.sim.step(LowLevelAction::Stop)?,
         // A slot not offered here stays put for one action ([`ContinuousSim::stay`]).
-        (true, k) if k as usize > slot.sim.waypoints().len() => {
-            slot.sim.stay()?;
-        }
-        (true, k) => {
-            slot.sim.step_waypoint(k as usize - 1)?;
-        }
-        (false, a) => {
-            slot.sim.step(LowLevelAction::ALL[a as usize])?;
-        }
-    }
+        (true, k) if k as usize > slot.sim.waypoints().len() => slot.sim.stay()?,
+        (true, k) => slot.sim.step_waypoint(k as usize - 1)?,
+        (false, a) => slot.sim.step(LowLevelAction::ALL[a as usize])?,
+    };
     let after = slot.sim.distance_to_goal();
     let s = slot.sim.state();
     slot.reward = reward(slot.distance, after, s.stopped);
     slot.distance = after;
     slot.terminated = s.stopped;
     slot.truncated = s.done && !s.stopped;
-    Ok(())
+    Ok(outcome.collided)
 }

@@ -40,15 +40,13 @@ from gymnasium import spaces
 
 from spatialnav import _core
 from spatialnav.spaces import (
+    check_action,
     check_render_mode,
     component_spaces,
     instruction_space,
     observation_config,
     render_source,
 )
-
-#: Success: STOP within this geodesic distance of the goal (m), the Rust core's.
-SUCCESS_DISTANCE = _core.CONTINUOUS_SUCCESS_DISTANCE
 
 #: The most waypoints offered at once (VLN-CE's waypoint predictor), the Rust core's.
 MAX_WAYPOINTS = _core.MAX_WAYPOINTS
@@ -110,16 +108,14 @@ class ContinuousNavEnv(gym.Env):
         self.world = world if world is not None else continuous_world(task)
         # Observers find the scenes where the episodes came from.
         self._scene_dir = data_dir if source == "data" else None
-        self._sim = _core.ContinuousEnv(self.world)
+        self._sim = _core.ContinuousEnv(self.world, waypoints)
         self.waypoints = waypoints
         agent = self.world.agent()
         if max_steps is not None:
             check_task_max_steps(max_steps, agent["max_steps"])
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        if waypoints:
-            self.action_space = spaces.Discrete(MAX_WAYPOINTS + 1)
-        else:
-            self.action_space = spaces.Discrete(6 if agent["tilt_angle"] is not None else 4)
+        # The space is Rust's, the one its step checks actions against.
+        self.action_space = spaces.Discrete(self._sim.action_count)
         entries = {
             "position": spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64),
             "heading": spaces.Box(-np.pi, np.pi, shape=(1,), dtype=np.float64),
@@ -148,7 +144,6 @@ class ContinuousNavEnv(gym.Env):
             entries["depth"] = spaces.Box(c["low"], c["high"], shape=shape, dtype=np.float32)
         self.observation_space = spaces.Dict(entries)
         self._index = 0
-        self._distance = 0.0
         self._last_obs: dict | None = None
         self._frame_key, self._render_observer = None, None
         if self.render_mode is not None:
@@ -206,22 +201,19 @@ class ContinuousNavEnv(gym.Env):
         else:
             self._index = int(self.np_random.integers(len(self.world)))
         self._sim.reset(self._index)
-        self._distance = self._sim.distance_to_goal()
         episode = self.world.episode(self._index)
-        return self._obs(), {"episode_id": episode["episode_id"], "distance_to_goal": self._distance}
+        distance = self._sim.distance_to_goal()
+        return self._obs(), {"episode_id": episode["episode_id"], "distance_to_goal": distance}
 
     def step(self, action):
-        action = int(action)
-        if self.waypoints and action > 0:
-            collided = self._sim.step_waypoint(action - 1)
-        else:
-            collided = self._sim.step(action)
-        distance = self._sim.distance_to_goal()
+        """Takes an action of ``action_space``; anything outside it raises
+        ``spatialnav.InvalidActionError``. The step, its reward and its end are Rust's, the
+        code a sub-env of the vector env steps through."""
+        check_action(self.action_space, action)
+        reward, terminated, truncated, collided, success = self._sim.act(int(action))
         s = self._sim.state()
-        reward = _core.continuous_reward(self._distance, distance, s["stopped"])
-        self._distance = distance
-        success = s["stopped"] and distance < SUCCESS_DISTANCE
+        distance = self._sim.distance_to_goal()
         info = {"distance_to_goal": distance, "collided": collided, "collisions": s["collisions"]}
-        if s["done"]:
+        if terminated or truncated:
             info["success"] = success
-        return self._obs(), float(reward), bool(s["stopped"]), bool(s["done"] and not s["stopped"]), info
+        return self._obs(), reward, terminated, truncated, info
