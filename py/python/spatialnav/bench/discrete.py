@@ -374,6 +374,9 @@ def run(data_dir: str | None, json: bool = False, seconds: float = 2.0, file=Non
     ``*_mb`` in MiB, plus ``machine`` and ``notes``."""
     from spatialnav import _core
 
+    # The reference first: a missing extra is named before anything else is asked for.
+    from spatialnav.bench import networkx_reference  # noqa: F401
+
     data_dir = data_dir or _core.default_data_dir()
     if data_dir is None:
         raise SystemExit("no data directory: pass --data-dir or set SPATIALNAV_DATA")
