@@ -382,12 +382,19 @@ class ContinuousWorld:
     def episode(self, index: int) -> dict[str, Any]: ...
 
 class ContinuousEnv:
-    """One continuous episode at a time over a :class:`ContinuousWorld`."""
+    """One continuous episode at a time over a :class:`ContinuousWorld`, stepped by the same
+    Rust code as a sub-env of :class:`ContinuousVecEnv`."""
 
-    def __init__(self, world: ContinuousWorld) -> None: ...
+    def __init__(self, world: ContinuousWorld, waypoints: bool = False) -> None: ...
+    @property
+    def action_count(self) -> int:
+        """How many actions the env's space has (``Discrete(action_count)``)."""
     def reset(self, index: int) -> None: ...
+    def act(self, action: int) -> tuple[float, bool, bool, bool, bool]:
+        """An action of the env's space, scored: ``(reward, terminated, truncated, collided,
+        success)``; one outside it raises ``InvalidActionError``."""
     def step(self, action: int) -> bool:
-        """A low-level action (VLN-CE's number); whether a forward move collided."""
+        """A low-level action (VLN-CE's number), not scored; whether a forward move collided."""
     def step_waypoint(self, k: int) -> bool: ...
     def waypoints(self) -> list[tuple[float, float, list[float]]]:
         """``(relative heading, distance, landing place)`` of each waypoint."""
