@@ -447,6 +447,19 @@ pub(crate) fn encode(pixmap: &Pixmap, path: &Path) -> Result<Vec<u8>> {
     })
 }
 
+/// A picture of `frame`'s size, filled with the [`BACKGROUND`](super::palette::BACKGROUND).
+pub(crate) fn new_pixmap(frame: &Frame) -> Result<Pixmap> {
+    let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
+        SceneError::Config(format!(
+            "cannot make a {}×{} picture",
+            frame.width, frame.height
+        ))
+    })?;
+    let [r, g, b] = super::palette::BACKGROUND;
+    pixmap.fill(tiny_skia::Color::from_rgba8(r, g, b, 255));
+    Ok(pixmap)
+}
+
 /// Where a plan sits in a finished picture: world metres of the floor plane to pixels, and
 /// where its labels went, for drawing on top of the picture (an episode's path) or testing it.
 #[derive(Debug, Clone)]
@@ -504,13 +517,7 @@ pub fn blank_plan(
         show_annotations: true,
     };
     let frame = Frame::fit(&bounds.or_unit(), &style, title, None)?;
-    let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
-        SceneError::Config(format!(
-            "cannot make a {}×{} picture",
-            frame.width, frame.height
-        ))
-    })?;
-    pixmap.fill(tiny_skia::Color::WHITE);
+    let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
         frame: &frame,

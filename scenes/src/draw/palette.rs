@@ -9,6 +9,9 @@
 
 use crate::category::RoomType;
 
+/// The colour of a picture where nothing is drawn.
+pub const BACKGROUND: [u8; 3] = [255, 255, 255];
+
 /// The pastel fill of a room type on a plan.
 pub fn room_colour(t: RoomType) -> [u8; 3] {
     use RoomType::*;

@@ -33,10 +33,12 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
+use tiny_skia::{FillRule, Mask, PathBuilder, Pixmap, Transform};
 
 use crate::category::Category;
-use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle, PlanFrame};
+use crate::draw::canvas::{
+    encode, new_pixmap, paint, stroke, Bounds, Canvas, Frame, FrameStyle, PlanFrame,
+};
 use crate::draw::glyphs::{self, Anchor, Backdrop};
 use crate::draw::labels::{
     abbreviate, draw_object_label, label_point, LabelKind, LabelPlacer, PxBox,
@@ -245,13 +247,7 @@ fn render(
         legend.clone()
     };
     let frame = Frame::fit(&bounds, &style.frame_style(), &widest, Some(&measure))?;
-    let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
-        SceneError::Config(format!(
-            "cannot make a {}×{} picture",
-            frame.width, frame.height
-        ))
-    })?;
-    pixmap.fill(Color::WHITE);
+    let mut pixmap = new_pixmap(&frame)?;
     let mut canvas = Canvas {
         pixmap: &mut pixmap,
         frame: &frame,
@@ -1427,7 +1423,7 @@ mod tests {
             .collect();
         let text = lines.join("\n");
         let mut sheet = Pixmap::new(620, 200).unwrap();
-        sheet.fill(Color::WHITE);
+        sheet.fill(tiny_skia::Color::WHITE);
         glyphs::draw_text(&mut sheet, &text, 4, 4, 1, INK, None);
         glyphs::draw_text(&mut sheet, &text, 4, 50, 3, INK, Some([255, 200, 0, 255]));
         sheet.save_png(dir.join("glyphs.png")).unwrap();

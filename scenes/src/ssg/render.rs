@@ -25,10 +25,10 @@
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
-use tiny_skia::{Color, FillRule, Mask, PathBuilder, Pixmap, Transform};
+use tiny_skia::{FillRule, Mask, PathBuilder, Pixmap, Transform};
 
 use super::scene_graph::{ConnectionKind, Ssg, SsgObject, SsgRoom};
-use crate::draw::canvas::{encode, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
+use crate::draw::canvas::{encode, new_pixmap, paint, stroke, Bounds, Canvas, Frame, FrameStyle};
 use crate::draw::glyphs::{self, Anchor, Backdrop, ADVANCE, CAP_HEIGHT, LINE_HEIGHT};
 use crate::draw::labels::{
     abbreviate, draw_object_label, label_point, LabelKind, LabelPlacer, PxBox,
@@ -39,8 +39,7 @@ use crate::error::{Result, SceneError};
 use crate::geometry::point_segment_distance;
 use crate::scene::{Floor, Room};
 
-/// The colour of the picture where nothing is drawn.
-pub const BACKGROUND: [u8; 3] = [255, 255, 255];
+pub use crate::draw::palette::BACKGROUND;
 /// The fill of a predicted room that has a match in the ground truth (comparison pictures).
 pub const MATCHED_COLOUR: [u8; 3] = [44, 160, 44];
 /// The fill of a predicted room with no match in the ground truth (comparison pictures).
@@ -478,18 +477,6 @@ fn confidence(c: f64) -> String {
     } else {
         "?".to_string()
     }
-}
-
-fn new_pixmap(frame: &Frame) -> Result<Pixmap> {
-    let mut pixmap = Pixmap::new(frame.width, frame.height).ok_or_else(|| {
-        SceneError::Config(format!(
-            "cannot make a {}×{} picture",
-            frame.width, frame.height
-        ))
-    })?;
-    let [r, g, b] = BACKGROUND;
-    pixmap.fill(Color::from_rgba8(r, g, b, 255));
-    Ok(pixmap)
 }
 
 /// Dashed lines between the centroids of rooms of one open space.
