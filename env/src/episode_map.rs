@@ -22,12 +22,12 @@ use std::collections::HashMap;
 use spatialnav_scenes::draw::{blank_plan, PlanFrame};
 use spatialnav_scenes::house::topdown::{self, TopDownStyle};
 use spatialnav_scenes::ssg::render::{render_floor_framed, SsgStyle};
-use spatialnav_scenes::{gltf, GroundTruth, NavGraph, Scene};
+use spatialnav_scenes::{GroundTruth, NavGraph, Scene};
 use tiny_skia::{Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
 
 use crate::continuous::navgrid::NavGrid;
 use crate::error::{EnvError, Result};
-use crate::observe::observer::{builtin_house, scan_graph, SceneSource};
+use crate::observe::observer::{builtin_house, read_house, scan_graph, SceneSource};
 use crate::synthetic::house_dataset::SceneFiles;
 
 /// What a floor's picture shows.
@@ -112,6 +112,15 @@ pub struct ScanPlans {
     floors: Floors,
 }
 
+/// How far below its storey's floor height a point may stand and still be on that storey (a
+/// stair tread, a grid place's surface).
+const TREAD_SLACK: f64 = 0.05;
+
+/// The storey a height is on, allowing for [`TREAD_SLACK`].
+fn storey_at(gt: &GroundTruth, z: f64) -> Option<usize> {
+    gt.floor_at(z + TREAD_SLACK)
+}
+
 /// The plans' scale, in pixels per metre (the house plans' default is 40; a report shows many).
 const PIXELS_PER_METRE: f32 = 32.0;
 
@@ -137,9 +146,7 @@ fn encode(pixmap: &Pixmap, scan: &str, floor: usize) -> Result<Vec<u8>> {
 
 /// A house scene from its dataset folder (ground truth, mesh, graph).
 fn dataset_house(files: &SceneFiles, scan: &str) -> Result<Scene> {
-    let ground_truth = GroundTruth::read_json(&files.ground_truth)?;
-    let mesh = gltf::read_glb(&files.mesh)?;
-    let graph = NavGraph::from_connectivity_file(scan, &files.connectivity)?;
+    let (ground_truth, mesh, graph) = read_house(files, scan)?;
     let viewpoint_rooms = graph
         .positions()
         .iter()
@@ -156,16 +163,12 @@ fn dataset_house(files: &SceneFiles, scan: &str) -> Result<Scene> {
 /// The house a scan is, if it is one: built-in, or a dataset's scene folder. `None` for a
 /// real scan (a dataset without the scan's folder).
 fn house_of(source: &SceneSource, scan: &str) -> Result<Option<Scene>> {
+    if !source.has_scene(scan) {
+        return Ok(None);
+    }
     match source {
         SceneSource::Builtin => builtin_house(scan).map(Some),
-        SceneSource::Dataset(dir) => {
-            let files = SceneFiles::of(dir, scan);
-            if files.folder.is_dir() {
-                dataset_house(&files, scan).map(Some)
-            } else {
-                Ok(None)
-            }
-        }
+        SceneSource::Dataset(dir) => dataset_house(&SceneFiles::of(dir, scan), scan).map(Some),
     }
 }
 
@@ -269,7 +272,7 @@ impl ScanPlans {
                     let (mut pixmap, frame) = topdown::render_floor_framed(scene, f.index, &style)?;
                     let on_floor = positions
                         .iter()
-                        .filter(|p| gt.floor_at(p[2] + 0.05) == Some(f.index));
+                        .filter(|p| storey_at(gt, p[2]) == Some(f.index));
                     draw_cells(&mut pixmap, &frame, on_floor, grid.cell());
                     plans.push(FloorPlan {
                         floor: f.index,
@@ -325,8 +328,7 @@ impl ScanPlans {
     /// Where a world point (metres, z up) falls on the plans: its floor by height.
     pub fn point(&self, p: [f64; 3]) -> Option<PlanPoint> {
         let floor = match &self.floors {
-            // A point on a stair tread may sit just below its storey's floor height.
-            Floors::Storeys(gt) => gt.floor_at(p[2] + 0.05).or_else(|| gt.floor_at(p[2]))?,
+            Floors::Storeys(gt) => storey_at(gt, p[2]).or_else(|| gt.floor_at(p[2]))?,
             Floors::One => self.plans.first()?.floor,
         };
         self.on_floor(floor, p)

@@ -203,6 +203,18 @@ pub enum SceneSource {
     Dataset(PathBuf),
 }
 
+impl SceneSource {
+    /// Whether `scan` is a house here, with a mesh and ground truth (a built-in house, or a
+    /// scene folder of the dataset); a real Matterport3D scan has only its graph and REVERIE's
+    /// object boxes.
+    pub fn has_scene(&self, scan: &str) -> bool {
+        match self {
+            SceneSource::Builtin => true,
+            SceneSource::Dataset(dir) => SceneFiles::of(dir, scan).folder.is_dir(),
+        }
+    }
+}
+
 /// An RGB picture, rows top first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Image {
@@ -571,7 +583,7 @@ impl Observer {
             return Ok(());
         }
         for scan in scans {
-            let has_scene = SceneFiles::of(dir, scan).folder.is_dir();
+            let has_scene = self.source.has_scene(scan);
             if shows_views(c) {
                 let has_skyboxes = skybox::scan_folder(dir, scan).is_dir();
                 match c.views {
@@ -785,7 +797,7 @@ impl Observer {
 
     fn build_assets(&self, scan: &str) -> Result<SceneAssets> {
         if let SceneSource::Dataset(dir) = &self.source {
-            if !SceneFiles::of(dir, scan).folder.is_dir() {
+            if !self.source.has_scene(scan) {
                 return self.scan_assets(dir, scan);
             }
         }
@@ -923,16 +935,26 @@ impl Observer {
                         files.folder.display()
                     )));
                 }
-                let truth = GroundTruth::read_json(&files.ground_truth)?;
-                let mesh = gltf::read_glb(&files.mesh)?;
+                let (truth, mesh, graph) = read_house(&files, scan)?;
                 let cloud = with_cloud
                     .then(|| ply::read_point_cloud(&files.point_cloud))
                     .transpose()?;
-                let graph = NavGraph::from_connectivity_file(scan, &files.connectivity)?;
                 Ok((truth, mesh, cloud, graph))
             }
         }
     }
+}
+
+/// A dataset house's ground truth, mesh and navigation graph, from its scene folder's files.
+pub(crate) fn read_house(
+    files: &SceneFiles,
+    scan: &str,
+) -> Result<(GroundTruth, TriMesh, NavGraph)> {
+    Ok((
+        GroundTruth::read_json(&files.ground_truth)?,
+        gltf::read_glb(&files.mesh)?,
+        NavGraph::from_connectivity_file(scan, &files.connectivity)?,
+    ))
 }
 
 /// The seed a built-in house's scan id (`houseNNNNN`) names.
