@@ -8,7 +8,7 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use spatialnav_env::continuous::{
-    ActionSpace, AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, LowLevelAction, SubEnv,
+    ActionSpace, AgentConfig, ContinuousSim, ContinuousWorld as RustWorld, SubEnv,
 };
 use spatialnav_env::task::vlnce::VlnceDataset;
 
@@ -113,7 +113,7 @@ impl ContinuousWorld {
             spatialnav_env::observe::observer::SceneSource::Dataset(dir) => {
                 dir.to_string_lossy().into_owned()
             }
-            _ => "builtin".into(),
+            _ => spatialnav_env::synthetic::house_dataset::BUILTIN_SPLIT.into(),
         }
     }
 
@@ -206,11 +206,11 @@ pub struct ContinuousEnv {
 impl ContinuousEnv {
     /// The simulator, once `reset` started an episode.
     pub(crate) fn sim(&self) -> PyResult<&ContinuousSim> {
-        Ok(self.sub_env()?.sim())
-    }
-
-    fn sub_env(&self) -> PyResult<&SubEnv> {
-        self.env.as_ref().ok_or_else(|| to_py("call reset first"))
+        Ok(self
+            .env
+            .as_ref()
+            .ok_or_else(|| to_py("call reset first"))?
+            .sim())
     }
 
     fn sim_mut(&mut self) -> PyResult<&mut ContinuousSim> {
@@ -230,18 +230,6 @@ impl ContinuousEnv {
             .sim_mut()?
             .agent_place(&scan, spatialnav_policies::continuous::CAMERA_HEIGHT))
     }
-}
-
-/// The low-level action of its number.
-fn action_of(k: usize) -> PyResult<LowLevelAction> {
-    LowLevelAction::ALL
-        .get(k)
-    .copied()
-    .ok_or_else(|| {
-        crate::errors::InvalidActionError::new_err(format!(
-            "action {k}: expected 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT, 4 LOOK_UP or 5 LOOK_DOWN"
-        ))
-    })
 }
 
 #[pymethods]
@@ -292,24 +280,6 @@ impl ContinuousEnv {
             collided,
             env.success(),
         ))
-    }
-
-    /// Takes a low-level action without scoring it; returns whether the move collided.
-    fn step(&mut self, action: usize) -> PyResult<bool> {
-        let a = action_of(action)?;
-        Ok(self.sim_mut()?.step(a).map_err(to_py)?.collided)
-    }
-
-    /// Takes waypoint `k` of the current candidates (turn, then forward steps) without scoring
-    /// it; a `k` not offered here stays put for one action.
-    fn step_waypoint(&mut self, k: usize) -> PyResult<bool> {
-        let sim = self.sim_mut()?;
-        let out = if k < sim.waypoints().len() {
-            sim.step_waypoint(k)
-        } else {
-            sim.stay()
-        };
-        Ok(out.map_err(to_py)?.collided)
     }
 
     /// The waypoint candidates here: (relative heading, distance, position) each.
@@ -381,13 +351,6 @@ pub fn bench_continuous<'py>(
         d.set_item(k, v)?;
     }
     Ok(d)
-}
-
-/// The reward of a continuous step (see the Rust `continuous::vector::reward`): the decrease
-/// of the geodesic distance to the goal, plus 1 for a STOP within the success distance.
-#[pyfunction]
-pub fn continuous_reward(before: f64, after: f64, stopped: bool) -> f64 {
-    spatialnav_env::continuous::vector::reward(before, after, stopped)
 }
 
 /// `num_envs` continuous simulators stepped together in Rust, in parallel, with the GIL

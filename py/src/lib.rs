@@ -53,7 +53,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<continuous::ContinuousWorld>()?;
     m.add_class::<continuous::ContinuousEnv>()?;
     m.add_class::<continuous::ContinuousVecEnv>()?;
-    m.add_function(wrap_pyfunction!(continuous::continuous_reward, m)?)?;
     m.add_class::<depth::DepthCamera>()?;
     m.add_function(wrap_pyfunction!(continuous::bench_continuous, m)?)?;
     m.add_function(wrap_pyfunction!(bench::bench_vec_steps, m)?)?;

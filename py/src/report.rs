@@ -9,10 +9,9 @@ use std::sync::{Arc, Mutex};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 use spatialnav_env::episode_map::{EpisodePaths, PlanPoint, ScanPlans};
-use spatialnav_env::observe::observer::{Annotation, Image, Observer, PanoramaKind, SceneSource};
-use spatialnav_env::synthetic::house_dataset::SceneFiles;
+use spatialnav_env::observe::observer::{Image, Observer};
 use spatialnav_policies::llm::ContentPart;
-use spatialnav_policies::runner::{replay_episode as replay, StoredEpisode};
+use spatialnav_policies::runner::{replay_episode as replay, viewing_observation, StoredEpisode};
 use spatialnav_policies::{Needs, PromptTemplate, RolloutWorld};
 
 use crate::errors::to_py;
@@ -193,14 +192,6 @@ impl EpisodeMaps {
     }
 }
 
-/// Whether `scan` has views to draw a compass image from (a house, not a real scan).
-fn has_views(source: &SceneSource, scan: &str) -> bool {
-    match source {
-        SceneSource::Builtin => true,
-        SceneSource::Dataset(dir) => SceneFiles::of(dir, scan).folder.is_dir(),
-    }
-}
-
 /// Walks a recorded episode again (see `spatialnav_policies::runner::replay`) and returns the
 /// decisions in `steps`: `[{"step", "spatial_map", "compass" (PNG bytes or None), "texts":
 /// {name: text}, "prompt": [{"role", "parts": [str | bytes (a PNG)]}] | None (images as the
@@ -245,17 +236,7 @@ pub fn replay_episode<'py>(
         let scenes = scenes
             .or_else(|| runner.scenes())
             .ok_or_else(|| "the world has no scenes to observe".to_string())?;
-        let scan = runner.episode_scan(index).to_string();
-        let mut config = run_config;
-        if config.spatial_map == Annotation::Off {
-            config.spatial_map = Annotation::GroundTruth;
-        }
-        if config.panorama == PanoramaKind::Off {
-            config.panorama = match has_views(&scenes, &scan) {
-                true => PanoramaKind::Compass,
-                false => PanoramaKind::Text,
-            };
-        }
+        let config = viewing_observation(run_config, &scenes, runner.episode_scan(index));
         let observer = Observer::shared(config, scenes).map_err(|e| e.to_string())?;
         let needs = Needs {
             observation: config,

@@ -34,7 +34,8 @@ use crate::policy::{Agent, Decision, Needs, Policy, PolicySetup, Telemetry};
 pub use catalogue::PromptTemplate;
 pub use context::{StepContext, NO_OBJECT, STOP};
 pub use reply::{
-    decision_schema, read_chat_reply, read_reply, Choice, FormatLadder, Problem, ReplyFormat,
+    cached_reply, decision_schema, read_chat_reply, read_reply, Choice, FormatLadder, Problem,
+    ReplyFormat,
 };
 
 /// What an LLM policy does when a reply stays unusable after its correction.
@@ -110,17 +111,27 @@ pub fn prompt_sha256(messages: &[Message]) -> String {
         .collect()
 }
 
-/// The first request of a step: `template` rendered over `obs` and the thoughts of the
-/// earlier decisions, asking for a reply in `format`.
+/// The first round of a step: `template` rendered over `obs` and the thoughts of the earlier
+/// decisions, and the JSON schema its reply must follow.
+pub fn step_prompt(
+    template: &PromptTemplate,
+    obs: &Observation,
+    thoughts: &[Option<String>],
+) -> Result<(Vec<Message>, serde_json::Value)> {
+    let ctx = template.context(obs, thoughts);
+    let messages = template.messages(&ctx)?;
+    let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
+    Ok((messages, schema))
+}
+
+/// The first request of a step ([`step_prompt`]), asking for a reply in `format`.
 pub fn first_request(
     template: &PromptTemplate,
     obs: &Observation,
     thoughts: &[Option<String>],
     format: ReplyFormat,
 ) -> Result<ChatRequest> {
-    let ctx = template.context(obs, thoughts);
-    let messages = template.messages(&ctx)?;
-    let schema = decision_schema(&ctx.legal_actions(), ctx.legal_objects().as_deref());
+    let (messages, schema) = step_prompt(template, obs, thoughts)?;
     Ok(format.request(&messages, &schema, Some(template.max_completion_tokens)))
 }
 

@@ -107,16 +107,10 @@ impl FormatLadder {
         mut refused: impl FnMut(ReplyFormat),
     ) -> LlmResult<ChatReply> {
         let request_in = |f: ReplyFormat| f.request(messages, schema, cap);
-        let cached = |f: ReplyFormat| client.lookup(&request_in(f)).map(|r| r.is_some());
         let current = self.current();
-        if !cached(current)? {
-            let mut looser = current.looser();
-            while let Some(f) = looser {
-                if cached(f)? {
-                    self.loosen_to(f);
-                    break;
-                }
-                looser = f.looser();
+        if let Some((f, _)) = cached_reply(client, messages, schema, cap, current)? {
+            if f != current {
+                self.loosen_to(f);
             }
         }
         loop {
@@ -130,6 +124,25 @@ impl FormatLadder {
             }
         }
     }
+}
+
+/// The reply the client's cache holds for `messages` in format `from` or, failing that, the
+/// first looser one, with its format; the endpoint is never called.
+pub fn cached_reply(
+    client: &LlmClient,
+    messages: &[Message],
+    schema: &Value,
+    cap: Option<u32>,
+    from: ReplyFormat,
+) -> LlmResult<Option<(ReplyFormat, ChatReply)>> {
+    let mut format = Some(from);
+    while let Some(f) = format {
+        if let Some(reply) = client.lookup(&f.request(messages, schema, cap))? {
+            return Ok(Some((f, reply)));
+        }
+        format = f.looser();
+    }
+    Ok(None)
 }
 
 /// The JSON schema of a decision: `thought`, `action` from `actions`, and `object` from

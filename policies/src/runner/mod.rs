@@ -50,7 +50,7 @@ use crate::llm::tally::{self, Tally};
 use crate::policy::{Agent, Needs, Policy, Telemetry};
 
 pub use graph::{observe, run_episode};
-pub use replay::{replay_episode, ReplayedStep};
+pub use replay::{replay_episode, viewing_observation, ReplayedStep};
 pub use writer::{RolloutWriter, RUN_SCHEMA};
 
 /// Which episodes a rollout runs, and how.

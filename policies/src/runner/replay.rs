@@ -14,9 +14,9 @@
 //! compared with the one the record holds, so a prompt shown is known to be the one sent.
 //!
 //! The model's reply is read from the run's response cache, when the replay is given a client
-//! over it: the request is built as the policy built it, in each reply format from the
-//! strictest (a run that fell back to a looser one asked in that), and looked up without
-//! calling the endpoint. Without the cache, the record's thought and action are what is known.
+//! over it: the prompt is rendered once, and its request in each reply format from the
+//! strictest (a run that fell back to a looser one asked in that) is looked up as the policy's
+//! own format ladder looks it up ([`cached_reply`]), without calling the endpoint. Without the cache, the record's thought and action are what is known.
 //!
 //! Low-level continuous baselines walk without observations or decisions; their replay has
 //! no steps.
@@ -25,12 +25,14 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use spatialnav_env::observe::observation::Observation;
-use spatialnav_env::observe::observer::Observer;
+use spatialnav_env::observe::observer::{
+    Annotation, ObservationConfig, Observer, PanoramaKind, SceneSource,
+};
 use spatialnav_env::Action;
 
 use crate::error::{PolicyError, Result};
 use crate::llm::{LlmClient, Message};
-use crate::llm_policy::{first_request, prompt_sha256, PromptTemplate, ReplyFormat};
+use crate::llm_policy::{cached_reply, prompt_sha256, step_prompt, PromptTemplate, ReplyFormat};
 use crate::policy::{Decision, Needs, Policy};
 use crate::runner::{RolloutWorld, StepRecord, StoredEpisode};
 
@@ -73,25 +75,24 @@ impl ReplayPolicy<'_> {
 
 impl ReplayPolicy<'_> {
     /// The cached reply to this decision's first request, in the strictest format the cache
-    /// holds one for.
-    fn cached_reply(
+    /// holds one for (a run that fell back to a looser format asked in that).
+    fn reply(
         &self,
         template: &PromptTemplate,
+        messages: &[Message],
+        schema: &serde_json::Value,
         obs: &Observation,
         client: &LlmClient,
     ) -> Result<Option<String>> {
-        for format in ReplyFormat::ALL {
-            let request = first_request(template, obs, &self.thoughts, format)?;
-            let found = client.lookup(&request).map_err(|source| PolicyError::Llm {
+        let cap = Some(template.max_completion_tokens);
+        let found = cached_reply(client, messages, schema, cap, ReplyFormat::JsonSchema).map_err(
+            |source| PolicyError::Llm {
                 instr_id: self.instr_id.to_string(),
                 step: obs.step,
                 source,
-            })?;
-            if let Some(reply) = found {
-                return Ok(Some(reply.content));
-            }
-        }
-        Ok(None)
+            },
+        )?;
+        Ok(found.map(|(_, reply)| reply.content))
     }
 }
 
@@ -110,10 +111,10 @@ impl Policy for ReplayPolicy<'_> {
         if self.wanted.contains(&k) {
             let (prompt, sha, reply) = match self.template {
                 Some(t) => {
-                    let messages = t.messages(&t.context(obs, &self.thoughts))?;
+                    let (messages, schema) = step_prompt(t, obs, &self.thoughts)?;
                     let sha = prompt_sha256(&messages);
                     let reply = match self.cache {
-                        Some(client) => self.cached_reply(t, obs, client)?,
+                        Some(client) => self.reply(t, &messages, &schema, obs, client)?,
                         None => None,
                     };
                     (Some(messages), Some(sha), reply)
@@ -149,6 +150,27 @@ impl Policy for ReplayPolicy<'_> {
         self.thoughts.push(record.thought.clone());
         Ok(action.into())
     }
+}
+
+/// What a replay shows a person of a run observed with `run` in `scan`: the run's
+/// components, plus a ground-truth spatial map and a compass image where the run had none (a
+/// text panorama where the scan has no scene to draw views from: a real Matterport3D scan).
+pub fn viewing_observation(
+    run: ObservationConfig,
+    scenes: &SceneSource,
+    scan: &str,
+) -> ObservationConfig {
+    let mut config = run;
+    if config.spatial_map == Annotation::Off {
+        config.spatial_map = Annotation::GroundTruth;
+    }
+    if config.panorama == PanoramaKind::Off {
+        config.panorama = match scenes.has_scene(scan) {
+            true => PanoramaKind::Compass,
+            false => PanoramaKind::Text,
+        };
+    }
+    config
 }
 
 /// Replays episode `index` of `world` from its record, with `observer` building
