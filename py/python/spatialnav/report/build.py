@@ -32,6 +32,7 @@ from markupsafe import Markup
 from .. import _core
 from ..registration import CONTINUOUS_ENV_IDS
 from ..sweep.plan import WORLDS
+from ..sweep.run import sweep_cache
 from .assets import AssetStore
 from .select import choose_detailed, succeeded
 from .sources import ReportError, Run, Sweep
@@ -224,7 +225,7 @@ class Builder:
         where = f"{run.dir / 'run.json'}"
         source = r.get("data_source")
         data_dir = self.options.data_dir or r.get("data_dir")
-        if data_dir is None and isinstance(source, str) and source != "builtin":
+        if data_dir is None and isinstance(source, str) and source != _core.BUILTIN_SPLIT:
             data_dir = source
         try:
             world, task = WORLDS.get(
@@ -454,7 +455,7 @@ class Builder:
     def build_sweep(self, sweep: Sweep) -> None:
         """The sweep's index (cells, tables, plots) and each cell's run report."""
         if self.cache is None:
-            self.cache = str(sweep.dir / "llm-cache")  # where the sweep keeps its replies
+            self.cache = str(sweep_cache(sweep.dir))
         plots = [(p.name, self.assets.put(p.read_bytes())) for p in sweep.plots]
         tables = []
         for t in sweep.tables:

@@ -23,6 +23,7 @@ from .run import (
     make_clients,
     plan_shards,
     run_local,
+    sweep_cache,
     sweep_record,
     write_json,
     write_outputs,
@@ -193,7 +194,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out)
     # The LLM replies are kept in the sweep's folder unless --cache names a shared one: a rerun
     # or a resumed cell pays nothing for a request already answered.
-    cache = args.cache or str(out / "llm-cache")
+    cache = args.cache or str(sweep_cache(out))
     # Every endpoint answers, takes its key and serves its model before a folder is made.
     clients = make_clients(cells, cache, concurrency)
     cores = os.cpu_count() or 1

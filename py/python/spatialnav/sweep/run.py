@@ -34,6 +34,13 @@ from .tables import CellResult, build_table, to_csv, to_markdown
 
 SWEEP_SCHEMA = "spatialnav.sweep/1"
 
+
+def sweep_cache(out: str | Path) -> Path:
+    """Where a sweep in ``out`` keeps its LLM replies unless ``--cache`` names a shared folder
+    (a rerun, and a report of the sweep, read them there)."""
+    return Path(out) / "llm-cache"
+
+
 #: Locally, a CPU-bound cell is cut into one shard per core once it has this many episodes per
 #: core; below that, the cut costs more (one observer each) than it balances.
 MIN_SHARD = 8
